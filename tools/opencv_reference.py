@@ -5,6 +5,17 @@ Usage:
     pip install -r tools/requirements.txt
     python3 tools/opencv_reference.py [--detectors orb,fast,...] [--images DIR] [--out DIR]
     python3 tools/opencv_reference.py --compare-optimized
+    python3 tools/opencv_reference.py --spec orb:nfeatures=100 [--only graf1,aero1]
+    python3 tools/opencv_reference.py --compute --detectors brisk
+
+--spec writes the features of one non-default configuration, given as a vpr
+detector spec (NAME:KEY=VALUE,...; keys are the snake_case of the
+cv2.*_create() argument names), to fixtures/opencv/params/<spec-dir>/, where
+<spec-dir> is the spec with ':' and ',' as '_' and '=' as '-'.
+
+--compute runs OpenCV's compute() on the keypoints of the committed default
+reference of each image and writes fixtures/opencv/compute/<detector>/, so
+that a descriptor is checked on OpenCV's own keypoints.
 
 For each detector and each PNG of fixtures/images/ this writes
 fixtures/opencv/<detector>/<image>.json.gz in vpr's feature JSON format
@@ -38,21 +49,61 @@ DESCRIPTOR_SHAPE = {"fast": ("u8", 0), "orb": ("u8", 32), "brisk": ("u8", 64),
                     "akaze": ("u8", 61), "sift": ("f32", 128), "surf": ("f32", 64)}
 
 
-def create(name):
+# Argument names whose snake_case does not camel-case back to OpenCV's spelling.
+IRREGULAR_ARGS = {"wta_k": "WTA_K"}
+# Enumerated values, by vpr's lower-case name.
+ENUMS = {
+    "score_type": {"harris": cv2.ORB_HARRIS_SCORE, "fast": cv2.ORB_FAST_SCORE},
+}
+
+
+def opencv_arg(key):
+    if key in IRREGULAR_ARGS:
+        return IRREGULAR_ARGS[key]
+    head, *rest = key.split("_")
+    return head + "".join(w[:1].upper() + w[1:] for w in rest)
+
+
+def opencv_value(key, text):
+    if key in ENUMS:
+        return ENUMS[key][text]
+    if text in ("true", "false"):
+        return text == "true"
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
+
+
+def parse_spec(spec):
+    """`name:key=value,...` -> (name, {opencvArg: value})."""
+    name, _, rest = spec.partition(":")
+    kwargs = {}
+    for item in filter(None, rest.split(",")):
+        key, _, value = item.partition("=")
+        kwargs[opencv_arg(key)] = opencv_value(key, value)
+    return name, kwargs
+
+
+def spec_dir(spec):
+    return spec.replace(":", "_").replace(",", "_").replace("=", "-")
+
+
+def create(name, **kwargs):
     if name == "fast":
-        return cv2.FastFeatureDetector_create()
+        return cv2.FastFeatureDetector_create(**kwargs)
     if name == "orb":
-        return cv2.ORB_create()
+        return cv2.ORB_create(**kwargs)
     if name == "brisk":
-        return cv2.BRISK_create()
+        return cv2.BRISK_create(**kwargs)
     if name == "akaze":
-        return cv2.AKAZE_create()
+        return cv2.AKAZE_create(**kwargs)
     if name == "sift":
-        return cv2.SIFT_create()
+        return cv2.SIFT_create(**kwargs)
     if name == "surf":
         if not hasattr(cv2, "xfeatures2d"):
             return None
-        return cv2.xfeatures2d.SURF_create()
+        return cv2.xfeatures2d.SURF_create(**kwargs)
     raise ValueError(name)
 
 
@@ -105,6 +156,46 @@ def build_flags():
     info = cv2.getBuildInformation()
     keep = ("CPU/HW features", "Baseline", "requested", "Dispatched code", "IPP", "Parallel framework")
     return [line.strip() for line in info.splitlines() if any(k in line for k in keep)]
+
+
+def generate_spec(args):
+    cv2.setNumThreads(1)
+    cv2.setUseOptimized(False)
+    name, kwargs = parse_spec(args.spec)
+    det = create(name, **kwargs)
+    if det is None:
+        sys.exit(f"{name}: this OpenCV build has no cv2.xfeatures2d")
+    for stem, img in images(args.images):
+        if args.only and stem not in args.only:
+            continue
+        kps, desc = run(name, det, img)
+        text = json.dumps(to_json(name, img, kps, desc), separators=(",", ":"))
+        write_gz(os.path.join(args.out, "params", spec_dir(args.spec), stem + ".json.gz"), text)
+        print(f"{args.spec} {stem:14} {len(kps):6} keypoints")
+
+
+def read_reference_keypoints(path):
+    with gzip.open(path, "rt") as f:
+        doc = json.load(f)
+    return [cv2.KeyPoint(k["x"], k["y"], k["size"], k["angle"], k["response"], k["octave"],
+                         k["class_id"]) for k in doc["keypoints"]]
+
+
+def generate_compute(args):
+    cv2.setNumThreads(1)
+    cv2.setUseOptimized(False)
+    for name in args.detectors:
+        det = create(name)
+        if det is None or name == "fast":
+            continue
+        for stem, img in images(args.images):
+            if args.only and stem not in args.only:
+                continue
+            kps = read_reference_keypoints(os.path.join(args.out, name, stem + ".json.gz"))
+            kps, desc = det.compute(img, kps)
+            text = json.dumps(to_json(name, img, kps, desc), separators=(",", ":"))
+            write_gz(os.path.join(args.out, "compute", name, stem + ".json.gz"), text)
+            print(f"compute {name:6} {stem:14} {len(kps):6} keypoints")
 
 
 def generate(args):
@@ -199,12 +290,20 @@ def main():
     p.add_argument("--images", default=os.path.join(ROOT, "fixtures", "images"))
     p.add_argument("--out", default=os.path.join(ROOT, "fixtures", "opencv"))
     p.add_argument("--compare-optimized", action="store_true")
+    p.add_argument("--spec", help="one non-default configuration, NAME:KEY=VALUE,...")
+    p.add_argument("--compute", action="store_true", help="compute() on the reference keypoints")
+    p.add_argument("--only", default="", help="comma-separated image stems (with --spec or --compute)")
     args = p.parse_args()
+    args.only = [s for s in args.only.split(",") if s]
     args.detectors = [d for d in args.detectors.split(",") if d]
     unknown = set(args.detectors) - set(DETECTORS)
     if unknown:
         sys.exit(f"unknown detectors: {', '.join(sorted(unknown))}")
-    if args.compare_optimized:
+    if args.spec:
+        generate_spec(args)
+    elif args.compute:
+        generate_compute(args)
+    elif args.compare_optimized:
         compare(args)
     else:
         generate(args)
