@@ -27,7 +27,11 @@ fi
 
 SDIST_DIR="$SRC/opencv-contrib-python-headless-$VERSION"
 if [ ! -d "$SDIST_DIR/opencv_contrib" ]; then
-    pip download --no-deps --no-binary opencv-contrib-python-headless \
+    # pip prepares the sdist's metadata while downloading it; in an isolated
+    # build environment that pulls a scikit-build without `cmaker.CMaker`
+    # (removed in 0.18), which the 4.10 setup.py needs, so pin it here.
+    pip install -q "scikit-build==0.17.6" "setuptools<70" cmake
+    pip download --no-deps --no-build-isolation --no-binary opencv-contrib-python-headless \
         "opencv-contrib-python-headless==$VERSION" -d "$SRC"
     tar -xzf "$SRC/opencv-contrib-python-headless-$VERSION.tar.gz" -C "$SRC"
 fi
