@@ -17,8 +17,10 @@
 #                <codename>-backports (added on the mirror apt already uses).
 #                Needs root (or password-less sudo); prints what is missing
 #                otherwise.
-#   2. no C      `cargo tree --target T` must show no `-sys` crate and no C/C++
-#                build helper (cc, cmake, bindgen, pkg-config): the flight
+#   2. no C      no crate in `cargo tree --target T` may compile C/C++: no C
+#                build helper (cc, cmake, bindgen, pkg-config, ...) and no
+#                build script with C/C++/assembly sources beside it. Names are
+#                not the test (libbz2-rs-sys is pure Rust): the flight
 #                computer has no C toolchain and vpr must not need one.
 #   3. build     the release `vpr` binary, statically linked
 #                (-C target-feature=+crt-static: dynamically linked binaries
@@ -264,28 +266,30 @@ C_BUILD_HELPERS='cc|cmake|bindgen|pkg-config|vcpkg|autotools|cxx-build|nasm-rs'
 
 check_no_c() {
     step "$TRIPLE: no crate compiles C/C++ for the target"
-    local meta shipped full bad
-    # What the shipped binary links: no -sys crate at all, no C build helper.
-    shipped=$("$CROSS_CARGO" tree --target "$TRIPLE" -e normal --prefix none --format '{p}' | awk '{print $1}' | sort -u)
-    bad=$(grep -E -- "-sys$|^($C_BUILD_HELPERS)$" <<<"$shipped" || true)
-    [ -z "$bad" ] || die "cargo tree --target $TRIPLE -e normal shows crates that build or bind C/C++: $(echo "$bad" | tr '\n' ' ')"
-    echo "cargo tree -e normal ($(wc -l <<<"$shipped") crates): no -sys crate, no C build helper"
-    # What the test build compiles for the target (dev- and build-dependencies
-    # too): no C build helper, and no -sys crate with a build script (a -sys
-    # crate without one, such as linux-raw-sys, is pure Rust).
+    # The test is for C build steps, not for names: a crate compiles C when
+    # it uses a C build helper (cc, cmake, ...) or its build script has C,
+    # C++ or assembly sources beside it. A `-sys` name alone proves nothing:
+    # linux-raw-sys and libbz2-rs-sys (bzip2's default backend) are pure Rust.
+    local meta full bad
     full=$("$CROSS_CARGO" tree --target "$TRIPLE" -e normal,build,dev --prefix none --format '{p}' | awk '{print $1}' | sort -u)
     bad=$(grep -E -- "^($C_BUILD_HELPERS)$" <<<"$full" || true)
     [ -z "$bad" ] || die "cargo tree --target $TRIPLE -e normal,build,dev shows C/C++ build helpers: $(echo "$bad" | tr '\n' ' ')"
     meta=$("$CROSS_CARGO" metadata --format-version 1 --filter-platform "$TRIPLE")
     bad=$(python3 -c '
-import json, sys
+import json, os, sys
 names = set(sys.argv[1].split())
+c_sources = (".c", ".cc", ".cpp", ".cxx", ".s", ".asm")
 for p in json.loads(sys.stdin.read())["packages"]:
-    if p["name"] in names and p["name"].endswith("-sys") and any("custom-build" in t["kind"] for t in p["targets"]):
-        print(p["name"], p["version"])
+    if p["name"] not in names or not any("custom-build" in t["kind"] for t in p["targets"]):
+        continue
+    root = os.path.dirname(p["manifest_path"])
+    found = [os.path.relpath(os.path.join(d, f), root) for d, _, fs in os.walk(root)
+             for f in fs if f.lower().endswith(c_sources)]
+    if found:
+        print(p["name"], p["version"], "(build script, C sources such as " + found[0] + ")")
 ' "$full" <<<"$meta")
-    [ -z "$bad" ] || die "-sys crates with a build script in the $TRIPLE test build: $(echo "$bad" | tr '\n' ' ')"
-    echo "cargo tree -e normal,build,dev ($(wc -l <<<"$full") crates): no C build helper; -sys crates, all without build script: $(grep -E -- '-sys$' <<<"$full" | tr '\n' ' ')"
+    [ -z "$bad" ] || die "crates with a build script and C/C++/assembly sources in the $TRIPLE test build: $(echo "$bad" | tr '\n' ' ')"
+    echo "cargo tree -e normal,build,dev ($(wc -l <<<"$full") crates): no C build helper, no build script with C/C++ sources; -sys crates (pure Rust): $(grep -E -- '-sys$' <<<"$full" | tr '\n' ' ')"
 }
 
 size_of() { stat -c %s "$1"; }

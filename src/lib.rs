@@ -7,7 +7,7 @@
 //! ball tree over the reference map; queries are ranked against the map and
 //! judged by precision-recall and time per query.
 //!
-//! Modules, in pipeline order: [`image`] (gray images and OpenCV-compatible
+//! Modules, in pipeline order: [`bag`] (ROS bags as frame streams), [`image`] (gray images and OpenCV-compatible
 //! primitives), [`features`] (detectors), [`vocab`] (k-means), [`vlad`],
 //! [`index`] (ball tree), [`map`] (build, save, load, query), [`dataset`]
 //! (datasets.toml, loaders, the synthetic generator), [`eval`]
@@ -15,6 +15,7 @@
 //! against OpenCV reference outputs), [`cli`] (the `vpr` command).
 #![deny(missing_docs)]
 
+pub mod bag;
 pub mod cli;
 pub mod dataset;
 pub mod error;

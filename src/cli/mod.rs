@@ -3,6 +3,7 @@
 //! arguments into library calls and prints the results.
 
 mod audit;
+mod bag;
 mod bench;
 mod eval;
 mod features;
@@ -42,6 +43,8 @@ pub enum Command {
     Audit(audit::AuditArgs),
     /// Time feature extraction per image (median over repeats, decoding excluded).
     Bench(bench::BenchArgs),
+    /// Inspect a ROS bag, or extract an image topic as gray PNGs.
+    Bag(bag::BagArgs),
 }
 
 /// Parses the process arguments, runs the subcommand and returns the exit status.
@@ -71,5 +74,6 @@ pub fn run(cli: Cli) -> crate::Result<()> {
         Command::Features(a) => features::run(a),
         Command::Audit(a) => audit::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Bag(a) => bag::run(a),
     })
 }
