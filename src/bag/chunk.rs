@@ -16,7 +16,7 @@
 //! The output never grows past the declared `size` (+1 byte to detect an
 //! overrun), and its up-front reservation is capped, so a corrupt `size` or
 //! a decompression bomb cannot take more memory than the chunk's true
-//! content or [`MAX_CHUNK_SIZE`](super::record::MAX_CHUNK_SIZE).
+//! content or [`MAX_CHUNK_SIZE`](super::MAX_CHUNK_SIZE).
 
 use std::io::Read;
 

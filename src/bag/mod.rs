@@ -99,6 +99,7 @@ mod source;
 pub use chunk::Compression;
 pub use frames::{Frame, FrameOptions, Frames};
 pub use message::ImageType;
+pub use record::{MAX_CHUNK_SIZE, MAX_HEADER_LEN};
 pub use source::BagSource;
 
 use crate::error::{Error, Result};

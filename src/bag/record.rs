@@ -10,12 +10,12 @@ use std::io::{Read, Seek, SeekFrom};
 /// Largest record header accepted (bytes). Real headers are tens of bytes;
 /// connection headers are below 100 bytes (the message definition is in the
 /// record's data, not its header).
-pub(crate) const MAX_HEADER_LEN: u32 = 1 << 16;
+pub const MAX_HEADER_LEN: u32 = 1 << 16;
 
 /// Largest chunk accepted, compressed or not (bytes). `rosbag record`
 /// closes a chunk at 768 KiB, `rosbags` at 1 MiB; a chunk larger than one
 /// message can be this big only if a single message is.
-pub(crate) const MAX_CHUNK_SIZE: u32 = 512 << 20;
+pub const MAX_CHUNK_SIZE: u32 = 512 << 20;
 
 /// Record kinds: the `op` header field.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -136,6 +136,7 @@ pub(crate) fn time_ns(b: &[u8]) -> u64 {
 }
 
 /// One record of a byte slice (a decompressed chunk): header and data.
+#[derive(Debug)]
 pub(crate) struct SliceRecord<'a> {
     pub(crate) header: &'a [u8],
     pub(crate) data: &'a [u8],
@@ -185,6 +186,7 @@ impl ReadError {
 
 /// A top-level record of the bag file: its header is read, its data is
 /// still in the file (at `data_pos`, `data_len` bytes).
+#[derive(Debug)]
 pub(crate) struct FileRecord {
     pub(crate) pos: u64,
     pub(crate) header: Vec<u8>,
@@ -254,8 +256,13 @@ pub(crate) fn read_data<R: Read>(
     rec: &FileRecord,
     buf: &mut Vec<u8>,
 ) -> Result<(), ReadError> {
-    buf.clear();
-    buf.resize(rec.data_len as usize, 0);
+    // Resizing a reused buffer in place: `clear` then `resize` would write
+    // the whole chunk with zeros before reading over it.
+    let n = rec.data_len as usize;
+    if buf.len() < n {
+        buf.resize(n, 0);
+    }
+    buf.truncate(n);
     r.read_exact(buf)
         .map_err(|e| ReadError::Bad(format!("byte {}: {e}", rec.data_pos)))
 }

@@ -112,7 +112,7 @@ fn run_extract(a: ExtractArgs) -> Result<()> {
             summary.elapsed_s
         ),
         None => println!(
-            "dry run: {} frames of {}{size}, {:.1} MB of gray pixels; bag {:.1} MB read in {:.3} s ({:.1} MB/s)",
+            "dry run: {} frames of {}{size}, {:.1} MB of gray pixels; bag {:.1} MB read in {:.4} s ({:.1} MB/s)",
             summary.frames,
             a.topic,
             mb(summary.pixel_bytes),
