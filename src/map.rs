@@ -74,10 +74,12 @@ pub const DEFAULT_SEED: u64 = 0;
 /// Parameters of a map: the detector, the dictionary and the encoding.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MapParams {
-    /// Detector registry name ([`crate::features::by_name`]).
+    /// Canonical detector spec ([`crate::features::registry`]): the name and
+    /// every parameter, so a map refuses queries from another configuration.
     pub detector: String,
-    /// Vocabulary size `k` (≥ 1). Default [`vocab::default_words`]: 2048 for
-    /// SIFT and SURF, 1024 for BRISK and AKAZE, 256 for ORB.
+    /// Vocabulary size `k` (≥ 1). Default: the registry's
+    /// [`DetectorInfo::default_words`](crate::features::registry::DetectorInfo::default_words),
+    /// the study's 2048 for SIFT and SURF, 1024 for BRISK and AKAZE, 256 for ORB.
     pub words: usize,
     /// Seed of k-means (subsampling and k-means++). Default [`DEFAULT_SEED`].
     pub seed: u64,
@@ -97,20 +99,28 @@ pub struct MapParams {
 }
 
 impl MapParams {
-    /// The study's defaults for `detector`. Fails if the detector is unknown
-    /// or not implemented in this build.
+    /// The study's defaults for the detector spec `detector` (stored in
+    /// canonical form). Fails if the spec is invalid, names a detector not
+    /// implemented in this build, or one without descriptors.
     pub fn for_detector(detector: &str) -> Result<MapParams> {
-        features::by_name(detector)?;
-        Ok(MapParams::defaults_for(detector))
+        let spec = features::DetectorSpec::parse(detector)?;
+        let words = spec.info().default_words.ok_or_else(|| {
+            Error::invalid(format!(
+                "detector `{}` has no descriptors, so it cannot build a dictionary",
+                spec.name()
+            ))
+        })?;
+        Ok(MapParams::defaults_for(&spec.canonical()?, words))
     }
 
-    /// The defaults for `detector` without checking that it exists (for
-    /// detectors defined outside the registry, such as test doubles).
-    pub fn defaults_for(detector: &str) -> MapParams {
+    /// The defaults for a `detector` spec and vocabulary size without
+    /// consulting the registry (for detectors defined outside it, such as
+    /// test doubles).
+    pub fn defaults_for(detector: &str, words: usize) -> MapParams {
         let k = KMeansParams::default();
         MapParams {
             detector: detector.to_string(),
-            words: vocab::default_words(detector),
+            words,
             seed: DEFAULT_SEED,
             binary_mode: BinaryMode::default(),
             intra_normalize: false,
@@ -412,25 +422,25 @@ impl Map {
         &self.searchable
     }
 
-    /// The registry detector the map was built with.
+    /// The detector the map was built with, configured as it was.
     pub fn detector(&self) -> Result<Box<dyn Detector>> {
-        features::by_name(&self.params.detector)
+        features::detector(&self.params.detector)
     }
 
     /// Localises `image`: extract with `detector`, encode, and rank the
     /// `top` nearest reference images. Fails if `detector` is not the one
-    /// the map was built with (by name).
+    /// the map was built with, parameters included.
     pub fn query(
         &self,
         detector: &dyn Detector,
         image: &GrayImage,
         top: usize,
     ) -> Result<Localisation> {
-        if detector.name() != self.params.detector {
+        if detector.spec() != self.params.detector {
             return Err(Error::invalid(format!(
-                "the map was built with `{}`, not `{}`",
+                "the map was built with `{}`; the query detector is `{}`",
                 self.params.detector,
-                detector.name()
+                detector.spec()
             )));
         }
         let t = Instant::now();
@@ -588,8 +598,15 @@ fn write_params(w: &mut Writer, params: &MapParams) -> Result<()> {
 
 fn read_params(r: &mut Reader) -> Result<MapParams> {
     let json = r.str("parameters")?;
-    let params: MapParams =
+    let mut params: MapParams =
         serde_json::from_str(&json).map_err(|e| r.error(format!("bad parameters: {e}")))?;
+    // Format 1 stored a bare name, meaning OpenCV's defaults; both formats
+    // come out as the canonical spec. A detector this build does not know
+    // (one defined outside the registry) keeps its text, and only querying
+    // with a detector of another spec fails.
+    if let Ok(canonical) = features::registry::canonical(&params.detector) {
+        params.detector = canonical;
+    }
     params.check().map_err(|e| r.error(e.to_string()))?;
     Ok(params)
 }

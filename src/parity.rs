@@ -28,6 +28,7 @@
 //! byte may differ by one between builds, so SIFT pairs compare only the low
 //! 16 bits ([`OctaveRule::Low16`]).
 
+use crate::features::json::FeatureFile;
 use crate::features::{Descriptors, Features, KeyPoint};
 use serde::Serialize;
 
@@ -60,20 +61,6 @@ impl Default for CompareOptions {
             octave: OctaveRule::Exact,
             binary_bits: 8,
             float_relative: 0.02,
-        }
-    }
-}
-
-impl CompareOptions {
-    /// The default options for the detector called `name` (SIFT compares the low 16 octave bits).
-    pub fn for_detector(name: &str) -> CompareOptions {
-        CompareOptions {
-            octave: if name == "sift" {
-                OctaveRule::Low16
-            } else {
-                OctaveRule::Exact
-            },
-            ..CompareOptions::default()
         }
     }
 }
@@ -259,20 +246,50 @@ fn angle_difference(a: f32, b: f32) -> f64 {
     d.min(360.0 - d)
 }
 
+/// Keypoints and, when the detector has them, their descriptors: what
+/// [`compare`] reads from [`Features`] or a [`FeatureFile`].
+#[derive(Clone, Copy, Debug)]
+pub struct FeatureRef<'a> {
+    /// The keypoints.
+    pub keypoints: &'a [KeyPoint],
+    /// One row per keypoint, or `None` (keypoint-only detectors).
+    pub descriptors: Option<&'a Descriptors>,
+}
+
+impl<'a> From<&'a Features> for FeatureRef<'a> {
+    fn from(f: &'a Features) -> Self {
+        FeatureRef {
+            keypoints: &f.keypoints,
+            descriptors: Some(&f.descriptors),
+        }
+    }
+}
+
+impl<'a> From<&'a FeatureFile> for FeatureRef<'a> {
+    fn from(f: &'a FeatureFile) -> Self {
+        FeatureRef {
+            keypoints: &f.keypoints,
+            descriptors: f.descriptors.as_ref(),
+        }
+    }
+}
+
 /// Compares `candidate` (ours) with `reference` (OpenCV's), as the module docs describe.
 ///
-/// Descriptor shares are computed only when both sides carry descriptors of
-/// the same kind and width; otherwise (e.g. FAST, which has none) they are 1.
-pub fn compare(
-    reference: &Features,
-    candidate: &Features,
+/// Descriptor shares are computed only when both sides carry descriptors
+/// for every keypoint; otherwise (e.g. FAST, which has none) they are 1.
+pub fn compare<'a, 'b>(
+    reference: impl Into<FeatureRef<'a>>,
+    candidate: impl Into<FeatureRef<'b>>,
     options: &CompareOptions,
 ) -> ParityReport {
-    let (rk, ck) = (&reference.keypoints, &candidate.keypoints);
+    let (reference, candidate) = (reference.into(), candidate.into());
+    let (rk, ck) = (reference.keypoints, candidate.keypoints);
     let pairs = pair_keypoints(rk, ck, options);
-    let has_descriptors = reference.descriptors.rows() == rk.len()
-        && candidate.descriptors.rows() == ck.len()
-        && reference.descriptors.cols() > 0;
+    let descriptors = match (reference.descriptors, candidate.descriptors) {
+        (Some(r), Some(c)) if r.rows() == rk.len() && c.rows() == ck.len() => Some((r, c)),
+        _ => None,
+    };
     let mut identical = 0usize;
     let mut within = 0usize;
     let mut report = ParityReport {
@@ -296,12 +313,11 @@ pub fn compare(
         report.worst_size = report.worst_size.max(relative(a.size, b.size));
         report.worst_angle = report.worst_angle.max(angle_difference(a.angle, b.angle));
         report.worst_response = report.worst_response.max(relative(a.response, b.response));
-        if has_descriptors {
-            let d = descriptor_distance(&reference.descriptors, i, &candidate.descriptors, j)
-                .unwrap_or(f64::INFINITY);
+        if let Some((rd, cd)) = descriptors {
+            let d = descriptor_distance(rd, i, cd, j).unwrap_or(f64::INFINITY);
             report.worst_descriptor = report.worst_descriptor.max(d);
             identical += (d == 0.0) as usize;
-            let tolerance = if reference.descriptors.is_binary() {
+            let tolerance = if rd.is_binary() {
                 options.binary_bits as f64
             } else {
                 options.float_relative as f64
@@ -309,7 +325,7 @@ pub fn compare(
             within += (d <= tolerance) as usize;
         }
     }
-    if has_descriptors && !pairs.is_empty() {
+    if descriptors.is_some() && !pairs.is_empty() {
         report.identical = identical as f64 / pairs.len() as f64;
         report.within_tolerance = within as f64 / pairs.len() as f64;
     }
@@ -383,7 +399,10 @@ mod tests {
         let sift = pair_keypoints(
             &reference,
             &candidate,
-            &CompareOptions::for_detector("sift"),
+            &CompareOptions {
+                octave: OctaveRule::Low16,
+                ..CompareOptions::default()
+            },
         );
         assert_eq!(sift, vec![(1, 1)]);
     }

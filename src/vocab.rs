@@ -78,7 +78,7 @@
 //! # Parameters
 //! | field of [`KMeansParams`] | default | turning it up |
 //! |---|---|---|
-//! | `words` | 256 ([`default_words`] per detector) | finer words, longer VLADs, slower training and encoding (linear) |
+//! | `words` | 256 (ORB's; the registry's `default_words` per detector) | finer words, longer VLADs, slower training and encoding (linear) |
 //! | `max_iter` | 300 | rarely binds; the tolerance stops first |
 //! | `tol` | 1e-4 | stops earlier, coarser centres |
 //! | `max_training` | all rows (the map uses 100 000) | better-sampled words, slower training (linear) |
@@ -150,16 +150,6 @@ pub fn descriptor_matrix(descriptors: &Descriptors, mode: BinaryMode) -> (Vec<f3
     (data, dim)
 }
 
-/// The study's vocabulary size for a detector: 2048 words for SIFT and SURF,
-/// 1024 for BRISK and AKAZE, 256 for ORB (and for any other name).
-pub fn default_words(detector: &str) -> usize {
-    match detector {
-        "sift" | "surf" => 2048,
-        "brisk" | "akaze" => 1024,
-        _ => 256,
-    }
-}
-
 /// Parameters of k-means training.
 #[derive(Clone, Debug, PartialEq)]
 pub struct KMeansParams {
@@ -179,7 +169,7 @@ pub struct KMeansParams {
 impl Default for KMeansParams {
     fn default() -> Self {
         KMeansParams {
-            words: default_words("orb"),
+            words: 256,
             max_iter: 300,
             tol: 1e-4,
             seed: 0,

@@ -37,7 +37,10 @@ fn features_json_has_the_exchange_schema() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is JSON");
-    assert_eq!(v["detector"], "orb");
+    // The full canonical spec, so a file says how it was made.
+    assert!(v["detector"]
+        .as_str()
+        .is_some_and(|d| d.starts_with("orb:nfeatures=500,scale_factor=1.2,")));
     assert_eq!(
         (v["width"].as_u64(), v["height"].as_u64()),
         (Some(324), Some(223))
@@ -78,7 +81,7 @@ fn features_gz_output_reads_back_as_the_same_features() {
     let ours = vpr::features::json::FeatureFile::read(&out_path).unwrap();
     let reference =
         vpr::features::json::FeatureFile::read(fixture("opencv/fast/box.json.gz")).unwrap();
-    assert_eq!(ours.features.keypoints, reference.features.keypoints);
+    assert_eq!(ours.keypoints, reference.keypoints);
 }
 
 #[test]

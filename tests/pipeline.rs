@@ -8,7 +8,7 @@
 mod common;
 
 use vpr::dataset::{Dataset, GroundTruth, ImageSource, MemorySource, QuerySequence};
-use vpr::features::{Descriptors, Detector, Features, KeyPoint};
+use vpr::features::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};
 use vpr::image::{load_gray, GrayImage};
 use vpr::map::{self, Map, MapParams};
 use vpr::vocab::{BinaryMode, Vocabulary};
@@ -31,6 +31,18 @@ struct PatchDetector;
 impl Detector for PatchDetector {
     fn name(&self) -> &'static str {
         "patch"
+    }
+
+    fn spec(&self) -> String {
+        "patch".into()
+    }
+
+    fn descriptor(&self) -> Option<DescriptorKind> {
+        Some(DescriptorKind::Binary { bytes: 32 })
+    }
+
+    fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
+        Ok(self.detect_and_compute(image)?.keypoints)
     }
 
     fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
@@ -119,7 +131,7 @@ fn training() -> MemorySource {
 fn params(words: usize) -> MapParams {
     MapParams {
         words,
-        ..MapParams::defaults_for("patch")
+        ..MapParams::defaults_for("patch", 256)
     }
 }
 
@@ -391,6 +403,15 @@ fn querying_with_another_detector_is_an_error() {
         fn name(&self) -> &'static str {
             "other"
         }
+        fn spec(&self) -> String {
+            "other:k=1".into()
+        }
+        fn descriptor(&self) -> Option<DescriptorKind> {
+            PatchDetector.descriptor()
+        }
+        fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
+            PatchDetector.detect(image)
+        }
         fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
             PatchDetector.detect_and_compute(image)
         }
@@ -401,7 +422,10 @@ fn querying_with_another_detector_is_an_error() {
     let map = small_map();
     let q = crop(&fixture("aero1"), 0, 100, 96, 96);
     let e = map.query(&Other, &q, 3).unwrap_err().to_string();
-    assert!(e.contains("built with `patch`, not `other`"), "{e}");
+    assert!(
+        e.contains("built with `patch`; the query detector is `other:k=1`"),
+        "{e}"
+    );
 }
 
 fn dataset() -> Dataset {
@@ -450,7 +474,7 @@ fn eval_run_records_every_query() {
         .count();
     assert!(top1 >= 6, "only {top1} of 8 queries found at rank 1");
     // The registry entry point rejects an unknown detector.
-    let p = MapParams::defaults_for("nope");
+    let p = MapParams::defaults_for("nope", 256);
     assert!(vpr::eval::run::run(&ds, &p).is_err());
 }
 

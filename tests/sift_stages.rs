@@ -13,26 +13,20 @@
 //! zlib.crc32(img.tobytes())
 //! ```
 //!
-//! # Tolerances
-//! The descriptor test feeds OpenCV's own keypoints to [`Sift::compute`], so
-//! a detector difference cannot hide a descriptor bug. On x86_64 Linux every
-//! descriptor is bit-identical; the bound of ≥ 99.9% identical (and all
-//! within 2% relative L2) leaves room only for a last-ulp difference of the
-//! platform's `cosf`/`sinf`, the one libm call on the descriptor path.
-//! Stage images and kernels must match bit for bit (no libm involved beyond
-//! double `exp`/`pow`, which are far below a float ulp of the taps).
+//! # Exactness
+//! Stage images and kernels must match bit for bit. Detection and
+//! `compute` on OpenCV's own keypoints (so that a detector difference cannot
+//! hide a descriptor bug) are asserted bit-exact on every fixture image in
+//! `tests/opencv_parity.rs`.
 
 mod common;
 
-use vpr::features::json::FeatureFile;
 use vpr::features::sift::Sift;
-use vpr::features::{Descriptors, Detector, Features};
+use vpr::features::Detector;
 use vpr::image::filter_f32::gaussian_blur_f32;
 use vpr::image::float::FloatImage;
 use vpr::image::kernel::{gaussian_kernel_f32, gaussian_ksize};
 use vpr::image::resize_f32::{resize_linear_f32, resize_nearest_f32};
-
-use common::FIXTURE_IMAGES as IMAGES;
 
 fn root() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -43,22 +37,9 @@ fn load(name: &str) -> vpr::image::GrayImage {
         .unwrap_or_else(|e| panic!("fixture image {name}: {e}"))
 }
 
-fn reference(name: &str) -> Features {
-    FeatureFile::read(root().join(format!("fixtures/opencv/sift/{name}.json.gz")))
-        .unwrap_or_else(|e| panic!("fixture sift/{name}: {e}"))
-        .features
-}
-
 fn crc(img: &FloatImage) -> u32 {
     let bytes: Vec<u8> = img.data().iter().flat_map(|v| v.to_le_bytes()).collect();
     crc32fast::hash(&bytes)
-}
-
-fn rows(d: &Descriptors) -> Vec<&[f32]> {
-    match d {
-        Descriptors::Float { cols, data } => data.chunks(*cols).collect(),
-        Descriptors::Binary { .. } => panic!("SIFT descriptors are float"),
-    }
 }
 
 /// The incremental σ of image `i` of an octave (σ = 1.6, 3 layers).
@@ -125,97 +106,6 @@ fn base_image_and_first_octave_match_opencv_bit_for_bit() {
     let cols: Vec<f32> = (0..h).flat_map(|y| img.row(y)[..323].to_vec()).collect();
     let odd = FloatImage::from_vec(323, h, cols).unwrap();
     assert_eq!(crc(&resize_nearest_f32(&odd, 161, 111)), 0x7f0f_ba90);
-}
-
-/// OpenCV's keypoints described by this crate, against OpenCV's descriptors.
-#[test]
-fn descriptors_of_opencv_keypoints_match_opencv() {
-    let sift = Sift::default();
-    println!(
-        "{:14} {:>6} {:>9} {:>9} {:>11}",
-        "image", "kpts", "identical", "within2%", "max|Δentry|"
-    );
-    for name in IMAGES {
-        let img = load(name);
-        let refs = reference(name);
-        let ours = sift.compute(&img, &refs.keypoints).unwrap();
-        assert_eq!(
-            ours.keypoints, refs.keypoints,
-            "{name}: compute keeps keypoints"
-        );
-        let (a, b) = (rows(&refs.descriptors), rows(&ours.descriptors));
-        assert_eq!(a.len(), b.len(), "{name}: one descriptor per keypoint");
-        let mut identical = 0usize;
-        let mut within = 0usize;
-        let mut max_entry = 0.0f32;
-        for (r, o) in a.iter().zip(&b) {
-            let diff: f64 = r
-                .iter()
-                .zip(o.iter())
-                .map(|(x, y)| f64::from(x - y).powi(2))
-                .sum();
-            let norm: f64 = r.iter().map(|x| f64::from(*x).powi(2)).sum();
-            identical += usize::from(diff == 0.0);
-            within += usize::from(diff.sqrt() <= 0.02 * norm.sqrt());
-            for (x, y) in r.iter().zip(o.iter()) {
-                max_entry = max_entry.max((x - y).abs());
-            }
-        }
-        let share = |k: usize| {
-            if a.is_empty() {
-                1.0
-            } else {
-                k as f64 / a.len() as f64
-            }
-        };
-        println!(
-            "{name:14} {:>6} {:>9.4} {:>9.4} {:>11}",
-            a.len(),
-            share(identical),
-            share(within),
-            max_entry
-        );
-        assert!(
-            identical as f64 >= 0.999 * a.len() as f64,
-            "{name}: identical share"
-        );
-        assert_eq!(within, a.len(), "{name}: every descriptor within 2%");
-    }
-}
-
-/// Detection stage: keypoint count and fields against OpenCV on every image
-/// (the full pairing statistics are in `tests/opencv_parity.rs`).
-#[test]
-fn detection_matches_opencv_keypoints() {
-    let sift = Sift::default();
-    for name in IMAGES {
-        let img = load(name);
-        let refs = reference(name);
-        let ours = sift.detect_and_compute(&img).unwrap();
-        let n = refs.keypoints.len();
-        let diff = ours.keypoints.len().abs_diff(n);
-        assert!(
-            diff as f64 <= 0.005 * n as f64,
-            "{name}: {} vs {n} keypoints",
-            ours.keypoints.len()
-        );
-        // Both outputs are sorted by removeDuplicatedSorted's order, so equal
-        // sets line up index by index; count exact field matches.
-        let same = ours
-            .keypoints
-            .iter()
-            .zip(&refs.keypoints)
-            .filter(|(a, b)| a == b)
-            .count();
-        println!(
-            "{name:14} ref {n:>6} ours {:>6} identical keypoints {same}",
-            ours.keypoints.len()
-        );
-        assert!(
-            same as f64 >= 0.995 * n as f64,
-            "{name}: identical keypoints {same}/{n}"
-        );
-    }
 }
 
 /// The output does not depend on the number of threads.

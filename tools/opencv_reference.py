@@ -45,7 +45,7 @@ import numpy as np
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 DETECTORS = ["fast", "orb", "brisk", "akaze", "sift", "surf"]
 # Descriptor (type, width) of each detector, also written when no keypoint was found.
-DESCRIPTOR_SHAPE = {"fast": ("u8", 0), "orb": ("u8", 32), "brisk": ("u8", 64),
+DESCRIPTOR_SHAPE = {"fast": (None, 0), "orb": ("u8", 32), "brisk": ("u8", 64),
                     "akaze": ("u8", 61), "sift": ("f32", 128), "surf": ("f32", 64)}
 
 
@@ -115,7 +115,9 @@ def run(name, detector, img):
 
 def to_json(name, img, keypoints, descriptors):
     kind, cols = DESCRIPTOR_SHAPE[name]
-    if descriptors is None:
+    if kind is None:
+        rows = None
+    elif descriptors is None:
         rows = []
     elif kind == "u8":
         rows = [[int(v) for v in r] for r in descriptors]
@@ -129,8 +131,9 @@ def to_json(name, img, keypoints, descriptors):
                        "angle": float(k.angle), "response": float(k.response),
                        "octave": int(k.octave), "class_id": int(k.class_id)}
                       for k in keypoints],
-        "descriptors": {"type": kind, "rows": len(rows), "cols": cols if rows or cols else 0,
-                        "data": rows},
+        # Keypoint-only detectors write null (vpr's feature JSON since format 2).
+        "descriptors": None if rows is None else {"type": kind, "rows": len(rows), "cols": cols,
+                                                  "data": rows},
     }
 
 

@@ -14,7 +14,7 @@ use std::path::PathBuf;
 pub struct AuditArgs {
     /// The image the reference was computed on.
     pub image: PathBuf,
-    /// Detector: orb, brisk, akaze, sift, surf, or fast.
+    /// Detector spec, `NAME[:KEY=VALUE,…]`, with the parameters the reference was made with.
     #[arg(long, short)]
     pub detector: String,
     /// OpenCV's output as feature JSON (`.json` or `.json.gz`), e.g. from tools/opencv_reference.py.
@@ -30,6 +30,8 @@ pub struct AuditArgs {
 
 /// Runs `vpr audit`.
 pub fn run(args: AuditArgs) -> crate::Result<()> {
+    let spec = crate::features::DetectorSpec::parse(&args.detector)?;
+    let detector = spec.build()?;
     let reference = FeatureFile::read(&args.reference)?;
     let img = load_gray(&args.image)?;
     if (reference.width, reference.height) != (img.width(), img.height()) {
@@ -45,16 +47,16 @@ pub fn run(args: AuditArgs) -> crate::Result<()> {
             ),
         ));
     }
-    let ours = crate::features::extract(&args.detector, &img)?;
+    let ours = FeatureFile::extract(detector.as_ref(), &img)?;
     let options = CompareOptions {
         radius: args.radius,
-        ..CompareOptions::for_detector(&args.detector)
+        ..spec.info().compare
     };
-    let report = compare(&reference.features, &ours, &options);
+    let report = compare(&reference, &ours, &options);
     if args.json {
         let out = serde_json::json!({
             "image": args.image.display().to_string(),
-            "detector": args.detector,
+            "detector": ours.detector,
             "reference": args.reference.display().to_string(),
             "radius": args.radius,
             "report": report,
@@ -65,7 +67,7 @@ pub fn run(args: AuditArgs) -> crate::Result<()> {
             "{} vs {} ({}; radius {} px)",
             args.image.display(),
             args.reference.display(),
-            args.detector,
+            ours.detector,
             args.radius
         );
         println!("{}", ParityReport::header());

@@ -13,7 +13,7 @@
 //! disturbed by other load on the machine).
 
 use crate::error::{Error, Result};
-use crate::features::by_name;
+use crate::features::json::FeatureFile;
 use crate::image::load_gray;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -23,7 +23,7 @@ use std::time::Instant;
 /// Arguments of `vpr bench`.
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
-    /// Detector registry name (e.g. `orb`).
+    /// Detector spec, `NAME[:KEY=VALUE,…]` (e.g. `orb` or `sift:nfeatures=500`).
     #[arg(long)]
     pub detector: String,
     /// Timed extractions per image; the median is reported (≥ 1).
@@ -70,7 +70,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
     if args.repeat == 0 {
         return Err(Error::invalid("--repeat must be at least 1"));
     }
-    let detector = by_name(&args.detector)?;
+    let detector = crate::features::detector(&args.detector)?;
+    let extract = |img| FeatureFile::extract(detector.as_ref(), img).map(|f| f.keypoints.len());
     let images = args
         .images
         .iter()
@@ -78,11 +79,11 @@ pub fn run(args: BenchArgs) -> Result<()> {
         .collect::<Result<Vec<_>>>()?;
     let mut timings = Vec::with_capacity(images.len());
     for (path, img) in &images {
-        let keypoints = detector.detect_and_compute(img)?.keypoints.len();
+        let keypoints = extract(img)?;
         let mut times = Vec::with_capacity(args.repeat);
         for _ in 0..args.repeat {
             let t = Instant::now();
-            let f = detector.detect_and_compute(img)?;
+            let f = extract(img)?;
             times.push(t.elapsed().as_secs_f64() * 1e3);
             std::hint::black_box(f);
         }
@@ -100,12 +101,12 @@ pub fn run(args: BenchArgs) -> Result<()> {
         let t = Instant::now();
         images
             .par_iter()
-            .map(|(_, img)| detector.detect_and_compute(img).map(|f| f.keypoints.len()))
+            .map(|(_, img)| extract(img))
             .collect::<Result<Vec<_>>>()?;
         batch.push(t.elapsed().as_secs_f64() * 1e3);
     }
     let report = Report {
-        detector: detector.name().to_string(),
+        detector: detector.spec(),
         threads: rayon::current_num_threads(),
         batch_ms: median(batch),
         images: timings,

@@ -11,6 +11,7 @@ use crate::dataset::config::{DatasetsFile, OpenOptions, DEFAULT_DATASET};
 use crate::dataset::{adhoc, Dataset};
 use crate::error::{Error, Result};
 use crate::eval::report::{Report, SequenceResult};
+use crate::features::registry::{self, DetectorSpec};
 use crate::map::MapParams;
 use std::path::PathBuf;
 
@@ -24,8 +25,9 @@ const DEFAULT_OUT: &str = "target/vpr-report";
 pub struct EvalArgs {
     #[command(flatten)]
     data: Box<DatasetArgs>,
-    /// Detectors to evaluate, comma-separated (default: every implemented detector).
-    #[arg(long, value_delimiter = ',', value_name = "NAMES")]
+    /// Detector specs to evaluate, comma-separated or repeated, e.g.
+    /// `orb:nfeatures=1000,sift` (default: every implemented detector).
+    #[arg(long, value_name = "SPECS")]
     detector: Vec<String>,
     /// Vocabulary size (default: the study's for each detector).
     #[arg(long, value_name = "N")]
@@ -99,22 +101,26 @@ fn open_dataset(args: &DatasetArgs) -> Result<Dataset> {
     catalogue.open(name, &options)
 }
 
+/// The detector specs to evaluate, in canonical form.
 fn detectors(args: &EvalArgs) -> Result<Vec<String>> {
-    let names: Vec<String> = if args.detector.is_empty() {
-        crate::features::implemented()
+    let specs: Vec<String> = if args.detector.is_empty() {
+        registry::implemented()
             .into_iter()
             .map(String::from)
             .collect()
     } else {
-        args.detector.iter().map(|d| d.trim().to_string()).collect()
+        let mut specs = Vec::new();
+        for list in &args.detector {
+            for spec in DetectorSpec::parse_list(list)? {
+                specs.push(spec.canonical()?);
+            }
+        }
+        specs
     };
-    if names.is_empty() {
+    if specs.is_empty() {
         return Err(Error::invalid("no detector is implemented in this build"));
     }
-    for name in &names {
-        crate::features::by_name(name)?;
-    }
-    Ok(names)
+    Ok(specs)
 }
 
 /// Runs `vpr eval`.

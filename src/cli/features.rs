@@ -9,7 +9,7 @@ use std::path::PathBuf;
 pub struct FeaturesArgs {
     /// The image (PNG or JPEG; converted to gray as OpenCV's IMREAD_GRAYSCALE).
     pub image: PathBuf,
-    /// Detector: orb, brisk, akaze, sift, surf, or fast (keypoints only).
+    /// Detector spec, `NAME[:KEY=VALUE,…]` (e.g. `orb:nfeatures=1000`; `fast` gives keypoints only).
     #[arg(long, short)]
     pub detector: String,
     /// Write feature JSON here (`-` for stdout; a `.gz` name is gzip-compressed).
@@ -19,16 +19,11 @@ pub struct FeaturesArgs {
 
 /// Runs `vpr features`.
 pub fn run(args: FeaturesArgs) -> crate::Result<()> {
+    let detector = crate::features::detector(&args.detector)?;
     let img = load_gray(&args.image)?;
     let start = std::time::Instant::now();
-    let features = crate::features::extract(&args.detector, &img)?;
+    let file = FeatureFile::extract(detector.as_ref(), &img)?;
     let ms = start.elapsed().as_secs_f64() * 1e3;
-    let file = FeatureFile {
-        detector: args.detector.clone(),
-        width: img.width(),
-        height: img.height(),
-        features,
-    };
     match &args.json {
         Some(p) if p.as_os_str() == "-" => println!("{}", file.to_json()),
         Some(p) => file.write(p)?,
@@ -38,10 +33,10 @@ pub fn run(args: FeaturesArgs) -> crate::Result<()> {
         println!(
             "{}: {} {}x{}: {} keypoints, {:.2} ms",
             args.image.display(),
-            args.detector,
+            file.detector,
             img.width(),
             img.height(),
-            file.features.keypoints.len(),
+            file.keypoints.len(),
             ms
         );
     }

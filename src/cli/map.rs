@@ -11,8 +11,8 @@ use std::path::PathBuf;
 #[derive(clap::Args, Debug)]
 #[command(group(clap::ArgGroup::new("dictionary").required(true).args(["vocab", "training"])))]
 pub struct MapArgs {
-    /// Detector registry name; optional with --vocab (taken from the file,
-    /// and checked against it when given).
+    /// Detector spec, `NAME[:KEY=VALUE,…]`; optional with --vocab (taken
+    /// from the file, and checked against it, parameters included, when given).
     #[arg(long, required_unless_present = "vocab")]
     pub detector: Option<String>,
     /// Folder of reference images (the map), in file-name order.
@@ -43,19 +43,22 @@ pub fn run(args: MapArgs) -> crate::Result<()> {
     let (mut params, vocab) = match (&args.vocab, &args.training) {
         (Some(path), _) => {
             let (params, vocab) = map::load_vocabulary(path)?;
-            if let Some(d) = args.detector.as_deref().filter(|&d| d != params.detector) {
-                return Err(Error::invalid(format!(
-                    "{}: vocabulary was trained for `{}`, not `{d}`",
-                    path.display(),
-                    params.detector
-                )));
+            if let Some(d) = &args.detector {
+                let given = features::registry::canonical(d)?;
+                if given != params.detector {
+                    return Err(Error::invalid(format!(
+                        "{}: the vocabulary was trained for `{}`; --detector is `{given}`",
+                        path.display(),
+                        params.detector
+                    )));
+                }
             }
             (params, vocab)
         }
         (None, Some(dir)) => {
             let detector = args.detector.as_deref().unwrap_or_default();
             let params = args.train.params(detector)?;
-            let det = features::by_name(&params.detector)?;
+            let det = features::detector(&params.detector)?;
             let training = FolderSource::open(dir)?;
             let vocab = map::train_vocabulary(&params, det.as_ref(), &training)?;
             (params, vocab)
@@ -64,7 +67,7 @@ pub fn run(args: MapArgs) -> crate::Result<()> {
     };
     params.intra_normalize = args.intra_normalize;
     params.leaf_size = args.leaf_size;
-    let detector = features::by_name(&params.detector)?;
+    let detector = features::detector(&params.detector)?;
     let images = FolderSource::open(&args.images)?;
     let map = Map::build(&params, vocab, detector.as_ref(), &images)?;
     map.save(&args.out)?;

@@ -70,7 +70,7 @@ pub struct VocabArgs {
 /// Runs `vpr vocab`.
 pub fn run(args: VocabArgs) -> crate::Result<()> {
     let params = args.train.params(&args.detector)?;
-    let detector = features::by_name(&params.detector)?;
+    let detector = features::detector(&params.detector)?;
     let images = FolderSource::open(&args.images)?;
     let vocab = map::train_vocabulary(&params, detector.as_ref(), &images)?;
     map::save_vocabulary(&args.out, &params, &vocab)?;

@@ -24,7 +24,8 @@ pub const TOP: usize = 10;
 /// The per-query records of one query sequence against the dataset's map.
 #[derive(Clone, Debug)]
 pub struct SequenceRun {
-    /// Detector registry name.
+    /// Detector spec, short form: the name and any non-default parameter
+    /// ([`registry::short`](crate::features::registry::short)).
     pub detector: String,
     /// Query sequence name.
     pub query: String,
@@ -40,7 +41,7 @@ pub struct SequenceRun {
 /// `dataset.reference` and localises every image of every query sequence,
 /// with the registry detector `params.detector`.
 pub fn run(dataset: &Dataset, params: &MapParams) -> Result<Vec<SequenceRun>> {
-    let detector = features::by_name(&params.detector)?;
+    let detector = features::detector(&params.detector)?;
     run_with(dataset, params, detector.as_ref())
 }
 
@@ -96,7 +97,7 @@ pub fn run_with(
         }
         bar.finish_and_clear();
         runs.push(SequenceRun {
-            detector: params.detector.clone(),
+            detector: features::registry::short(&params.detector),
             query: seq.name.clone(),
             words: params.words,
             references: map.len(),

@@ -38,7 +38,9 @@
 //! Rosten, Porter & Drummond, "Faster and better: a machine learning
 //! approach to corner detection", PAMI 2009.
 
-use super::KeyPoint;
+use super::registry::{canonical_spec, parse_bool, parse_int, unknown_key, Params};
+use super::{keypoints_only, DescriptorKind, Detector, Features, KeyPoint};
+use crate::error::Result;
 use crate::image::GrayImage;
 
 /// `FastFeatureDetector::create()` parameters (type `TYPE_9_16`).
@@ -125,6 +127,65 @@ pub fn detect_fast(img: &GrayImage, params: &FastParams) -> Vec<KeyPoint> {
         class_id: -1,
     })
     .collect()
+}
+
+impl Params for FastParams {
+    const KEYS: &'static [&'static str] = &["threshold", "nonmax_suppression"];
+
+    fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        match key {
+            "threshold" => self.threshold = parse_int(key, value, 0, 255)? as i32,
+            "nonmax_suppression" => self.nonmax_suppression = parse_bool(key, value)?,
+            _ => return Err(unknown_key(key, Self::KEYS)),
+        }
+        Ok(())
+    }
+
+    fn values(&self) -> Vec<String> {
+        vec![
+            self.threshold.to_string(),
+            self.nonmax_suppression.to_string(),
+        ]
+    }
+}
+
+/// FAST as a keypoint-only [`Detector`] (registry name `fast`).
+#[derive(Clone, Debug, Default)]
+pub struct Fast {
+    params: FastParams,
+}
+
+impl Fast {
+    /// A FAST detector with the given parameters (every value is valid).
+    pub fn new(params: FastParams) -> Result<Fast> {
+        Ok(Fast { params })
+    }
+}
+
+impl Detector for Fast {
+    fn name(&self) -> &'static str {
+        "fast"
+    }
+
+    fn spec(&self) -> String {
+        canonical_spec(self.name(), &self.params)
+    }
+
+    fn descriptor(&self) -> Option<DescriptorKind> {
+        None
+    }
+
+    fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
+        Ok(detect_fast(image, &self.params))
+    }
+
+    fn detect_and_compute(&self, _image: &GrayImage) -> Result<Features> {
+        Err(keypoints_only(self.name()))
+    }
+
+    fn compute(&self, _image: &GrayImage, _keypoints: &[KeyPoint]) -> Result<Features> {
+        Err(keypoints_only(self.name()))
+    }
 }
 
 /// A `width × height` 8-bit image inside a larger row-major buffer:

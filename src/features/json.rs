@@ -6,16 +6,20 @@
 //!  "keypoints": [{"x": f, "y": f, "size": f, "angle": f, "response": f,
 //!                 "octave": i, "class_id": i}, …],
 //!  "descriptors": {"type": "u8" | "f32", "rows": N, "cols": C,
-//!                  "data": [[…C numbers…], …]}}
+//!                  "data": [[…C numbers…], …]} | null}
 //! ```
 //!
 //! Keypoint fields mean what `cv::KeyPoint`'s fields mean for that detector;
-//! descriptor rows follow keypoint order. A keypoint-only detector (FAST)
-//! writes `"rows": 0, "cols": 0`. A path ending in `.gz` is read and written
-//! gzip-compressed.
+//! descriptor rows follow keypoint order, one per keypoint. A keypoint-only
+//! detector (FAST) writes `"descriptors": null`; files of earlier versions
+//! wrote an empty block with `"cols": 0`, which reads as `null`. A path
+//! ending in `.gz` is read and written gzip-compressed. `detector` is the
+//! canonical detector spec (older files and the OpenCV fixtures give the
+//! bare name).
 
-use super::{Descriptors, Features, KeyPoint};
+use super::{Descriptors, Detector, KeyPoint};
 use crate::error::{Error, Result};
+use crate::image::GrayImage;
 use serde::{Deserialize, Serialize};
 use std::io::{Read, Write};
 use std::path::Path;
@@ -23,14 +27,16 @@ use std::path::Path;
 /// A detector's output on one image, as stored in feature JSON.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FeatureFile {
-    /// Detector registry name.
+    /// Detector spec (or bare registry name).
     pub detector: String,
     /// Image width in pixels.
     pub width: usize,
     /// Image height in pixels.
     pub height: usize,
-    /// Keypoints and descriptors.
-    pub features: Features,
+    /// The keypoints.
+    pub keypoints: Vec<KeyPoint>,
+    /// One descriptor row per keypoint; `None` for a keypoint-only detector.
+    pub descriptors: Option<Descriptors>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -48,47 +54,68 @@ struct JsonFile {
     width: usize,
     height: usize,
     keypoints: Vec<KeyPoint>,
-    descriptors: JsonDescriptors,
+    descriptors: Option<JsonDescriptors>,
+}
+
+fn json_descriptors(d: &Descriptors) -> JsonDescriptors {
+    let cols = d.cols();
+    let (kind, data) = match d {
+        Descriptors::Binary { data, .. } => (
+            "u8",
+            data.chunks(cols.max(1))
+                .map(|r| r.iter().map(|&v| serde_json::Number::from(v)).collect())
+                .collect(),
+        ),
+        Descriptors::Float { data, .. } => (
+            "f32",
+            data.chunks(cols.max(1))
+                .map(|r| {
+                    r.iter()
+                        .map(|&v| {
+                            serde_json::Number::from_f64(v as f64)
+                                .unwrap_or_else(|| serde_json::Number::from(0))
+                        })
+                        .collect()
+                })
+                .collect(),
+        ),
+    };
+    JsonDescriptors {
+        kind: kind.into(),
+        rows: d.rows(),
+        cols,
+        data,
+    }
 }
 
 impl FeatureFile {
+    /// The output of `detector` on `image`: keypoints and descriptors, or
+    /// keypoints alone for a keypoint-only detector.
+    pub fn extract(detector: &dyn Detector, image: &GrayImage) -> Result<FeatureFile> {
+        let (keypoints, descriptors) = match detector.descriptor() {
+            Some(_) => {
+                let f = detector.detect_and_compute(image)?;
+                (f.keypoints, Some(f.descriptors))
+            }
+            None => (detector.detect(image)?, None),
+        };
+        Ok(FeatureFile {
+            detector: detector.spec(),
+            width: image.width(),
+            height: image.height(),
+            keypoints,
+            descriptors,
+        })
+    }
+
     /// Serialises to the JSON text of the format above.
     pub fn to_json(&self) -> String {
-        let keypoints = self.features.keypoints.clone();
-        let d = &self.features.descriptors;
-        let cols = d.cols();
-        let (kind, data) = match d {
-            Descriptors::Binary { data, .. } => (
-                "u8",
-                data.chunks(cols.max(1))
-                    .map(|r| r.iter().map(|&v| serde_json::Number::from(v)).collect())
-                    .collect(),
-            ),
-            Descriptors::Float { data, .. } => (
-                "f32",
-                data.chunks(cols.max(1))
-                    .map(|r| {
-                        r.iter()
-                            .map(|&v| {
-                                serde_json::Number::from_f64(v as f64)
-                                    .unwrap_or_else(|| serde_json::Number::from(0))
-                            })
-                            .collect()
-                    })
-                    .collect(),
-            ),
-        };
         let file = JsonFile {
             detector: self.detector.clone(),
             width: self.width,
             height: self.height,
-            keypoints,
-            descriptors: JsonDescriptors {
-                kind: kind.into(),
-                rows: d.rows(),
-                cols,
-                data,
-            },
+            keypoints: self.keypoints.clone(),
+            descriptors: self.descriptors.as_ref().map(json_descriptors),
         };
         serde_json::to_string(&file).expect("feature JSON serialisation cannot fail")
     }
@@ -98,30 +125,38 @@ impl FeatureFile {
         let f: JsonFile = serde_json::from_str(text)
             .map_err(|e| Error::format(name, format!("not feature JSON: {e}")))?;
         let bad = |m: String| Error::format(name, m);
-        if f.descriptors.rows != f.descriptors.data.len() {
+        // Earlier files of keypoint-only detectors: zero rows and zero columns.
+        let Some(d) = f.descriptors.filter(|d| !(d.rows == 0 && d.cols == 0)) else {
+            return Ok(FeatureFile {
+                detector: f.detector,
+                width: f.width,
+                height: f.height,
+                keypoints: f.keypoints,
+                descriptors: None,
+            });
+        };
+        if d.rows != d.data.len() {
             return Err(bad(format!(
                 "descriptors.rows is {} but data has {} rows",
-                f.descriptors.rows,
-                f.descriptors.data.len()
+                d.rows,
+                d.data.len()
             )));
         }
-        // A keypoint-only detector (FAST) writes no descriptor: zero rows and zero columns.
-        let keypoints_only = f.descriptors.rows == 0 && f.descriptors.cols == 0;
-        if f.descriptors.rows != f.keypoints.len() && !keypoints_only {
+        if d.rows != f.keypoints.len() {
             return Err(bad(format!(
                 "{} keypoints but {} descriptor rows",
                 f.keypoints.len(),
-                f.descriptors.rows
+                d.rows
             )));
         }
-        let cols = f.descriptors.cols;
-        if let Some(i) = f.descriptors.data.iter().position(|r| r.len() != cols) {
+        let cols = d.cols;
+        if let Some(i) = d.data.iter().position(|r| r.len() != cols) {
             return Err(bad(format!(
                 "descriptor row {i} does not have {cols} values"
             )));
         }
-        let values = f.descriptors.data.iter().flatten();
-        let descriptors = match f.descriptors.kind.as_str() {
+        let values = d.data.iter().flatten();
+        let descriptors = match d.kind.as_str() {
             "u8" => Descriptors::Binary {
                 cols,
                 data: values
@@ -145,15 +180,12 @@ impl FeatureFile {
             },
             other => return Err(bad(format!("unknown descriptor type `{other}`"))),
         };
-        let keypoints = f.keypoints;
         Ok(FeatureFile {
             detector: f.detector,
             width: f.width,
             height: f.height,
-            features: Features {
-                keypoints,
-                descriptors,
-            },
+            keypoints: f.keypoints,
+            descriptors: Some(descriptors),
         })
     }
 
@@ -203,21 +235,19 @@ mod tests {
             detector: "orb".into(),
             width: 10,
             height: 8,
-            features: Features {
-                keypoints: vec![KeyPoint {
-                    x: 1.5,
-                    y: 2.25,
-                    size: 31.0,
-                    angle: 12.5,
-                    response: 0.001,
-                    octave: 0,
-                    class_id: -1,
-                }],
-                descriptors: Descriptors::Binary {
-                    cols: 2,
-                    data: vec![7, 255],
-                },
-            },
+            keypoints: vec![KeyPoint {
+                x: 1.5,
+                y: 2.25,
+                size: 31.0,
+                angle: 12.5,
+                response: 0.001,
+                octave: 0,
+                class_id: -1,
+            }],
+            descriptors: Some(Descriptors::Binary {
+                cols: 2,
+                data: vec![7, 255],
+            }),
         }
     }
 
@@ -226,6 +256,28 @@ mod tests {
         let f = sample();
         let back = FeatureFile::from_json(&f.to_json(), Path::new("t.json")).unwrap();
         assert_eq!(back, f);
+    }
+
+    #[test]
+    fn keypoint_only_files_have_no_descriptors() {
+        let f = FeatureFile {
+            descriptors: None,
+            ..sample()
+        };
+        let text = f.to_json();
+        assert!(text.contains("\"descriptors\":null"));
+        assert_eq!(
+            FeatureFile::from_json(&text, Path::new("t.json")).unwrap(),
+            f
+        );
+        let legacy = text.replace(
+            "\"descriptors\":null",
+            "\"descriptors\":{\"type\":\"u8\",\"rows\":0,\"cols\":0,\"data\":[]}",
+        );
+        assert_eq!(
+            FeatureFile::from_json(&legacy, Path::new("t.json")).unwrap(),
+            f
+        );
     }
 
     #[test]

@@ -1,17 +1,21 @@
 //! Local features: keypoints, descriptors, the [`Detector`] trait and the
-//! registry of the five detectors by name.
+//! [`registry`] that names and configures every detector.
 //!
 //! Each detector lives in a module of its own, named for it, and reproduces
-//! OpenCV 4.10's `detectAndCompute` with default parameters. Their outputs
-//! are exchanged as [`Features`], whose fields mean exactly what the fields
-//! of `cv::KeyPoint` and the descriptor `cv::Mat` mean for that detector.
+//! OpenCV 4.10's `detect`, `detectAndCompute` and `compute` for any
+//! parameters its spec accepts. Their outputs are exchanged as [`Features`],
+//! whose fields mean exactly what the fields of `cv::KeyPoint` and the
+//! descriptor `cv::Mat` mean for that detector.
 
 pub mod fast;
 pub mod json;
 pub(crate) mod keypoint_filter;
 pub(crate) mod nth_element;
 pub mod orb;
+pub mod registry;
 pub mod sift;
+
+pub use registry::{detector, DetectorSpec};
 
 use crate::error::{Error, Result};
 use crate::image::GrayImage;
@@ -100,19 +104,65 @@ pub struct Features {
     pub descriptors: Descriptors,
 }
 
-/// A local feature: detection and description, as OpenCV's `Feature2D`.
+/// What a detector's descriptors are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum DescriptorKind {
+    /// Binary strings of `bytes` bytes, compared by Hamming distance.
+    Binary {
+        /// Bytes per descriptor.
+        bytes: usize,
+    },
+    /// Real vectors of `len` values, compared by Euclidean distance.
+    Float {
+        /// Values per descriptor.
+        len: usize,
+    },
+}
+
+impl DescriptorKind {
+    /// An empty [`Descriptors`] of this kind.
+    pub fn empty(self) -> Descriptors {
+        match self {
+            DescriptorKind::Binary { bytes } => Descriptors::Binary {
+                cols: bytes,
+                data: Vec::new(),
+            },
+            DescriptorKind::Float { len } => Descriptors::Float {
+                cols: len,
+                data: Vec::new(),
+            },
+        }
+    }
+}
+
+/// A local feature detector, as OpenCV's `Feature2D`.
 ///
 /// Implementations are immutable after construction and may be shared across
-/// threads; per-call buffers are allocated inside each call.
+/// threads; per-call buffers are allocated inside each call. Keypoint-only
+/// detectors (FAST) have no [`Detector::descriptor`]; their
+/// [`Detector::detect_and_compute`] and [`Detector::compute`] fail.
 pub trait Detector: Send + Sync {
-    /// The registry name (`orb`, `brisk`, `akaze`, `sift`, `surf`).
+    /// The registry name ([`registry::REGISTRY`]).
     fn name(&self) -> &'static str;
+
+    /// The canonical detector spec: the name and every parameter
+    /// ([`registry::canonical_spec`]).
+    fn spec(&self) -> String;
+
+    /// The descriptors this detector computes, or `None` for a
+    /// keypoint-only detector.
+    fn descriptor(&self) -> Option<DescriptorKind>;
+
+    /// Detects keypoints only (OpenCV's `detect(img, kps)`).
+    ///
+    /// An image without keypoints (blank, or smaller than the detector's
+    /// border) gives no keypoint, not an error.
+    fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>>;
 
     /// Detects keypoints and computes their descriptors
     /// (OpenCV's `detectAndCompute(img, noArray(), kps, desc)`).
     ///
-    /// An image without keypoints (blank, or smaller than the detector's
-    /// border) gives empty [`Features`], not an error.
+    /// An image without keypoints gives empty [`Features`], not an error.
     fn detect_and_compute(&self, image: &GrayImage) -> Result<Features>;
 
     /// Describes the given keypoints (OpenCV's `compute`). As in OpenCV, the
@@ -122,47 +172,10 @@ pub trait Detector: Send + Sync {
     fn compute(&self, image: &GrayImage, keypoints: &[KeyPoint]) -> Result<Features>;
 }
 
-/// Names of every detector the project knows, in the study's order.
-pub const ALL_DETECTORS: [&str; 5] = ["orb", "brisk", "akaze", "sift", "surf"];
-
-/// Names of the detectors implemented in this build.
-pub fn implemented() -> Vec<&'static str> {
-    ALL_DETECTORS
-        .iter()
-        .copied()
-        .filter(|name| by_name(name).is_ok())
-        .collect()
-}
-
-/// Runs the detector called `name` with OpenCV's defaults on `image`.
-///
-/// Besides the registry's five, `fast` runs the FAST-9 keypoint detector
-/// alone (as `cv2.FastFeatureDetector_create()`), giving keypoints without
-/// descriptors.
-pub fn extract(name: &str, image: &GrayImage) -> Result<Features> {
-    if name == "fast" {
-        return Ok(Features {
-            keypoints: fast::detect_fast(image, &fast::FastParams::default()),
-            descriptors: Descriptors::Binary {
-                cols: 0,
-                data: Vec::new(),
-            },
-        });
-    }
-    by_name(name)?.detect_and_compute(image)
-}
-
-/// The detector called `name`, with OpenCV's default parameters.
-pub fn by_name(name: &str) -> Result<Box<dyn Detector>> {
-    match name {
-        "orb" => Ok(Box::new(orb::Orb::new(orb::OrbParams::default())?)),
-        "sift" => Ok(Box::new(sift::Sift::default())),
-        "brisk" | "akaze" | "surf" => Err(Error::invalid(format!(
-            "detector `{name}` is not implemented yet (implemented: orb, sift)"
-        ))),
-        other => Err(Error::invalid(format!(
-            "unknown detector `{other}` (known: {})",
-            ALL_DETECTORS.join(", ")
-        ))),
-    }
+/// The error of [`Detector::detect_and_compute`] and [`Detector::compute`]
+/// for a keypoint-only detector.
+pub(crate) fn keypoints_only(name: &str) -> Error {
+    Error::invalid(format!(
+        "detector `{name}` detects keypoints only; it has no descriptor"
+    ))
 }

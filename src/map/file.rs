@@ -19,7 +19,7 @@
 //! # Checks on loading
 //! In order: the file is at least a header long; the magic is right (a
 //! vocabulary file given as a map, or the reverse, is named as such); the
-//! version is the one this build writes; the length matches the file size
+//! version is one this build reads; the length matches the file size
 //! (shorter = truncated, longer = trailing bytes); the checksum matches.
 //! Every read of the payload is bounds-checked and every count validated
 //! before anything is allocated from it, so a damaged file gives an
@@ -32,8 +32,15 @@ use std::path::{Path, PathBuf};
 pub const MAP_MAGIC: [u8; 8] = *b"VPRMAP\r\n";
 /// Magic of a vocabulary file.
 pub const VOCAB_MAGIC: [u8; 8] = *b"VPRVOC\r\n";
-/// Format version written and read by this build.
-pub const FORMAT_VERSION: u32 = 1;
+/// Format version written by this build.
+///
+/// - 2: the parameters' `detector` is the canonical detector spec, every
+///   parameter given (`orb:nfeatures=500,…`).
+/// - 1: `detector` is a bare registry name, meaning OpenCV's defaults; read
+///   as the canonical spec of those defaults.
+pub const FORMAT_VERSION: u32 = 2;
+/// Oldest format version this build reads.
+pub const OLDEST_VERSION: u32 = 1;
 
 /// Bytes before the payload: magic, version, payload length.
 const HEADER_LEN: usize = 20;
@@ -87,10 +94,11 @@ pub(crate) fn read(path: &Path, magic: [u8; 8]) -> Result<Reader> {
         )));
     }
     let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-    if version != FORMAT_VERSION {
+    if !(OLDEST_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(bad(format!(
-            "{want} file format version {version}; this build reads version {FORMAT_VERSION} \
-             (rebuild the file with this vpr)"
+            "{want} file format version {version}; this build reads versions \
+             {OLDEST_VERSION} to {FORMAT_VERSION} (rebuild the file with this vpr: \
+             `vpr vocab` / `vpr map`)"
         )));
     }
     let len = u64::from_le_bytes(bytes[12..20].try_into().expect("8 bytes"));

@@ -1,6 +1,9 @@
 //! Helpers shared by the integration tests. Each test crate uses only some
 //! of them, hence `allow(dead_code)`.
 
+pub mod parity;
+
+use std::path::PathBuf;
 use std::process::Command;
 
 /// Every fixture image (`fixtures/images/<name>.png`); listed, not globbed,
@@ -22,6 +25,47 @@ pub const FIXTURE_IMAGES: [&str; 14] = [
     "noise",
     "large",
 ];
+
+/// The images of the reduced mode (`VPR_REDUCED=1`, set by
+/// `scripts/cross-test.sh` under emulation, where the full set is slow): one
+/// textured photograph per size class and every edge case but `large`.
+#[allow(dead_code)]
+pub const REDUCED_IMAGES: [&str; 5] = ["aero1", "box", "blank", "tiny24", "noise"];
+
+/// The fixture images a test should run on: every one, or the reduced set
+/// when `VPR_REDUCED=1`. Every test that loops over fixture images uses this.
+#[allow(dead_code)]
+pub fn fixture_images() -> &'static [&'static str] {
+    if std::env::var("VPR_REDUCED").is_ok_and(|v| v == "1") {
+        &REDUCED_IMAGES
+    } else {
+        &FIXTURE_IMAGES
+    }
+}
+
+/// `fixtures/` of the crate.
+#[allow(dead_code)]
+pub fn fixtures() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures")
+}
+
+/// A fixture image, `fixtures/images/<name>.png`.
+#[allow(dead_code)]
+pub fn fixture_image(name: &str) -> vpr::image::GrayImage {
+    let path = fixtures().join("images").join(format!("{name}.png"));
+    vpr::image::load_gray(&path).unwrap_or_else(|e| panic!("fixture image missing: {e}"))
+}
+
+/// An OpenCV reference, `fixtures/opencv/<dir>/<image>.json.gz`; missing is a failure.
+#[allow(dead_code)]
+pub fn reference(dir: &str, image: &str) -> vpr::features::json::FeatureFile {
+    let path = fixtures()
+        .join("opencv")
+        .join(dir)
+        .join(format!("{image}.json.gz"));
+    vpr::features::json::FeatureFile::read(&path)
+        .unwrap_or_else(|e| panic!("reference missing (run tools/opencv_reference.py): {e}"))
+}
 
 /// A command that runs the `vpr` binary under test.
 ///

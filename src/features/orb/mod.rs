@@ -35,7 +35,8 @@ pub(crate) mod detect;
 pub(crate) mod pattern;
 pub(crate) mod pyramid;
 
-use super::{Descriptors, Detector, Features, KeyPoint};
+use super::registry::{canonical_spec, parse_choice, parse_float, parse_int, unknown_key, Params};
+use super::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};
 use crate::error::{Error, Result};
 use crate::image::fastmath::{cv_ceil, cv_round};
 use crate::image::GrayImage;
@@ -89,6 +90,64 @@ impl Default for OrbParams {
         }
     }
 }
+
+impl Params for OrbParams {
+    const KEYS: &'static [&'static str] = &[
+        "nfeatures",
+        "scale_factor",
+        "nlevels",
+        "edge_threshold",
+        "first_level",
+        "wta_k",
+        "score_type",
+        "patch_size",
+        "fast_threshold",
+    ];
+
+    fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        match key {
+            "nfeatures" => self.nfeatures = parse_int(key, value, 0, MAX_FEATURES)? as usize,
+            "scale_factor" => self.scale_factor = parse_float(key, value, 1.0, 16.0)? as f32,
+            "nlevels" => self.nlevels = parse_int(key, value, 1, MAX_LEVELS)? as usize,
+            "edge_threshold" => self.edge_threshold = parse_int(key, value, 0, 1024)? as i32,
+            "first_level" => self.first_level = parse_int(key, value, 0, MAX_LEVELS - 1)? as usize,
+            "wta_k" => self.wta_k = parse_int(key, value, 2, 4)? as usize,
+            "score_type" => {
+                self.score_type = [ScoreType::Harris, ScoreType::Fast]
+                    [parse_choice(key, value, &["harris", "fast"])?]
+            }
+            "patch_size" => self.patch_size = parse_int(key, value, 2, 1024)? as usize,
+            "fast_threshold" => self.fast_threshold = parse_int(key, value, 0, 255)? as i32,
+            _ => return Err(unknown_key(key, Self::KEYS)),
+        }
+        Ok(())
+    }
+
+    fn values(&self) -> Vec<String> {
+        vec![
+            self.nfeatures.to_string(),
+            self.scale_factor.to_string(),
+            self.nlevels.to_string(),
+            self.edge_threshold.to_string(),
+            self.first_level.to_string(),
+            self.wta_k.to_string(),
+            match self.score_type {
+                ScoreType::Harris => "harris",
+                ScoreType::Fast => "fast",
+            }
+            .to_string(),
+            self.patch_size.to_string(),
+            self.fast_threshold.to_string(),
+        ]
+    }
+}
+
+/// Largest `nfeatures` a spec accepts: far above any image's corner count,
+/// small enough that per-level budgets cannot overflow.
+const MAX_FEATURES: i64 = 10_000_000;
+/// Largest `nlevels` a spec accepts: at 32 levels of the smallest factor
+/// a spec accepts every image has shrunk below ORB's border long before.
+const MAX_LEVELS: i64 = 32;
 
 /// `HARRIS_BLOCK_SIZE` of `detectAndCompute`, used for the pyramid border.
 const HARRIS_BLOCK_SIZE: i32 = 9;
@@ -221,6 +280,32 @@ impl Orb {
 impl Detector for Orb {
     fn name(&self) -> &'static str {
         "orb"
+    }
+
+    fn spec(&self) -> String {
+        canonical_spec(self.name(), &self.params)
+    }
+
+    fn descriptor(&self) -> Option<DescriptorKind> {
+        Some(DescriptorKind::Binary {
+            bytes: describe::DESCRIPTOR_BYTES,
+        })
+    }
+
+    fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
+        if image.width() == 0 || image.height() == 0 {
+            return Ok(Vec::new());
+        }
+        let p = &self.params;
+        let border = self.border();
+        let levels = pyramid::build(
+            image,
+            p.nlevels,
+            p.first_level,
+            p.scale_factor as f64,
+            border,
+        );
+        Ok(detect::compute_keypoints(&levels, border, p))
     }
 
     fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {

@@ -61,7 +61,8 @@ pub(crate) mod pyramid;
 pub(crate) mod refine;
 
 use crate::error::{Error, Result};
-use crate::features::{Descriptors, Detector, Features, KeyPoint};
+use crate::features::registry::{canonical_spec, parse_float, parse_int, unknown_key, Params};
+use crate::features::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};
 use crate::image::float::FloatImage;
 use crate::image::GrayImage;
 use descriptor::{sift_descriptor, DescScratch, SIFT_DESCR_LEN};
@@ -97,6 +98,42 @@ impl Default for SiftParams {
             edge_threshold: 10.0,
             sigma: 1.6,
         }
+    }
+}
+
+impl Params for SiftParams {
+    const KEYS: &'static [&'static str] = &[
+        "nfeatures",
+        "n_octave_layers",
+        "contrast_threshold",
+        "edge_threshold",
+        "sigma",
+    ];
+
+    fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        match key {
+            "nfeatures" => self.n_features = parse_int(key, value, 0, 10_000_000)? as usize,
+            "n_octave_layers" => self.n_octave_layers = parse_int(key, value, 1, 32)? as usize,
+            "contrast_threshold" => {
+                self.contrast_threshold = parse_float(key, value, f64::MIN_POSITIVE, 1e6)?
+            }
+            "edge_threshold" => {
+                self.edge_threshold = parse_float(key, value, f64::MIN_POSITIVE, 1e6)?
+            }
+            "sigma" => self.sigma = parse_float(key, value, f64::MIN_POSITIVE, 100.0)?,
+            _ => return Err(unknown_key(key, Self::KEYS)),
+        }
+        Ok(())
+    }
+
+    fn values(&self) -> Vec<String> {
+        vec![
+            self.n_features.to_string(),
+            self.n_octave_layers.to_string(),
+            self.contrast_threshold.to_string(),
+            self.edge_threshold.to_string(),
+            self.sigma.to_string(),
+        ]
     }
 }
 
@@ -140,7 +177,7 @@ impl Sift {
     }
 
     /// Detected keypoints (input coordinates) and the Gaussian pyramid.
-    fn detect(&self, image: &GrayImage) -> Result<(Vec<KeyPoint>, Vec<FloatImage>)> {
+    fn detect_with_pyramid(&self, image: &GrayImage) -> Result<(Vec<KeyPoint>, Vec<FloatImage>)> {
         let p = &self.params;
         let first_octave = -1;
         let base = base::initial_image(image, true, p.sigma as f32);
@@ -215,8 +252,22 @@ impl Detector for Sift {
         "sift"
     }
 
+    fn spec(&self) -> String {
+        canonical_spec(self.name(), &self.params)
+    }
+
+    fn descriptor(&self) -> Option<DescriptorKind> {
+        Some(DescriptorKind::Float {
+            len: SIFT_DESCR_LEN,
+        })
+    }
+
+    fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
+        Ok(self.detect_with_pyramid(image)?.0)
+    }
+
     fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
-        let (keypoints, gpyr) = self.detect(image)?;
+        let (keypoints, gpyr) = self.detect_with_pyramid(image)?;
         let data = self.describe(&gpyr, &keypoints, -1)?;
         Ok(Features {
             keypoints,

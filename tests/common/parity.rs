@@ -1,0 +1,305 @@
+//! The OpenCV parity harness every detector's parity test runs through.
+//!
+//! A [`Case`] names a detector spec, the reference fixtures it is checked
+//! against, the images, what is run (`detectAndCompute`, `detect`, or
+//! `compute` on OpenCV's keypoints) and what is expected:
+//! - [`Expect::Exact`]: the same number of keypoints, every keypoint field
+//!   bit-equal in OpenCV's output order, and every descriptor value
+//!   bit-equal. This is what README claims for ORB, FAST and SIFT.
+//! - [`Expect::Within`]: measured tolerances, for detectors that are not
+//!   (yet) exact; the calling test's docs give the measured figures and the
+//!   reason for each bound.
+//!
+//! [`run`] prints one table for all cases straight to stderr (not through
+//! `eprintln!`, which the harness captures), so that it shows in every CI
+//! log, then fails with every failure listed. Each image is detected once
+//! per case; a missing fixture is a failure, never a skip.
+
+#![allow(dead_code)]
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use vpr::features::json::FeatureFile;
+use vpr::features::{Descriptors, DetectorSpec, KeyPoint};
+use vpr::parity::{compare, ParityReport};
+
+/// What a case runs.
+#[derive(Clone, Debug)]
+pub enum Mode {
+    /// `detectAndCompute` (or `detect` for keypoint-only detectors).
+    Detect,
+    /// `compute` on the keypoints of the references in `fixtures/opencv/<input>/`.
+    Compute {
+        /// Reference folder whose keypoints are described.
+        input: String,
+    },
+}
+
+/// Bounds for a detector that is not bit-exact.
+#[derive(Clone, Copy, Debug)]
+pub struct Tolerance {
+    /// Minimum recall (pairs / OpenCV's keypoints).
+    pub recall: f64,
+    /// Minimum precision (pairs / our keypoints).
+    pub precision: f64,
+    /// Minimum share of paired descriptors that are identical.
+    pub identical: f64,
+    /// Minimum share of paired descriptors within the registry's tolerance.
+    pub within_tolerance: f64,
+    /// Largest relative size difference of a pair.
+    pub size_rel: f64,
+    /// Largest angle difference of a pair, degrees.
+    pub angle_deg: f64,
+    /// Largest relative response difference of a pair.
+    pub response_rel: f64,
+    /// The keypoint counts must be equal.
+    pub equal_count: bool,
+}
+
+/// What a case must show.
+#[derive(Clone, Copy, Debug)]
+pub enum Expect {
+    /// Bit for bit: counts, every keypoint field in order, every descriptor value.
+    Exact,
+    /// Measured bounds.
+    Within(Tolerance),
+}
+
+/// One detector configuration checked against one folder of references.
+#[derive(Clone, Debug)]
+pub struct Case {
+    /// The detector spec, e.g. `orb:nfeatures=100`.
+    pub spec: String,
+    /// Folder of references under `fixtures/opencv/`, e.g. `orb` or `params/orb_nfeatures-100`.
+    pub reference: String,
+    /// Image names (`fixtures/images/<name>.png`).
+    pub images: Vec<&'static str>,
+    /// What is run.
+    pub mode: Mode,
+    /// What must hold.
+    pub expect: Expect,
+}
+
+impl Case {
+    /// `detectAndCompute` with `spec` on `images`, against `fixtures/opencv/<reference>/`.
+    pub fn detect(spec: &str, reference: &str, images: &[&'static str], expect: Expect) -> Case {
+        Case {
+            spec: spec.into(),
+            reference: reference.into(),
+            images: images.to_vec(),
+            mode: Mode::Detect,
+            expect,
+        }
+    }
+
+    /// `compute` with `spec` on the keypoints of `fixtures/opencv/<input>/`,
+    /// against `fixtures/opencv/<reference>/`.
+    pub fn compute(
+        spec: &str,
+        input: &str,
+        reference: &str,
+        images: &[&'static str],
+        expect: Expect,
+    ) -> Case {
+        Case {
+            spec: spec.into(),
+            reference: reference.into(),
+            images: images.to_vec(),
+            mode: Mode::Compute {
+                input: input.into(),
+            },
+            expect,
+        }
+    }
+}
+
+fn keypoint_bits(k: &KeyPoint) -> [u32; 7] {
+    [
+        k.x.to_bits(),
+        k.y.to_bits(),
+        k.size.to_bits(),
+        k.angle.to_bits(),
+        k.response.to_bits(),
+        k.octave as u32,
+        k.class_id as u32,
+    ]
+}
+
+fn descriptor_row_bits(d: &Descriptors, i: usize) -> Vec<u32> {
+    let c = d.cols();
+    match d {
+        Descriptors::Binary { data, .. } => {
+            data[i * c..(i + 1) * c].iter().map(|&b| b as u32).collect()
+        }
+        Descriptors::Float { data, .. } => data[i * c..(i + 1) * c]
+            .iter()
+            .map(|v| v.to_bits())
+            .collect(),
+    }
+}
+
+/// The first difference between `ours` and `reference`, bit for bit, or `None`.
+pub fn first_difference(reference: &FeatureFile, ours: &FeatureFile) -> Option<String> {
+    let (rk, ok) = (&reference.keypoints, &ours.keypoints);
+    if rk.len() != ok.len() {
+        return Some(format!("{} keypoints, OpenCV has {}", ok.len(), rk.len()));
+    }
+    if let Some(i) = (0..rk.len()).find(|&i| keypoint_bits(&rk[i]) != keypoint_bits(&ok[i])) {
+        return Some(format!(
+            "keypoint {i} differs: ours {:?}, OpenCV {:?}",
+            ok[i], rk[i]
+        ));
+    }
+    match (&reference.descriptors, &ours.descriptors) {
+        (None, None) => None,
+        (Some(rd), Some(od)) => {
+            if rd.is_binary() != od.is_binary() || rd.cols() != od.cols() {
+                return Some(format!(
+                    "descriptor kind or width differs: ours {} values, OpenCV {}",
+                    od.cols(),
+                    rd.cols()
+                ));
+            }
+            (0..rk.len())
+                .find(|&i| descriptor_row_bits(rd, i) != descriptor_row_bits(od, i))
+                .map(|i| format!("descriptor {i} differs"))
+        }
+        (r, o) => Some(format!(
+            "descriptors present: ours {}, OpenCV {}",
+            o.is_some(),
+            r.is_some()
+        )),
+    }
+}
+
+fn tolerance_failures(t: &Tolerance, r: &ParityReport) -> Vec<String> {
+    let mut f = Vec::new();
+    let mut check = |ok: bool, what: String| {
+        if !ok {
+            f.push(what);
+        }
+    };
+    check(
+        r.recall >= t.recall,
+        format!("recall {:.4} < {}", r.recall, t.recall),
+    );
+    check(
+        r.precision >= t.precision,
+        format!("precision {:.4} < {}", r.precision, t.precision),
+    );
+    check(
+        r.identical >= t.identical,
+        format!("identical descriptors {:.4} < {}", r.identical, t.identical),
+    );
+    check(
+        r.within_tolerance >= t.within_tolerance,
+        format!(
+            "descriptors within tolerance {:.4} < {}",
+            r.within_tolerance, t.within_tolerance
+        ),
+    );
+    check(
+        r.worst_size <= t.size_rel,
+        format!(
+            "size differs by {:e} relative > {:e}",
+            r.worst_size, t.size_rel
+        ),
+    );
+    check(
+        r.worst_angle <= t.angle_deg,
+        format!("angle differs by {:e}° > {:e}°", r.worst_angle, t.angle_deg),
+    );
+    check(
+        r.worst_response <= t.response_rel,
+        format!(
+            "response differs by {:e} relative > {:e}",
+            r.worst_response, t.response_rel
+        ),
+    );
+    check(
+        !t.equal_count || r.candidate == r.reference,
+        format!("{} keypoints, OpenCV has {}", r.candidate, r.reference),
+    );
+    f
+}
+
+/// Runs our detector for one case and image.
+fn ours(case: &Case, image: &str) -> Result<FeatureFile, String> {
+    let detector = DetectorSpec::parse(&case.spec)
+        .and_then(|s| s.build())
+        .map_err(|e| format!("bad spec `{}`: {e}", case.spec))?;
+    let img = super::fixture_image(image);
+    match &case.mode {
+        Mode::Detect => FeatureFile::extract(detector.as_ref(), &img).map_err(|e| e.to_string()),
+        Mode::Compute { input } => {
+            let kps = super::reference(input, image).keypoints;
+            let f = detector.compute(&img, &kps).map_err(|e| e.to_string())?;
+            Ok(FeatureFile {
+                detector: detector.spec(),
+                width: img.width(),
+                height: img.height(),
+                keypoints: f.keypoints,
+                descriptors: Some(f.descriptors),
+            })
+        }
+    }
+}
+
+/// Checks every case on every image, prints the table, and fails with
+/// every failure.
+pub fn run(title: &str, cases: &[Case]) {
+    let mut table = format!("\n{title}\n");
+    let mut failures = Vec::new();
+    for case in cases {
+        let what = match &case.mode {
+            Mode::Detect => "detect".to_string(),
+            Mode::Compute { input } => format!("compute on {input}"),
+        };
+        let info = DetectorSpec::parse(&case.spec)
+            .map(|s| s.info())
+            .unwrap_or_else(|e| panic!("bad spec `{}`: {e}", case.spec));
+        let _ = write!(
+            table,
+            "\n{} ({what}) vs fixtures/opencv/{}/\n{:<13} {} {:>6}\n",
+            case.spec,
+            case.reference,
+            "image",
+            ParityReport::header(),
+            "exact"
+        );
+        for &image in &case.images {
+            let reference = super::reference(&case.reference, image);
+            let ours = match ours(case, image) {
+                Ok(f) => f,
+                Err(e) => {
+                    failures.push(format!("{} on {image}: {e}", case.spec));
+                    continue;
+                }
+            };
+            let report = compare(&reference, &ours, &info.compare);
+            let diff = first_difference(&reference, &ours);
+            let _ = writeln!(
+                table,
+                "{image:<13} {} {:>6}",
+                report.row(),
+                if diff.is_none() { "yes" } else { "no" }
+            );
+            let problems = match (&case.expect, diff) {
+                (Expect::Exact, Some(d)) => vec![d],
+                (Expect::Exact, None) => Vec::new(),
+                (Expect::Within(t), _) => tolerance_failures(t, &report),
+            };
+            failures.extend(
+                problems
+                    .into_iter()
+                    .map(|p| format!("{} ({what}) on {image}: {p}", case.spec)),
+            );
+        }
+    }
+    let _ = std::io::stderr().write_all(table.as_bytes());
+    assert!(
+        failures.is_empty(),
+        "parity failures:\n{}",
+        failures.join("\n")
+    );
+}
