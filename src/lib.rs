@@ -12,10 +12,18 @@
 //! [`index`] (ball tree), [`map`] (build, save, load, query), [`dataset`]
 //! (datasets.toml, loaders, the synthetic generator), [`eval`]
 //! (precision-recall, recall@N, timing, reports), [`parity`] (comparison
-//! against OpenCV reference outputs), [`cli`] (the `vpr` command).
+//! against OpenCV reference outputs). The `vpr` command is a thin binary
+//! over these; its argument types are not part of the library.
+//!
+//! # Cargo features
+//! - `cli` (default): the `vpr` binary (clap) and progress bars (indicatif).
+//! - `synthetic` (default): the embedded default dataset (its photographs,
+//!   about 4 MB, are compiled in).
+//!
+//! A flight computer embedding the library builds it with
+//! `--no-default-features`, with neither.
 #![deny(missing_docs)]
 
-pub mod cli;
 pub mod dataset;
 pub mod error;
 pub mod eval;

@@ -1,5 +1,7 @@
-//! The `vpr` command: a thin shell over [`vpr::cli`].
+//! The `vpr` command: a thin shell over the `vpr` library (see `cli`).
+
+mod cli;
 
 fn main() {
-    std::process::exit(vpr::cli::main());
+    std::process::exit(cli::main());
 }

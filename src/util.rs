@@ -33,18 +33,53 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 /// A progress bar on stderr for a loop of `len` steps, drawn only when stderr
-/// is a terminal (quiet in CI, pipes and tests).
-pub fn progress(len: u64, message: &str) -> indicatif::ProgressBar {
-    use std::io::IsTerminal;
-    if !std::io::stderr().is_terminal() {
-        return indicatif::ProgressBar::hidden();
+/// is a terminal (quiet in CI, pipes and tests), and only in builds with the
+/// `cli` feature: a library embedded on a flight computer draws nothing.
+pub(crate) fn progress(len: u64, message: &str) -> Progress {
+    Progress::new(len, message)
+}
+
+/// The bar of [`progress`]; a no-op without the `cli` feature.
+pub(crate) struct Progress {
+    #[cfg(feature = "cli")]
+    bar: indicatif::ProgressBar,
+}
+
+impl Progress {
+    #[cfg(feature = "cli")]
+    fn new(len: u64, message: &str) -> Progress {
+        use std::io::IsTerminal;
+        if !std::io::stderr().is_terminal() {
+            return Progress {
+                bar: indicatif::ProgressBar::hidden(),
+            };
+        }
+        let bar = indicatif::ProgressBar::new(len);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{msg:>12} [{bar:30}] {pos}/{len} {elapsed}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        bar.set_message(message.to_string());
+        Progress { bar }
     }
-    let bar = indicatif::ProgressBar::new(len);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{msg:>12} [{bar:30}] {pos}/{len} {elapsed}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_message(message.to_string());
-    bar
+
+    #[cfg(not(feature = "cli"))]
+    fn new(_len: u64, _message: &str) -> Progress {
+        Progress {}
+    }
+
+    /// Advances by `n` steps.
+    pub(crate) fn inc(&self, n: u64) {
+        #[cfg(feature = "cli")]
+        self.bar.inc(n);
+        #[cfg(not(feature = "cli"))]
+        let _ = n;
+    }
+
+    /// Removes the bar.
+    pub(crate) fn finish_and_clear(&self) {
+        #[cfg(feature = "cli")]
+        self.bar.finish_and_clear();
+    }
 }

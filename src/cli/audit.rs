@@ -4,10 +4,10 @@
 //! fails when it cannot run (unreadable image or reference, unknown detector).
 //! The parity tests hold the thresholds.
 
-use crate::features::json::FeatureFile;
-use crate::image::load_gray;
-use crate::parity::{compare, CompareOptions, ParityReport};
 use std::path::PathBuf;
+use vpr::features::json::FeatureFile;
+use vpr::image::load_gray;
+use vpr::parity::{compare, CompareOptions, ParityReport};
 
 /// Arguments of `vpr audit`.
 #[derive(clap::Args, Debug)]
@@ -29,13 +29,13 @@ pub struct AuditArgs {
 }
 
 /// Runs `vpr audit`.
-pub fn run(args: AuditArgs) -> crate::Result<()> {
-    let spec = crate::features::DetectorSpec::parse(&args.detector)?;
+pub fn run(args: AuditArgs) -> vpr::Result<()> {
+    let spec = vpr::features::DetectorSpec::parse(&args.detector)?;
     let detector = spec.build()?;
     let reference = FeatureFile::read(&args.reference)?;
     let img = load_gray(&args.image)?;
     if (reference.width, reference.height) != (img.width(), img.height()) {
-        return Err(crate::Error::format(
+        return Err(vpr::Error::format(
             &args.reference,
             format!(
                 "reference is for a {}x{} image, {} is {}x{}",

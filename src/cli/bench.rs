@@ -12,13 +12,13 @@
 //! "keypoints", "median_ms", "min_ms"}]}` (the minimum is the figure least
 //! disturbed by other load on the machine).
 
-use crate::error::{Error, Result};
-use crate::features::json::FeatureFile;
-use crate::image::load_gray;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
+use vpr::error::{Error, Result};
+use vpr::features::json::FeatureFile;
+use vpr::image::load_gray;
 
 /// Arguments of `vpr bench`.
 #[derive(clap::Args, Debug)]
@@ -70,7 +70,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     if args.repeat == 0 {
         return Err(Error::invalid("--repeat must be at least 1"));
     }
-    let detector = crate::features::detector(&args.detector)?;
+    let detector = vpr::features::detector(&args.detector)?;
     let extract = |img| FeatureFile::extract(detector.as_ref(), img).map(|f| f.keypoints.len());
     let images = args
         .images

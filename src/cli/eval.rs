@@ -7,13 +7,13 @@
 //! The catalogue is `--datasets FILE`, else ./datasets.toml if it exists,
 //! else the copy embedded in the binary.
 
-use crate::dataset::config::{DatasetsFile, OpenOptions, DEFAULT_DATASET};
-use crate::dataset::{adhoc, Dataset};
-use crate::error::{Error, Result};
-use crate::eval::report::{Report, SequenceResult};
-use crate::features::registry::{self, DetectorSpec};
-use crate::map::MapParams;
 use std::path::PathBuf;
+use vpr::dataset::config::{DatasetsFile, OpenOptions, DEFAULT_DATASET};
+use vpr::dataset::{adhoc, Dataset};
+use vpr::error::{Error, Result};
+use vpr::eval::report::{Report, SequenceResult};
+use vpr::features::registry::{self, DetectorSpec};
+use vpr::map::MapParams;
 
 /// Default catalogue, read when it exists in the working directory.
 const DATASETS_FILE: &str = "datasets.toml";
@@ -155,7 +155,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 dataset.queries.len()
             );
         }
-        let runs = crate::eval::run::run(&dataset, &params)?;
+        let runs = vpr::eval::run::run(&dataset, &params)?;
         report
             .results
             .extend(runs.into_iter().map(SequenceResult::from_run));

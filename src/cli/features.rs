@@ -1,8 +1,8 @@
 //! `vpr features`: detect and describe one image, optionally as feature JSON.
 
-use crate::features::json::FeatureFile;
-use crate::image::load_gray;
 use std::path::PathBuf;
+use vpr::features::json::FeatureFile;
+use vpr::image::load_gray;
 
 /// Arguments of `vpr features`.
 #[derive(clap::Args, Debug)]
@@ -18,8 +18,8 @@ pub struct FeaturesArgs {
 }
 
 /// Runs `vpr features`.
-pub fn run(args: FeaturesArgs) -> crate::Result<()> {
-    let detector = crate::features::detector(&args.detector)?;
+pub fn run(args: FeaturesArgs) -> vpr::Result<()> {
+    let detector = vpr::features::detector(&args.detector)?;
     let img = load_gray(&args.image)?;
     let start = std::time::Instant::now();
     let file = FeatureFile::extract(detector.as_ref(), &img)?;

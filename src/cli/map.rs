@@ -1,11 +1,11 @@
 //! `vpr map`: build a map file from a folder of reference images.
 
 use super::vocab::TrainArgs;
-use crate::dataset::FolderSource;
-use crate::error::Error;
-use crate::features;
-use crate::map::{self, Map};
 use std::path::PathBuf;
+use vpr::dataset::FolderSource;
+use vpr::error::Error;
+use vpr::features;
+use vpr::map::{self, Map};
 
 /// Arguments of `vpr map`.
 #[derive(clap::Args, Debug)]
@@ -31,7 +31,7 @@ pub struct MapArgs {
     #[arg(long)]
     pub intra_normalize: bool,
     /// Ball-tree leaf size.
-    #[arg(long, default_value_t = crate::index::LEAF_SIZE)]
+    #[arg(long, default_value_t = vpr::index::LEAF_SIZE)]
     pub leaf_size: usize,
     /// Dictionary options (with --training).
     #[command(flatten)]
@@ -39,7 +39,7 @@ pub struct MapArgs {
 }
 
 /// Runs `vpr map`.
-pub fn run(args: MapArgs) -> crate::Result<()> {
+pub fn run(args: MapArgs) -> vpr::Result<()> {
     let (mut params, vocab) = match (&args.vocab, &args.training) {
         (Some(path), _) => {
             let (params, vocab) = map::load_vocabulary(path)?;

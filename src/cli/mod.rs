@@ -57,12 +57,12 @@ pub fn main() -> i32 {
 }
 
 /// Runs a parsed command line.
-pub fn run(cli: Cli) -> crate::Result<()> {
+pub fn run(cli: Cli) -> vpr::Result<()> {
     let threads = cli.threads.unwrap_or(0);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| crate::Error::invalid(format!("cannot start {threads} threads: {e}")))?;
+        .map_err(|e| vpr::Error::invalid(format!("cannot start {threads} threads: {e}")))?;
     pool.install(|| match cli.command {
         Command::Eval(a) => eval::run(a),
         Command::Vocab(a) => vocab::run(a),

@@ -1,9 +1,9 @@
 //! `vpr query`: rank the reference images of a map for query images.
 
-use crate::image::load_gray;
-use crate::map::{Localisation, Map};
 use serde_json::json;
 use std::path::PathBuf;
+use vpr::image::load_gray;
+use vpr::map::{Localisation, Map};
 
 /// Arguments of `vpr query`.
 #[derive(clap::Args, Debug)]
@@ -42,7 +42,7 @@ fn to_json(image: &std::path::Path, loc: &Localisation) -> serde_json::Value {
 }
 
 /// Runs `vpr query`.
-pub fn run(args: QueryArgs) -> crate::Result<()> {
+pub fn run(args: QueryArgs) -> vpr::Result<()> {
     let map = Map::load(&args.map)?;
     let detector = map.detector()?;
     let mut out = Vec::new();
@@ -74,7 +74,7 @@ pub fn run(args: QueryArgs) -> crate::Result<()> {
     }
     if args.json {
         let text = serde_json::to_string_pretty(&out)
-            .map_err(|e| crate::Error::invalid(format!("cannot print JSON: {e}")))?;
+            .map_err(|e| vpr::Error::invalid(format!("cannot print JSON: {e}")))?;
         println!("{text}");
     }
     Ok(())

@@ -1,10 +1,10 @@
 //! `vpr vocab`: train a visual dictionary from a folder of images.
 
-use crate::dataset::FolderSource;
-use crate::features;
-use crate::map::{self, MapParams};
-use crate::vocab::BinaryMode;
 use std::path::PathBuf;
+use vpr::dataset::FolderSource;
+use vpr::features;
+use vpr::map::{self, MapParams};
+use vpr::vocab::BinaryMode;
 
 /// Dictionary options shared by `vpr vocab` and `vpr map --training`.
 #[derive(clap::Args, Debug)]
@@ -34,7 +34,7 @@ pub struct TrainArgs {
 
 impl TrainArgs {
     /// Map parameters for `detector` with these options applied.
-    pub(crate) fn params(&self, detector: &str) -> crate::Result<MapParams> {
+    pub(crate) fn params(&self, detector: &str) -> vpr::Result<MapParams> {
         let mut p = MapParams::for_detector(detector)?;
         if let Some(w) = self.words {
             p.words = w;
@@ -68,7 +68,7 @@ pub struct VocabArgs {
 }
 
 /// Runs `vpr vocab`.
-pub fn run(args: VocabArgs) -> crate::Result<()> {
+pub fn run(args: VocabArgs) -> vpr::Result<()> {
     let params = args.train.params(&args.detector)?;
     let detector = features::detector(&params.detector)?;
     let images = FolderSource::open(&args.images)?;

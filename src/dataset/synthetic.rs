@@ -106,113 +106,16 @@ pub use render::{Camera, Pose, V4RL_CAMERA};
 /// closer to grazing, the texture would be sampled at a vanishing point.
 pub const MIN_GRAZING_DEG: f64 = 5.0;
 
-/// The strip photographs, left to right (name, PNG bytes).
-const STRIP_PHOTOS: [(&str, &[u8]); 5] = [
-    (
-        "building",
-        include_bytes!("../../fixtures/synthetic/strip/building.png"),
-    ),
-    (
-        "graf1",
-        include_bytes!("../../fixtures/synthetic/strip/graf1.png"),
-    ),
-    (
-        "leuvenA",
-        include_bytes!("../../fixtures/synthetic/strip/leuvenA.png"),
-    ),
-    (
-        "aero1",
-        include_bytes!("../../fixtures/synthetic/strip/aero1.png"),
-    ),
-    (
-        "box_in_scene",
-        include_bytes!("../../fixtures/synthetic/strip/box_in_scene.png"),
-    ),
-];
-
-/// The dictionary training photographs (name, PNG bytes); none shows a strip scene.
-const TRAINING_PHOTOS: [(&str, &[u8]); 20] = [
-    (
-        "aloeL.png",
-        include_bytes!("../../fixtures/synthetic/training/aloeL.png"),
-    ),
-    (
-        "apple.png",
-        include_bytes!("../../fixtures/synthetic/training/apple.png"),
-    ),
-    (
-        "baboon.png",
-        include_bytes!("../../fixtures/synthetic/training/baboon.png"),
-    ),
-    (
-        "basketball1.png",
-        include_bytes!("../../fixtures/synthetic/training/basketball1.png"),
-    ),
-    (
-        "board.png",
-        include_bytes!("../../fixtures/synthetic/training/board.png"),
-    ),
-    (
-        "butterfly.png",
-        include_bytes!("../../fixtures/synthetic/training/butterfly.png"),
-    ),
-    (
-        "cards.png",
-        include_bytes!("../../fixtures/synthetic/training/cards.png"),
-    ),
-    (
-        "chicky_512.png",
-        include_bytes!("../../fixtures/synthetic/training/chicky_512.png"),
-    ),
-    (
-        "ela_original.png",
-        include_bytes!("../../fixtures/synthetic/training/ela_original.png"),
-    ),
-    (
-        "fruits.png",
-        include_bytes!("../../fixtures/synthetic/training/fruits.png"),
-    ),
-    (
-        "home.png",
-        include_bytes!("../../fixtures/synthetic/training/home.png"),
-    ),
-    (
-        "licenseplate_motion.png",
-        include_bytes!("../../fixtures/synthetic/training/licenseplate_motion.png"),
-    ),
-    (
-        "messi5.png",
-        include_bytes!("../../fixtures/synthetic/training/messi5.png"),
-    ),
-    (
-        "orange.png",
-        include_bytes!("../../fixtures/synthetic/training/orange.png"),
-    ),
-    (
-        "rubberwhale1.png",
-        include_bytes!("../../fixtures/synthetic/training/rubberwhale1.png"),
-    ),
-    (
-        "smarties.png",
-        include_bytes!("../../fixtures/synthetic/training/smarties.png"),
-    ),
-    (
-        "squirrel_cls.png",
-        include_bytes!("../../fixtures/synthetic/training/squirrel_cls.png"),
-    ),
-    (
-        "starry_night.png",
-        include_bytes!("../../fixtures/synthetic/training/starry_night.png"),
-    ),
-    (
-        "stuff.png",
-        include_bytes!("../../fixtures/synthetic/training/stuff.png"),
-    ),
-    (
-        "sudoku.png",
-        include_bytes!("../../fixtures/synthetic/training/sudoku.png"),
-    ),
-];
+#[cfg(feature = "synthetic")]
+mod photos;
+/// Without the `synthetic` feature no photograph is compiled in, and the
+/// synthetic dataset is refused with an error that names the feature.
+#[cfg(not(feature = "synthetic"))]
+mod photos {
+    pub(super) const STRIP_PHOTOS: &[(&str, &[u8])] = &[];
+    pub(super) const TRAINING_PHOTOS: &[(&str, &[u8])] = &[];
+}
+use photos::{STRIP_PHOTOS, TRAINING_PHOTOS};
 
 /// Generation parameters of the synthetic dataset (`[dataset.synthetic]` in
 /// datasets.toml; every field optional there, defaulting to these values).
@@ -331,6 +234,12 @@ impl SyntheticParams {
 
 /// The scene strip: the strip photos resized to `height` rows, side by side.
 pub fn strip(height: usize) -> Result<GrayImage> {
+    if STRIP_PHOTOS.is_empty() {
+        return Err(Error::invalid(
+            "this build has no embedded photographs for the synthetic dataset \
+             (rebuild with the `synthetic` feature)",
+        ));
+    }
     let parts = STRIP_PHOTOS
         .iter()
         .map(|(name, bytes)| {

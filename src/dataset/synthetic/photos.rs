@@ -1,0 +1,111 @@
+//! The photographs the synthetic dataset is rendered from, compiled in
+//! (feature `synthetic`, on by default; about 4 MB). They are the gray PNGs
+//! of `fixtures/synthetic/`, made by `scripts/make_fixtures.py`.
+
+/// The strip photographs, left to right (name, PNG bytes).
+pub(super) const STRIP_PHOTOS: &[(&str, &[u8])] = &[
+    (
+        "building",
+        include_bytes!("../../../fixtures/synthetic/strip/building.png"),
+    ),
+    (
+        "graf1",
+        include_bytes!("../../../fixtures/synthetic/strip/graf1.png"),
+    ),
+    (
+        "leuvenA",
+        include_bytes!("../../../fixtures/synthetic/strip/leuvenA.png"),
+    ),
+    (
+        "aero1",
+        include_bytes!("../../../fixtures/synthetic/strip/aero1.png"),
+    ),
+    (
+        "box_in_scene",
+        include_bytes!("../../../fixtures/synthetic/strip/box_in_scene.png"),
+    ),
+];
+
+/// The dictionary training photographs (name, PNG bytes); none shows a strip scene.
+pub(super) const TRAINING_PHOTOS: &[(&str, &[u8])] = &[
+    (
+        "aloeL.png",
+        include_bytes!("../../../fixtures/synthetic/training/aloeL.png"),
+    ),
+    (
+        "apple.png",
+        include_bytes!("../../../fixtures/synthetic/training/apple.png"),
+    ),
+    (
+        "baboon.png",
+        include_bytes!("../../../fixtures/synthetic/training/baboon.png"),
+    ),
+    (
+        "basketball1.png",
+        include_bytes!("../../../fixtures/synthetic/training/basketball1.png"),
+    ),
+    (
+        "board.png",
+        include_bytes!("../../../fixtures/synthetic/training/board.png"),
+    ),
+    (
+        "butterfly.png",
+        include_bytes!("../../../fixtures/synthetic/training/butterfly.png"),
+    ),
+    (
+        "cards.png",
+        include_bytes!("../../../fixtures/synthetic/training/cards.png"),
+    ),
+    (
+        "chicky_512.png",
+        include_bytes!("../../../fixtures/synthetic/training/chicky_512.png"),
+    ),
+    (
+        "ela_original.png",
+        include_bytes!("../../../fixtures/synthetic/training/ela_original.png"),
+    ),
+    (
+        "fruits.png",
+        include_bytes!("../../../fixtures/synthetic/training/fruits.png"),
+    ),
+    (
+        "home.png",
+        include_bytes!("../../../fixtures/synthetic/training/home.png"),
+    ),
+    (
+        "licenseplate_motion.png",
+        include_bytes!("../../../fixtures/synthetic/training/licenseplate_motion.png"),
+    ),
+    (
+        "messi5.png",
+        include_bytes!("../../../fixtures/synthetic/training/messi5.png"),
+    ),
+    (
+        "orange.png",
+        include_bytes!("../../../fixtures/synthetic/training/orange.png"),
+    ),
+    (
+        "rubberwhale1.png",
+        include_bytes!("../../../fixtures/synthetic/training/rubberwhale1.png"),
+    ),
+    (
+        "smarties.png",
+        include_bytes!("../../../fixtures/synthetic/training/smarties.png"),
+    ),
+    (
+        "squirrel_cls.png",
+        include_bytes!("../../../fixtures/synthetic/training/squirrel_cls.png"),
+    ),
+    (
+        "starry_night.png",
+        include_bytes!("../../../fixtures/synthetic/training/starry_night.png"),
+    ),
+    (
+        "stuff.png",
+        include_bytes!("../../../fixtures/synthetic/training/stuff.png"),
+    ),
+    (
+        "sudoku.png",
+        include_bytes!("../../../fixtures/synthetic/training/sudoku.png"),
+    ),
+];
