@@ -1,8 +1,8 @@
-//! `vpr bag`: inspect a ROS bag and extract an image topic (see [`crate::bag`]).
+//! `vpr bag`: inspect a ROS bag and extract an image topic (see `vpr::bag`).
 
-use crate::bag::{extract, Bag, BagInfo, FrameOptions};
-use crate::error::Result;
 use std::path::PathBuf;
+use vpr::bag::{extract, Bag, BagInfo, FrameOptions};
+use vpr::Result;
 
 /// Arguments of `vpr bag`.
 #[derive(clap::Args, Debug)]
@@ -77,20 +77,30 @@ fn run_extract(a: ExtractArgs) -> Result<()> {
         start_sec: a.start,
         end_sec: a.end,
     };
-    // The bar's length is the topic's message count (known from the index,
-    // or by a scan only when stderr is a terminal); --every shortens it.
-    let bar = crate::util::progress(0, "frames");
-    if !bar.is_hidden() {
-        if let Ok(info) = bag.info() {
-            let n: u64 = info
-                .topics
-                .iter()
-                .filter(|t| t.topic == a.topic)
-                .map(|t| t.messages)
-                .sum();
-            bar.set_length(n.div_ceil(a.every.max(1) as u64));
+    // On a terminal only; its length is the topic's message count (from the
+    // index, or from a scan of an unindexed bag), shortened by --every.
+    let bar = {
+        use std::io::IsTerminal;
+        if std::io::stderr().is_terminal() {
+            let n: u64 = bag.info().map_or(0, |info| {
+                info.topics
+                    .iter()
+                    .filter(|t| t.topic == a.topic)
+                    .map(|t| t.messages)
+                    .sum()
+            });
+            let bar = indicatif::ProgressBar::new(n.div_ceil(a.every.max(1) as u64));
+            bar.set_style(
+                indicatif::ProgressStyle::with_template("{msg:>12} [{bar:30}] {pos}/{len} {elapsed}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                    .progress_chars("=> "),
+            );
+            bar.set_message("frames");
+            bar
+        } else {
+            indicatif::ProgressBar::hidden()
         }
-    }
+    };
     let out = if a.dry_run { None } else { a.out.as_deref() };
     let summary = extract::extract(&bag, &a.topic, &options, out, &|n| {
         bar.set_position(n as u64)
