@@ -17,7 +17,7 @@ Throughput is MB (10^6 bytes) of gray frames delivered per second; the
 minimum time of the repeats is used (the least disturbed by other load) and
 the median is printed beside it.
 
-    python3 tools/bench_bag.py [--frames 150] [--repeat 5] [--vpr target/release/vpr]
+    python3 tools/bench_bag.py [--frames 150] [--repeat 5] [--size 752x480] [--vpr target/release/vpr]
 """
 
 import argparse
@@ -43,7 +43,8 @@ Header = TS.types["std_msgs/msg/Header"]
 Time = TS.types["builtin_interfaces/msg/Time"]
 
 
-def write_bag(path, compression, frames):
+def write_bag(path, compression, frames, w=None, h=None):
+    W_, H_ = w or W, h or H
     src = cv2.imread(os.path.join(ROOT, "fixtures", "images", "large.png"), cv2.IMREAD_GRAYSCALE)
     w = Writer(path)
     if compression != "none":
@@ -51,11 +52,11 @@ def write_bag(path, compression, frames):
     with w:
         conn = w.add_connection(TOPIC, Image.__msgtype__, typestore=TS)
         for i in range(frames):
-            x, y = (7 * i) % (src.shape[1] - W), (3 * i) % (src.shape[0] - H)
-            g = np.ascontiguousarray(src[y:y + H, x:x + W])
+            x, y = (7 * i) % (src.shape[1] - W_), (3 * i) % (src.shape[0] - H_)
+            g = np.ascontiguousarray(src[y:y + H_, x:x + W_])
             t = 1_700_000_000 * 10**9 + i * 50_000_000
             msg = Image(header=Header(seq=i, stamp=Time(sec=t // 10**9, nanosec=t % 10**9), frame_id="cam0"),
-                        height=H, width=W, encoding="mono8", is_bigendian=0, step=W,
+                        height=H_, width=W_, encoding="mono8", is_bigendian=0, step=W_,
                         data=np.frombuffer(g.tobytes(), dtype=np.uint8))
             w.write(conn, t, TS.serialize_ros1(msg, Image.__msgtype__))
 
@@ -85,15 +86,17 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=150)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--size", default=f"{W}x{H}", help="frame size WxH (default V4RL's 752x480)")
     ap.add_argument("--vpr", default=os.path.join(ROOT, "target", "release", "vpr"))
     args = ap.parse_args()
     if not os.access(args.vpr, os.X_OK):
         sys.exit(f"{args.vpr}: build it first (cargo build --release)")
+    w, h = (int(v) for v in args.size.split("x"))
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for comp in ("none", "bz2", "lz4"):
             path = os.path.join(tmp, f"{comp}.bag")
-            write_bag(path, comp, args.frames)
+            write_bag(path, comp, args.frames, w, h)
             py, rs = [], []
             for _ in range(args.repeat):
                 t, n, px = read_rosbags(path)
@@ -104,7 +107,7 @@ def main():
             mb = px / 1e6
             rows.append((comp, os.path.getsize(path) / 1e6, n, mb, min(py), statistics.median(py),
                          min(rs), statistics.median(rs)))
-    print(f"{args.frames} frames {W}x{H} mono8; min (median) of {args.repeat} runs; MB/s of gray frames delivered")
+    print(f"{args.frames} frames {w}x{h} mono8; min (median) of {args.repeat} runs; MB/s of gray frames delivered")
     print("| chunks | bag MB | frames | rosbags MB/s | vpr MB/s | vpr / rosbags |")
     print("|---|---|---|---|---|---|")
     for comp, size, n, mb, pmin, pmed, rmin, rmed in rows:
