@@ -91,9 +91,11 @@ fn run_extract(a: ExtractArgs) -> Result<()> {
             });
             let bar = indicatif::ProgressBar::new(n.div_ceil(a.every.max(1) as u64));
             bar.set_style(
-                indicatif::ProgressStyle::with_template("{msg:>12} [{bar:30}] {pos}/{len} {elapsed}")
-                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                    .progress_chars("=> "),
+                indicatif::ProgressStyle::with_template(
+                    "{msg:>12} [{bar:30}] {pos}/{len} {elapsed}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
             );
             bar.set_message("frames");
             bar
