@@ -10,8 +10,9 @@
 //! - `lz4`: one LZ4 frame (the LZ4 frame format, v1.6.x). ROS's own
 //!   `roslz4` writes independent blocks (`B.Indep = 1`), 4 MiB maximum
 //!   block size, a content checksum and no content size; `rosbags` (python
-//!   `lz4.frame`) writes linked blocks with the content size. `lz4_flex`'s
-//!   frame decoder reads both and checks the checksums that are present.
+//!   `lz4.frame`) writes linked blocks with the content size. Both are read
+//!   by [`lz4frame`](super::lz4frame) (blocks by `lz4_flex`), which checks
+//!   the checksums that are present.
 //!
 //! The output never grows past the declared `size` (+1 byte to detect an
 //! overrun), and its up-front reservation is capped, so a corrupt `size` or
@@ -53,6 +54,10 @@ impl Compression {
     }
 }
 
+/// LZ4's largest expansion: a match token can stand for at most 255 more
+/// bytes per input byte.
+const LZ4_MAX_RATIO: usize = 256;
+
 /// Up-front reservation cap for a decompressed chunk (bytes); beyond it the
 /// buffer grows only as real output arrives.
 const RESERVE_CAP: usize = 64 << 20;
@@ -66,27 +71,41 @@ pub(crate) fn decompress(
     size: u32,
     out: &mut Vec<u8>,
 ) -> Result<(), String> {
-    out.clear();
     let size = size as usize;
-    let limit = size as u64 + 1;
-    let result = match compression {
-        Compression::None => {
-            out.extend_from_slice(data);
-            Ok(())
+    if compression == Compression::Lz4 {
+        // LZ4 expands at most 255:1, so a larger `size` is corrupt; this
+        // bounds the up-front buffer by the real input.
+        if size
+            > data
+                .len()
+                .saturating_mul(LZ4_MAX_RATIO)
+                .saturating_add(1 << 16)
+        {
+            return Err(format!(
+                "lz4 chunk of {} bytes cannot decompress to {size}",
+                data.len()
+            ));
         }
+        // Resized in place: a reused buffer is not zeroed first.
+        if out.len() < size {
+            out.resize(size, 0);
+        }
+        out.truncate(size);
+        return super::lz4frame::decode_into(data, out)
+            .map_err(|m| format!("corrupt lz4 chunk: {m}"));
+    }
+    out.clear();
+    let result = match compression {
         Compression::Bz2 => {
             out.reserve(size.min(RESERVE_CAP));
             bzip2::read::BzDecoder::new(data)
-                .take(limit)
+                .take(size as u64 + 1)
                 .read_to_end(out)
                 .map(drop)
         }
-        Compression::Lz4 => {
-            out.reserve(size.min(RESERVE_CAP));
-            lz4_flex::frame::FrameDecoder::new(data)
-                .take(limit)
-                .read_to_end(out)
-                .map(drop)
+        _ => {
+            out.extend_from_slice(data);
+            Ok(())
         }
     };
     result.map_err(|e| format!("corrupt {} chunk: {e}", compression.name()))?;

@@ -92,6 +92,7 @@
 pub mod chunk;
 pub mod extract;
 mod frames;
+mod lz4frame;
 pub mod message;
 mod record;
 mod source;
