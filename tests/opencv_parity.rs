@@ -53,6 +53,13 @@ fn non_default_parameters_through_the_spec_are_bit_exact() {
             &["graf1"],
             Expect::Exact,
         ),
+        // retainBest's nth_element order, and its ties (aero1 keeps 501).
+        Case::detect(
+            "sift:nfeatures=500",
+            "params/sift_nfeatures-500",
+            &["graf1", "aero1"],
+            Expect::Exact,
+        ),
         Case::detect(
             "fast:threshold=25,nonmax_suppression=false",
             "params/fast_threshold-25_nonmax_suppression-false",

@@ -435,17 +435,9 @@ fn names(source: &dyn ImageSource) -> Vec<String> {
     (0..source.len()).map(|i| source.name(i)).collect()
 }
 
-/// Prefixes `context` to the message of `err`, keeping the file it names.
+/// `err` with `context` (see [`Error::context`]).
 pub(crate) fn in_context(err: Error, context: &str) -> Error {
-    match err {
-        Error::Io { path, source } => Error::format(path, format!("{context}: {source}")),
-        Error::Format { path, message } => Error::format(path, format!("{context}: {message}")),
-        Error::Image { path, message } => Error::Image {
-            path,
-            message: format!("{context}: {message}"),
-        },
-        Error::Invalid(message) => Error::invalid(format!("{context}: {message}")),
-    }
+    err.context(context)
 }
 
 /// An ad-hoc dataset: a reference folder, a query folder and its

@@ -292,14 +292,7 @@ const WIDE_LANES: usize = 32;
 /// Whether [`scan_row_wide`] may use AVX2. Only integer instructions
 /// differ, so the corners are the same either way.
 fn wide_lanes_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    crate::image::simd::avx2()
 }
 
 /// [`scan_row`] with 32 lanes compiled for AVX2.

@@ -71,7 +71,7 @@ pub fn sep_filter_symm_u8_roi(
     }
     assert!(roi.x + roi.width <= whole.width() && roi.y + roi.height <= whole.height());
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if super::simd::avx2() {
         #[target_feature(enable = "avx2")]
         fn avx2(
             whole: &GrayImage,
@@ -82,7 +82,7 @@ pub fn sep_filter_symm_u8_roi(
         ) -> GrayImage {
             filter_impl(whole, roi, kx, ky, border)
         }
-        // SAFETY: AVX2 is available (checked just above). The wider
+        // SAFETY: `avx2()` checked that AVX2 is available. The wider
         // registers change no result: every lane performs the same IEEE
         // multiply and add in the same order (Rust never fuses them).
         return unsafe { avx2(whole, roi, kx, ky, border) };

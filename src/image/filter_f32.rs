@@ -172,8 +172,8 @@ fn row_general_avx2(ext: &[f32], k: &[f32], dst: &mut [f32]) {
 #[inline]
 fn row_general(ext: &[f32], k: &[f32], dst: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
+    if super::simd::avx2() {
+        // SAFETY: `avx2()` checked that the CPU supports AVX2.
         return unsafe { row_general_avx2(ext, k, dst) };
     }
     row_general_body(ext, k, dst)
@@ -254,7 +254,7 @@ fn filter_columns(rows: &[f32], w: usize, h: usize, ky: &[f32]) -> FloatImage {
         &rows[sy * w..(sy + 1) * w]
     };
     #[cfg(target_arch = "x86_64")]
-    let avx2 = std::arch::is_x86_feature_detected!("avx2");
+    let avx2 = super::simd::avx2();
     out.data_mut()
         .par_chunks_mut(w)
         .enumerate()
@@ -264,7 +264,7 @@ fn filter_columns(rows: &[f32], w: usize, h: usize, ky: &[f32]) -> FloatImage {
             let above: Vec<&[f32]> = (1..=r as isize).map(|j| row(y - j)).collect();
             #[cfg(target_arch = "x86_64")]
             if avx2 {
-                // SAFETY: the CPU supports AVX2 (checked above).
+                // SAFETY: `avx2()` checked that the CPU supports AVX2.
                 unsafe { column_row_avx2(row(y), &below, &above, kc, dst) };
                 return;
             }

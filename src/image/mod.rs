@@ -45,6 +45,7 @@ pub mod float;
 pub mod kernel;
 pub mod resize;
 pub mod resize_f32;
+pub(crate) mod simd;
 
 use crate::error::{Error, Result};
 use std::path::Path;
@@ -151,12 +152,14 @@ pub fn decode_gray(bytes: &[u8], name: &Path) -> Result<GrayImage> {
     let img = image::load_from_memory(bytes).map_err(|e| Error::Image {
         path: name.to_path_buf(),
         message: e.to_string(),
+        source: Some(e),
     })?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w == 0 || h == 0 {
         return Err(Error::Image {
             path: name.to_path_buf(),
             message: "image has no pixels".into(),
+            source: None,
         });
     }
     let data = match img {
@@ -194,6 +197,7 @@ pub fn save_png(img: &GrayImage, path: impl AsRef<Path>) -> Result<()> {
     .map_err(|e| Error::Image {
         path: path.to_path_buf(),
         message: e.to_string(),
+        source: Some(e),
     })
 }
 

@@ -94,7 +94,7 @@ pub fn resize_linear_exact(src: &GrayImage, width: usize, height: usize) -> Gray
         return resize_area_half(src);
     }
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if super::simd::avx2() {
         #[target_feature(enable = "avx2")]
         fn avx2(src: &GrayImage, width: usize, height: usize) -> GrayImage {
             linear_exact_impl::<true>(src, width, height)

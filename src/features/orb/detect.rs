@@ -31,8 +31,10 @@ use crate::image::fastmath::{cv_ceil, cv_floor, cv_round, cv_round_f64, fast_ata
 
 /// `HARRIS_K`.
 const HARRIS_K: f32 = 0.04;
-/// `HarrisResponses` block size (7 in `computeKeyPoints`).
-const HARRIS_BLOCK_SIZE: usize = 7;
+/// The block size `computeKeyPoints` passes to `HarrisResponses`: a literal
+/// 7 in `orb.cpp`. (OpenCV's constant `HARRIS_BLOCK_SIZE` is 9 and only
+/// sizes the pyramid border, see `orb::HARRIS_BLOCK_SIZE`.)
+const HARRIS_RESPONSE_BLOCK: usize = 7;
 
 /// `nfeaturesPerLevel` of `computeKeyPoints`.
 pub(crate) fn features_per_level(
@@ -168,7 +170,7 @@ fn fast_on_level(level: &Level, border: usize, edge: usize, threshold: i32) -> V
 /// over fixed-width slices (no per-pixel index arithmetic); only the final
 /// expression is in `f32`, in OpenCV's order.
 pub(crate) fn harris_response(data: &[u8], c: usize, stride: usize) -> f32 {
-    const B: usize = HARRIS_BLOCK_SIZE;
+    const B: usize = HARRIS_RESPONSE_BLOCK;
     let r = B / 2;
     let scale = 1.0f32 / ((1 << 2) as f32 * B as f32 * 255.0);
     let scale_sq_sq = scale * scale * scale * scale;

@@ -149,7 +149,9 @@ const MAX_FEATURES: i64 = 10_000_000;
 /// a spec accepts every image has shrunk below ORB's border long before.
 const MAX_LEVELS: i64 = 32;
 
-/// `HARRIS_BLOCK_SIZE` of `detectAndCompute`, used for the pyramid border.
+/// `HARRIS_BLOCK_SIZE` of `detectAndCompute` (9), which only sizes the
+/// pyramid border; the Harris responses themselves use a 7×7 block (the
+/// literal `computeKeyPoints` passes, `detect::HARRIS_RESPONSE_BLOCK`).
 const HARRIS_BLOCK_SIZE: i32 = 9;
 
 /// The ORB detector and descriptor.

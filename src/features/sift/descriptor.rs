@@ -23,8 +23,10 @@
 //! interleaved partial sums, reduced as `(s₀ + s₂) + (s₁ + s₃)`); the
 //! second is a plain running sum, as in OpenCV.
 //!
-//! `cosf`/`sinf` are the platform's `f32` functions, as in OpenCV (the only
-//! libm calls on the descriptor path).
+//! `cosf`/`sinf` come from the `libm` crate (musl's, in Rust), the only
+//! elementary functions on the descriptor path. OpenCV calls glibc's; on
+//! every fixture keypoint the two agree to the bit, and `libm` keeps x86_64
+//! and ARM identical (see the determinism rule in [`crate::image`]).
 
 use crate::image::fastmath::cv_round;
 use crate::image::fastmath_hal::{
@@ -72,8 +74,8 @@ pub(crate) fn sift_descriptor(
     s: &mut DescScratch,
 ) -> [f32; SIFT_DESCR_LEN] {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
+    if crate::image::simd::avx2() {
+        // SAFETY: `avx2()` checked that the CPU supports AVX2.
         return unsafe { sift_descriptor_avx2(img, ptf, ori, scl, s) };
     }
     sift_descriptor_body(img, ptf, ori, scl, s)
@@ -354,6 +356,25 @@ mod tests {
         v
     }
 
+    #[cfg(target_arch = "x86_64")]
+    proptest::proptest! {
+        /// The AVX2 build and the portable build give the same bits.
+        #[test]
+        fn avx2_build_equals_portable_build(
+            x in 14f32..50.0, y in 14f32..50.0, ori in 0f32..360.0, scl in 0.8f32..4.0,
+        ) {
+            if !std::arch::is_x86_feature_detected!("avx2") {
+                return Ok(());
+            }
+            let img = textured(64, 64);
+            let (mut s1, mut s2) = (DescScratch::default(), DescScratch::default());
+            let portable = sift_descriptor_body(&img, (x, y), ori, scl, &mut s1);
+            // SAFETY: AVX2 is available (checked above).
+            let wide = unsafe { sift_descriptor_avx2(&img, (x, y), ori, scl, &mut s2) };
+            proptest::prop_assert!(portable.iter().zip(&wide).all(|(a, b)| a.to_bits() == b.to_bits()));
+        }
+    }
+
     proptest::proptest! {
         #[test]
         fn bin_window_keeps_every_sample(angle in 0f32..360.0, scl in 0.5f32..12.0) {
@@ -368,31 +389,64 @@ mod tests {
         }
     }
 
-    /// The optimised finalisation against a naive twin in the same order.
-    #[test]
-    fn first_norm_uses_four_interleaved_lanes() {
-        let mut raw = [0.0f32; SIFT_DESCR_LEN];
-        for (i, v) in raw.iter_mut().enumerate() {
-            *v = 1.0 + (i as f32) * 1e-3;
-        }
-        let mut a = raw;
-        finalize(&mut a);
-        // Naive twin with the same summation order.
+    /// Naive finalisation: clamp at 0.2·‖raw‖, with ‖raw‖² summed in the
+    /// order `first_norm`, then scale to 512 and round.
+    fn naive_finalize(raw: &[f32; SIFT_DESCR_LEN], first_norm: fn(&[f32]) -> f32) -> Vec<f32> {
+        let thr = first_norm(raw).sqrt() * 0.2;
+        let clamped: Vec<f32> = raw.iter().map(|v| v.min(thr)).collect();
+        let n2 = clamped.iter().fold(0.0f32, |a, c| a + c * c);
+        let sc = 512.0 / n2.sqrt();
+        clamped
+            .iter()
+            .map(|c| (c * sc).round_ties_even().clamp(0.0, 255.0))
+            .collect()
+    }
+
+    /// OpenCV's SSE3 baseline: four interleaved partial sums, combined as
+    /// (s0 + s2) + (s1 + s3).
+    fn four_lanes(raw: &[f32]) -> f32 {
         let mut s = [0.0f32; 4];
         for (k, v) in raw.iter().enumerate() {
             s[k % 4] += v * v;
         }
-        let thr = ((s[0] + s[2]) + (s[1] + s[3])).sqrt() * 0.2;
-        let mut n2 = 0.0f32;
-        let clamped: Vec<f32> = raw.iter().map(|v| v.min(thr)).collect();
-        for c in &clamped {
-            n2 += c * c;
+        (s[0] + s[2]) + (s[1] + s[3])
+    }
+
+    /// The scalar order, which OpenCV's portable build does not use.
+    fn sequential(raw: &[f32]) -> f32 {
+        raw.iter().fold(0.0f32, |a, v| a + v * v)
+    }
+
+    /// The first norm's summation order changes the output on some inputs:
+    /// a seeded search finds spiky histograms (so that clamping happens)
+    /// whose result differs between the two orders, and on each of them
+    /// `finalize` gives the four-lane result.
+    #[test]
+    fn first_norm_uses_four_interleaved_lanes() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut found = 0;
+        for _ in 0..200_000 {
+            let mut raw = [0.0f32; SIFT_DESCR_LEN];
+            for v in raw.iter_mut() {
+                *v = if rng.gen_bool(0.1) {
+                    rng.gen_range(5.0..40.0)
+                } else {
+                    rng.gen_range(0.0..3.0)
+                };
+            }
+            let lanes = naive_finalize(&raw, four_lanes);
+            if lanes == naive_finalize(&raw, sequential) {
+                continue;
+            }
+            let mut ours = raw;
+            finalize(&mut ours);
+            assert_eq!(ours.to_vec(), lanes, "finalize must sum in four lanes");
+            found += 1;
+            if found == 5 {
+                return;
+            }
         }
-        let sc = 512.0 / n2.sqrt();
-        let b: Vec<f32> = clamped
-            .iter()
-            .map(|c| (c * sc).round_ties_even().clamp(0.0, 255.0))
-            .collect();
-        assert_eq!(a.to_vec(), b);
+        panic!("the search found only {found} inputs where the summation order matters");
     }
 }

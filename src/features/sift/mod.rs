@@ -14,7 +14,9 @@
 //!    OpenCV's packed octave, size and response;
 //! 5. `orientation`: 36-bin gradient histogram, smoothed; every peak
 //!    ≥ 0.8·max gives a keypoint, angle `360 − 10·bin`;
-//! 6. `keypoints`: sort and de-duplicate, optional `nfeatures` cut, back
+//! 6. `keypoints`: sort and de-duplicate (`removeDuplicatedSorted`), the
+//!    optional `nfeatures` cut (`retainBest`: libstdc++'s `nth_element`,
+//!    reproduced, so even the order of the kept keypoints is OpenCV's), back
 //!    to input coordinates;
 //! 7. `descriptor`: the 4×4×8 histogram, clamped at 0.2, scaled to 0..255.
 //!
@@ -41,15 +43,15 @@
 //! written back in keypoint order. Hot loops have AVX2 builds chosen at run
 //! time (no FMA, identical bits). Nothing depends on the thread count.
 //!
-//! Platform maths: `powf` (keypoint size), `cosf`/`sinf` (descriptor
-//! rotation) and `pow`/`exp` in double (σ schedule, kernel taps) are libm
-//! calls, exactly where OpenCV makes them.
+//! Elementary functions sit exactly where OpenCV calls them: `cosf`/`sinf`
+//! (descriptor rotation) and `pow`/`exp` in double (σ schedule, kernel taps)
+//! from the `libm` crate; `powf` (keypoint size) from the platform, because
+//! OpenCV's glibc `powf` and musl's differ in the last bit on ~10% of
+//! keypoints (see the determinism rule in [`crate::image`]).
 //!
 //! # Differences
 //! - `enable_precise_upscale` (a `warpAffine` upsampling, off by default) is
 //!   not offered; descriptors are `f32` (`CV_32F`, the default) only.
-//! - With `n_features > 0` the kept keypoints are those OpenCV keeps, in
-//!   sorted order rather than `nth_element` order.
 //! - No mask argument (the [`Detector`] trait has none).
 
 pub(crate) mod base;
