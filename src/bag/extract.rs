@@ -64,9 +64,10 @@ pub fn extract(
             let name = frame_file_name(frame.index);
             let path = dir.join(&name);
             png.clear();
-            encode_png(img, &mut png).map_err(|m| Error::Image {
+            encode_png(img, &mut png).map_err(|e| Error::Image {
                 path: path.clone(),
-                message: m,
+                message: format!("cannot encode PNG: {e}"),
+                source: Some(e),
             })?;
             write_atomic(&path, &png)?;
             let _ = writeln!(csv, "{},{},{}", frame.index, frame.stamp_ns, name);
@@ -84,7 +85,7 @@ pub fn extract(
     Ok(summary)
 }
 
-fn encode_png(img: &crate::image::GrayImage, out: &mut Vec<u8>) -> std::result::Result<(), String> {
+fn encode_png(img: &crate::image::GrayImage, out: &mut Vec<u8>) -> image::ImageResult<()> {
     use image::ImageEncoder;
     image::codecs::png::PngEncoder::new(out)
         .write_image(
@@ -93,5 +94,4 @@ fn encode_png(img: &crate::image::GrayImage, out: &mut Vec<u8>) -> std::result::
             img.height() as u32,
             image::ExtendedColorType::L8,
         )
-        .map_err(|e| e.to_string())
 }
