@@ -5,6 +5,23 @@
 //! code path that the reference detector actually runs (which is not always
 //! the one its documentation suggests; each function says which one it is).
 //!
+//! # Modules
+//! | module | OpenCV function(s) reproduced |
+//! |---|---|
+//! | [`border`] | `borderInterpolate`, `copyMakeBorder` |
+//! | [`filter`] | `sepFilter2D` / `GaussianBlur` of 8-bit images on the float path |
+//! | [`filter_f32`] | `sepFilter2D` / `GaussianBlur` of `f32` images |
+//! | [`kernel`] | `getGaussianKernel` |
+//! | [`integral`] | `integral` (sums and squared sums) |
+//! | [`resize`] | `resize` of 8-bit images: `INTER_LINEAR_EXACT`, `INTER_AREA` |
+//! | [`resize_f32`] | `resize` of `f32` images: `INTER_LINEAR`, `INTER_NEAREST`, `INTER_AREA` |
+//! | [`fastmath`], [`fastmath_hal`] | `cvRound`, `cvFloor`, `fastAtan2`, `exp32f`, … |
+//! | [`float`] | the `f32` image type (`CV_32F` Mat) |
+//!
+//! Each is checked bit for bit against cv2 in `tests/primitives.rs` (or,
+//! for the older ones, `tests/orb_stages.rs`), on fixtures written by
+//! `tools/gen_primitives.py`.
+//!
 //! # Conventions
 //! - Images are row-major, `data[y * width + x]`, x to the right, y down.
 //! - Gray conversion uses OpenCV's fixed-point `BGR2GRAY` weights
@@ -42,6 +59,7 @@ pub mod fastmath_hal;
 pub mod filter;
 pub mod filter_f32;
 pub mod float;
+pub mod integral;
 pub mod kernel;
 pub mod resize;
 pub mod resize_f32;
