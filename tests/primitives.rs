@@ -170,3 +170,24 @@ fn integral_matches_opencv() {
         assert_eq!(Integral::new(&img).sums(), ii.sums());
     }
 }
+
+#[test]
+fn resize_area_matches_opencv() {
+    for case in cases("resize_area.json.gz") {
+        let what = name(&case);
+        let size: Vec<usize> = case["size"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap() as usize)
+            .collect();
+        let (w, h) = (size[0], size[1]);
+        if case["input"] == "u8" {
+            let got = vpr::image::resize::resize_area(&crop_u8(&case), w, h);
+            check(&what, &case["out"], w, h, got.data());
+        } else {
+            let got = vpr::image::resize_f32::resize_area_f32(&crop_f32(&case), w, h);
+            check(&what, &case["out"], w, h, got.data());
+        }
+    }
+}

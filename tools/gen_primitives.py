@@ -93,6 +93,35 @@ def integral_cases(src):
     return cases
 
 
+# Extra crops with sizes that divide: exact 2x and 3x reductions.
+AREA_CROPS = CROPS + [(3, 3, 18, 14), (7, 9, 26, 20), (0, 0, 48, 36)]
+
+
+def area_sizes(w, h):
+    """Destination sizes for INTER_AREA: BRISK's 2/3 and 1/2, AKAZE's halving,
+    SURF's 20x20 window, a third, upscales, a mixed up/down size, 1x1."""
+    sizes = [(2 * w // 3, 2 * h // 3), (w // 2, h // 2), (20, 20), (w // 3, h // 3),
+             (2 * w + 1, 2 * h + 1), (3 * w, 3 * h), (w + 3, h - 2), (w - 1, 2 * h), (1, 1)]
+    out = []
+    for dw, dh in sizes:
+        d = (max(1, dw), max(1, dh))
+        if d not in out:
+            out.append(d)
+    return out
+
+
+def resize_area_cases(src):
+    cases = []
+    for c in AREA_CROPS:
+        for kind in ("u8", "f32"):
+            img = crop(src, c, kind)
+            for dw, dh in area_sizes(c[2], c[3]):
+                out = cv2.resize(img, (dw, dh), interpolation=cv2.INTER_AREA)
+                cases.append({"op": "resize_area", "crop": list(c), "input": kind,
+                              "size": [dw, dh], "out": encode(out.reshape(dh, dw))})
+    return cases
+
+
 def main():
     cv2.setNumThreads(1)
     cv2.setUseOptimized(False)
@@ -100,6 +129,7 @@ def main():
     if src is None:
         sys.exit("missing fixtures/opencv/primitives/resize_src.png (tools/gen_orb_primitives.py)")
     write_gz("integral.json.gz", integral_cases(src))
+    write_gz("resize_area.json.gz", resize_area_cases(src))
 
 
 if __name__ == "__main__":

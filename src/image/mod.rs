@@ -14,7 +14,8 @@
 //! | [`kernel`] | `getGaussianKernel` |
 //! | [`integral`] | `integral` (sums and squared sums) |
 //! | [`resize`] | `resize` of 8-bit images: `INTER_LINEAR_EXACT`, `INTER_AREA` |
-//! | [`resize_f32`] | `resize` of `f32` images: `INTER_LINEAR`, `INTER_NEAREST`, `INTER_AREA` |
+//! | [`resize_f32`] | `resize` of `f32` images: `INTER_LINEAR`, `INTER_NEAREST` |
+//! | [`resize_area`] | `resize` with `INTER_AREA` at any ratio, 8-bit and `f32` (re-exported by both) |
 //! | [`fastmath`], [`fastmath_hal`] | `cvRound`, `cvFloor`, `fastAtan2`, `exp32f`, … |
 //! | [`float`] | the `f32` image type (`CV_32F` Mat) |
 //!
@@ -62,6 +63,7 @@ pub mod float;
 pub mod integral;
 pub mod kernel;
 pub mod resize;
+pub mod resize_area;
 pub mod resize_f32;
 
 use crate::error::{Error, Result};

@@ -30,6 +30,8 @@
 use super::fastmath::{cv_floor, cv_round_f64};
 use super::GrayImage;
 
+pub use super::resize_area::resize_area;
+
 /// Fractional bits of the 8-bit linear-exact weights (`ufixedpoint16::fixedShift`).
 const INTER_BITS: u32 = 8;
 /// `1 << INTER_BITS`: the sum of the two weights.

@@ -15,8 +15,9 @@
 //!    (clamped into `[0, src_h)`) weighted `1 − fy` and `fy`;
 //! 4. vertical: `D = T₀·(1 − fy) + T₁·fy` (multiply, multiply, add).
 //!
-//! An exact 2× reduction switches to `INTER_AREA` in OpenCV; that case is
-//! not offered here (SIFT only upsamples with this function).
+//! An exact 2× reduction switches to `INTER_AREA` in OpenCV, and here too.
+//! `INTER_AREA` at any ratio is [`resize_area_f32`] (`resize_area.rs`),
+//! whose upscaling fallback reuses this bilinear code with other coefficients.
 //!
 //! **`INTER_NEAREST`** (`resizeNN`): `sx = min(cvFloor(dx·scale), src_w − 1)`
 //! in double, and the same for rows. For SIFT's octave halving of an odd
@@ -29,25 +30,27 @@ use super::fastmath::cv_floor;
 use super::float::FloatImage;
 use rayon::prelude::*;
 
+pub use super::resize_area::resize_area_f32;
+
 /// `cv::resize(src, dst, Size(width, height), 0, 0, INTER_LINEAR)` on `f32`.
 ///
+/// An exact 2× reduction is `INTER_AREA` in OpenCV, and here
+/// ([`resize_area_f32`]).
+///
 /// # Panics
-/// If `src` or the destination has no pixels, or the resize is an exact 2×
-/// reduction (OpenCV runs `INTER_AREA` there instead).
+/// If `src` or the destination has no pixels.
 pub fn resize_linear_f32(src: &FloatImage, width: usize, height: usize) -> FloatImage {
     let (sw, sh) = (src.width(), src.height());
     assert!(sw > 0 && sh > 0 && width > 0 && height > 0, "empty resize");
     if (sw, sh) == (width, height) {
         return src.clone();
     }
-    assert!(
-        !(sw == 2 * width && sh == 2 * height),
-        "exact 2x reduction is INTER_AREA in OpenCV"
-    );
+    if sw == 2 * width && sh == 2 * height {
+        return resize_area_f32(src, width, height);
+    }
     let scale_x = 1.0 / (width as f64 / sw as f64);
     let scale_y = 1.0 / (height as f64 / sh as f64);
-    // Horizontal taps: (sx, weight of sx, weight of sx + 1, is a copy).
-    let xtaps: Vec<(usize, f32, f32, bool)> = (0..width)
+    let xtaps: Vec<LinearTap> = (0..width)
         .map(|dx| {
             let mut fx = ((dx as f64 + 0.5) * scale_x - 0.5) as f32;
             let mut sx = cv_floor(fx as f64);
@@ -61,16 +64,54 @@ pub fn resize_linear_f32(src: &FloatImage, width: usize, height: usize) -> Float
                 fx = 0.0;
                 sx = sw as i32 - 1;
             }
-            (sx as usize, 1.0 - fx, fx, copy)
+            LinearTap {
+                s: sx as usize,
+                f: fx,
+                copy,
+            }
         })
         .collect();
+    let ytaps: Vec<(i32, f32)> = (0..height)
+        .map(|dy| {
+            let fy = ((dy as f64 + 0.5) * scale_y - 0.5) as f32;
+            let sy = cv_floor(fy as f64);
+            (sy, fy - sy as f32)
+        })
+        .collect();
+    linear_f32_with(src, &xtaps, &ytaps)
+}
+
+/// One destination column of the bilinear resize: the left source column,
+/// the weight `f` of its right neighbour (`1 − f` on it), and whether the
+/// column is a copy of `S(s)` (`HResizeLinear`'s tail from `xmax`).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LinearTap {
+    /// Left source column.
+    pub s: usize,
+    /// Weight of column `s + 1`.
+    pub f: f32,
+    /// The column copies `S(s)`.
+    pub copy: bool,
+}
+
+/// `resizeGeneric_<HResizeLinear, VResizeLinear>` on `f32` with the given
+/// taps (`ytaps[dy] = (sy, fy)`, rows read clipped into the image): the
+/// coefficient computation differs between `INTER_LINEAR` and the
+/// `INTER_AREA` upscaling fallback, the filtering does not.
+pub(crate) fn linear_f32_with(
+    src: &FloatImage,
+    xtaps: &[LinearTap],
+    ytaps: &[(i32, f32)],
+) -> FloatImage {
+    let (width, height) = (xtaps.len(), ytaps.len());
+    let sh = src.height();
     let horizontal = |y: usize, out: &mut [f32]| {
         let s = src.row(y);
-        for (d, &(sx, a0, a1, copy)) in out.iter_mut().zip(&xtaps) {
-            *d = if copy {
-                s[sx]
+        for (d, t) in out.iter_mut().zip(xtaps) {
+            *d = if t.copy {
+                s[t.s]
             } else {
-                s[sx] * a0 + s[sx + 1] * a1
+                s[t.s] * (1.0 - t.f) + s[t.s + 1] * t.f
             };
         }
     };
@@ -81,9 +122,7 @@ pub fn resize_linear_f32(src: &FloatImage, width: usize, height: usize) -> Float
         .for_each_init(
             || (vec![0.0f32; width], vec![0.0f32; width]),
             |(t0, t1), (dy, out)| {
-                let mut fy = ((dy as f64 + 0.5) * scale_y - 0.5) as f32;
-                let sy = cv_floor(fy as f64);
-                fy -= sy as f32;
+                let (sy, fy) = ytaps[dy];
                 let clip = |v: i32| v.clamp(0, sh as i32 - 1) as usize;
                 let (b0, b1) = (1.0 - fy, fy);
                 horizontal(clip(sy), t0);
