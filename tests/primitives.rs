@@ -10,6 +10,9 @@
 
 use serde_json::Value;
 use std::path::PathBuf;
+use vpr::image::border::BorderMode;
+use vpr::image::deriv;
+use vpr::image::filter_f32::sep_filter2d;
 use vpr::image::float::FloatImage;
 use vpr::image::integral::Integral;
 use vpr::image::{load_gray, GrayImage};
@@ -50,7 +53,6 @@ fn crop_u8(case: &Value) -> GrayImage {
 }
 
 /// The float crop: `(v − 100) / 7` in `f32`, as the generator computes it.
-#[allow(dead_code)]
 fn crop_f32(case: &Value) -> FloatImage {
     let g = crop_u8(case);
     let data = g.data().iter().map(|&v| (v as f32 - 100.0) / 7.0).collect();
@@ -189,5 +191,70 @@ fn resize_area_matches_opencv() {
             let got = vpr::image::resize_f32::resize_area_f32(&crop_f32(&case), w, h);
             check(&what, &case["out"], w, h, got.data());
         }
+    }
+}
+
+fn border(case: &Value) -> BorderMode {
+    match case["border"].as_str().unwrap() {
+        "reflect101" => BorderMode::Reflect101,
+        "replicate" => BorderMode::Replicate,
+        "constant" => BorderMode::Constant(0),
+        "reflect" => BorderMode::Reflect,
+        other => panic!("unknown border {other}"),
+    }
+}
+
+fn f32_bits(v: &Value) -> Vec<f32> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|b| f32::from_bits(b.as_u64().unwrap() as u32))
+        .collect()
+}
+
+#[test]
+fn sobel_and_scharr_match_opencv() {
+    for case in cases("deriv.json.gz") {
+        let what = name(&case);
+        let (dx, dy) = (
+            case["dx"].as_u64().unwrap() as usize,
+            case["dy"].as_u64().unwrap() as usize,
+        );
+        let ksize = case["ksize"].as_i64().unwrap() as i32;
+        let scale = case["scale"].as_f64().unwrap();
+        let delta = case["delta"].as_f64().unwrap();
+        let b = border(&case);
+        let scharr = case["op"] == "scharr";
+        if case["input"] == "u8" {
+            let img = crop_u8(&case);
+            let got = if scharr {
+                deriv::scharr_u8(&img, dx, dy, scale, delta, b)
+            } else {
+                deriv::sobel_u8(&img, dx, dy, ksize, scale, delta, b)
+            }
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
+            check(&what, &case["out"], got.width(), got.height(), got.data());
+        } else {
+            let img = crop_f32(&case);
+            let got = if scharr {
+                deriv::scharr_f32(&img, dx, dy, scale, delta, b)
+            } else {
+                deriv::sobel_f32(&img, dx, dy, ksize, scale, delta, b)
+            }
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
+            check(&what, &case["out"], got.width(), got.height(), got.data());
+        }
+    }
+}
+
+#[test]
+fn sep_filter2d_matches_opencv() {
+    for case in cases("sep_filter.json.gz") {
+        let what = name(&case);
+        let (kx, ky) = (f32_bits(&case["kx"]), f32_bits(&case["ky"]));
+        let delta = case["delta"].as_f64().unwrap();
+        let got = sep_filter2d(&crop_f32(&case), &kx, &ky, delta, border(&case))
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
+        check(&what, &case["out"], got.width(), got.height(), got.data());
     }
 }

@@ -122,6 +122,67 @@ def resize_area_cases(src):
     return cases
 
 
+# (dx, dy, ksize); ksize -1 is cv2.Scharr.
+DERIVS = [(1, 0, 3), (0, 1, 3), (1, 0, 1), (0, 1, 1), (1, 1, 3), (2, 0, 3), (0, 2, 5),
+          (1, 0, 5), (0, 1, 7), (1, 1, 5), (1, 0, -1), (0, 1, -1)]
+DERIVS_OTHER_BORDERS = [(1, 0, 3), (0, 1, 3), (0, 2, 5), (1, 0, 7), (1, 0, -1), (0, 1, -1)]
+# (scale, delta) per input kind; 8-bit Sobel is exact only with integers.
+DERIV_SCALES = {"u8": [(1, 0), (2, 5)], "f32": [(1, 0), (0.25, 3.5), (0.1, 0)]}
+
+
+def deriv_cases(src):
+    cases = []
+    for c in CROPS:
+        for bname, b in BORDERS.items():
+            derivs = DERIVS if bname == "reflect101" else DERIVS_OTHER_BORDERS
+            for kind in ("u8", "f32"):
+                img = crop(src, c, kind)
+                ddepth = cv2.CV_16S if kind == "u8" else cv2.CV_32F
+                for dx, dy, k in derivs:
+                    scales = DERIV_SCALES[kind] if (bname == "reflect101" or (dx, dy, k) == (1, 0, 3)) else [(1, 0)]
+                    for scale, delta in scales:
+                        if k == -1:
+                            out = cv2.Scharr(img, ddepth, dx, dy, scale=scale, delta=delta, borderType=b)
+                        else:
+                            out = cv2.Sobel(img, ddepth, dx, dy, ksize=k, scale=scale, delta=delta, borderType=b)
+                        cases.append({"op": "scharr" if k == -1 else "sobel", "crop": list(c), "input": kind,
+                                      "dx": dx, "dy": dy, "ksize": k, "scale": scale, "delta": delta,
+                                      "border": bname, "out": encode(out.reshape(img.shape))})
+    return cases
+
+
+# (kx, ky, delta): the special-cased symmetric taps, antisymmetric, general
+# odd and even kernels, a long one and 1-tap ones.
+SEP_KERNELS = [
+    ([1, 2, 1], [1, -2, 1], 0),
+    ([-1, 0, 1], [1, 0, -2, 0, 1], 0),
+    ([0.2, 0.5, 0.3], [-0.5, 0, 0.5], 1.5),
+    ([-1, -2, 0, 2, 1], [0.1, 0.8, 0.1], 0),
+    ([-1, 1], [0.25, 0.25, 0.25, 0.25], 0),
+    ([0.05, 0.1, 0.2, 0.3, 0.2, 0.1, 0.05], [0.1, 0.2, 0.3, 0.2, 0.1, 0.05, 0.02, 0.02, 0.01], -2),
+    ([2.5], [1], 0),
+    ([1], [3, 10, 3], 0.25),
+    ([0.3, 0.4, 0.3], [-1, 0, 1], 0),
+    ([-2, 1, 0, 1, -2], [2, 1, 2], 0),
+]
+
+
+def sep_filter_cases(src):
+    cases = []
+    for c in CROPS:
+        img = crop(src, c, "f32")
+        for bname, b in BORDERS.items():
+            for kx, ky, delta in SEP_KERNELS:
+                kxa = np.array(kx, np.float32)
+                kya = np.array(ky, np.float32)
+                out = cv2.sepFilter2D(img, cv2.CV_32F, kxa, kya, delta=delta, borderType=b)
+                cases.append({"op": "sep_filter2d", "crop": list(c), "input": "f32",
+                              "kx": [int(v) for v in kxa.view("<u4")],
+                              "ky": [int(v) for v in kya.view("<u4")],
+                              "delta": delta, "border": bname, "out": encode(out.reshape(img.shape))})
+    return cases
+
+
 def main():
     cv2.setNumThreads(1)
     cv2.setUseOptimized(False)
@@ -130,6 +191,8 @@ def main():
         sys.exit("missing fixtures/opencv/primitives/resize_src.png (tools/gen_orb_primitives.py)")
     write_gz("integral.json.gz", integral_cases(src))
     write_gz("resize_area.json.gz", resize_area_cases(src))
+    write_gz("deriv.json.gz", deriv_cases(src))
+    write_gz("sep_filter.json.gz", sep_filter_cases(src))
 
 
 if __name__ == "__main__":

@@ -36,6 +36,8 @@ use super::float::FloatImage;
 use super::kernel::{gaussian_kernel_f32, gaussian_ksize};
 use rayon::prelude::*;
 
+pub use super::sep_filter::sep_filter2d;
+
 /// Longest row kernel OpenCV filters with the folded small-kernel formula.
 const SMALL_ROW_KSIZE: usize = 5;
 

@@ -10,7 +10,9 @@
 //! |---|---|
 //! | [`border`] | `borderInterpolate`, `copyMakeBorder` |
 //! | [`filter`] | `sepFilter2D` / `GaussianBlur` of 8-bit images on the float path |
-//! | [`filter_f32`] | `sepFilter2D` / `GaussianBlur` of `f32` images |
+//! | [`filter_f32`] | `GaussianBlur` of `f32` images (symmetric fast path) |
+//! | [`sep_filter`] | `sepFilter2D` of `f32` images, any kernels; 8-bit → 16-bit integer path (re-exported by [`filter_f32`]) |
+//! | [`deriv`] | `Sobel`, `Scharr` (8-bit → `i16`, `f32` → `f32`) |
 //! | [`kernel`] | `getGaussianKernel` |
 //! | [`integral`] | `integral` (sums and squared sums) |
 //! | [`resize`] | `resize` of 8-bit images: `INTER_LINEAR_EXACT`, `INTER_AREA` |
@@ -55,6 +57,7 @@
 //! 5. Randomness is a seeded `ChaCha8Rng`, specified bit for bit.
 
 pub mod border;
+pub mod deriv;
 pub mod fastmath;
 pub mod fastmath_hal;
 pub mod filter;
@@ -65,6 +68,7 @@ pub mod kernel;
 pub mod resize;
 pub mod resize_area;
 pub mod resize_f32;
+pub mod sep_filter;
 
 use crate::error::{Error, Result};
 use std::path::Path;
