@@ -258,3 +258,24 @@ fn sep_filter2d_matches_opencv() {
         check(&what, &case["out"], got.width(), got.height(), got.data());
     }
 }
+
+#[test]
+fn solve_matches_opencv() {
+    use vpr::image::solve::{solve_2x2, solve_3x3};
+    for case in cases("solve.json.gz") {
+        let what = serde_json::to_string(&case).unwrap();
+        let (a, b) = (f32_bits(&case["a"]), f32_bits(&case["b"]));
+        let got: Option<Vec<f32>> = if case["n"] == 2 {
+            solve_2x2([[a[0], a[1]], [a[2], a[3]]], [b[0], b[1]]).map(|x| x.to_vec())
+        } else {
+            let m = [[a[0], a[1], a[2]], [a[3], a[4], a[5]], [a[6], a[7], a[8]]];
+            solve_3x3(m, [b[0], b[1], b[2]]).map(|x| x.to_vec())
+        };
+        let want = case["x"].as_array().map(|_| f32_bits(&case["x"]));
+        let bits = |v: &Option<Vec<f32>>| {
+            v.as_ref()
+                .map(|x| x.iter().map(|f| f.to_bits()).collect::<Vec<_>>())
+        };
+        assert_eq!(bits(&got), bits(&want), "{what}");
+    }
+}

@@ -183,6 +183,26 @@ def sep_filter_cases(src):
     return cases
 
 
+def solve_cases():
+    """cv2.solve(A, b, DECOMP_LU) on float32 2x2 and 3x3 systems: random ones,
+    ill-conditioned ones and singular ones (x is null where solve fails)."""
+    rng = np.random.default_rng(9)
+    cases = []
+    for n in (2, 3):
+        for i in range(60):
+            a = rng.normal(0, 10 ** rng.uniform(-3, 3), (n, n)).astype(np.float32)
+            if i % 10 == 1:
+                a[n - 1] = a[0] * np.float32(1 + 1e-6)
+            if i % 10 == 2:
+                a[n - 1] = a[0]
+            b = rng.normal(0, 10 ** rng.uniform(-3, 3), (n, 1)).astype(np.float32)
+            ok, x = cv2.solve(a, b, flags=cv2.DECOMP_LU)
+            bits = lambda v: [int(u) for u in np.ascontiguousarray(v, np.float32).ravel().view("<u4")]
+            cases.append({"op": "solve", "n": n, "a": bits(a), "b": bits(b),
+                          "x": bits(x) if ok else None})
+    return cases
+
+
 def main():
     cv2.setNumThreads(1)
     cv2.setUseOptimized(False)
@@ -193,6 +213,7 @@ def main():
     write_gz("resize_area.json.gz", resize_area_cases(src))
     write_gz("deriv.json.gz", deriv_cases(src))
     write_gz("sep_filter.json.gz", sep_filter_cases(src))
+    write_gz("solve.json.gz", solve_cases())
 
 
 if __name__ == "__main__":

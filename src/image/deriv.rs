@@ -199,6 +199,25 @@ pub fn scharr_u8(
     sobel_u8(src, dx, dy, FILTER_SCHARR, scale, delta, border)
 }
 
+/// The 3×3 Sobel pair `(∂x, ∂y)` at column `j` of three consecutive rows,
+/// without any border: `∂x` is `(−1, 0, 1)` across and `(1, 2, 1)` down,
+/// `∂y` the transpose, in exact `i32`.
+///
+/// This is the same integer value `cv::Sobel(…, CV_16S, 1, 0, 3)` gives
+/// inside an image, written for callers that need it at a few points of a
+/// larger buffer rather than over an image: ORB's `HarrisResponses`
+/// (`orb.cpp`) computes it inline on the 7×7 block around each keypoint
+/// and never calls `cv::Sobel`, so there is no border to reproduce.
+///
+/// # Panics
+/// If `j == 0` or `j + 1` is outside a row.
+#[inline(always)]
+pub(crate) fn sobel_3x3(up: &[i32], mid: &[i32], dn: &[i32], j: usize) -> (i32, i32) {
+    let ix = (mid[j + 1] - mid[j - 1]) * 2 + (up[j + 1] - up[j - 1]) + (dn[j + 1] - dn[j - 1]);
+    let iy = (dn[j] - up[j]) * 2 + (dn[j - 1] - up[j - 1]) + (dn[j + 1] - up[j + 1]);
+    (ix, iy)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -225,5 +244,20 @@ mod tests {
         assert!(deriv_kernels(1, 1, FILTER_SCHARR).is_err());
         assert!(deriv_kernels(1, 0, 4).is_err());
         assert!(deriv_kernels(0, 0, 3).is_err());
+    }
+
+    #[test]
+    fn point_sobel_is_the_interior_of_sobel_u8() {
+        let img =
+            GrayImage::from_vec(5, 4, (0..20).map(|i| (i * 37 % 251) as u8).collect()).unwrap();
+        let gx = sobel_u8(&img, 1, 0, 3, 1.0, 0.0, BorderMode::Reflect101).unwrap();
+        let gy = sobel_u8(&img, 0, 1, 3, 1.0, 0.0, BorderMode::Reflect101).unwrap();
+        let row = |y: usize| img.row(y).iter().map(|&v| v as i32).collect::<Vec<_>>();
+        for y in 1..3 {
+            for x in 1..4 {
+                let (ix, iy) = sobel_3x3(&row(y - 1), &row(y), &row(y + 1), x);
+                assert_eq!((ix, iy), (gx.get(x, y) as i32, gy.get(x, y) as i32));
+            }
+        }
     }
 }

@@ -18,6 +18,7 @@
 //! | [`resize`] | `resize` of 8-bit images: `INTER_LINEAR_EXACT`, `INTER_AREA` |
 //! | [`resize_f32`] | `resize` of `f32` images: `INTER_LINEAR`, `INTER_NEAREST` |
 //! | [`resize_area`] | `resize` with `INTER_AREA` at any ratio, 8-bit and `f32` (re-exported by both) |
+//! | [`solve`] | `Matx22f/33f::solve(DECOMP_LU)`, `cv::solve` 2×2 and 3×3 |
 //! | [`fastmath`], [`fastmath_hal`] | `cvRound`, `cvFloor`, `fastAtan2`, `exp32f`, … |
 //! | [`float`] | the `f32` image type (`CV_32F` Mat) |
 //!
@@ -69,6 +70,7 @@ pub mod resize;
 pub mod resize_area;
 pub mod resize_f32;
 pub mod sep_filter;
+pub mod solve;
 
 use crate::error::{Error, Result};
 use std::path::Path;

@@ -27,6 +27,7 @@ use super::{OrbParams, ScoreType};
 use crate::features::fast::{detect_corners, View};
 use crate::features::keypoint_filter::{retain_best, run_by_image_border};
 use crate::features::KeyPoint;
+use crate::image::deriv::sobel_3x3;
 use crate::image::fastmath::{cv_ceil, cv_floor, cv_round, cv_round_f64, fast_atan2};
 
 /// `HARRIS_K`.
@@ -164,6 +165,9 @@ fn fast_on_level(level: &Level, border: usize, edge: usize, threshold: i32) -> V
 
 /// `HarrisResponses` at buffer index `c` (block 7, `HARRIS_K`).
 ///
+/// `Ix`, `Iy` are the unbordered integer 3×3 Sobel of [`sobel_3x3`] (OpenCV
+/// computes them inline here, not with `cv::Sobel`, and every pixel read
+/// lies inside the padded level, so no border mode is involved).
 /// The Sobel sums are exact integers, so they are accumulated row by row
 /// over fixed-width slices (no per-pixel index arithmetic); only the final
 /// expression is in `f32`, in OpenCV's order.
@@ -187,9 +191,7 @@ pub(crate) fn harris_response(data: &[u8], c: usize, stride: usize) -> f32 {
     for dy in -(r as isize)..=r as isize {
         let dn = row(dy + 1);
         for j in 1..=B {
-            let ix =
-                (mid[j + 1] - mid[j - 1]) * 2 + (up[j + 1] - up[j - 1]) + (dn[j + 1] - dn[j - 1]);
-            let iy = (dn[j] - up[j]) * 2 + (dn[j - 1] - up[j - 1]) + (dn[j + 1] - up[j + 1]);
+            let (ix, iy) = sobel_3x3(&up, &mid, &dn, j);
             a += ix * ix;
             b += iy * iy;
             cc += ix * iy;

@@ -6,7 +6,8 @@
 //! 1. gradient `g = (∂D/∂x, ∂D/∂y, ∂D/∂σ)` by central differences (×½) and
 //!    Hessian `H` (second differences, cross terms ×¼);
 //! 2. offset `x̂ = −H⁻¹g`, solved by Cramer's rule in `f32` exactly as
-//!    `Matx33f::solve(DECOMP_LU)` does (a singular `H` gives `x̂ = 0`);
+//!    `Matx33f::solve(DECOMP_LU)` does ([`matx33f_solve`]; a singular `H`
+//!    gives `x̂ = 0`);
 //! 3. if every |x̂ᵢ| < ½ the extremum is refined; otherwise the sample moves
 //!    by `cvRound(x̂)` and the step repeats, at most `SIFT_MAX_INTERP_STEPS`
 //!    times, failing if it leaves layers 1..s or the 5-pixel border;
@@ -24,6 +25,7 @@
 use crate::features::KeyPoint;
 use crate::image::fastmath::{cv_round, cv_round_f64};
 use crate::image::float::FloatImage;
+use crate::image::solve::matx33f_solve;
 
 /// `SIFT_IMG_BORDER`: extrema closer than this to the image edge are ignored.
 pub(crate) const SIFT_IMG_BORDER: usize = 5;
@@ -56,28 +58,6 @@ pub(crate) struct Refined {
     pub r: usize,
     /// Final column.
     pub c: usize,
-}
-
-/// Solves `H·x = b` as `Matx33f::solve(DECOMP_LU)` (Cramer's rule, `f32`).
-fn solve3(a: [[f32; 3]; 3], b: [f32; 3]) -> [f32; 3] {
-    let det = a[0][0] * (a[1][1] * a[2][2] - a[2][1] * a[1][2])
-        - a[0][1] * (a[1][0] * a[2][2] - a[2][0] * a[1][2])
-        + a[0][2] * (a[1][0] * a[2][1] - a[2][0] * a[1][1]);
-    if det == 0.0 {
-        return [0.0; 3];
-    }
-    let d = 1.0 / det;
-    [
-        d * (b[0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
-            - a[0][1] * (b[1] * a[2][2] - a[1][2] * b[2])
-            + a[0][2] * (b[1] * a[2][1] - a[1][1] * b[2])),
-        d * (a[0][0] * (b[1] * a[2][2] - a[1][2] * b[2])
-            - b[0] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-            + a[0][2] * (a[1][0] * b[2] - b[1] * a[2][0])),
-        d * (a[0][0] * (a[1][1] * b[2] - b[1] * a[2][1])
-            - a[0][1] * (a[1][0] * b[2] - b[1] * a[2][0])
-            + b[0] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])),
-    ]
 }
 
 /// `adjustLocalExtrema`: refines the extremum at (`c`, `r`) of DoG layer
@@ -136,7 +116,7 @@ pub(crate) fn adjust_local_extremum(
         let dys = (at(next, r + 1, c) - at(next, r - 1, c) - at(prev, r + 1, c)
             + at(prev, r - 1, c))
             * cross_deriv_scale;
-        let x = solve3([[dxx, dxy, dxs], [dxy, dyy, dys], [dxs, dys, dss]], g);
+        let x = matx33f_solve([[dxx, dxy, dxs], [dxy, dyy, dys], [dxs, dys, dss]], g);
         xi = -x[2];
         xr = -x[1];
         xc = -x[0];
@@ -210,22 +190,6 @@ pub(crate) fn adjust_local_extremum(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn cramer_solves_a_known_system() {
-        let a = [[4.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 2.0]];
-        let x_true = [1.0f32, -2.0, 0.5];
-        let b = [
-            4.0 * 1.0 + 1.0 * -2.0,
-            1.0 * 1.0 + 3.0 * -2.0 + 0.5,
-            -2.0 + 2.0 * 0.5,
-        ];
-        let x = solve3(a, b);
-        for (u, v) in x.iter().zip(x_true) {
-            assert!((u - v).abs() < 1e-5);
-        }
-        assert_eq!(solve3([[0.0; 3]; 3], [1.0, 2.0, 3.0]), [0.0; 3]);
-    }
 
     /// A DoG stack with a single isotropic blob at (cx, cy) in layer 2.
     fn blob_stack(cx: f32, cy: f32) -> Vec<FloatImage> {
