@@ -39,7 +39,7 @@
 //! approach to corner detection", PAMI 2009.
 
 use super::KeyPoint;
-use crate::image::GrayImage;
+use crate::image::{GrayImage, View};
 
 /// `FastFeatureDetector::create()` parameters (type `TYPE_9_16`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -101,15 +101,8 @@ pub(crate) struct Corner {
 /// Detects FAST-9/16 corners like `cv::FastFeatureDetector::detect`.
 pub fn detect_fast(img: &GrayImage, params: &FastParams) -> Vec<KeyPoint> {
     let (w, h) = (img.width(), img.height());
-    let view = View {
-        data: img.data(),
-        origin: 0,
-        stride: w,
-        width: w,
-        height: h,
-    };
     detect_corners(
-        view,
+        View::of(img),
         params.threshold,
         params.nonmax_suppression,
         (0, w, 0, h),
@@ -125,22 +118,6 @@ pub fn detect_fast(img: &GrayImage, params: &FastParams) -> Vec<KeyPoint> {
         class_id: -1,
     })
     .collect()
-}
-
-/// A `width × height` 8-bit image inside a larger row-major buffer:
-/// pixel (x, y) is `data[origin + y·stride + x]`.
-#[derive(Clone, Copy)]
-pub(crate) struct View<'a> {
-    /// The buffer.
-    pub data: &'a [u8],
-    /// Index of pixel (0, 0).
-    pub origin: usize,
-    /// Distance between rows.
-    pub stride: usize,
-    /// Width in pixels.
-    pub width: usize,
-    /// Height in pixels.
-    pub height: usize,
 }
 
 /// The corners of `img` whose position lies in `keep = (x0, x1, y0, y1)`

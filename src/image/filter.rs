@@ -31,20 +31,7 @@
 
 use super::border::{border_interpolate, BorderMode};
 use super::fastmath::round_small_to_i32;
-use super::GrayImage;
-
-/// A rectangle of pixels: columns `x..x + width`, rows `y..y + height`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Rect {
-    /// Left column.
-    pub x: usize,
-    /// Top row.
-    pub y: usize,
-    /// Width in pixels.
-    pub width: usize,
-    /// Height in pixels.
-    pub height: usize,
-}
+use super::{GrayImage, Rect};
 
 /// Filters the region `roi` of `whole` with the symmetric separable kernel
 /// (`kx`, `ky`) on OpenCV's float path and returns the filtered region.

@@ -21,6 +21,7 @@
 //! | [`solve`] | `Matx22f/33f::solve(DECOMP_LU)`, `cv::solve` 2×2 and 3×3 |
 //! | [`fastmath`], [`fastmath_hal`] | `cvRound`, `cvFloor`, `fastAtan2`, `exp32f`, … |
 //! | [`float`] | the `f32` image type (`CV_32F` Mat) |
+//! | [`view`] | [`View`] and [`Rect`]: windows into a buffer (a `Mat` ROI) |
 //!
 //! Each is checked bit for bit against cv2 in `tests/primitives.rs` (or,
 //! for the older ones, `tests/orb_stages.rs`), on fixtures written by
@@ -71,6 +72,9 @@ pub mod resize_area;
 pub mod resize_f32;
 pub mod sep_filter;
 pub mod solve;
+pub mod view;
+
+pub use view::{Rect, View};
 
 use crate::error::{Error, Result};
 use std::path::Path;

@@ -28,9 +28,10 @@ use super::pyramid::Level;
 use crate::features::KeyPoint;
 use crate::image::border::BorderMode;
 use crate::image::fastmath::{cv_round, round_small_to_i32};
-use crate::image::filter::{sep_filter_symm_u8_roi, Rect};
+use crate::image::filter::sep_filter_symm_u8_roi;
 use crate::image::kernel::gaussian_kernel_f32;
 use crate::image::GrayImage;
+use crate::image::Rect;
 
 /// Bytes of an ORB descriptor (`kBytes`).
 pub(crate) const DESCRIPTOR_BYTES: usize = 32;

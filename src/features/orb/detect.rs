@@ -24,11 +24,12 @@
 
 use super::pyramid::Level;
 use super::{OrbParams, ScoreType};
-use crate::features::fast::{detect_corners, View};
+use crate::features::fast::detect_corners;
 use crate::features::keypoint_filter::{retain_best, run_by_image_border};
 use crate::features::KeyPoint;
 use crate::image::deriv::sobel_3x3;
 use crate::image::fastmath::{cv_ceil, cv_floor, cv_round, cv_round_f64, fast_atan2};
+use crate::image::View;
 
 /// `HARRIS_K`.
 const HARRIS_K: f32 = 0.04;
