@@ -41,7 +41,7 @@
 use super::registry::{canonical_spec, parse_bool, parse_int, unknown_key, Params};
 use super::{keypoints_only, DescriptorKind, Detector, Features, KeyPoint};
 use crate::error::Result;
-use crate::image::GrayImage;
+use crate::image::{GrayImage, View};
 
 /// `FastFeatureDetector::create()` parameters (type `TYPE_9_16`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -103,15 +103,8 @@ pub(crate) struct Corner {
 /// Detects FAST-9/16 corners like `cv::FastFeatureDetector::detect`.
 pub fn detect_fast(img: &GrayImage, params: &FastParams) -> Vec<KeyPoint> {
     let (w, h) = (img.width(), img.height());
-    let view = View {
-        data: img.data(),
-        origin: 0,
-        stride: w,
-        width: w,
-        height: h,
-    };
     detect_corners(
-        view,
+        View::of(img),
         params.threshold,
         params.nonmax_suppression,
         (0, w, 0, h),
@@ -186,22 +179,6 @@ impl Detector for Fast {
     fn compute(&self, _image: &GrayImage, _keypoints: &[KeyPoint]) -> Result<Features> {
         Err(keypoints_only(self.name()))
     }
-}
-
-/// A `width × height` 8-bit image inside a larger row-major buffer:
-/// pixel (x, y) is `data[origin + y·stride + x]`.
-#[derive(Clone, Copy)]
-pub(crate) struct View<'a> {
-    /// The buffer.
-    pub data: &'a [u8],
-    /// Index of pixel (0, 0).
-    pub origin: usize,
-    /// Distance between rows.
-    pub stride: usize,
-    /// Width in pixels.
-    pub width: usize,
-    /// Height in pixels.
-    pub height: usize,
 }
 
 /// The corners of `img` whose position lies in `keep = (x0, x1, y0, y1)`
