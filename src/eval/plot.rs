@@ -1,19 +1,45 @@
-//! The precision-recall plot as hand-written SVG.
+//! Line plots over the unit square as hand-written SVG.
 //!
-//! One plot holds every curve of a [`Report`]: recall on x and precision on
-//! y, both over [0, 1] with ticks every 0.2 and a light grid; each curve is
-//! the polyline through its points (the same straight segments the
-//! trapezoid AUC integrates). Colour identifies the query sequence and the
-//! dash pattern the detector, so curves of one detector at different angles
-//! and of different detectors at one angle are both easy to compare. The
-//! legend, right of the plot, gives each curve's AUC-PR.
+//! A [`Plot`] is plain curve data: a title, two axis labels and [`Curve`]s,
+//! each a series of (x, y) points with a legend label. Both axes span
+//! [0, 1] with ticks every 0.2 and a light grid; each curve is the polyline
+//! through its points. Curves sharing a colour key share a colour and curves
+//! sharing a dash key share a dash pattern, so two groupings can be read at
+//! once (the evaluation report, which converts its precision-recall curves
+//! into this data, colours by query sequence and dashes by detector). The
+//! legend, right of the plot, lists the curves' labels.
 //!
 //! Text is emitted as SVG `<text>` elements (escaped) and rendered by the
 //! viewer; coordinates are printed with two decimals so the file is the same
 //! on every platform.
 
-use super::report::Report;
 use std::fmt::Write as _;
+
+/// One curve of a [`Plot`].
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Curve {
+    /// Legend text.
+    pub label: String,
+    /// Curves with equal colour keys are drawn in one colour.
+    pub colour_key: String,
+    /// Curves with equal dash keys are drawn with one dash pattern.
+    pub dash_key: String,
+    /// The (x, y) points, in drawing order; values outside [0, 1] are clamped.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A plot: title, axis labels and curves, drawn in order.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Plot {
+    /// Title above the plot area.
+    pub title: String,
+    /// Label of the x axis.
+    pub x_label: String,
+    /// Label of the y axis.
+    pub y_label: String,
+    /// The curves; the legend lists them in this order.
+    pub curves: Vec<Curve>,
+}
 
 /// Canvas width, px.
 const WIDTH: f64 = 760.0;
@@ -38,12 +64,12 @@ const COLOURS: [&str; 8] = [
 /// Dash patterns for the detectors.
 const DASHES: [&str; 5] = ["", "6 3", "2 3", "8 3 2 3", "1 2"];
 
-fn x_of(recall: f64) -> f64 {
-    LEFT + recall.clamp(0.0, 1.0) * SIDE
+fn x_of(x: f64) -> f64 {
+    LEFT + x.clamp(0.0, 1.0) * SIDE
 }
 
-fn y_of(precision: f64) -> f64 {
-    TOP + (1.0 - precision.clamp(0.0, 1.0)) * SIDE
+fn y_of(y: f64) -> f64 {
+    TOP + (1.0 - y.clamp(0.0, 1.0)) * SIDE
 }
 
 /// Escapes text for an SVG element or attribute.
@@ -73,9 +99,9 @@ fn index_of(seen: &mut Vec<String>, item: &str) -> usize {
     }
 }
 
-/// The SVG text of the precision-recall plot of `report`.
-pub fn pr_svg(report: &Report) -> String {
-    let legend_bottom = TOP + LEGEND_STEP * (report.results.len() as f64 + 1.0);
+/// The SVG text of `plot`.
+pub(crate) fn svg(plot: &Plot) -> String {
+    let legend_bottom = TOP + LEGEND_STEP * (plot.curves.len() as f64 + 1.0);
     let height = HEIGHT.max(legend_bottom + 20.0);
     let mut s = String::new();
     let _ = writeln!(
@@ -85,9 +111,9 @@ pub fn pr_svg(report: &Report) -> String {
     let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
     let _ = writeln!(
         s,
-        r#"<text x="{:.2}" y="24" text-anchor="middle" font-size="15">Precision-recall: {}</text>"#,
+        r#"<text x="{:.2}" y="24" text-anchor="middle" font-size="15">{}</text>"#,
         LEFT + SIDE / 2.0,
-        escape(&report.dataset)
+        escape(&plot.title)
     );
     let ticks = (1.0 / TICK).round() as usize;
     for k in 0..=ticks {
@@ -120,30 +146,31 @@ pub fn pr_svg(report: &Report) -> String {
     );
     let _ = writeln!(
         s,
-        r#"<text x="{:.2}" y="{:.2}" text-anchor="middle">Recall</text>"#,
+        r#"<text x="{:.2}" y="{:.2}" text-anchor="middle">{}</text>"#,
         LEFT + SIDE / 2.0,
-        TOP + SIDE + 42.0
+        TOP + SIDE + 42.0,
+        escape(&plot.x_label)
     );
     let (ly_x, ly_y) = (LEFT - 48.0, TOP + SIDE / 2.0);
     let _ = writeln!(
         s,
-        r#"<text x="{ly_x:.2}" y="{ly_y:.2}" text-anchor="middle" transform="rotate(-90 {ly_x:.2} {ly_y:.2})">Precision</text>"#
+        r#"<text x="{ly_x:.2}" y="{ly_y:.2}" text-anchor="middle" transform="rotate(-90 {ly_x:.2} {ly_y:.2})">{}</text>"#,
+        escape(&plot.y_label)
     );
-    let mut queries = Vec::new();
-    let mut detectors = Vec::new();
-    for (i, r) in report.results.iter().enumerate() {
-        let colour = COLOURS[index_of(&mut queries, &r.query) % COLOURS.len()];
-        let dash = DASHES[index_of(&mut detectors, &r.detector) % DASHES.len()];
+    let mut colour_keys = Vec::new();
+    let mut dash_keys = Vec::new();
+    for (i, c) in plot.curves.iter().enumerate() {
+        let colour = COLOURS[index_of(&mut colour_keys, &c.colour_key) % COLOURS.len()];
+        let dash = DASHES[index_of(&mut dash_keys, &c.dash_key) % DASHES.len()];
         let dash_attr = if dash.is_empty() {
             String::new()
         } else {
             format!(r#" stroke-dasharray="{dash}""#)
         };
-        let points: Vec<String> = r
-            .metrics
-            .pr_curve
+        let points: Vec<String> = c
+            .points
             .iter()
-            .map(|p| format!("{:.2},{:.2}", x_of(p.recall), y_of(p.precision)))
+            .map(|&(x, y)| format!("{:.2},{:.2}", x_of(x), y_of(y)))
             .collect();
         let _ = writeln!(
             s,
@@ -151,18 +178,13 @@ pub fn pr_svg(report: &Report) -> String {
             points.join(" ")
         );
         let y = TOP + LEGEND_STEP * (i as f64 + 0.5);
-        let auc = r
-            .metrics
-            .auc_pr
-            .map_or("-".to_string(), |a| format!("{a:.3}"));
         let _ = writeln!(
             s,
-            r#"<line x1="{LEGEND_X:.2}" y1="{y:.2}" x2="{:.2}" y2="{y:.2}" stroke="{colour}" stroke-width="2"{dash_attr}/><text x="{:.2}" y="{:.2}">{} {} (AUC {auc})</text>"#,
+            r#"<line x1="{LEGEND_X:.2}" y1="{y:.2}" x2="{:.2}" y2="{y:.2}" stroke="{colour}" stroke-width="2"{dash_attr}/><text x="{:.2}" y="{:.2}">{}</text>"#,
             LEGEND_X + 28.0,
             LEGEND_X + 34.0,
             y + 4.0,
-            escape(&r.detector),
-            escape(&r.query)
+            escape(&c.label)
         );
     }
     s.push_str("</svg>\n");
@@ -173,15 +195,32 @@ pub fn pr_svg(report: &Report) -> String {
 mod tests {
     use super::*;
 
+    fn curve(label: &str, colour_key: &str, dash_key: &str) -> Curve {
+        Curve {
+            label: label.into(),
+            colour_key: colour_key.into(),
+            dash_key: dash_key.into(),
+            points: vec![(0.0, 1.0), (0.5, 1.0), (0.5, 0.5)],
+        }
+    }
+
+    fn sample() -> Plot {
+        Plot {
+            title: "a<b&c".into(),
+            x_label: "Recall".into(),
+            y_label: "Precision".into(),
+            curves: vec![curve("first", "q1", "d1")],
+        }
+    }
+
     #[test]
     fn plot_has_axes_curves_and_legend() {
-        let mut report = crate::eval::report::tests::sample();
-        report.dataset = "a<b&c".into();
-        let svg = pr_svg(&report);
+        let svg = svg(&sample());
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
-        assert!(svg.contains("a&lt;b&amp;c"));
+        assert!(svg.contains(">a&lt;b&amp;c</text>"));
+        assert!(svg.contains(">Recall</text>") && svg.contains(">Precision</text>"));
         assert_eq!(svg.matches("<polyline").count(), 1);
-        assert!(svg.contains("orb 15deg (AUC 0.333)"), "{svg}");
+        assert!(svg.contains(">first</text>"), "{svg}");
         // Six ticks per axis, each labelled.
         for label in ["0.0", "0.2", "0.4", "0.6", "0.8", "1.0"] {
             assert_eq!(
@@ -190,11 +229,30 @@ mod tests {
                 "{label}"
             );
         }
-        // The curve starts at (recall 0, precision 1): the plot's top-left corner.
+        // The curve starts at (0, 1), the plot's top-left corner, and ends at
+        // the centre of the plot area.
+        let centre = format!("{:.2},{:.2}", LEFT + SIDE / 2.0, TOP + SIDE / 2.0);
         assert!(
-            svg.contains(&format!(r#"points="{LEFT:.2},{TOP:.2} "#)),
+            svg.contains(&format!(r#"points="{LEFT:.2},{TOP:.2} "#))
+                && svg.contains(&format!(r#" {centre}" fill="none""#)),
             "{svg}"
         );
+    }
+
+    #[test]
+    fn keys_pick_colours_and_dashes_in_first_seen_order() {
+        let mut plot = sample();
+        plot.curves = vec![
+            curve("a", "q1", "d1"),
+            curve("b", "q2", "d1"),
+            curve("c", "q1", "d2"),
+        ];
+        let svg = svg(&plot);
+        let lines: Vec<&str> = svg.lines().filter(|l| l.starts_with("<polyline")).collect();
+        assert_eq!(lines.len(), 3);
+        assert!(lines[0].contains(COLOURS[0]) && !lines[0].contains("dasharray"));
+        assert!(lines[1].contains(COLOURS[1]) && !lines[1].contains("dasharray"));
+        assert!(lines[2].contains(COLOURS[0]) && lines[2].contains(DASHES[1]));
     }
 
     #[test]

@@ -25,6 +25,7 @@
 //!   viewer, so no font library is involved.
 
 use super::metrics::{evaluate, Metrics, RECALL_AT};
+use super::plot::{self, Curve, Plot};
 use super::run::SequenceRun;
 use super::QueryRecord;
 use crate::error::{Error, Result};
@@ -271,6 +272,39 @@ impl Report {
         out
     }
 
+    /// The precision-recall plot: recall on x, precision on y, one curve per
+    /// result, coloured by query sequence and dashed by detector, each
+    /// labelled with its AUC-PR.
+    fn pr_plot(&self) -> Plot {
+        let curves = self
+            .results
+            .iter()
+            .map(|r| {
+                let auc = r
+                    .metrics
+                    .auc_pr
+                    .map_or("-".to_string(), |a| format!("{a:.3}"));
+                Curve {
+                    label: format!("{} {} (AUC {auc})", r.detector, r.query),
+                    colour_key: r.query.clone(),
+                    dash_key: r.detector.clone(),
+                    points: r
+                        .metrics
+                        .pr_curve
+                        .iter()
+                        .map(|p| (p.recall, p.precision))
+                        .collect(),
+                }
+            })
+            .collect();
+        Plot {
+            title: format!("Precision-recall: {}", self.dataset),
+            x_label: "Recall".to_string(),
+            y_label: "Precision".to_string(),
+            curves,
+        }
+    }
+
     /// Writes summary.json, queries.csv, pr_curves.csv and pr.svg into `dir`; returns their paths.
     pub fn write(&self, dir: &Path) -> Result<Vec<PathBuf>> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
@@ -278,7 +312,7 @@ impl Report {
             (SUMMARY_FILE, self.summary_json(true)),
             (QUERIES_FILE, self.queries_csv()),
             (CURVES_FILE, self.pr_csv()),
-            (PLOT_FILE, super::plot::pr_svg(self)),
+            (PLOT_FILE, plot::svg(&self.pr_plot())),
         ];
         let mut written = Vec::new();
         for (name, text) in files {
@@ -300,10 +334,10 @@ fn csv_field(s: &str) -> String {
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
 
-    pub(crate) fn sample() -> Report {
+    fn sample() -> Report {
         let rec =
             |name: &str, ranked: Vec<(usize, f32)>, truth: Vec<usize>, empty: bool| QueryRecord {
                 query: name.into(),
@@ -423,6 +457,31 @@ pub(crate) mod tests {
         assert!(std::fs::read_to_string(out.join(PLOT_FILE))
             .unwrap()
             .starts_with("<svg"));
+    }
+
+    #[test]
+    fn plot_data_is_the_pr_curves() {
+        let mut report = sample();
+        report.dataset = "a<b&c".into();
+        let plot = report.pr_plot();
+        assert_eq!(plot.title, "Precision-recall: a<b&c");
+        assert_eq!(
+            (plot.x_label.as_str(), plot.y_label.as_str()),
+            ("Recall", "Precision")
+        );
+        assert_eq!(plot.curves.len(), 1);
+        let c = &plot.curves[0];
+        assert_eq!(c.label, "orb 15deg (AUC 0.333)");
+        assert_eq!(
+            (c.colour_key.as_str(), c.dash_key.as_str()),
+            ("15deg", "orb")
+        );
+        assert_eq!(
+            c.points,
+            vec![(0.0, 1.0), (1.0 / 3.0, 1.0), (1.0 / 3.0, 0.5)]
+        );
+        let svg = plot::svg(&plot);
+        assert!(svg.contains("a&lt;b&amp;c") && svg.contains("orb 15deg (AUC 0.333)"));
     }
 
     #[test]
