@@ -38,8 +38,8 @@
 //! scanned point by point.
 //!
 //! # Ties and exactness
-//! Distances are computed by one function ([`crate::vocab`]'s fixed-order
-//! squared distance) for every point, and candidates are ordered by
+//! Distances are computed by one function (the crate's fixed-order squared
+//! distance, shared with k-means) for every point, and candidates are ordered by
 //! (squared distance, index), so equal distances rank the lower index first
 //! and the result equals a brute-force scan of all points, order included.
 //! Pruning uses `f32` bounds; to stay exact despite their rounding a node is
@@ -53,8 +53,8 @@
 //! (`n · D`) in high dimensions — VLADs of a few hundred images are in the
 //! latter regime, where the tree costs little more than a scan.
 
+use crate::distance::sq_dist;
 use crate::error::{Error, Result};
-use crate::vocab::sq_dist;
 
 /// scikit-learn's `BallTree` default leaf size, used by the study.
 pub const LEAF_SIZE: usize = 40;

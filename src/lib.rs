@@ -25,6 +25,7 @@
 #![deny(missing_docs)]
 
 pub mod dataset;
+mod distance;
 pub mod error;
 pub mod eval;
 pub mod features;

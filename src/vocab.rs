@@ -64,8 +64,8 @@
 //!   fixed blocks of [`CHUNK_ROWS`] rows, each block summed in row order and
 //!   the block sums combined in block order — never in the order threads
 //!   finish;
-//! - squared distances are summed in a fixed lane pattern (the `kernel`
-//!   submodule), with no fused multiply-add.
+//! - squared distances are summed in a fixed lane pattern (the crate's `distance`
+//!   module), with no fused multiply-add.
 //!
 //! # Cost
 //! One Lloyd iteration costs `n · k · D` multiply-adds; the squared distance
@@ -97,11 +97,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-mod kernel;
 mod lloyd;
 
-use kernel::nearest as nearest_in;
-pub(crate) use kernel::sq_dist;
+use crate::distance::{nearest as nearest_in, sq_dist};
 use lloyd::lloyd;
 
 /// Rows per block of the deterministic parallel sums. Any fixed value gives

@@ -18,8 +18,8 @@
 //! per natural cluster, the gap to the second-nearest word is small), and
 //! ran slower than the plain scan. Plain Lloyd is kept.
 
-use super::kernel::nearest;
 use super::{det_sum, KMeansParams, CHUNK_ROWS};
+use crate::distance::nearest;
 use rayon::prelude::*;
 
 /// Per-block cluster sums: `k × dim` sums and `k` counts, in `f64`.

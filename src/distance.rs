@@ -1,4 +1,8 @@
-//! The squared-distance kernel shared by k-means, VLAD and the ball tree.
+//! The squared Euclidean distance shared by k-means, VLAD and the ball tree.
+//!
+//! It sits below both the dictionary (`vocab`, and VLAD through it) and the
+//! index (`index`), so that neither depends on the other; one function for
+//! every distance keeps their results consistent bit for bit.
 //!
 //! # Summation order
 //! `Σ (a_i − b_i)²` is accumulated in [`LANES`] = 8 partial sums, element
