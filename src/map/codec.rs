@@ -1,0 +1,192 @@
+//! The payloads of map and vocabulary files: what is stored, in which
+//! order, and the checks on reading it back. The container around a
+//! payload (magic, version, length, checksum) is the `file` submodule's.
+//!
+//! # Payloads
+//! Fields in order, each written by the container's `Writer`:
+//!
+//! - **vocabulary file**: the [`MapParams`] as JSON, then the vocabulary
+//!   (its dimensions and its centres, row-major);
+//! - **map file**: the [`MapParams`] as JSON, the vocabulary, the number of
+//!   reference images and their names, the reference VLADs (row-major),
+//!   their empty flags, and the ball tree (leaf size, point permutation,
+//!   nodes as start, end, left, right and radius, then the node centres).
+//!
+//! # Checks on reading
+//! The parameters' detector spec is canonicalised through the registry
+//! (format 1 stored a bare name, meaning OpenCV's defaults) and the
+//! parameters checked; the vocabulary's size must match the parameters';
+//! the counts of names, VLAD values and flags must agree; and the ball tree
+//! is rebuilt from the VLADs and must equal the stored one byte for byte.
+//! Any failure is an [`Error::Format`] naming the file.
+
+use super::file::{self, Reader, Writer, MAP_MAGIC, VOCAB_MAGIC};
+use super::{Map, MapParams};
+use crate::error::{Error, Result};
+use crate::features;
+use crate::index::BallTree;
+use crate::vocab::Vocabulary;
+use std::path::Path;
+
+/// Writes `map` to `path` atomically ([`Map::save`]).
+pub(super) fn save_map(path: &Path, map: &Map) -> Result<()> {
+    let mut w = Writer::default();
+    write_params(&mut w, &map.params)?;
+    write_vocab(&mut w, &map.vocab);
+    w.usize(map.names.len());
+    for n in &map.names {
+        w.str(n);
+    }
+    w.f32s(&map.vlads);
+    w.bools(&map.empty);
+    write_tree(&mut w, &map.tree);
+    file::write(path, MAP_MAGIC, &w.bytes)
+}
+
+/// Reads the map file at `path` ([`Map::load`]), rebuilding the ball tree
+/// from the VLADs and refusing the file unless it equals the stored one.
+pub(super) fn load_map(path: &Path) -> Result<Map> {
+    let mut r = file::read(path, MAP_MAGIC)?;
+    let params = read_params(&mut r)?;
+    let vocab = read_vocab(&mut r, &params)?;
+    let n = r.usize("reference count")?;
+    let names = (0..n)
+        .map(|_| r.str("reference name"))
+        .collect::<Result<Vec<_>>>()?;
+    let vlads = r.f32s("reference VLADs")?;
+    let empty = r.bools("empty flags")?;
+    let dim = vocab.words() * vocab.dim();
+    if n == 0 || vlads.len() != n * dim || empty.len() != n {
+        return Err(r.error(format!(
+            "{n} reference names, {} VLAD values ({dim} per image) and {} empty flags disagree",
+            vlads.len(),
+            empty.len()
+        )));
+    }
+    let mut stored = Writer::default();
+    let (tree, searchable) = super::index_of(&vlads, &empty, dim, params.leaf_size)
+        .map_err(|e| r.error(e.to_string()))?;
+    write_tree(&mut stored, &tree);
+    let mut on_disk = Writer::default();
+    read_tree_bytes(&mut r, &mut on_disk)?;
+    if stored.bytes != on_disk.bytes {
+        return Err(r.error("the stored ball tree does not match the reference VLADs"));
+    }
+    r.finish()?;
+    Ok(Map {
+        params,
+        vocab,
+        names,
+        vlads,
+        empty,
+        tree,
+        searchable,
+    })
+}
+
+/// Writes a standalone vocabulary file: the parameters it was trained with
+/// and the centres.
+pub fn save_vocabulary(
+    path: impl AsRef<Path>,
+    params: &MapParams,
+    vocab: &Vocabulary,
+) -> Result<()> {
+    if vocab.words() != params.words {
+        return Err(Error::invalid(format!(
+            "the vocabulary has {} words, its parameters say {}",
+            vocab.words(),
+            params.words
+        )));
+    }
+    let mut w = Writer::default();
+    write_params(&mut w, params)?;
+    write_vocab(&mut w, vocab);
+    file::write(path.as_ref(), VOCAB_MAGIC, &w.bytes)
+}
+
+/// Loads a vocabulary file written by [`save_vocabulary`]: the parameters
+/// it was trained with and the vocabulary.
+pub fn load_vocabulary(path: impl AsRef<Path>) -> Result<(MapParams, Vocabulary)> {
+    let mut r = file::read(path.as_ref(), VOCAB_MAGIC)?;
+    let params = read_params(&mut r)?;
+    let vocab = read_vocab(&mut r, &params)?;
+    r.finish()?;
+    Ok((params, vocab))
+}
+
+fn write_params(w: &mut Writer, params: &MapParams) -> Result<()> {
+    let json = serde_json::to_string(params)
+        .map_err(|e| Error::invalid(format!("cannot serialise map parameters: {e}")))?;
+    w.str(&json);
+    Ok(())
+}
+
+fn read_params(r: &mut Reader) -> Result<MapParams> {
+    let json = r.str("parameters")?;
+    let mut params: MapParams =
+        serde_json::from_str(&json).map_err(|e| r.error(format!("bad parameters: {e}")))?;
+    // Format 1 stored a bare name, meaning OpenCV's defaults; both formats
+    // come out as the canonical spec. A detector this build does not know
+    // (one defined outside the registry) keeps its text, and only querying
+    // with a detector of another spec fails.
+    if let Ok(canonical) = features::registry::canonical(&params.detector) {
+        params.detector = canonical;
+    }
+    params.check().map_err(|e| r.error(e.to_string()))?;
+    Ok(params)
+}
+
+fn write_vocab(w: &mut Writer, vocab: &Vocabulary) {
+    w.usize(vocab.dim());
+    w.f32s(vocab.centroids());
+}
+
+fn read_vocab(r: &mut Reader, params: &MapParams) -> Result<Vocabulary> {
+    let dim = r.usize("vocabulary dimensions")?;
+    let centroids = r.f32s("vocabulary")?;
+    let vocab = Vocabulary::from_centroids(centroids, dim).map_err(|e| r.error(e.to_string()))?;
+    if vocab.words() != params.words {
+        return Err(r.error(format!(
+            "the vocabulary has {} words, the parameters say {}",
+            vocab.words(),
+            params.words
+        )));
+    }
+    Ok(vocab)
+}
+
+fn write_tree(w: &mut Writer, tree: &BallTree) {
+    w.usize(tree.leaf_size());
+    w.usizes(tree.ids());
+    let nodes = tree.nodes();
+    w.usize(nodes.len());
+    for n in nodes {
+        w.usize(n.start);
+        w.usize(n.end);
+        w.usize(n.left);
+        w.usize(n.right);
+        w.f32s(&[n.radius]);
+    }
+    w.f32s(tree.centres());
+}
+
+/// Reads the stored tree field by field and re-encodes it into `w`, so it
+/// can be compared byte for byte with the tree rebuilt from the VLADs.
+fn read_tree_bytes(r: &mut Reader, w: &mut Writer) -> Result<()> {
+    w.usize(r.usize("tree leaf size")?);
+    w.usizes(&r.usizes("tree permutation")?);
+    let nodes = r.usize("tree node count")?;
+    w.usize(nodes);
+    for _ in 0..nodes {
+        for what in ["node start", "node end", "node left", "node right"] {
+            w.usize(r.usize(what)?);
+        }
+        let radius = r.f32s("node radius")?;
+        if radius.len() != 1 {
+            return Err(r.error("a tree node has no single radius"));
+        }
+        w.f32s(&radius);
+    }
+    w.f32s(&r.f32s("tree centres")?);
+    Ok(())
+}
