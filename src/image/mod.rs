@@ -70,8 +70,8 @@ pub mod kernel;
 pub mod resize;
 pub mod resize_area;
 pub mod resize_f32;
-pub(crate) mod simd;
 pub mod sep_filter;
+pub(crate) mod simd;
 pub mod solve;
 pub mod view;
 
