@@ -26,6 +26,7 @@
 
 pub mod bag;
 pub mod dataset;
+mod distance;
 pub mod error;
 pub mod eval;
 pub mod features;
