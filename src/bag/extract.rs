@@ -87,11 +87,10 @@ pub fn extract(
 
 fn encode_png(img: &crate::image::GrayImage, out: &mut Vec<u8>) -> image::ImageResult<()> {
     use image::ImageEncoder;
-    image::codecs::png::PngEncoder::new(out)
-        .write_image(
-            img.data(),
-            img.width() as u32,
-            img.height() as u32,
-            image::ExtendedColorType::L8,
-        )
+    image::codecs::png::PngEncoder::new(out).write_image(
+        img.data(),
+        img.width() as u32,
+        img.height() as u32,
+        image::ExtendedColorType::L8,
+    )
 }
