@@ -21,6 +21,25 @@
 //! one image per rayon task, results collected in image order, so a map is
 //! the same on any thread count. A query runs on the calling thread.
 //!
+//! # Example
+//! ```
+//! use vpr::dataset::{synthetic::TrainingSource, ImageSource, MemorySource};
+//! use vpr::map::{train_vocabulary, Map, MapParams};
+//!
+//! let detector = vpr::features::detector("orb:nfeatures=200")?;
+//! let params = MapParams { words: 16, ..MapParams::for_detector(&detector.spec())? };
+//! let photos = TrainingSource; // the embedded photographs
+//! let vocab = train_vocabulary(&params, detector.as_ref(), &photos)?;
+//! let refs = MemorySource {
+//!     images: (0..4).map(|i| Ok((photos.name(i), photos.load(i)?))).collect::<vpr::Result<_>>()?,
+//! };
+//! let map = Map::build(&params, vocab, detector.as_ref(), &refs)?;
+//! // A reference image finds itself first.
+//! let loc = map.query(detector.as_ref(), &refs.images[2].1, 3)?;
+//! assert_eq!(loc.ranked[0].index, 2);
+//! # Ok::<(), vpr::Error>(())
+//! ```
+//!
 //! # Empty images
 //! An image without descriptors has an all-zero VLAD, at distance exactly 1
 //! from every other (unit-norm) VLAD — nearer than most true matches, since

@@ -7,6 +7,22 @@
 //! in sum, from the word. Two images of the same place give nearby VLADs, so
 //! place recognition becomes nearest-neighbour search ([`crate::index`]).
 //!
+//! ```
+//! use vpr::features::Descriptors;
+//! use vpr::vlad::{encode, VladParams};
+//! use vpr::vocab::{KMeansParams, Vocabulary};
+//!
+//! // Two 2-d words, and an image with three descriptors.
+//! let x = [0.0, 0.0, 0.0, 1.0, 10.0, 10.0, 10.0, 11.0];
+//! let vocab = Vocabulary::train(&x, 2, &KMeansParams { words: 2, ..KMeansParams::default() })?;
+//! let image = Descriptors::Float { cols: 2, data: vec![0.0, 2.0, 10.0, 12.0, 11.0, 10.0] };
+//! let v = encode(&vocab, &image, &VladParams::default())?;
+//! assert_eq!(v.values.len(), 2 * 2); // k · D
+//! let norm: f32 = v.values.iter().map(|a| a * a).sum::<f32>().sqrt();
+//! assert!((norm - 1.0).abs() < 1e-6);
+//! # Ok::<(), vpr::Error>(())
+//! ```
+//!
 //! # Algorithm
 //! With a vocabulary of `k` centres `c_1 … c_k ∈ ℝᴰ` ([`crate::vocab`]) and
 //! the image's descriptors `x_1 … x_n` (converted to vectors the same way as

@@ -1,6 +1,22 @@
 //! FAST-9/16 corners (Rosten & Drummond), exactly as OpenCV's
 //! `FastFeatureDetector` with `TYPE_9_16`.
 //!
+//! ```
+//! use vpr::features::fast::{detect_fast, FastParams};
+//! use vpr::image::GrayImage;
+//!
+//! // One bright pixel on black: all 16 circle pixels are darker.
+//! let mut data = vec![0u8; 32 * 32];
+//! data[16 * 32 + 16] = 200;
+//! let image = GrayImage::from_vec(32, 32, data)?;
+//! let corners = detect_fast(&image, &FastParams::default());
+//! assert_eq!(corners.len(), 1);
+//! assert_eq!((corners[0].x, corners[0].y), (16.0, 16.0));
+//! // The largest threshold at which it is still a corner: 200 − 1.
+//! assert_eq!(corners[0].response, 199.0);
+//! # Ok::<(), vpr::Error>(())
+//! ```
+//!
 //! # Algorithm
 //! For every pixel `p` with intensity `v` at least 3 pixels from the image
 //! edge, look at the 16 pixels `cₖ` on the Bresenham circle of radius 3

@@ -1,6 +1,19 @@
 //! ORB: oriented FAST keypoints and rotated BRIEF descriptors, reproducing
 //! OpenCV 4.10's `cv::ORB` bit for bit.
 //!
+//! ```
+//! use vpr::features::orb::{Orb, OrbParams};
+//! use vpr::features::Detector;
+//!
+//! let image = vpr::image::load_gray(concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/images/box.png"))?;
+//! let orb = Orb::new(OrbParams { nfeatures: 100, ..OrbParams::default() })?;
+//! let f = orb.detect_and_compute(&image)?;
+//! assert!(!f.keypoints.is_empty() && f.keypoints.len() <= 100);
+//! assert_eq!(f.descriptors.rows(), f.keypoints.len());
+//! assert_eq!(f.descriptors.cols(), 32); // 256 bits
+//! # Ok::<(), vpr::Error>(())
+//! ```
+//!
 //! # Algorithm
 //! 1. **Pyramid** (`pyramid`): `nlevels` levels, each `scaleFactor` times
 //!    smaller than the previous, made with OpenCV's bit-exact linear resize

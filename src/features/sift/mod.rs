@@ -1,6 +1,17 @@
 //! SIFT: the scale-invariant feature transform, reproducing OpenCV 4.10's
 //! `cv2.SIFT_create()` (`features2d/src/sift.dispatch.cpp`, `sift.simd.hpp`).
 //!
+//! ```
+//! use vpr::features::Detector;
+//!
+//! let image = vpr::image::load_gray(concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/images/box.png"))?;
+//! let sift = vpr::features::detector("sift:nfeatures=50")?;
+//! let f = sift.detect_and_compute(&image)?;
+//! assert_eq!(f.keypoints.len(), 50);
+//! assert_eq!(f.descriptors.cols(), 128);
+//! # Ok::<(), vpr::Error>(())
+//! ```
+//!
 //! # Algorithm (Lowe, "Distinctive Image Features from Scale-Invariant
 //! Keypoints", IJCV 2004), in OpenCV's order, one module per step
 //! 1. `base`: the image as `f32` 0..255, upsampled 2× (`INTER_LINEAR`) and
