@@ -20,6 +20,7 @@ fn bench(c: &mut Criterion) {
         let fast = FastParams {
             threshold: 20,
             nonmax_suppression: true,
+            ..FastParams::default()
         };
         c.bench_function(&format!("fast20/{name}"), |b| {
             b.iter(|| detect_fast(black_box(&img), &fast))

@@ -279,3 +279,56 @@ fn solve_matches_opencv() {
         assert_eq!(bits(&got), bits(&want), "{what}");
     }
 }
+
+/// `FastFeatureDetector_create(type=…)` for the two smaller circles (the
+/// 9/16 default is checked on every image by the detector parity tests),
+/// on `fixtures/opencv/params/fast_type-*` from `tools/opencv_reference.py
+/// --spec`: the same keypoints, fields and raster order.
+#[test]
+fn fast_circles_match_opencv() {
+    use vpr::features::fast::{detect_fast, FastParams, FastType};
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let sets: [(&str, FastParams, &[&str]); 3] = [
+        (
+            "fast_type-7_12",
+            FastParams {
+                r#type: FastType::Type7_12,
+                ..FastParams::default()
+            },
+            &["box", "graf1", "noise", "tiny24", "blank", "basketball1"],
+        ),
+        (
+            "fast_type-5_8",
+            FastParams {
+                r#type: FastType::Type5_8,
+                ..FastParams::default()
+            },
+            &["box", "graf1", "noise", "tiny24", "blank", "basketball1"],
+        ),
+        (
+            "fast_type-7_12_nonmax_suppression-false_threshold-30",
+            FastParams {
+                r#type: FastType::Type7_12,
+                nonmax_suppression: false,
+                threshold: 30,
+            },
+            &["box", "tiny24"],
+        ),
+    ];
+    for (dir, params, images) in sets {
+        for image in images {
+            let p = root.join(format!("fixtures/opencv/params/{dir}/{image}.json.gz"));
+            assert!(p.exists(), "missing fixture {}", p.display());
+            let want = vpr::features::json::FeatureFile::read(&p)
+                .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+                .features
+                .keypoints;
+            let img = load_gray(root.join(format!("fixtures/images/{image}.png"))).unwrap();
+            let got = detect_fast(&img, &params);
+            assert_eq!(got.len(), want.len(), "{dir}/{image}: keypoint count");
+            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert_eq!(g, w, "{dir}/{image}: keypoint {i}");
+            }
+        }
+    }
+}

@@ -51,9 +51,14 @@ DESCRIPTOR_SHAPE = {"fast": ("u8", 0), "orb": ("u8", 32), "brisk": ("u8", 64),
 
 # Argument names whose snake_case does not camel-case back to OpenCV's spelling.
 IRREGULAR_ARGS = {"wta_k": "WTA_K"}
-# Enumerated values, by vpr's lower-case name.
+# Enumerated values, by (detector, key) and then vpr's lower-case name: keyed by
+# detector so that two detectors may use the same argument name (FAST's and
+# AGAST's `type`) for different enums.
 ENUMS = {
-    "score_type": {"harris": cv2.ORB_HARRIS_SCORE, "fast": cv2.ORB_FAST_SCORE},
+    ("orb", "score_type"): {"harris": cv2.ORB_HARRIS_SCORE, "fast": cv2.ORB_FAST_SCORE},
+    ("fast", "type"): {"5_8": cv2.FAST_FEATURE_DETECTOR_TYPE_5_8,
+                       "7_12": cv2.FAST_FEATURE_DETECTOR_TYPE_7_12,
+                       "9_16": cv2.FAST_FEATURE_DETECTOR_TYPE_9_16},
 }
 
 
@@ -64,9 +69,9 @@ def opencv_arg(key):
     return head + "".join(w[:1].upper() + w[1:] for w in rest)
 
 
-def opencv_value(key, text):
-    if key in ENUMS:
-        return ENUMS[key][text]
+def opencv_value(detector, key, text):
+    if (detector, key) in ENUMS:
+        return ENUMS[(detector, key)][text]
     if text in ("true", "false"):
         return text == "true"
     try:
@@ -81,7 +86,7 @@ def parse_spec(spec):
     kwargs = {}
     for item in filter(None, rest.split(",")):
         key, _, value = item.partition("=")
-        kwargs[opencv_arg(key)] = opencv_value(key, value)
+        kwargs[opencv_arg(key)] = opencv_value(name, key, value)
     return name, kwargs
 
 

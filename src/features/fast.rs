@@ -1,47 +1,99 @@
-//! FAST-9/16 corners (Rosten & Drummond), exactly as OpenCV's
-//! `FastFeatureDetector` with `TYPE_9_16`.
+//! FAST corners (Rosten & Drummond), exactly as OpenCV's
+//! `FastFeatureDetector` with its three circles: `TYPE_9_16` (the default),
+//! `TYPE_7_12` and `TYPE_5_8`.
 //!
 //! # Algorithm
 //! For every pixel `p` with intensity `v` at least 3 pixels from the image
-//! edge, look at the 16 pixels `cₖ` on the Bresenham circle of radius 3
-//! (OpenCV's order starts below `p` and turns counter-clockwise on screen).
-//! 1. **Segment test**: `p` is a corner when 9 contiguous circle pixels are
-//!    all brighter than `v + t` or all darker than `v − t` (`t` = threshold).
+//! edge (for every circle: OpenCV's loops start at 3), look at the `P`
+//! pixels `cₖ` on a Bresenham circle ([`FastType`]: radius 3 with `P = 16`,
+//! radius 2 with `P = 12`, radius 1 with `P = 8`; OpenCV's order starts
+//! below `p` and turns counter-clockwise on screen). With `K = P/2`:
+//! 1. **Segment test**: `p` is a corner when `K + 1` contiguous circle
+//!    pixels are all brighter than `v + t` or all darker than `v − t`
+//!    (`t` = threshold).
 //!    A cheap pre-test on the four compass pixels rejects most pixels: any
 //!    9-arc contains two compass pixels a quarter turn apart.
-//! 2. **Score** (`fast_score.cpp`, `cornerScore<16>`): with `dₖ = v − cₖ`,
-//!    `score = max over the 16 arcs A of 9 of max(min_A d, −max_A d) − 1`,
+//! 2. **Score** (`fast_score.cpp`, `cornerScore<P>`): with `dₖ = v − cₖ`,
+//!    `score = max over the P arcs A of K + 1 of max(min_A d, −max_A d) − 1`,
 //!    i.e. the largest threshold for which `p` would still be a corner.
 //! 3. **Non-maximum suppression** (optional): a corner is kept only when its
 //!    score is strictly greater than the score of each of its 8 neighbours
 //!    (non-corners score 0).
 //!
 //! Keypoints are emitted in raster order (row by row, left to right), with
-//! `size = 7`, `angle = −1`, `octave = 0`, `class_id = −1` and
-//! `response = score`; without suppression OpenCV never computes the score
-//! and the response is 0, which is reproduced.
+//! `size = 7` (for every type), `angle = −1`, `octave = 0`, `class_id = −1`
+//! and `response = score`; without suppression OpenCV never computes the
+//! score and the response is 0, which is reproduced.
 //!
 //! # OpenCV parity
-//! `features2d/src/fast.cpp` (`FAST_t<16>`) and `fast_score.cpp`, OpenCV
-//! 4.10. The SIMD and scalar paths of OpenCV give the same corners and
-//! scores; this module reproduces both exactly (integer arithmetic only).
+//! `features2d/src/fast.cpp` (`FAST_t<16>`, `FAST_t<12>`, `FAST_t<8>`) and
+//! `fast_score.cpp` (`makeOffsets`, `cornerScore<16/12/8>`), OpenCV 4.10.
+//! For `TYPE_9_16` the SIMD and scalar paths of OpenCV give the same corners
+//! and scores; this module reproduces both exactly (integer arithmetic only).
 //! The threshold is clamped to [0, 255] as OpenCV's scalar path does.
 //!
+//! `TYPE_7_12` and `TYPE_5_8` only have OpenCV's scalar path, whose
+//! pre-test is written for 16 pixels: it tests the pairs `(cₖ, cₖ₊₈)` for
+//! `k = 0, 2, 4, 6, 1, 3, 5, 7` with indices taken modulo `P`, and keeps
+//! the pixel only if every pair has a member beyond `v ± t` on the same side.
+//! For `P = 12` that rejects some genuine 7-arcs (e.g. `c₁…c₇`, which
+//! misses both `c₀` and `c₈`); for `P = 8` it demands all 8 neighbours on
+//! one side. This is what OpenCV detects, so it is reproduced, and the
+//! module's tests check it against `FastFeatureDetector_create(type=…)`.
+//!
 //! # Speed
-//! The segment test and the score run on 16 pixels at a time in portable
+//! The 9/16 segment test and score run on 16 pixels at a time in portable
 //! lane loops that compile to SSE2 / NEON, and on 32 at a time in an AVX2
 //! variant chosen at run time on x86_64 (integer instructions only, so the
 //! corners are the same either way; a property test compares the widths).
 //! One arc-minimum/maximum computation gives both the corner test and the
-//! score, so corners need no second, per-pixel pass.
+//! score, so corners need no second, per-pixel pass. The smaller circles
+//! run pixel by pixel, as OpenCV does.
 //!
 //! Rosten, Porter & Drummond, "Faster and better: a machine learning
 //! approach to corner detection", PAMI 2009.
+//!
+//! # Example
+//! ```
+//! use vpr::features::fast::{detect_fast, FastParams, FastType};
+//! use vpr::image::GrayImage;
+//!
+//! let mut img = GrayImage::filled(15, 15, 10);
+//! img.data_mut()[7 * 15 + 7] = 200;
+//! for t in [FastType::Type9_16, FastType::Type7_12, FastType::Type5_8] {
+//!     let p = FastParams { r#type: t, ..FastParams::default() };
+//!     let kps = detect_fast(&img, &p);
+//!     assert_eq!((kps.len(), kps[0].x, kps[0].response), (1, 7.0, 189.0));
+//! }
+//! ```
 
 use super::KeyPoint;
 use crate::image::{GrayImage, View};
 
-/// `FastFeatureDetector::create()` parameters (type `TYPE_9_16`).
+/// The circle of the segment test (`FastFeatureDetector::DetectorType`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum FastType {
+    /// `TYPE_5_8`: 5 contiguous of the 8 pixels at radius 1.
+    Type5_8,
+    /// `TYPE_7_12`: 7 contiguous of the 12 pixels at radius 2.
+    Type7_12,
+    /// `TYPE_9_16`: 9 contiguous of the 16 pixels at radius 3 (the default).
+    #[default]
+    Type9_16,
+}
+
+impl FastType {
+    /// The number of circle pixels `P` (OpenCV's `patternSize`).
+    pub fn pattern_size(self) -> usize {
+        match self {
+            FastType::Type5_8 => 8,
+            FastType::Type7_12 => 12,
+            FastType::Type9_16 => 16,
+        }
+    }
+}
+
+/// `FastFeatureDetector::create()` parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FastParams {
     /// Intensity difference a circle pixel must exceed (`threshold`,
@@ -50,6 +102,8 @@ pub struct FastParams {
     /// Keep only strict local maxima of the score (`nonmaxSuppression`,
     /// default `true`).
     pub nonmax_suppression: bool,
+    /// The circle (`type`, default [`FastType::Type9_16`]).
+    pub r#type: FastType,
 }
 
 impl Default for FastParams {
@@ -57,6 +111,7 @@ impl Default for FastParams {
         FastParams {
             threshold: 10,
             nonmax_suppression: true,
+            r#type: FastType::Type9_16,
         }
     }
 }
@@ -80,10 +135,42 @@ const CIRCLE: [(isize, isize); 16] = [
     (-2, 2),
     (-1, 3),
 ];
-/// Contiguous circle pixels a corner needs (`K + 1` with `K = 8`).
+/// OpenCV's `offsets12`: the circle of radius 2.
+const CIRCLE12: [(isize, isize); 12] = [
+    (0, 2),
+    (1, 2),
+    (2, 1),
+    (2, 0),
+    (2, -1),
+    (1, -2),
+    (0, -2),
+    (-1, -2),
+    (-2, -1),
+    (-2, 0),
+    (-2, 1),
+    (-1, 2),
+];
+/// OpenCV's `offsets8`: the circle of radius 1.
+const CIRCLE8: [(isize, isize); 8] = [
+    (0, 1),
+    (1, 1),
+    (1, 0),
+    (1, -1),
+    (0, -1),
+    (-1, -1),
+    (-1, 0),
+    (-1, 1),
+];
+/// Contiguous circle pixels a 9/16 corner needs (`K + 1` with `K = 8`).
 const ARC: usize = 9;
-/// Distance of the circle from the centre; corners lie this far inside.
+/// The margin OpenCV's `FAST_t` skips on every side, for every circle
+/// (its loops run over rows and columns `3..n − 3`).
 const RADIUS: usize = 3;
+/// Length of OpenCV's wrapped offset table (`pixel[25]` in `makeOffsets`).
+const PIXEL_TABLE: usize = 25;
+/// Circle indices of the pairs `(k, k + 8)` of `FAST_t`'s scalar pre-test,
+/// in its order (indices are taken modulo the pattern size).
+const PRETEST_PAIRS: [usize; 8] = [0, 2, 4, 6, 1, 3, 5, 7];
 /// `KeyPoint::size` of a FAST keypoint (`7.f` in `FAST_t`).
 const FAST_KEYPOINT_SIZE: f32 = 7.0;
 
@@ -98,11 +185,12 @@ pub(crate) struct Corner {
     pub score: u8,
 }
 
-/// Detects FAST-9/16 corners like `cv::FastFeatureDetector::detect`.
+/// Detects FAST corners like `cv::FastFeatureDetector::detect`.
 pub fn detect_fast(img: &GrayImage, params: &FastParams) -> Vec<KeyPoint> {
     let (w, h) = (img.width(), img.height());
-    detect_corners(
+    detect_corners_of_type(
         View::of(img),
+        params.r#type,
         params.threshold,
         params.nonmax_suppression,
         (0, w, 0, h),
@@ -120,8 +208,8 @@ pub fn detect_fast(img: &GrayImage, params: &FastParams) -> Vec<KeyPoint> {
     .collect()
 }
 
-/// The corners of `img` whose position lies in `keep = (x0, x1, y0, y1)`
-/// (half-open), in raster order.
+/// The FAST-9/16 corners of `img` whose position lies in
+/// `keep = (x0, x1, y0, y1)` (half-open), in raster order.
 ///
 /// The result equals filtering the full-image corner list to `keep`
 /// (suppression still sees the neighbours just outside `keep`); only the
@@ -129,6 +217,17 @@ pub fn detect_fast(img: &GrayImage, params: &FastParams) -> Vec<KeyPoint> {
 /// edge margin.
 pub(crate) fn detect_corners(
     img: View<'_>,
+    threshold: i32,
+    nonmax: bool,
+    keep: (usize, usize, usize, usize),
+) -> Vec<Corner> {
+    detect_corners_of_type(img, FastType::Type9_16, threshold, nonmax, keep)
+}
+
+/// [`detect_corners`] for any circle.
+pub(crate) fn detect_corners_of_type(
+    img: View<'_>,
+    fast_type: FastType,
     threshold: i32,
     nonmax: bool,
     keep: (usize, usize, usize, usize),
@@ -156,6 +255,7 @@ pub(crate) fn detect_corners(
     let sw = ew + 2;
     let mut scores = vec![0u8; sw * (ey1 - ey0 + 2)];
     let offsets: [isize; 16] = CIRCLE.map(|(dx, dy)| dx + dy * img.stride as isize);
+    let small = small_circle_offsets(fast_type, img.stride);
     let mut found: Vec<Corner> = Vec::new();
     let wide = wide_lanes_available();
     for y in ey0..ey1 {
@@ -169,7 +269,13 @@ pub(crate) fn detect_corners(
             }
         };
         let base = img.origin + y * img.stride;
-        if wide {
+        if let Some((p, table)) = &small {
+            for x in ex0..ex1 {
+                if let Some(s1) = segment_test_small(img.data, base + x, table, *p, t) {
+                    emit(x, s1);
+                }
+            }
+        } else if wide {
             scan_row_wide(img.data, base, ex0, ex1, t, &offsets, &mut emit);
         } else {
             scan_row::<LANES>(img.data, base, ex0, ex1, t, &offsets, &mut emit);
@@ -196,6 +302,95 @@ pub(crate) fn detect_corners(
         }
     }
     out
+}
+
+/// For the 12- and 8-pixel circles, `P` and OpenCV's wrapped offset table
+/// (`makeOffsets`: `pixel[k] = offset(k mod P)` for `k < 25`); `None` for 9/16.
+fn small_circle_offsets(
+    fast_type: FastType,
+    stride: usize,
+) -> Option<(usize, [isize; PIXEL_TABLE])> {
+    let circle: &[(isize, isize)] = match fast_type {
+        FastType::Type9_16 => return None,
+        FastType::Type7_12 => &CIRCLE12,
+        FastType::Type5_8 => &CIRCLE8,
+    };
+    let p = circle.len();
+    let table = std::array::from_fn(|k| {
+        let (dx, dy) = circle[k % p];
+        dx + dy * stride as isize
+    });
+    Some((p, table))
+}
+
+/// OpenCV's scalar `FAST_t<P>` test at `centre` for `P` = 12 or 8, with its
+/// 16-pixel pre-test (see the module docs); `Some(score + 1)` for a corner.
+fn segment_test_small(
+    data: &[u8],
+    centre: usize,
+    pixel: &[isize; PIXEL_TABLE],
+    p: usize,
+    t: u8,
+) -> Option<u8> {
+    let v = data[centre] as i32;
+    let t = t as i32;
+    let px = |k: usize| data[(centre as isize + pixel[k]) as usize] as i32;
+    // `threshold_tab`: 1 darker than v − t, 2 brighter than v + t.
+    let tab = |k: usize| -> u8 {
+        let d = px(k) - v;
+        if d < -t {
+            1
+        } else if d > t {
+            2
+        } else {
+            0
+        }
+    };
+    let pair = |k: usize| tab(k) | tab(k + 8);
+    let mut d = pair(PRETEST_PAIRS[0]);
+    if d == 0 {
+        return None;
+    }
+    for &k in &PRETEST_PAIRS[1..4] {
+        d &= pair(k);
+    }
+    if d == 0 {
+        return None;
+    }
+    for &k in &PRETEST_PAIRS[4..] {
+        d &= pair(k);
+    }
+    let half = p / 2;
+    let run = |beyond: &dyn Fn(i32) -> bool| {
+        let mut count = 0;
+        for k in 0..p + half + 1 {
+            if beyond(px(k)) {
+                count += 1;
+                if count > half {
+                    return true;
+                }
+            } else {
+                count = 0;
+            }
+        }
+        false
+    };
+    let corner = (d & 1 != 0 && run(&|x| x < v - t)) || (d & 2 != 0 && run(&|x| x > v + t));
+    if !corner {
+        return None;
+    }
+    // cornerScore<P> (its SIMD form, used on every OpenCV build):
+    // max over the P arcs of K + 1 of max(min d, −max d), minus 1.
+    let dk: Vec<i32> = (0..p).map(|k| v - px(k)).collect();
+    let best = (0..p)
+        .map(|s| {
+            let arc = (0..=half).map(|j| dk[(s + j) % p]);
+            let (mn, mx) = arc.fold((i32::MAX, i32::MIN), |(a, b), x| (a.min(x), b.max(x)));
+            mn.max(-mx)
+        })
+        .max()
+        .unwrap_or(0);
+    Some(best as u8)
 }
 
 /// Pixels processed together by [`chunk_corners`] on the baseline target
