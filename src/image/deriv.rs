@@ -44,7 +44,8 @@
 
 use super::border::BorderMode;
 use super::float::FloatImage;
-use super::sep_filter::{sep_filter2d, sep_filter2d_u8_i16, ImageI16};
+pub use super::sep_filter::ImageI16;
+use super::sep_filter::{sep_filter2d, sep_filter2d_u8_i16};
 use super::GrayImage;
 use crate::error::{Error, Result};
 

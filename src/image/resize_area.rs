@@ -15,7 +15,7 @@
 //!      `saturate_cast<uchar>(s·(1.f/(iₓ·i_y)))` (round half to even);
 //!    - `f32`, 2×2: the SIMD loop (4 lanes, `ResizeAreaFastVec_SIMD_32f`)
 //!      computes `((a + b) + (c + d))·0.25` for the first `⌊w/4⌋·4`
-//!      columns, the scalar tail `(((0 + a) + b) + c) + d)·0.25` for the rest;
+//!      columns, the scalar tail `(0 + (((a + b) + c) + d))·0.25` for the rest;
 //!    - `f32`, other blocks: the block pixels in row-major order, summed in
 //!      groups of four (`CV_ENABLE_UNROLLED`: `sum += p₀ + p₁ + p₂ + p₃`),
 //!      then singly, then `·(1.f/(iₓ·i_y))`.

@@ -29,7 +29,7 @@
 //! | row, other | `RowFilter` | `Σᵢ kᵢ·sᵢ` in order | same | same |
 //! | column, `n = 3` sym., `k' = (±2, 1)` | `SymmColumnSmallFilter` | `(((a + b) + δ) + c) + c` / `((a + b) + δ) − (c + c)` | — | `((a ± 2c) + b) + δ` |
 //! | column, `n = 3` sym., other | | `(a + b)·k'₁ + (c·k'₀ + δ)` | — | `((a + b)·k'₁ + c·k'₀) + δ` |
-//! | column, `n = 3` antisym. | | `(b − a)·k'₁ + δ` (`|k'₁| = 1`: `±(b − a) + δ`) | — | same |
+//! | column, `n = 3` antisym. | | `(b − a)·k'₁ + δ` (`k'₁ = ±1`: `±(b − a) + δ`) | — | same |
 //! | column, other sym./antisym. | `SymmColumnFilter` | `k'₀c + δ + Σ k'ⱼ(bⱼ ± aⱼ)` | — | same |
 //! | column, other | `ColumnFilter` | `k₀s₀ + δ + Σ kᵢsᵢ` | — | same |
 //!
