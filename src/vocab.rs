@@ -64,8 +64,8 @@
 //!   fixed blocks of [`CHUNK_ROWS`] rows, each block summed in row order and
 //!   the block sums combined in block order — never in the order threads
 //!   finish;
-//! - squared distances are summed in a fixed lane pattern (the `kernel`
-//!   submodule), with no fused multiply-add.
+//! - squared distances are summed in a fixed lane pattern (the crate's `distance`
+//!   module), with no fused multiply-add.
 //!
 //! # Cost
 //! One Lloyd iteration costs `n · k · D` multiply-adds; the squared distance
@@ -78,7 +78,7 @@
 //! # Parameters
 //! | field of [`KMeansParams`] | default | turning it up |
 //! |---|---|---|
-//! | `words` | 256 ([`default_words`] per detector) | finer words, longer VLADs, slower training and encoding (linear) |
+//! | `words` | 256 (ORB's; the registry's `default_words` per detector) | finer words, longer VLADs, slower training and encoding (linear) |
 //! | `max_iter` | 300 | rarely binds; the tolerance stops first |
 //! | `tol` | 1e-4 | stops earlier, coarser centres |
 //! | `max_training` | all rows (the map uses 100 000) | better-sampled words, slower training (linear) |
@@ -97,11 +97,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-mod kernel;
 mod lloyd;
 
-use kernel::nearest as nearest_in;
-pub(crate) use kernel::sq_dist;
+use crate::distance::{nearest as nearest_in, sq_dist};
 use lloyd::lloyd;
 
 /// Rows per block of the deterministic parallel sums. Any fixed value gives
@@ -150,16 +148,6 @@ pub fn descriptor_matrix(descriptors: &Descriptors, mode: BinaryMode) -> (Vec<f3
     (data, dim)
 }
 
-/// The study's vocabulary size for a detector: 2048 words for SIFT and SURF,
-/// 1024 for BRISK and AKAZE, 256 for ORB (and for any other name).
-pub fn default_words(detector: &str) -> usize {
-    match detector {
-        "sift" | "surf" => 2048,
-        "brisk" | "akaze" => 1024,
-        _ => 256,
-    }
-}
-
 /// Parameters of k-means training.
 #[derive(Clone, Debug, PartialEq)]
 pub struct KMeansParams {
@@ -179,7 +167,7 @@ pub struct KMeansParams {
 impl Default for KMeansParams {
     fn default() -> Self {
         KMeansParams {
-            words: default_words("orb"),
+            words: 256,
             max_iter: 300,
             tol: 1e-4,
             seed: 0,

@@ -321,7 +321,6 @@ fn fast_circles_match_opencv() {
             assert!(p.exists(), "missing fixture {}", p.display());
             let want = vpr::features::json::FeatureFile::read(&p)
                 .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-                .features
                 .keypoints;
             let img = load_gray(root.join(format!("fixtures/images/{image}.png"))).unwrap();
             let got = detect_fast(&img, &params);

@@ -7,12 +7,13 @@
 //! The catalogue is `--datasets FILE`, else ./datasets.toml if it exists,
 //! else the copy embedded in the binary.
 
-use crate::dataset::config::{DatasetsFile, OpenOptions, DEFAULT_DATASET};
-use crate::dataset::{adhoc, Dataset};
-use crate::error::{Error, Result};
-use crate::eval::report::{Report, SequenceResult};
-use crate::map::MapParams;
 use std::path::PathBuf;
+use vpr::dataset::config::{DatasetsFile, OpenOptions, DEFAULT_DATASET};
+use vpr::dataset::{adhoc, Dataset};
+use vpr::error::{Error, Result};
+use vpr::eval::report::{Report, SequenceResult};
+use vpr::features::registry::{self, DetectorSpec};
+use vpr::map::MapParams;
 
 /// Default catalogue, read when it exists in the working directory.
 const DATASETS_FILE: &str = "datasets.toml";
@@ -24,8 +25,9 @@ const DEFAULT_OUT: &str = "target/vpr-report";
 pub struct EvalArgs {
     #[command(flatten)]
     data: Box<DatasetArgs>,
-    /// Detectors to evaluate, comma-separated (default: every implemented detector).
-    #[arg(long, value_delimiter = ',', value_name = "NAMES")]
+    /// Detector specs to evaluate, comma-separated or repeated, e.g.
+    /// `orb:nfeatures=1000,sift` (default: every implemented detector).
+    #[arg(long, value_name = "SPECS")]
     detector: Vec<String>,
     /// Vocabulary size (default: the study's for each detector).
     #[arg(long, value_name = "N")]
@@ -99,22 +101,26 @@ fn open_dataset(args: &DatasetArgs) -> Result<Dataset> {
     catalogue.open(name, &options)
 }
 
+/// The detector specs to evaluate, in canonical form.
 fn detectors(args: &EvalArgs) -> Result<Vec<String>> {
-    let names: Vec<String> = if args.detector.is_empty() {
-        crate::features::implemented()
+    let specs: Vec<String> = if args.detector.is_empty() {
+        registry::implemented()
             .into_iter()
             .map(String::from)
             .collect()
     } else {
-        args.detector.iter().map(|d| d.trim().to_string()).collect()
+        let mut specs = Vec::new();
+        for list in &args.detector {
+            for spec in DetectorSpec::parse_list(list)? {
+                specs.push(spec.canonical()?);
+            }
+        }
+        specs
     };
-    if names.is_empty() {
+    if specs.is_empty() {
         return Err(Error::invalid("no detector is implemented in this build"));
     }
-    for name in &names {
-        crate::features::by_name(name)?;
-    }
-    Ok(names)
+    Ok(specs)
 }
 
 /// Runs `vpr eval`.
@@ -149,7 +155,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 dataset.queries.len()
             );
         }
-        let runs = crate::eval::run::run(&dataset, &params)?;
+        let runs = vpr::eval::run::run(&dataset, &params)?;
         report
             .results
             .extend(runs.into_iter().map(SequenceResult::from_run));

@@ -1,18 +1,18 @@
 //! `vpr map`: build a map file from a folder of reference images.
 
 use super::vocab::TrainArgs;
-use crate::dataset::FolderSource;
-use crate::error::Error;
-use crate::features;
-use crate::map::{self, Map};
 use std::path::PathBuf;
+use vpr::dataset::FolderSource;
+use vpr::error::Error;
+use vpr::features;
+use vpr::map::{self, Map};
 
 /// Arguments of `vpr map`.
 #[derive(clap::Args, Debug)]
 #[command(group(clap::ArgGroup::new("dictionary").required(true).args(["vocab", "training"])))]
 pub struct MapArgs {
-    /// Detector registry name; optional with --vocab (taken from the file,
-    /// and checked against it when given).
+    /// Detector spec, `NAME[:KEY=VALUE,…]`; optional with --vocab (taken
+    /// from the file, and checked against it, parameters included, when given).
     #[arg(long, required_unless_present = "vocab")]
     pub detector: Option<String>,
     /// Folder of reference images (the map), in file-name order.
@@ -31,7 +31,7 @@ pub struct MapArgs {
     #[arg(long)]
     pub intra_normalize: bool,
     /// Ball-tree leaf size.
-    #[arg(long, default_value_t = crate::index::LEAF_SIZE)]
+    #[arg(long, default_value_t = vpr::index::LEAF_SIZE)]
     pub leaf_size: usize,
     /// Dictionary options (with --training).
     #[command(flatten)]
@@ -39,23 +39,26 @@ pub struct MapArgs {
 }
 
 /// Runs `vpr map`.
-pub fn run(args: MapArgs) -> crate::Result<()> {
+pub fn run(args: MapArgs) -> vpr::Result<()> {
     let (mut params, vocab) = match (&args.vocab, &args.training) {
         (Some(path), _) => {
             let (params, vocab) = map::load_vocabulary(path)?;
-            if let Some(d) = args.detector.as_deref().filter(|&d| d != params.detector) {
-                return Err(Error::invalid(format!(
-                    "{}: vocabulary was trained for `{}`, not `{d}`",
-                    path.display(),
-                    params.detector
-                )));
+            if let Some(d) = &args.detector {
+                let given = features::registry::canonical(d)?;
+                if given != params.detector {
+                    return Err(Error::invalid(format!(
+                        "{}: the vocabulary was trained for `{}`; --detector is `{given}`",
+                        path.display(),
+                        params.detector
+                    )));
+                }
             }
             (params, vocab)
         }
         (None, Some(dir)) => {
             let detector = args.detector.as_deref().unwrap_or_default();
             let params = args.train.params(detector)?;
-            let det = features::by_name(&params.detector)?;
+            let det = features::detector(&params.detector)?;
             let training = FolderSource::open(dir)?;
             let vocab = map::train_vocabulary(&params, det.as_ref(), &training)?;
             (params, vocab)
@@ -64,7 +67,7 @@ pub fn run(args: MapArgs) -> crate::Result<()> {
     };
     params.intra_normalize = args.intra_normalize;
     params.leaf_size = args.leaf_size;
-    let detector = features::by_name(&params.detector)?;
+    let detector = features::detector(&params.detector)?;
     let images = FolderSource::open(&args.images)?;
     let map = Map::build(&params, vocab, detector.as_ref(), &images)?;
     map.save(&args.out)?;

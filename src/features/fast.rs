@@ -67,7 +67,9 @@
 //! }
 //! ```
 
-use super::KeyPoint;
+use super::registry::{canonical_spec, parse_bool, parse_int, unknown_key, Params};
+use super::{keypoints_only, DescriptorKind, Detector, Features, KeyPoint};
+use crate::error::Result;
 use crate::image::{GrayImage, View};
 
 /// The circle of the segment test (`FastFeatureDetector::DetectorType`).
@@ -206,6 +208,65 @@ pub fn detect_fast(img: &GrayImage, params: &FastParams) -> Vec<KeyPoint> {
         class_id: -1,
     })
     .collect()
+}
+
+impl Params for FastParams {
+    const KEYS: &'static [&'static str] = &["threshold", "nonmax_suppression"];
+
+    fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        match key {
+            "threshold" => self.threshold = parse_int(key, value, 0, 255)? as i32,
+            "nonmax_suppression" => self.nonmax_suppression = parse_bool(key, value)?,
+            _ => return Err(unknown_key(key, Self::KEYS)),
+        }
+        Ok(())
+    }
+
+    fn values(&self) -> Vec<String> {
+        vec![
+            self.threshold.to_string(),
+            self.nonmax_suppression.to_string(),
+        ]
+    }
+}
+
+/// FAST as a keypoint-only [`Detector`] (registry name `fast`).
+#[derive(Clone, Debug, Default)]
+pub struct Fast {
+    params: FastParams,
+}
+
+impl Fast {
+    /// A FAST detector with the given parameters (every value is valid).
+    pub fn new(params: FastParams) -> Result<Fast> {
+        Ok(Fast { params })
+    }
+}
+
+impl Detector for Fast {
+    fn name(&self) -> &'static str {
+        "fast"
+    }
+
+    fn spec(&self) -> String {
+        canonical_spec(self.name(), &self.params)
+    }
+
+    fn descriptor(&self) -> Option<DescriptorKind> {
+        None
+    }
+
+    fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
+        Ok(detect_fast(image, &self.params))
+    }
+
+    fn detect_and_compute(&self, _image: &GrayImage) -> Result<Features> {
+        Err(keypoints_only(self.name()))
+    }
+
+    fn compute(&self, _image: &GrayImage, _keypoints: &[KeyPoint]) -> Result<Features> {
+        Err(keypoints_only(self.name()))
+    }
 }
 
 /// The FAST-9/16 corners of `img` whose position lies in
@@ -403,14 +464,7 @@ const WIDE_LANES: usize = 32;
 /// Whether [`scan_row_wide`] may use AVX2. Only integer instructions
 /// differ, so the corners are the same either way.
 fn wide_lanes_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    crate::image::simd::avx2()
 }
 
 /// [`scan_row`] with 32 lanes compiled for AVX2.

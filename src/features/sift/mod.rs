@@ -14,7 +14,9 @@
 //!    OpenCV's packed octave, size and response;
 //! 5. `orientation`: 36-bin gradient histogram, smoothed; every peak
 //!    ≥ 0.8·max gives a keypoint, angle `360 − 10·bin`;
-//! 6. `keypoints`: sort and de-duplicate, optional `nfeatures` cut, back
+//! 6. `keypoints`: sort and de-duplicate (`removeDuplicatedSorted`), the
+//!    optional `nfeatures` cut (`retainBest`: libstdc++'s `nth_element`,
+//!    reproduced, so even the order of the kept keypoints is OpenCV's), back
 //!    to input coordinates;
 //! 7. `descriptor`: the 4×4×8 histogram, clamped at 0.2, scaled to 0..255.
 //!
@@ -41,15 +43,15 @@
 //! written back in keypoint order. Hot loops have AVX2 builds chosen at run
 //! time (no FMA, identical bits). Nothing depends on the thread count.
 //!
-//! Platform maths: `powf` (keypoint size), `cosf`/`sinf` (descriptor
-//! rotation) and `pow`/`exp` in double (σ schedule, kernel taps) are libm
-//! calls, exactly where OpenCV makes them.
+//! Elementary functions sit exactly where OpenCV calls them: `cosf`/`sinf`
+//! (descriptor rotation) and `pow`/`exp` in double (σ schedule, kernel taps)
+//! from the `libm` crate; `powf` (keypoint size) from the platform, because
+//! OpenCV's glibc `powf` and musl's differ in the last bit on ~10% of
+//! keypoints (see the determinism rule in [`crate::image`]).
 //!
 //! # Differences
 //! - `enable_precise_upscale` (a `warpAffine` upsampling, off by default) is
 //!   not offered; descriptors are `f32` (`CV_32F`, the default) only.
-//! - With `n_features > 0` the kept keypoints are those OpenCV keeps, in
-//!   sorted order rather than `nth_element` order.
 //! - No mask argument (the [`Detector`] trait has none).
 
 pub(crate) mod base;
@@ -61,7 +63,8 @@ pub(crate) mod pyramid;
 pub(crate) mod refine;
 
 use crate::error::{Error, Result};
-use crate::features::{Descriptors, Detector, Features, KeyPoint};
+use crate::features::registry::{canonical_spec, parse_float, parse_int, unknown_key, Params};
+use crate::features::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};
 use crate::image::float::FloatImage;
 use crate::image::GrayImage;
 use descriptor::{sift_descriptor, DescScratch, SIFT_DESCR_LEN};
@@ -97,6 +100,42 @@ impl Default for SiftParams {
             edge_threshold: 10.0,
             sigma: 1.6,
         }
+    }
+}
+
+impl Params for SiftParams {
+    const KEYS: &'static [&'static str] = &[
+        "nfeatures",
+        "n_octave_layers",
+        "contrast_threshold",
+        "edge_threshold",
+        "sigma",
+    ];
+
+    fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        match key {
+            "nfeatures" => self.n_features = parse_int(key, value, 0, 10_000_000)? as usize,
+            "n_octave_layers" => self.n_octave_layers = parse_int(key, value, 1, 32)? as usize,
+            "contrast_threshold" => {
+                self.contrast_threshold = parse_float(key, value, f64::MIN_POSITIVE, 1e6)?
+            }
+            "edge_threshold" => {
+                self.edge_threshold = parse_float(key, value, f64::MIN_POSITIVE, 1e6)?
+            }
+            "sigma" => self.sigma = parse_float(key, value, f64::MIN_POSITIVE, 100.0)?,
+            _ => return Err(unknown_key(key, Self::KEYS)),
+        }
+        Ok(())
+    }
+
+    fn values(&self) -> Vec<String> {
+        vec![
+            self.n_features.to_string(),
+            self.n_octave_layers.to_string(),
+            self.contrast_threshold.to_string(),
+            self.edge_threshold.to_string(),
+            self.sigma.to_string(),
+        ]
     }
 }
 
@@ -140,7 +179,7 @@ impl Sift {
     }
 
     /// Detected keypoints (input coordinates) and the Gaussian pyramid.
-    fn detect(&self, image: &GrayImage) -> Result<(Vec<KeyPoint>, Vec<FloatImage>)> {
+    fn detect_with_pyramid(&self, image: &GrayImage) -> Result<(Vec<KeyPoint>, Vec<FloatImage>)> {
         let p = &self.params;
         let first_octave = -1;
         let base = base::initial_image(image, true, p.sigma as f32);
@@ -215,8 +254,22 @@ impl Detector for Sift {
         "sift"
     }
 
+    fn spec(&self) -> String {
+        canonical_spec(self.name(), &self.params)
+    }
+
+    fn descriptor(&self) -> Option<DescriptorKind> {
+        Some(DescriptorKind::Float {
+            len: SIFT_DESCR_LEN,
+        })
+    }
+
+    fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
+        Ok(self.detect_with_pyramid(image)?.0)
+    }
+
     fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
-        let (keypoints, gpyr) = self.detect(image)?;
+        let (keypoints, gpyr) = self.detect_with_pyramid(image)?;
         let data = self.describe(&gpyr, &keypoints, -1)?;
         Ok(Features {
             keypoints,
