@@ -4,6 +4,15 @@
 //! The schema is documented in the [module docs of `dataset`](super); this
 //! module parses it with serde (unknown keys are errors, so a typo cannot be
 //! silently ignored), checks it, and resolves paths against the data root.
+//!
+//! Alternatives are serde enums, so a parsed entry cannot hold two of them
+//! or none: a ground truth is a [`GroundTruthSpec`] (`csv` or `tolerance`),
+//! a training set a [`Training`] (`path` or `dataset`), and where a
+//! sequence's images come from a [`SequenceSource`] (`path`). A new kind of
+//! source is one variant of [`SequenceSource`] (with its table's keys) and
+//! its arm where a sequence is opened (`open_sequence`, in
+//! [`DatasetsFile::open`]). Errors while parsing name the file, the line
+//! and, when the entry has a name, the dataset.
 
 use super::ground_truth::{from_tolerance, read_csv};
 use super::synthetic::{self, SyntheticParams};
@@ -34,6 +43,14 @@ struct Document {
     datasets: Vec<Entry>,
 }
 
+/// The same document, untyped, with where each entry is defined: names the
+/// entry a typed parse error falls in.
+#[derive(Deserialize)]
+struct Spans {
+    #[serde(default, rename = "dataset")]
+    datasets: Vec<toml::Spanned<toml::Table>>,
+}
+
 /// Whether a dataset is read from image folders or generated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -44,38 +61,70 @@ pub enum Kind {
     Synthetic,
 }
 
-/// Where the dictionary's training images come from (exactly one field set).
+/// Where the dictionary's training images come from: `{ path = "DIR" }`
+/// or `{ dataset = "NAME" }`.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Training {
+#[serde(rename_all = "lowercase")]
+pub enum Training {
     /// A folder, relative to the data root (or absolute).
-    pub path: Option<String>,
-    /// The training folder of another entry (e.g. `vase-jbl`).
-    pub dataset: Option<String>,
+    Path(String),
+    /// The training folder of another entry (e.g. `vase-jbl`), whose
+    /// `training` must be a `path`.
+    Dataset(String),
 }
 
-/// A ground-truth rule (exactly one field set).
+/// A ground-truth rule: `{ csv = "FILE" }` or `{ tolerance = n }`.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GroundTruthSpec {
+    /// A `query,refs` CSV file, relative to the data root (or absolute).
+    Csv(String),
+    /// Frame-index tolerance `n`: query `q` matches references `|q − r| ≤ n`.
+    Tolerance(usize),
+}
+
+/// The keys of the tables that hold one of several alternatives, for the
+/// message when a table gives none or several of them.
+const ALTERNATIVES: [(&str, &str); 2] = [
+    ("ground_truth", "`csv = \"FILE\"`, `tolerance = n`"),
+    ("training", "`path = \"DIR\"`, `dataset = \"NAME\"`"),
+];
+
+/// Where the images of a sequence come from, told apart by the keys of its
+/// `[[dataset.sequence]]` table besides `name`, `angle_deg` and
+/// `ground_truth`.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(
+    untagged,
+    expecting = "a sequence needs `path = \"DIR\"` (its image folder); its other keys are `name`, `angle_deg`, `ground_truth`"
+)]
+pub enum SequenceSource {
+    /// A folder of images.
+    Folder(FolderSequence),
+}
+
+/// `path = "DIR"`: a sequence read from a folder of images in file-name
+/// order ([`FolderSource`]).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct GroundTruthSpec {
-    /// A `query,refs` CSV file, relative to the data root (or absolute).
-    pub csv: Option<String>,
-    /// Frame-index tolerance `n`: query `q` matches references `|q − r| ≤ n`.
-    pub tolerance: Option<usize>,
+pub struct FolderSequence {
+    /// Image folder, relative to the data root (or absolute).
+    pub path: String,
 }
 
 /// One image sequence of a folder dataset.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct Sequence {
     /// Sequence name, unique in the entry (e.g. `15deg`).
     pub name: String,
-    /// Image folder, relative to the data root (or absolute).
-    pub path: String,
     /// Camera angle, degrees, if the dataset records one.
     pub angle_deg: Option<f64>,
     /// Ground truth of this sequence as a query (overrides the entry's).
     pub ground_truth: Option<GroundTruthSpec>,
+    /// Where its images come from. Unknown keys of the table are refused
+    /// here, as no source takes them.
+    #[serde(flatten)]
+    pub source: SequenceSource,
 }
 
 /// One `[[dataset]]` entry of datasets.toml.
@@ -140,6 +189,30 @@ fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1
 }
 
+/// The name of the `[[dataset]]` entry that byte `offset` of `text` falls
+/// in, if the text is valid TOML and that entry has a string name. An
+/// entry's span may cover its own keys only, not its sub-tables (sequences,
+/// synthetic parameters), which TOML places after it and before the next
+/// entry: the entry is the last one starting at or before `offset`.
+fn entry_at(text: &str, offset: usize) -> Option<String> {
+    let spans: Spans = toml::from_str(text).ok()?;
+    let entry = spans
+        .datasets
+        .iter()
+        .take_while(|e| e.span().start <= offset)
+        .last()?;
+    entry.get_ref().get("name")?.as_str().map(str::to_string)
+}
+
+/// The message for a table of alternatives (see [`ALTERNATIVES`]) on
+/// 1-based `line` of `text` that gives none or several of them.
+fn one_of(text: &str, line: usize) -> Option<String> {
+    let (key, _) = text.lines().nth(line - 1)?.split_once('=')?;
+    let key = key.trim();
+    let (_, keys) = ALTERNATIVES.iter().find(|(k, _)| *k == key)?;
+    Some(format!("`{key}` needs exactly one of {keys}"))
+}
+
 impl DatasetsFile {
     /// Reads and checks the datasets.toml at `path`.
     pub fn read(path: &Path) -> Result<DatasetsFile> {
@@ -155,11 +228,19 @@ impl DatasetsFile {
     /// Parses and checks datasets.toml `text`; `path` names it in messages.
     pub fn parse(text: &str, path: &Path) -> Result<DatasetsFile> {
         let doc: Document = toml::from_str(text).map_err(|e| {
-            let line = e.span().map(|s| line_of(text, s.start));
-            let message = e.message().trim().to_string();
-            match line {
-                Some(line) => Error::format(path, format!("line {line}: {message}")),
-                None => Error::format(path, message),
+            let mut message = e.message().trim().to_string();
+            let Some(span) = e.span() else {
+                return Error::format(path, message);
+            };
+            let line = line_of(text, span.start);
+            if message.starts_with("wanted exactly 1 element") {
+                message = one_of(text, line).unwrap_or(message);
+            }
+            match entry_at(text, span.start) {
+                Some(name) => {
+                    Error::format(path, format!("line {line}: dataset `{name}`: {message}"))
+                }
+                None => Error::format(path, format!("line {line}: {message}")),
             }
         })?;
         let file = DatasetsFile {
@@ -207,25 +288,6 @@ impl DatasetsFile {
             if self.entries[..i].iter().any(|o| o.name == e.name) {
                 return Err(self.fail(&e.name, "name used twice"));
             }
-            for spec in e
-                .ground_truth
-                .iter()
-                .chain(e.sequences.iter().filter_map(|s| s.ground_truth.as_ref()))
-            {
-                if spec.csv.is_some() == spec.tolerance.is_some() {
-                    return Err(self.fail(
-                        &e.name,
-                        "a ground_truth needs exactly one of `csv`, `tolerance`",
-                    ));
-                }
-            }
-            if let Some(t) = &e.training {
-                if t.path.is_some() == t.dataset.is_some() {
-                    return Err(
-                        self.fail(&e.name, "`training` needs exactly one of `path`, `dataset`")
-                    );
-                }
-            }
             match e.kind {
                 Kind::Synthetic => {
                     if !e.sequences.is_empty() || e.reference.is_some() || e.training.is_some() {
@@ -251,57 +313,60 @@ impl DatasetsFile {
                 return Err(self.fail(&e.name, format!("sequence `{}` defined twice", s.name)));
             }
         }
-        let known = |name: &str| e.sequences.iter().any(|s| s.name == name);
         let Some(reference) = &e.reference else {
             if e.queries.is_some() {
                 return Err(self.fail(&e.name, "`queries` without a `reference`"));
             }
             return Ok(());
         };
-        if !known(reference) {
-            return Err(self.fail(
-                &e.name,
-                format!("reference `{reference}` is not a sequence"),
-            ));
-        }
+        self.sequence(e, reference, "reference")?;
         if self.query_names(e).is_empty() {
             return Err(self.fail(&e.name, "has no query sequence"));
         }
         for q in self.query_names(e) {
-            if !known(q) {
-                return Err(self.fail(&e.name, format!("query `{q}` is not a sequence")));
-            }
+            let seq = self.sequence(e, q, "query")?;
             if q == reference {
                 return Err(self.fail(&e.name, format!("`{q}` is both reference and query")));
             }
-            let seq = e.sequences.iter().find(|s| s.name == q);
-            if seq
-                .and_then(|s| s.ground_truth.as_ref())
-                .or(e.ground_truth.as_ref())
-                .is_none()
-            {
-                return Err(self.fail(&e.name, format!("query `{q}` has no ground truth")));
-            }
+            self.ground_truth(e, seq)?;
         }
-        if let Some(Training {
-            dataset: Some(other),
-            ..
-        }) = &e.training
-        {
-            let target = self.get(other)?;
-            if target
-                .training
-                .as_ref()
-                .and_then(|t| t.path.as_ref())
-                .is_none()
-            {
-                return Err(self.fail(
+        self.training_path(e)?;
+        Ok(())
+    }
+
+    /// The sequence of `e` called `name`, the entry's `role` (reference or query).
+    fn sequence<'a>(&self, e: &'a Entry, name: &str, role: &str) -> Result<&'a Sequence> {
+        e.sequences
+            .iter()
+            .find(|s| s.name == name)
+            .ok_or_else(|| self.fail(&e.name, format!("{role} `{name}` is not a sequence")))
+    }
+
+    /// The ground truth of query sequence `seq` of `e`: its own, else the entry's.
+    fn ground_truth<'a>(&self, e: &'a Entry, seq: &'a Sequence) -> Result<&'a GroundTruthSpec> {
+        seq.ground_truth
+            .as_ref()
+            .or(e.ground_truth.as_ref())
+            .ok_or_else(|| self.fail(&e.name, format!("query `{}` has no ground truth", seq.name)))
+    }
+
+    /// The training folder of `e` and how to describe it, or `None` for the
+    /// default (the reference folder). `training = { dataset = … }` takes the
+    /// other entry's, which must be a `path`.
+    fn training_path<'a>(&'a self, e: &'a Entry) -> Result<Option<(&'a str, String)>> {
+        match &e.training {
+            None => Ok(None),
+            Some(Training::Path(path)) => Ok(Some((path, "training set".to_string()))),
+            Some(Training::Dataset(other)) => match &self.get(other)?.training {
+                Some(Training::Path(path)) => {
+                    Ok(Some((path, format!("training set (from `{other}`)"))))
+                }
+                _ => Err(self.fail(
                     &e.name,
                     format!("training dataset `{other}` has no `training.path`"),
-                ));
-            }
+                )),
+            },
         }
-        Ok(())
     }
 
     fn query_names<'a>(&self, e: &'a Entry) -> Vec<&'a str> {
@@ -363,69 +428,52 @@ impl DatasetsFile {
             }
             Ok(root.join(p))
         };
-        let sequence = |name: &str| {
-            e.sequences
-                .iter()
-                .find(|s| s.name == name)
-                .expect("checked")
-        };
         let open_folder = |path: &str, what: String| -> Result<FolderSource> {
             let dir = resolve(path, &what)?;
             FolderSource::open(&dir)
                 .map_err(|err| in_context(err, &format!("dataset `{}`, {what}", e.name)))
         };
-        let ref_seq = sequence(reference);
-        let reference_source = open_folder(&ref_seq.path, format!("sequence `{reference}`"))?;
-        let reference_names = names(&reference_source);
+        let open_sequence = |seq: &Sequence| -> Result<Box<dyn ImageSource + Send>> {
+            let what = format!("sequence `{}`", seq.name);
+            match &seq.source {
+                SequenceSource::Folder(FolderSequence { path }) => {
+                    Ok(Box::new(open_folder(path, what)?))
+                }
+            }
+        };
+        let ref_seq = self.sequence(e, reference, "reference")?;
+        let reference_source = open_sequence(ref_seq)?;
+        let reference_names = names(reference_source.as_ref());
         let mut queries = Vec::new();
         for q in self.query_names(e) {
-            let seq = sequence(q);
-            let images = open_folder(&seq.path, format!("sequence `{q}`"))?;
-            let spec = seq
-                .ground_truth
-                .as_ref()
-                .or(e.ground_truth.as_ref())
-                .expect("checked");
-            let ground_truth = match (&spec.csv, spec.tolerance) {
-                (Some(csv), _) => {
+            let seq = self.sequence(e, q, "query")?;
+            let images = open_sequence(seq)?;
+            let ground_truth = match self.ground_truth(e, seq)? {
+                GroundTruthSpec::Csv(csv) => {
                     let path = resolve(csv, &format!("ground truth of `{q}`"))?;
-                    read_csv(&path, &names(&images), &reference_names).map_err(|err| {
+                    read_csv(&path, &names(images.as_ref()), &reference_names).map_err(|err| {
                         in_context(err, &format!("dataset `{}`, ground truth of `{q}`", e.name))
                     })?
                 }
-                (None, Some(n)) => from_tolerance(images.len(), reference_source.len(), n),
-                (None, None) => unreachable!("checked: exactly one rule"),
+                GroundTruthSpec::Tolerance(n) => {
+                    from_tolerance(images.len(), reference_source.len(), *n)
+                }
             };
             queries.push(QuerySequence {
                 name: q.to_string(),
                 angle_deg: seq.angle_deg,
-                images: Box::new(images),
+                images,
                 ground_truth,
             });
         }
-        let training: Box<dyn ImageSource + Send> = match &e.training {
-            None => Box::new(reference_source.clone()),
-            Some(Training { path: Some(p), .. }) => {
-                Box::new(open_folder(p, "training set".into())?)
-            }
-            Some(Training {
-                dataset: Some(other),
-                ..
-            }) => {
-                let target = self.get(other)?;
-                let p = target
-                    .training
-                    .as_ref()
-                    .and_then(|t| t.path.as_ref())
-                    .expect("checked");
-                Box::new(open_folder(p, format!("training set (from `{other}`)"))?)
-            }
-            Some(_) => unreachable!("checked: exactly one source"),
+        let training: Box<dyn ImageSource + Send> = match self.training_path(e)? {
+            None => open_sequence(ref_seq)?,
+            Some((path, what)) => Box::new(open_folder(path, what)?),
         };
         Ok(Dataset {
             name: e.name.clone(),
             training,
-            reference: Box::new(reference_source),
+            reference: reference_source,
             queries,
         })
     }
@@ -623,6 +671,48 @@ angle_deg = 30.0
                 .unwrap_err()
                 .to_string();
             assert!(err.contains("dataset `") && err.contains(expected), "{err}");
+        }
+    }
+
+    #[test]
+    fn schema_errors_name_line_dataset_and_problem() {
+        let cases = [
+            (
+                FOLDER.replace("{ tolerance = 1 }", "{ tolerance = 1, csv = \"a.csv\" }"),
+                "line 7: dataset `tiny`: `ground_truth` needs exactly one of `csv",
+            ),
+            (
+                FOLDER.replace("{ tolerance = 1 }", "{}"),
+                "line 7: dataset `tiny`: `ground_truth` needs exactly one of `csv",
+            ),
+            (
+                FOLDER.replace(
+                    "{ tolerance = 1 }",
+                    "{ tolerance = 1 }\ntraining = { path = \"t\", dataset = \"x\" }",
+                ),
+                "line 8: dataset `tiny`: `training` needs exactly one of `path",
+            ),
+            (
+                FOLDER.replace("{ tolerance = 1 }", "{ csvv = \"a.csv\" }"),
+                "line 7: dataset `tiny`: unknown variant `csvv`, expected `csv` or `tolerance`",
+            ),
+            (
+                FOLDER.replace("path = \"q\"", "pth = \"q\""),
+                "dataset `tiny`: a sequence needs `path = \"DIR\"`",
+            ),
+            (
+                FOLDER.replace("path = \"q\"", "path = \"q\"\nframes = 3"),
+                "dataset `tiny`: a sequence needs `path = \"DIR\"`",
+            ),
+        ];
+        for (text, expected) in cases {
+            let err = DatasetsFile::parse(&text, Path::new("d.toml"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.starts_with("d.toml: line ") && err.contains(expected),
+                "{err}"
+            );
         }
     }
 
