@@ -30,6 +30,8 @@
 use super::fastmath::{cv_floor, cv_round_f64};
 use super::GrayImage;
 
+pub use super::resize_area::resize_area;
+
 /// Fractional bits of the 8-bit linear-exact weights (`ufixedpoint16::fixedShift`).
 const INTER_BITS: u32 = 8;
 /// `1 << INTER_BITS`: the sum of the two weights.
@@ -94,7 +96,7 @@ pub fn resize_linear_exact(src: &GrayImage, width: usize, height: usize) -> Gray
         return resize_area_half(src);
     }
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if super::simd::avx2() {
         #[target_feature(enable = "avx2")]
         fn avx2(src: &GrayImage, width: usize, height: usize) -> GrayImage {
             linear_exact_impl::<true>(src, width, height)
