@@ -40,6 +40,7 @@ fn fast_orb_and_sift_are_bit_exact_on_every_fixture() {
 
 #[test]
 fn non_default_parameters_through_the_spec_are_bit_exact() {
+    let images: &[&str] = &["basketball1", "box", "graf1", "blank", "tiny24", "noise"];
     let cases = [
         Case::detect(
             "orb:nfeatures=100,scale_factor=1.3",
@@ -64,6 +65,24 @@ fn non_default_parameters_through_the_spec_are_bit_exact() {
             "fast:threshold=25,nonmax_suppression=false",
             "params/fast_threshold-25_nonmax_suppression-false",
             &["box"],
+            Expect::Exact,
+        ),
+        Case::detect(
+            "fast:type=7_12",
+            "params/fast_type-7_12",
+            images,
+            Expect::Exact,
+        ),
+        Case::detect(
+            "fast:type=5_8",
+            "params/fast_type-5_8",
+            images,
+            Expect::Exact,
+        ),
+        Case::detect(
+            "fast:type=7_12,nonmax_suppression=false,threshold=30",
+            "params/fast_type-7_12_nonmax_suppression-false_threshold-30",
+            &["box", "tiny24"],
             Expect::Exact,
         ),
     ];

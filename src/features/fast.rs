@@ -83,7 +83,7 @@
 //! }
 //! ```
 
-use super::registry::{canonical_spec, parse_bool, parse_int, unknown_key, Params};
+use super::registry::{canonical_spec, parse_bool, parse_choice, parse_int, unknown_key, Params};
 use super::{keypoints_only, DescriptorKind, Detector, Features, KeyPoint};
 use crate::error::Result;
 use crate::image::{GrayImage, View};
@@ -227,24 +227,37 @@ pub fn detect_fast(img: &GrayImage, params: &FastParams) -> Vec<KeyPoint> {
 }
 
 impl Params for FastParams {
-    const KEYS: &'static [&'static str] = &["threshold", "nonmax_suppression"];
+    const KEYS: &'static [&'static str] = &["threshold", "nonmax_suppression", "type"];
 
     fn set(&mut self, key: &str, value: &str) -> Result<()> {
         match key {
             "threshold" => self.threshold = parse_int(key, value, 0, 255)? as i32,
             "nonmax_suppression" => self.nonmax_suppression = parse_bool(key, value)?,
+            "type" => {
+                self.r#type = [FastType::Type5_8, FastType::Type7_12, FastType::Type9_16]
+                    [parse_choice(key, value, &FAST_TYPE_NAMES)?]
+            }
             _ => return Err(unknown_key(key, Self::KEYS)),
         }
         Ok(())
     }
 
     fn values(&self) -> Vec<String> {
+        let t = match self.r#type {
+            FastType::Type5_8 => 0,
+            FastType::Type7_12 => 1,
+            FastType::Type9_16 => 2,
+        };
         vec![
             self.threshold.to_string(),
             self.nonmax_suppression.to_string(),
+            FAST_TYPE_NAMES[t].to_string(),
         ]
     }
 }
+
+/// The spec names of [`FastType`]'s variants, in declaration order.
+const FAST_TYPE_NAMES: [&str; 3] = ["5_8", "7_12", "9_16"];
 
 /// FAST as a keypoint-only [`Detector`] (registry name `fast`).
 #[derive(Clone, Debug, Default)]
