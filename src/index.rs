@@ -112,7 +112,7 @@ impl BallTree {
     /// is not finite. Zero points give an empty tree whose searches return
     /// nothing.
     pub fn build(points: &[f32], dim: usize, leaf_size: usize) -> Result<BallTree> {
-        if dim == 0 || leaf_size == 0 || points.len() % dim != 0 {
+        if dim == 0 || leaf_size == 0 || !points.len().is_multiple_of(dim) {
             return Err(Error::invalid(format!(
                 "ball tree needs dim ≥ 1, leaf size ≥ 1 and a full matrix \
                  (got {} values, dim {dim}, leaf size {leaf_size})",

@@ -202,7 +202,7 @@ impl Vocabulary {
     /// Wraps `k × dim` row-major centres. Fails on an empty or ragged matrix
     /// or a non-finite value.
     pub fn from_centroids(centroids: Vec<f32>, dim: usize) -> Result<Vocabulary> {
-        if dim == 0 || centroids.is_empty() || centroids.len() % dim != 0 {
+        if dim == 0 || centroids.is_empty() || !centroids.len().is_multiple_of(dim) {
             return Err(Error::invalid(format!(
                 "vocabulary of {} values is not a non-empty matrix of {dim} columns",
                 centroids.len()
@@ -225,7 +225,7 @@ impl Vocabulary {
         dim: usize,
         params: &KMeansParams,
     ) -> Result<(Vocabulary, TrainStats)> {
-        if dim == 0 || data.len() % dim != 0 {
+        if dim == 0 || !data.len().is_multiple_of(dim) {
             return Err(Error::invalid(format!(
                 "training matrix of {} values is not a matrix of {dim} columns",
                 data.len()

@@ -62,7 +62,7 @@ pub fn gaussian_kernel_f64(n: usize, sigma: f64) -> Option<Vec<f64>> {
     }
     sum *= 2.0;
     sum += 1.0;
-    if n % 2 == 0 {
+    if n.is_multiple_of(2) {
         sum += 1.0;
     }
     let mul1 = 1.0 / sum;
@@ -72,7 +72,7 @@ pub fn gaussian_kernel_f64(n: usize, sigma: f64) -> Option<Vec<f64>> {
         k[n - 1 - i] = k[i];
     }
     k[half] = mul1;
-    if n % 2 == 0 {
+    if n.is_multiple_of(2) {
         k[half + 1] = mul1;
     }
     Some(k)

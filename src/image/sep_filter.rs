@@ -88,7 +88,7 @@ enum Symmetry {
 
 fn symmetry(k: &[f32]) -> Symmetry {
     let n = k.len();
-    if n % 2 == 0 {
+    if n.is_multiple_of(2) {
         return Symmetry::General;
     }
     let (a, b) = (k.iter(), k.iter().rev());
