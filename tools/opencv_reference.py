@@ -43,10 +43,11 @@ import cv2
 import numpy as np
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
-DETECTORS = ["fast", "orb", "brisk", "akaze", "sift", "surf"]
+DETECTORS = ["fast", "orb", "brisk", "akaze", "sift", "surf", "agast"]
 # Descriptor (type, width) of each detector, also written when no keypoint was found.
 DESCRIPTOR_SHAPE = {"fast": ("u8", 0), "orb": ("u8", 32), "brisk": ("u8", 64),
-                    "akaze": ("u8", 61), "sift": ("f32", 128), "surf": ("f32", 64)}
+                    "akaze": ("u8", 61), "sift": ("f32", 128), "surf": ("f32", 64),
+                    "agast": ("u8", 0)}
 
 
 # Argument names whose snake_case does not camel-case back to OpenCV's spelling.
@@ -54,6 +55,13 @@ IRREGULAR_ARGS = {"wta_k": "WTA_K"}
 # Enumerated values, by vpr's lower-case name.
 ENUMS = {
     "score_type": {"harris": cv2.ORB_HARRIS_SCORE, "fast": cv2.ORB_FAST_SCORE},
+}
+# Enumerated values of one detector only, by detector, then key (checked before ENUMS).
+DETECTOR_ENUMS = {
+    "agast": {"type": {"agast_5_8": cv2.AgastFeatureDetector_AGAST_5_8,
+                       "agast_7_12d": cv2.AgastFeatureDetector_AGAST_7_12d,
+                       "agast_7_12s": cv2.AgastFeatureDetector_AGAST_7_12s,
+                       "oast_9_16": cv2.AgastFeatureDetector_OAST_9_16}},
 }
 
 
@@ -64,7 +72,9 @@ def opencv_arg(key):
     return head + "".join(w[:1].upper() + w[1:] for w in rest)
 
 
-def opencv_value(key, text):
+def opencv_value(key, text, detector=None):
+    if key in DETECTOR_ENUMS.get(detector, {}):
+        return DETECTOR_ENUMS[detector][key][text]
     if key in ENUMS:
         return ENUMS[key][text]
     if text in ("true", "false"):
@@ -81,7 +91,7 @@ def parse_spec(spec):
     kwargs = {}
     for item in filter(None, rest.split(",")):
         key, _, value = item.partition("=")
-        kwargs[opencv_arg(key)] = opencv_value(key, value)
+        kwargs[opencv_arg(key)] = opencv_value(key, value, name)
     return name, kwargs
 
 
@@ -92,6 +102,8 @@ def spec_dir(spec):
 def create(name, **kwargs):
     if name == "fast":
         return cv2.FastFeatureDetector_create(**kwargs)
+    if name == "agast":
+        return cv2.AgastFeatureDetector_create(**kwargs)
     if name == "orb":
         return cv2.ORB_create(**kwargs)
     if name == "brisk":
@@ -108,7 +120,7 @@ def create(name, **kwargs):
 
 
 def run(name, detector, img):
-    if name == "fast":
+    if name in ("fast", "agast"):
         return detector.detect(img, None), None
     return detector.detectAndCompute(img, None)
 
@@ -186,7 +198,7 @@ def generate_compute(args):
     cv2.setUseOptimized(False)
     for name in args.detectors:
         det = create(name)
-        if det is None or name == "fast":
+        if det is None or name in ("fast", "agast"):
             continue
         for stem, img in images(args.images):
             if args.only and stem not in args.only:
