@@ -7,6 +7,7 @@
 //! of `cv::KeyPoint` and the descriptor `cv::Mat` mean for that detector.
 
 pub mod agast;
+pub mod brisk;
 pub mod fast;
 pub mod json;
 pub(crate) mod keypoint_filter;

@@ -1,0 +1,251 @@
+//! The BRISK scale space (`BriskLayer`, `BriskScaleSpace::constructPyramid`,
+//! `brisk.cpp:943–962` and `2169–2406`) and its AGAST score access.
+//!
+//! # Layers
+//! `layers = 2·octaves` (1 when `octaves = 0`): the octaves `c_i` are the
+//! image and its successive halvings, the intra-octaves `d_i` lie between
+//! them, starting from a 2/3 reduction of the image:
+//!
+//! | layer | 0 | 1 | 2 | 3 | 4 | 5 |
+//! |---|---|---|---|---|---|---|
+//! | made from | image | 2/3 of 0 | ½ of 0 | ½ of 1 | ½ of 2 | ½ of 3 |
+//! | scale `t` | 1 | 1.5 | 2 | 3 | 4 | 6 |
+//!
+//! Each reduction is `INTER_AREA` to `(cols/2, rows/2)` or
+//! `(2·(cols/3), 2·(rows/3))`. A layer pixel `(x, y)` sits at
+//! `x·t + offset` in the image, `offset = 0.5·t − 0.5`.
+//!
+//! # Scores and their cache
+//! OpenCV keeps one `uchar` score image per layer (`scores_`): the OAST-9/16
+//! corners at the detection threshold write their score, and
+//! `getAgastScore(x, y, t)` fills other pixels lazily (a stored value above 2
+//! is returned as is; otherwise the score searched from `t − 1` is stored,
+//! or 0 when below `t`). `isMax2D` reads this image directly, so which
+//! pixels have been filled when it runs changes its tie-breaks: this module
+//! reproduces the cache and its fill order exactly. The scores themselves
+//! are computed once per layer for every pixel by
+//! [`agast::raw_score_map`](crate::features::agast), in lanes.
+
+use crate::features::agast::{self, AgastType};
+use crate::image::GrayImage;
+
+/// The OAST-9/16 ring radius: `getAgastScore` gives 0 this close to the edge.
+const OAST_BORDER: i32 = 3;
+/// The AGAST-5/8 ring radius (`getAgastScore_5_8`).
+const AGAST58_BORDER: i32 = 2;
+
+/// One layer: its image, OpenCV's score cache and its place in the image.
+pub(crate) struct Layer {
+    pub img: GrayImage,
+    /// `M` of every pixel (see `agast::raw_score_map`): corner at `t` iff `raw > t`.
+    raw: Vec<u8>,
+    /// OpenCV's `scores_`.
+    pub scores: Vec<u8>,
+    /// `scale_`.
+    pub scale: f32,
+    /// `offset_`.
+    pub offset: f32,
+    pub w: i32,
+    pub h: i32,
+}
+
+impl Layer {
+    fn new(img: GrayImage, scale: f32, offset: f32) -> Layer {
+        let raw = agast::raw_score_map(&img, AgastType::Oast9_16);
+        let (w, h) = (img.width() as i32, img.height() as i32);
+        Layer {
+            scores: vec![0; raw.len()],
+            raw,
+            img,
+            scale,
+            offset,
+            w,
+            h,
+        }
+    }
+
+    /// `getAgastPoints`: the OAST-9/16 corners at `threshold` in raster
+    /// order, their scores written into the cache.
+    pub(crate) fn agast_points(&mut self, threshold: i32) -> Vec<(i32, i32)> {
+        let mut out = Vec::new();
+        let w = self.w as usize;
+        for (i, &m) in self.raw.iter().enumerate() {
+            if m as i32 > threshold {
+                // The keypoint's response is the score searched from the
+                // threshold, `M − 1`; `saturate_cast<uchar>` keeps it.
+                self.scores[i] = m - 1;
+                out.push(((i % w) as i32, (i / w) as i32));
+            }
+        }
+        out
+    }
+
+    /// `getAgastScore(int x, int y, int threshold)`, with its cache.
+    #[inline]
+    pub(crate) fn score(&mut self, x: i32, y: i32, threshold: i32) -> i32 {
+        if x < OAST_BORDER || y < OAST_BORDER || x >= self.w - OAST_BORDER || y >= self.h - OAST_BORDER
+        {
+            return 0;
+        }
+        let i = (y * self.w + x) as usize;
+        let cached = self.scores[i];
+        if cached > 2 {
+            return cached as i32;
+        }
+        // agast_cornerScore(…, threshold − 1): M − 1 if the pixel passes at
+        // the search's lower bound, else that bound; then cast to uchar.
+        let b = threshold - 1;
+        let m = self.raw[i] as i32;
+        let searched = if m > b { m - 1 } else { b };
+        let mut s = searched as u8;
+        if (s as i32) < threshold {
+            s = 0;
+        }
+        self.scores[i] = s;
+        s as i32
+    }
+
+    /// `getAgastScore_5_8(x, y, threshold)`: the AGAST-5/8 score, uncached.
+    pub(crate) fn score_5_8(&self, x: i32, y: i32, threshold: i32) -> i32 {
+        if x < AGAST58_BORDER
+            || y < AGAST58_BORDER
+            || x >= self.w - AGAST58_BORDER
+            || y >= self.h - AGAST58_BORDER
+        {
+            return 0;
+        }
+        let w = self.w as usize;
+        let m = agast::raw_score_at(
+            self.img.data(),
+            w,
+            y as usize * w + x as usize,
+            AgastType::Agast5_8,
+        ) as i32;
+        let b = threshold - 1;
+        let searched = if m > b { m - 1 } else { b };
+        let s = searched as u8 as i32;
+        if s < threshold {
+            0
+        } else {
+            s
+        }
+    }
+
+    /// `getAgastScore(float xf, float yf, int threshold, 1.0f)`: bilinear
+    /// interpolation of the four integer scores, truncated to `uchar`.
+    #[inline]
+    pub(crate) fn score_f(&mut self, xf: f32, yf: f32, threshold: i32) -> i32 {
+        let x = xf as i32;
+        let rx1 = xf - x as f32;
+        let rx = 1.0 - rx1;
+        let y = yf as i32;
+        let ry1 = yf - y as f32;
+        let ry = 1.0 - ry1;
+        let s00 = self.score(x, y, threshold) as f32;
+        let s10 = self.score(x + 1, y, threshold) as f32;
+        let s01 = self.score(x, y + 1, threshold) as f32;
+        let s11 = self.score(x + 1, y + 1, threshold) as f32;
+        let v = rx * ry * s00 + rx1 * ry * s10 + rx * ry1 * s01 + rx1 * ry1 * s11;
+        // A C float-to-uchar cast: truncate to int, keep the low byte.
+        (v as i32) as u8 as i32
+    }
+
+    /// The cached score image value at `(x, y)` as `isMax2D` reads it.
+    #[inline]
+    pub(crate) fn cached(&self, x: i32, y: i32) -> i32 {
+        self.scores[(y * self.w + x) as usize] as i32
+    }
+}
+
+/// `BriskScaleSpace::constructPyramid`: the layers of `img`.
+///
+/// `reduce(src, w, h)` is `cv::resize(…, INTER_AREA)`; a layer that would be
+/// empty is an empty image (OpenCV would throw; here it has no corners).
+pub(crate) fn build_pyramid(img: &GrayImage, layers: usize) -> Vec<Layer> {
+    let mut pyr = vec![Layer::new(img.clone(), 1.0, 0.0)];
+    if layers > 1 {
+        let (w, h) = (2 * (img.width() / 3), 2 * (img.height() / 3));
+        let scale = 1.5f32;
+        pyr.push(Layer::new(reduce(img, w, h), scale, 0.5 * scale - 0.5));
+    }
+    let mut i = 2;
+    while i < layers {
+        for k in [i - 2, i - 1] {
+            let src = &pyr[k];
+            let (w, h) = (src.img.width() / 2, src.img.height() / 2);
+            let scale = src.scale * 2.0;
+            let next = Layer::new(reduce(&src.img, w, h), scale, 0.5 * scale - 0.5);
+            pyr.push(next);
+        }
+        i += 2;
+    }
+    pyr
+}
+
+/// `INTER_AREA` to `w × h`, or an empty image.
+fn reduce(src: &GrayImage, w: usize, h: usize) -> GrayImage {
+    if w == 0 || h == 0 || src.width() == 0 || src.height() == 0 {
+        return GrayImage::filled(0, 0, 0);
+    }
+    if w * 2 == src.width() && h * 2 == src.height() {
+        return crate::image::resize::resize_area_half(src);
+    }
+    stopgap_area(src, w, h)
+}
+
+// STOPGAP until image::resize::resize_area lands: OpenCV's general INTER_AREA on u8.
+fn stopgap_area(src: &GrayImage, w: usize, h: usize) -> GrayImage {
+    fn tab(ssize: usize, dsize: usize) -> Vec<(usize, usize, f32)> {
+        let scale = 1.0 / (dsize as f64 / ssize as f64);
+        let mut t = Vec::new();
+        for dx in 0..dsize {
+            let fsx1 = dx as f64 * scale;
+            let fsx2 = fsx1 + scale;
+            let cell = scale.min(ssize as f64 - fsx1);
+            let mut sx1 = fsx1.ceil() as i64;
+            let sx2 = (fsx2.floor() as i64).min(ssize as i64 - 1);
+            sx1 = sx1.min(sx2);
+            if sx1 as f64 - fsx1 > 1e-3 {
+                t.push((dx, (sx1 - 1) as usize, ((sx1 as f64 - fsx1) / cell) as f32));
+            }
+            for sx in sx1..sx2 {
+                t.push((dx, sx as usize, (1.0 / cell) as f32));
+            }
+            if fsx2 - sx2 as f64 > 1e-3 {
+                t.push((dx, sx2 as usize, ((fsx2 - sx2 as f64).min(1.0).min(cell) / cell) as f32));
+            }
+        }
+        t
+    }
+    let xt = tab(src.width(), w);
+    let yt = tab(src.height(), h);
+    let mut out = GrayImage::filled(w, h, 0);
+    let mut sum = vec![0f32; w];
+    let mut buf = vec![0f32; w];
+    let mut prev = yt[0].0;
+    let store = |sum: &[f32], out: &mut GrayImage, dy: usize| {
+        for (d, &v) in out.data_mut()[dy * w..(dy + 1) * w].iter_mut().zip(sum) {
+            *d = crate::image::fastmath::cv_round(v).clamp(0, 255) as u8;
+        }
+    };
+    for &(dy, sy, beta) in &yt {
+        buf.iter_mut().for_each(|b| *b = 0.0);
+        let row = src.row(sy);
+        for &(dx, sx, alpha) in &xt {
+            buf[dx] += row[sx] as f32 * alpha;
+        }
+        if dy != prev {
+            store(&sum, &mut out, prev);
+            for (s, &b) in sum.iter_mut().zip(&buf) {
+                *s = beta * b;
+            }
+            prev = dy;
+        } else {
+            for (s, &b) in sum.iter_mut().zip(&buf) {
+                *s += beta * b;
+            }
+        }
+    }
+    store(&sum, &mut out, prev);
+    out
+}
