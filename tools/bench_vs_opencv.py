@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Time feature extraction: OpenCV's detectAndCompute vs `vpr bench`, for ORB
-(cv2.ORB_create(), the default) or SIFT (cv2.SIFT_create(), `--detector sift`).
+(cv2.ORB_create(), the default), SIFT (cv2.SIFT_create(), `--detector sift`) or
+BRISK (cv2.BRISK_create(), `--detector brisk`).
 
 Both sides see the same gray images in the same run. OpenCV runs single-
 threaded (cv2.setNumThreads(1)) in its default optimised mode
@@ -19,7 +20,7 @@ median ratios,
 and the batch speed-up of `vpr --threads 2` over `--threads 1` on all images
 (the images are extracted in parallel across the pool).
 
-Usage: python3 tools/bench_vs_opencv.py [--detector orb|sift] [--vpr target/release/vpr] [--repeat 15]
+Usage: python3 tools/bench_vs_opencv.py [--detector orb|sift|brisk] [--vpr target/release/vpr] [--repeat 15]
        [--rounds 3] [--markdown] [IMAGE ...]
 """
 import argparse
@@ -38,7 +39,8 @@ PHOTOS = ["aero1", "aero3", "graf1", "graf3", "box", "box_in_scene", "building",
 
 
 # OpenCV constructors with default parameters, by vpr registry name.
-CREATE = {"orb": lambda: cv2.ORB_create(), "sift": lambda: cv2.SIFT_create()}
+CREATE = {"orb": lambda: cv2.ORB_create(), "sift": lambda: cv2.SIFT_create(),
+          "brisk": lambda: cv2.BRISK_create()}
 
 
 def opencv_times(paths, repeat, detector="orb"):

@@ -103,7 +103,9 @@ impl AgastType {
         }
     }
 
-    /// Contiguous ring pixels a corner needs.
+    /// Contiguous ring pixels a corner needs (the lane code takes it as a
+    /// const parameter).
+    #[cfg(test)]
     pub(crate) fn arc(self) -> usize {
         match self {
             AgastType::Agast5_8 => 5,
@@ -364,30 +366,6 @@ fn offsets<const N: usize>(ring: &[(isize, isize)], stride: usize) -> [isize; N]
     std::array::from_fn(|k| ring[k].0 + ring[k].1 * stride as isize)
 }
 
-/// `M` saturated to `0..=255` for the pixel at index `centre` of a
-/// row-major image of width `stride`, one pixel at a time.
-pub(crate) fn raw_score_at(data: &[u8], stride: usize, centre: usize, kind: AgastType) -> u8 {
-    let ring = kind.ring();
-    let n = ring.len();
-    let k = kind.arc();
-    let v = data[centre];
-    let at = |i: usize| {
-        let (dx, dy) = ring[i % n];
-        data[(centre as isize + dx + dy * stride as isize) as usize]
-    };
-    let mut best = 0u8;
-    for start in 0..n {
-        let (mut mn, mut mx) = (255u8, 0u8);
-        for j in 0..k {
-            let p = at(start + j);
-            mn = mn.min(p);
-            mx = mx.max(p);
-        }
-        best = best.max(v.saturating_sub(mx)).max(mn.saturating_sub(v));
-    }
-    best
-}
-
 /// Pixels scored together on the baseline target (one SSE2 / NEON register).
 const LANES: usize = 16;
 /// Pixels scored together when AVX2 is available.
@@ -558,10 +536,34 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// Naive twin of the lane code: `M` saturated to `0..=255` at index
+        /// `centre` of a row-major image of width `stride`, arc by arc.
+    fn raw_score_at(data: &[u8], stride: usize, centre: usize, kind: AgastType) -> u8 {
+        let ring = kind.ring();
+        let n = ring.len();
+        let k = kind.arc();
+        let v = data[centre];
+        let at = |i: usize| {
+            let (dx, dy) = ring[i % n];
+            data[(centre as isize + dx + dy * stride as isize) as usize]
+        };
+        let mut best = 0u8;
+        for start in 0..n {
+            let (mut mn, mut mx) = (255u8, 0u8);
+            for j in 0..k {
+                let p = at(start + j);
+                mn = mn.min(p);
+                mx = mx.max(p);
+            }
+            best = best.max(v.saturating_sub(mx)).max(mn.saturating_sub(v));
+        }
+        best
+    }
+
     /// Naive twin of OpenCV's `agast_cornerScore`: the segment test by
     /// counting consecutive pixels around the ring twice, and the binary
     /// search of `agast_score.cpp` over `[b, 255)`.
-    fn naive_is_corner(img: &GrayImage, x: usize, y: usize, kind: AgastType, t: i32) -> bool {
+fn naive_is_corner(img: &GrayImage, x: usize, y: usize, kind: AgastType, t: i32) -> bool {
         let ring = kind.ring();
         let n = ring.len();
         let v = img.get(x, y) as i32;

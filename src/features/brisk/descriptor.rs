@@ -69,15 +69,18 @@ pub(crate) fn describe(
     let rows = if with_descriptors { keypoints.len() } else { 0 };
     let mut out = vec![0u8; rows * bytes];
     let mut rows = out.chunks_exact_mut(bytes.max(1));
-    let mut values = vec![0i32; n];
+    // Indices are below 64 (the pattern has 60 points), so the masked
+    // lookups need no bounds checks.
+    let mut values = [0i32; 64];
+    assert!(n <= values.len(), "BRISK patterns have at most 64 points");
     for (kp, &scale) in keypoints.iter_mut().zip(scales) {
         let (x, y) = (kp.x, kp.y);
-        for (i, v) in values.iter_mut().enumerate() {
+        for (i, v) in values[..n].iter_mut().enumerate() {
             *v = sampler.intensity(x, y, pattern.point(scale, 0, i));
         }
         let (mut d0, mut d1) = (0i32, 0i32);
         for p in &pattern.long_pairs {
-            let delta = values[p.i] - values[p.j];
+            let delta = values[p.i & 63] - values[p.j & 63];
             d0 += delta * p.weighted_dx / 1024;
             d1 += delta * p.weighted_dy / 1024;
         }
@@ -105,13 +108,17 @@ pub(crate) fn describe(
         if kp.angle < 0.0 {
             kp.angle += 360.0;
         }
-        for (i, v) in values.iter_mut().enumerate() {
+        for (i, v) in values[..n].iter_mut().enumerate() {
             *v = sampler.intensity(x, y, pattern.point(scale, theta, i));
         }
-        for (k, p) in pattern.short_pairs.iter().enumerate() {
-            if values[p.i] > values[p.j] {
-                desc[k / 8] |= 1 << (k % 8);
+        // Eight comparisons to a byte, without branches (the outcomes are
+        // unpredictable).
+        for (byte, pairs) in desc.iter_mut().zip(pattern.short_pairs.chunks(8)) {
+            let mut b = 0u8;
+            for (bit, p) in pairs.iter().enumerate() {
+                b |= u8::from(values[p.i & 63] > values[p.j & 63]) << bit;
             }
+            *byte = b;
         }
     }
     out

@@ -22,6 +22,35 @@ use super::pattern::PatternPoint;
 /// `4194304.0` = 2²²: fixed-point weight of the whole box.
 const SCALING_NUMERATOR: f64 = 4194304.0;
 
+/// The fixed-point weights of a smoothing box of half-size `sigma`, which
+/// depend on the pattern scale and ring only.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Smoothing {
+    /// `sigma_half`.
+    pub sigma: f32,
+    /// `area = 4·σ²`.
+    area: f32,
+    /// `scaling = int(2²²/area)`: the weight of a whole pixel.
+    scaling: i32,
+    /// `scaling2 = int(float(scaling)·area/1024)`: the divisor of the sum.
+    scaling2: i32,
+}
+
+impl Smoothing {
+    /// The weights of `smoothedIntensity` for `sigma_half = sigma`.
+    pub(crate) fn new(sigma: f32) -> Smoothing {
+        let area = 4.0 * sigma * sigma;
+        let scaling = (SCALING_NUMERATOR / area as f64) as i32;
+        let scaling2 = ((scaling as f32 * area) as f64 / 1024.0) as i32;
+        Smoothing {
+            sigma,
+            area,
+            scaling,
+            scaling2,
+        }
+    }
+}
+
 /// The image and its integral image (`(w+1) × (h+1)` sums, `cv::integral`).
 pub(crate) struct Sampler<'a> {
     pub img: &'a [u8],
@@ -34,14 +63,13 @@ impl Sampler<'_> {
     ///
     /// The caller guarantees that the square lies inside the image (the
     /// border test of `computeDescriptorsAndOrOrientation`).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn intensity(&self, key_x: f32, key_y: f32, p: PatternPoint) -> i32 {
         let xf = p.x + key_x;
         let yf = p.y + key_y;
         let cols = self.cols;
         let px = |x: i32, y: i32| self.img[y as usize * cols + x as usize] as i32;
-        let sigma_half = p.sigma;
-        let area = 4.0 * sigma_half * sigma_half;
+        let sigma_half = p.smoothing.sigma;
         if sigma_half < 0.5 {
             let x = xf as i32;
             let y = yf as i32;
@@ -55,8 +83,7 @@ impl Sampler<'_> {
                 + r_x_1 * r_y * px(x + 1, y + 1);
             return (v + 512) / 1024;
         }
-        let scaling = (SCALING_NUMERATOR / area as f64) as i32;
-        let scaling2 = ((scaling as f32 * area) as f64 / 1024.0) as i32;
+        let (scaling, scaling2) = (p.smoothing.scaling, p.smoothing.scaling2);
 
         let x_1 = xf - sigma_half;
         let x1 = xf + sigma_half;

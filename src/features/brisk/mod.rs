@@ -237,3 +237,17 @@ impl Brisk {
         descriptor::describe(&self.pattern, &sampler, kps, &scales, descriptors)
     }
 }
+
+impl super::Detector for Brisk {
+    fn name(&self) -> &'static str {
+        "brisk"
+    }
+
+    fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
+        Brisk::detect_and_compute(self, image)
+    }
+
+    fn compute(&self, image: &GrayImage, keypoints: &[KeyPoint]) -> Result<Features> {
+        Brisk::compute(self, image, keypoints)
+    }
+}

@@ -28,6 +28,7 @@
 //! per-ring, per-scale and per-rotation factors (about 20 kB) and computes
 //! a point when it is needed, with the same operations, hence the same bits.
 
+use super::intensity::Smoothing;
 use crate::image::fastmath::cv_ceil;
 
 /// `BRISK_Impl::scales_`: scale discretisation.
@@ -76,8 +77,8 @@ pub(crate) struct Pattern {
     theta: Vec<(f64, f64)>,
     /// `(double)(σ_s·R_r)` by scale, then ring.
     radius: Vec<f64>,
-    /// Smoothing σ by scale, then ring.
-    sigma: Vec<f32>,
+    /// Smoothing box by scale, then ring.
+    smoothing: Vec<Smoothing>,
     /// Border of each scale (`sizeList_`).
     size_list: Vec<u32>,
     /// Short pairs, in descriptor bit order.
@@ -86,12 +87,12 @@ pub(crate) struct Pattern {
     pub long_pairs: Vec<LongPair>,
 }
 
-/// A pattern point: position relative to the keypoint and smoothing σ.
+/// A pattern point: position relative to the keypoint and its smoothing box.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct PatternPoint {
     pub x: f32,
     pub y: f32,
-    pub sigma: f32,
+    pub smoothing: Smoothing,
 }
 
 impl Pattern {
@@ -128,7 +129,7 @@ impl Pattern {
         let lb_scale_step = lb_scale / SCALES as f32;
         let rings = RING_POINTS.len();
         let mut radius = Vec::with_capacity(SCALES * rings);
-        let mut sigma = Vec::with_capacity(SCALES * rings);
+        let mut smoothing = Vec::with_capacity(SCALES * rings);
         let mut size_list = Vec::with_capacity(SCALES);
         for s in 0..SCALES {
             let scale = libm::pow(2.0, (s as f32 * lb_scale_step) as f64) as f32;
@@ -144,7 +145,7 @@ impl Pattern {
                 };
                 size = size.max((cv_ceil((product + sg) as f64) + 1) as u32);
                 radius.push(product as f64);
-                sigma.push(sg);
+                smoothing.push(Smoothing::new(sg));
             }
             size_list.push(size);
         }
@@ -154,7 +155,7 @@ impl Pattern {
             alpha,
             theta,
             radius,
-            sigma,
+            smoothing,
             size_list,
             short_pairs: Vec::new(),
             long_pairs: Vec::new(),
@@ -208,7 +209,7 @@ impl Pattern {
         PatternPoint {
             x: (rho * (cos_t * cos_a - sin_t * sin_a)) as f32,
             y: (rho * (sin_t * cos_a + cos_t * sin_a)) as f32,
-            sigma: self.sigma[k],
+            smoothing: self.smoothing[k],
         }
     }
 }

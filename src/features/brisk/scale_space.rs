@@ -39,6 +39,9 @@ pub(crate) struct Layer {
     pub img: GrayImage,
     /// `M` of every pixel (see `agast::raw_score_map`): corner at `t` iff `raw > t`.
     raw: Vec<u8>,
+    /// `M` of the AGAST-5/8 mask, for layer 0 of a multi-layer pyramid
+    /// (which stands in for the layer below it); empty otherwise.
+    raw_5_8: Vec<u8>,
     /// OpenCV's `scores_`.
     pub scores: Vec<u8>,
     /// `scale_`.
@@ -56,6 +59,7 @@ impl Layer {
         Layer {
             scores: vec![0; raw.len()],
             raw,
+            raw_5_8: Vec::new(),
             img,
             scale,
             offset,
@@ -105,7 +109,8 @@ impl Layer {
         s as i32
     }
 
-    /// `getAgastScore_5_8(x, y, threshold)`: the AGAST-5/8 score, uncached.
+    /// `getAgastScore_5_8(x, y, threshold)`: the AGAST-5/8 score, uncached
+    /// (layer 0 of a multi-layer pyramid only).
     pub(crate) fn score_5_8(&self, x: i32, y: i32, threshold: i32) -> i32 {
         if x < AGAST58_BORDER
             || y < AGAST58_BORDER
@@ -114,13 +119,7 @@ impl Layer {
         {
             return 0;
         }
-        let w = self.w as usize;
-        let m = agast::raw_score_at(
-            self.img.data(),
-            w,
-            y as usize * w + x as usize,
-            AgastType::Agast5_8,
-        ) as i32;
+        let m = self.raw_5_8[(y * self.w + x) as usize] as i32;
         let b = threshold - 1;
         let searched = if m > b { m - 1 } else { b };
         let s = searched as u8 as i32;
@@ -164,6 +163,7 @@ impl Layer {
 pub(crate) fn build_pyramid(img: &GrayImage, layers: usize) -> Vec<Layer> {
     let mut pyr = vec![Layer::new(img.clone(), 1.0, 0.0)];
     if layers > 1 {
+        pyr[0].raw_5_8 = agast::raw_score_map(img, AgastType::Agast5_8);
         let (w, h) = (2 * (img.width() / 3), 2 * (img.height() / 3));
         let scale = 1.5f32;
         pyr.push(Layer::new(reduce(img, w, h), scale, 0.5 * scale - 0.5));
