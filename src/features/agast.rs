@@ -57,7 +57,8 @@
 //! # Ok::<(), vpr::error::Error>(())
 //! ```
 
-use super::KeyPoint;
+use super::registry::{canonical_spec, parse_bool, parse_choice, parse_int, unknown_key, Params};
+use super::{keypoints_only, DescriptorKind, Detector, Features, KeyPoint};
 use crate::error::{Error, Result};
 use crate::image::GrayImage;
 
@@ -253,6 +254,71 @@ pub fn detect_agast(img: &GrayImage, params: &AgastParams) -> Result<Vec<KeyPoin
             class_id: -1,
         })
         .collect())
+}
+
+impl Params for AgastParams {
+    const KEYS: &'static [&'static str] = &["threshold", "nonmax_suppression", "type"];
+
+    fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        match key {
+            "threshold" => self.threshold = parse_int(key, value, 0, 255)? as i32,
+            "nonmax_suppression" => self.nonmax_suppression = parse_bool(key, value)?,
+            "type" => {
+                let names = AgastType::ALL.map(AgastType::name);
+                self.kind = AgastType::ALL[parse_choice(key, value, &names)?];
+            }
+            _ => return Err(unknown_key(key, Self::KEYS)),
+        }
+        Ok(())
+    }
+
+    fn values(&self) -> Vec<String> {
+        vec![
+            self.threshold.to_string(),
+            self.nonmax_suppression.to_string(),
+            self.kind.name().to_string(),
+        ]
+    }
+}
+
+/// AGAST as a keypoint-only [`Detector`] (registry name `agast`).
+#[derive(Clone, Debug, Default)]
+pub struct Agast {
+    params: AgastParams,
+}
+
+impl Agast {
+    /// An AGAST detector with the given parameters.
+    pub fn new(params: AgastParams) -> Result<Agast> {
+        params.validate()?;
+        Ok(Agast { params })
+    }
+}
+
+impl Detector for Agast {
+    fn name(&self) -> &'static str {
+        "agast"
+    }
+
+    fn spec(&self) -> String {
+        canonical_spec(self.name(), &self.params)
+    }
+
+    fn descriptor(&self) -> Option<DescriptorKind> {
+        None
+    }
+
+    fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
+        detect_agast(image, &self.params)
+    }
+
+    fn detect_and_compute(&self, _image: &GrayImage) -> Result<Features> {
+        Err(keypoints_only(self.name()))
+    }
+
+    fn compute(&self, _image: &GrayImage, _keypoints: &[KeyPoint]) -> Result<Features> {
+        Err(keypoints_only(self.name()))
+    }
 }
 
 /// OpenCV's block suppression (`AGAST`, `nonmax_suppression`) over corners

@@ -81,7 +81,8 @@ pub(crate) mod pattern;
 pub(crate) mod refine;
 pub(crate) mod scale_space;
 
-use super::{Descriptors, Features, KeyPoint};
+use super::registry::{canonical_spec, parse_float, parse_int, unknown_key, Params};
+use super::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};
 use crate::error::{Error, Result};
 use crate::image::integral::Integral;
 use crate::image::GrayImage;
@@ -238,9 +239,53 @@ impl Brisk {
     }
 }
 
-impl super::Detector for Brisk {
+impl Params for BriskParams {
+    const KEYS: &'static [&'static str] = &["thresh", "octaves", "pattern_scale"];
+
+    fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        match key {
+            "thresh" => self.thresh = parse_int(key, value, 0, 255)? as i32,
+            "octaves" => self.octaves = parse_int(key, value, 0, MAX_OCTAVES as i64)? as i32,
+            "pattern_scale" => {
+                let v = parse_float(key, value, 0.0, MAX_PATTERN_SCALE as f64)? as f32;
+                if v <= 0.0 {
+                    return Err(Error::invalid(format!(
+                        "`pattern_scale={value}`: expected a number in (0, {MAX_PATTERN_SCALE}]"
+                    )));
+                }
+                self.pattern_scale = v;
+            }
+            _ => return Err(unknown_key(key, Self::KEYS)),
+        }
+        Ok(())
+    }
+
+    fn values(&self) -> Vec<String> {
+        vec![
+            self.thresh.to_string(),
+            self.octaves.to_string(),
+            format!("{}", self.pattern_scale),
+        ]
+    }
+}
+
+impl Detector for Brisk {
     fn name(&self) -> &'static str {
         "brisk"
+    }
+
+    fn spec(&self) -> String {
+        canonical_spec(self.name(), &self.params)
+    }
+
+    fn descriptor(&self) -> Option<DescriptorKind> {
+        Some(DescriptorKind::Binary {
+            bytes: self.pattern.bytes(),
+        })
+    }
+
+    fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
+        Brisk::detect(self, image)
     }
 
     fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
