@@ -19,7 +19,12 @@ use vpr::features::registry::detector;
 
 #[test]
 fn agast_is_bit_exact_on_every_fixture_and_mask() {
-    let mut cases = vec![Case::detect("agast", "agast", fixture_images(), Expect::Exact)];
+    let mut cases = vec![Case::detect(
+        "agast",
+        "agast",
+        fixture_images(),
+        Expect::Exact,
+    )];
     for (spec, dir) in [
         ("agast:threshold=30", "params/agast_threshold-30"),
         (
@@ -43,10 +48,17 @@ fn agast_is_bit_exact_on_every_fixture_and_mask() {
 fn agast_is_keypoint_only_and_checks_its_spec() {
     let d = detector("agast").unwrap();
     assert!(d.descriptor().is_none());
-    assert_eq!(d.spec(), "agast:threshold=10,nonmax_suppression=true,type=oast_9_16");
+    assert_eq!(
+        d.spec(),
+        "agast:threshold=10,nonmax_suppression=true,type=oast_9_16"
+    );
     let img = vpr::image::GrayImage::filled(32, 32, 5);
     assert!(d.detect_and_compute(&img).is_err());
-    for spec in ["agast:threshold=256", "agast:type=oast_5_8", "agast:nms=true"] {
+    for spec in [
+        "agast:threshold=256",
+        "agast:type=oast_5_8",
+        "agast:nms=true",
+    ] {
         assert!(detector(spec).is_err(), "{spec}");
     }
 }

@@ -95,7 +95,9 @@ fn out_of_range_parameters_are_errors() {
     ] {
         assert!(detector(spec).is_err(), "{spec}");
     }
-    let spec = detector("brisk:octaves=5,pattern_scale=0.7").unwrap().spec();
+    let spec = detector("brisk:octaves=5,pattern_scale=0.7")
+        .unwrap()
+        .spec();
     assert_eq!(spec, "brisk:thresh=30,octaves=5,pattern_scale=0.7");
 }
 

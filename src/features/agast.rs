@@ -495,11 +495,10 @@ fn score_row_lanes<const N: usize, const K: usize, const L: usize>(
     let w = row.len();
     let (x0, x1) = (r, w - r);
     if x1 - x0 < L {
-        for x in x0..x1 {
+        for (x, out) in row.iter_mut().enumerate().take(x1).skip(x0) {
             let centre = base + x;
-            let p: [u8; N] =
-                std::array::from_fn(|k| data[(centre as isize + offsets[k]) as usize]);
-            row[x] = arc_score::<N, K>(data[centre], &p);
+            let p: [u8; N] = std::array::from_fn(|k| data[(centre as isize + offsets[k]) as usize]);
+            *out = arc_score::<N, K>(data[centre], &p);
         }
         return;
     }
@@ -603,7 +602,7 @@ mod tests {
     use proptest::prelude::*;
 
     /// Naive twin of the lane code: `M` saturated to `0..=255` at index
-        /// `centre` of a row-major image of width `stride`, arc by arc.
+    /// `centre` of a row-major image of width `stride`, arc by arc.
     fn raw_score_at(data: &[u8], stride: usize, centre: usize, kind: AgastType) -> u8 {
         let ring = kind.ring();
         let n = ring.len();
@@ -629,7 +628,7 @@ mod tests {
     /// Naive twin of OpenCV's `agast_cornerScore`: the segment test by
     /// counting consecutive pixels around the ring twice, and the binary
     /// search of `agast_score.cpp` over `[b, 255)`.
-fn naive_is_corner(img: &GrayImage, x: usize, y: usize, kind: AgastType, t: i32) -> bool {
+    fn naive_is_corner(img: &GrayImage, x: usize, y: usize, kind: AgastType, t: i32) -> bool {
         let ring = kind.ring();
         let n = ring.len();
         let v = img.get(x, y) as i32;

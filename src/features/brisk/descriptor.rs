@@ -43,10 +43,8 @@ pub(crate) fn drop_border_keypoints(
         let scale = (s as i32).max(0).min(SCALES as i32 - 1) as usize;
         let border = pattern.size_list(scale) as i32;
         let (bx, by) = (cols as i32 - border, rows as i32 - border);
-        let outside = kp.x < border as f32
-            || kp.x >= bx as f32
-            || kp.y < border as f32
-            || kp.y >= by as f32;
+        let outside =
+            kp.x < border as f32 || kp.x >= bx as f32 || kp.y < border as f32 || kp.y >= by as f32;
         if !outside {
             scales.push(scale);
         }
@@ -84,8 +82,8 @@ pub(crate) fn describe(
             d0 += delta * p.weighted_dx / 1024;
             d1 += delta * p.weighted_dy / 1024;
         }
-        kp.angle = (libm::atan2(d1 as f32 as f64, d0 as f32 as f64) / std::f64::consts::PI
-            * 180.0) as f32;
+        kp.angle =
+            (libm::atan2(d1 as f32 as f64, d0 as f32 as f64) / std::f64::consts::PI * 180.0) as f32;
         let Some(desc) = rows.next() else {
             // Orientation only (`detect`): OpenCV moves the angle into [0, 360) here.
             if kp.angle < 0.0 {

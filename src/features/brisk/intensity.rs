@@ -135,9 +135,8 @@ impl Sampler<'_> {
             let tmp12 = s(y_top + 1, x_left + 1);
             // Box sums of a wrapping i32 table: exact modulo 2³², and every
             // box is small enough to be exact.
-            let area4 = |p: i32, q: i32, r: i32, s: i32| {
-                p.wrapping_sub(q).wrapping_add(r).wrapping_sub(s)
-            };
+            let area4 =
+                |p: i32, q: i32, r: i32, s: i32| p.wrapping_sub(q).wrapping_add(r).wrapping_sub(s);
             let upper = area4(tmp3, tmp2, tmp1, tmp12) * r_y_1_i;
             let middle = area4(tmp6, tmp3, tmp12, tmp9) * scaling;
             let left = area4(tmp9, tmp12, tmp11, tmp10) * r_x_1_i;

@@ -6,26 +6,26 @@
 //! scale, then describes each by 512 brightness comparisons between
 //! smoothed samples of a fixed ring pattern, rotated to the keypoint's
 //! dominant gradient direction. Binary strings compare by Hamming distance.
-//! 1. **Scale space** ([`scale_space`]): `2·octaves` layers, octaves `c_i`
+//! 1. **Scale space** (`scale_space.rs`): `2·octaves` layers, octaves `c_i`
 //!    (the image halved `i` times) interleaved with intra-octaves `d_i`
 //!    (starting from a 2/3 reduction), all made with `INTER_AREA`; scales
 //!    1, 1.5, 2, 3, 4, 6, ….
 //! 2. **Corners**: OAST-9/16 ([`agast`](crate::features::agast)) at
 //!    `thresh` on every layer, without suppression; the score of a pixel is
 //!    the largest threshold at which it is still a corner.
-//! 3. **2-D maxima** ([`nonmax`]): ≥ all 8 neighbours, ties broken by a
+//! 3. **2-D maxima** (`nonmax.rs`): ≥ all 8 neighbours, ties broken by a
 //!    smoothed score.
-//! 4. **3-D refinement** ([`refine`]): the corner must also beat the
+//! 4. **3-D refinement** (`refine.rs`): the corner must also beat the
 //!    interpolated scores of the layers above and below; a 2-D quadratic
 //!    fit in each layer and a parabola across the three give the sub-pixel
 //!    position, the continuous scale and the response, kept when
 //!    `response > thresh`. `size = 12·scale`, `octave` = layer index.
-//! 5. **Pattern** ([`pattern`]): 60 points on rings of radii
+//! 5. **Pattern** (`pattern.rs`): 60 points on rings of radii
 //!    `0.85·patternScale·{0, 2.9, 4.9, 7.4, 10.8}`, each smoothed by a box
 //!    of half-size σ growing with the ring; 64 scales, 1024 rotations.
 //!    512 short pairs (distance < 5.85·patternScale) make the bits, 870 long
 //!    pairs (distance > 8.2·patternScale) estimate the orientation.
-//! 6. **Description** ([`descriptor`], [`intensity`]): keypoints too close to
+//! 6. **Description** (`descriptor.rs`, `intensity.rs`): keypoints too close to
 //!    the border for their pattern scale are dropped; the long-pair
 //!    gradient gives the angle, and the short pairs of the rotated pattern
 //!    the 64 bytes.
@@ -42,7 +42,7 @@
 //!
 //! Deliberate differences: OpenCV precomputes all 3.9 million rotated and
 //! scaled pattern points (47 MB); here each point is computed when needed
-//! from the same factors with the same operations ([`pattern`]). OpenCV
+//! from the same factors with the same operations (`pattern.rs`). OpenCV
 //! scores pixels lazily with a binary search over decision trees; here all
 //! scores of a layer are computed up front in SIMD lanes, and the cache
 //! only records which values OpenCV would have filled. An image so small
@@ -191,7 +191,10 @@ impl Brisk {
     /// the border are dropped and every angle is recomputed, as OpenCV does.
     pub fn compute(&self, image: &GrayImage, keypoints: &[KeyPoint]) -> Result<Features> {
         let mut kps = keypoints.to_vec();
-        if kps.iter().any(|k| !(k.x.is_finite() && k.y.is_finite() && k.size.is_finite())) {
+        if kps
+            .iter()
+            .any(|k| !(k.x.is_finite() && k.y.is_finite() && k.size.is_finite()))
+        {
             return Err(Error::invalid(
                 "brisk compute: keypoint with a non-finite position or size",
             ));

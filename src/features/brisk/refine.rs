@@ -493,7 +493,7 @@ pub(crate) fn subpixel_2d(p: &Patch) -> (f32, f32, f32) {
     }
     let dx = (2 * coeff2 * coeff3 - coeff4 * coeff5) as f32 / (-h_det) as f32;
     let dy = (2 * coeff1 * coeff4 - coeff3 * coeff5) as f32 / (-h_det) as f32;
-    let (tx, tx_) = (dx > 1.0, !(dx > 1.0) && dx < -1.0);
+    let (tx, tx_) = (dx > 1.0, dx < -1.0);
     let (ty, ty_) = (dy > 1.0, dy < -1.0);
     if tx || tx_ || ty || ty_ {
         // The maximum lies outside: the better of the two border candidates.

@@ -87,7 +87,10 @@ impl Layer {
     /// `getAgastScore(int x, int y, int threshold)`, with its cache.
     #[inline]
     pub(crate) fn score(&mut self, x: i32, y: i32, threshold: i32) -> i32 {
-        if x < OAST_BORDER || y < OAST_BORDER || x >= self.w - OAST_BORDER || y >= self.h - OAST_BORDER
+        if x < OAST_BORDER
+            || y < OAST_BORDER
+            || x >= self.w - OAST_BORDER
+            || y >= self.h - OAST_BORDER
         {
             return 0;
         }
@@ -212,7 +215,11 @@ fn stopgap_area(src: &GrayImage, w: usize, h: usize) -> GrayImage {
                 t.push((dx, sx as usize, (1.0 / cell) as f32));
             }
             if fsx2 - sx2 as f64 > 1e-3 {
-                t.push((dx, sx2 as usize, ((fsx2 - sx2 as f64).min(1.0).min(cell) / cell) as f32));
+                t.push((
+                    dx,
+                    sx2 as usize,
+                    ((fsx2 - sx2 as f64).min(1.0).min(cell) / cell) as f32,
+                ));
             }
         }
         t
