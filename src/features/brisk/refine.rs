@@ -590,3 +590,57 @@ fn refine_1d_2(s_05: f32, s0: f32, s05: f32) -> (f32, f32) {
         1024.0,
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The 3×3 samples of `f(x, y) = (c₁x² + c₂y² + c₃x + c₄y + c₅xy + c₆)/18`
+    /// at `x, y ∈ {−1, 0, 1}`, scaled so that they are integers.
+    fn samples(c: [i32; 6]) -> Patch {
+        let mut p = [[0; 3]; 3];
+        for (a, col) in p.iter_mut().enumerate() {
+            for (b, v) in col.iter_mut().enumerate() {
+                let (x, y) = (a as i32 - 1, b as i32 - 1);
+                *v = c[0] * x * x + c[1] * y * y + c[2] * x + c[3] * y + c[4] * x * y + c[5];
+            }
+        }
+        p
+    }
+
+    #[test]
+    fn subpixel_fit_recovers_an_interior_maximum() {
+        // f = −4x² − 4y² + 2x + 1y + 100 peaks at (0.25, 0.125) with 100.3125.
+        let (max, dx, dy) = subpixel_2d(&samples([-4, -4, 2, 1, 0, 100]));
+        assert!(
+            (dx - 0.25).abs() < 1e-6 && (dy - 0.125).abs() < 1e-6,
+            "{dx} {dy}"
+        );
+        // The fit's scale is 18·f (the coefficients are 18× the samples').
+        assert!((max - 100.3125).abs() < 1e-4, "{max}");
+    }
+
+    #[test]
+    fn subpixel_fit_without_a_maximum_takes_the_best_corner() {
+        // A saddle: the best of the four corners is (1, 1).
+        let (_, dx, dy) = subpixel_2d(&samples([4, -4, 1, 1, 8, 50]));
+        assert_eq!((dx, dy), (1.0, 1.0));
+    }
+
+    #[test]
+    fn scale_parabola_finds_the_vertex_and_clamps() {
+        // Samples of a parabola in s peaking at s = 1.2 on the octave grid
+        // (0.75, 1, 1.5): g(s) = 50 − 40(s − 1.2)².
+        let g = |s: f32| 50.0 - 40.0 * (s - 1.2) * (s - 1.2);
+        let (s, max) = refine_1d(g(0.75), g(1.0), g(1.5));
+        assert!((s - 1.2).abs() < 2e-3, "{s}");
+        assert!((max - 50.0).abs() < 0.05, "{max}");
+        // Monotone increasing: clamped at the upper end, at the sample.
+        let (s, _) = refine_1d(10.0, 20.0, 30.0);
+        assert_eq!(s, 1.5);
+        // Flat or convex: the largest sample's scale.
+        assert_eq!(refine_1d_1(9.0, 9.0, 9.0), (1.0, 9.0));
+        assert_eq!(refine_1d_1(9.0, 1.0, 5.0), (2.0 / 3.0, 9.0));
+        assert_eq!(refine_1d_2(9.0, 1.0, 5.0), (0.7, 9.0));
+    }
+}

@@ -256,3 +256,120 @@ fn stopgap_area(src: &GrayImage, w: usize, h: usize) -> GrayImage {
     store(&sum, &mut out, prev);
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The 16-pixel ring of OAST-9/16 (`offsets16`).
+    const RING: [(i32, i32); 16] = [
+        (-3, 0),
+        (-3, -1),
+        (-2, -2),
+        (-1, -3),
+        (0, -3),
+        (1, -3),
+        (2, -2),
+        (3, -1),
+        (3, 0),
+        (3, 1),
+        (2, 2),
+        (1, 3),
+        (0, 3),
+        (-1, 3),
+        (-2, 2),
+        (-3, 1),
+    ];
+
+    /// Naive twin of `getAgastScore(x, y, t)` without a cache: OpenCV's
+    /// border test, the segment test by counting, the binary search of
+    /// `agast_cornerScore` from `t − 1`, the `uchar` cast and the cut at `t`.
+    fn naive_score(img: &GrayImage, x: i32, y: i32, t: i32) -> i32 {
+        let (w, h) = (img.width() as i32, img.height() as i32);
+        if x < 3 || y < 3 || x >= w - 3 || y >= h - 3 {
+            return 0;
+        }
+        let v = img.get(x as usize, y as usize) as i32;
+        let corner = |b: i32| {
+            let (mut cb, mut cd) = (0, 0);
+            for k in 0..32 {
+                let (dx, dy) = RING[k % 16];
+                let p = img.get((x + dx) as usize, (y + dy) as usize) as i32;
+                cb = if p > v + b { cb + 1 } else { 0 };
+                cd = if p < v - b { cd + 1 } else { 0 };
+                if cb >= 9 || cd >= 9 {
+                    return true;
+                }
+            }
+            false
+        };
+        let (mut bmin, mut bmax) = (t - 1, 255);
+        let mut b = (bmin + bmax) / 2;
+        let searched = loop {
+            if corner(b) {
+                bmin = b;
+            } else {
+                bmax = b;
+            }
+            if bmin == bmax - 1 || bmin == bmax {
+                break bmin;
+            }
+            b = (bmin + bmax) / 2;
+        };
+        let s = searched as u8 as i32;
+        if s < t {
+            0
+        } else {
+            s
+        }
+    }
+
+    fn random_image(w: usize, h: usize, seed: u64) -> GrayImage {
+        let mut s = seed;
+        let data = (0..w * h)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((s >> 56) as u8 % 4) * 85
+            })
+            .collect();
+        GrayImage::from_vec(w, h, data).unwrap()
+    }
+
+    proptest! {
+        /// The precomputed scores behind the cache give OpenCV's lazily
+        /// searched scores, whatever was asked before.
+        #[test]
+        fn cached_scores_equal_the_searched_scores(w in 1usize..40, h in 1usize..30, seed in any::<u64>(),
+                                                    queries in proptest::collection::vec((-2i32..42, -2i32..32, 1i32..40), 1..60)) {
+            let img = random_image(w, h, seed);
+            let mut layer = Layer::new(img.clone(), 1.0, 0.0);
+            layer.agast_points(30);
+            for (x, y, t) in queries {
+                prop_assert_eq!(layer.score(x, y, t), naive_score(&img, x, y, t), "({}, {}) t={}", x, y, t);
+            }
+        }
+    }
+
+    #[test]
+    fn layer_sizes_follow_opencv() {
+        let img = GrayImage::filled(800, 640, 9);
+        let sizes: Vec<(usize, usize, f32, f32)> = build_pyramid(&img, 6)
+            .iter()
+            .map(|l| (l.img.width(), l.img.height(), l.scale, l.offset))
+            .collect();
+        assert_eq!(
+            sizes,
+            [
+                (800, 640, 1.0, 0.0),
+                (532, 426, 1.5, 0.25),
+                (400, 320, 2.0, 0.5),
+                (266, 213, 3.0, 1.0),
+                (200, 160, 4.0, 1.5),
+                (133, 106, 6.0, 2.5),
+            ]
+        );
+    }
+}
