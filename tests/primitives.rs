@@ -10,6 +10,9 @@
 
 use serde_json::Value;
 use std::path::PathBuf;
+use vpr::image::border::BorderMode;
+use vpr::image::deriv;
+use vpr::image::filter_f32::sep_filter2d;
 use vpr::image::float::FloatImage;
 use vpr::image::integral::Integral;
 use vpr::image::{load_gray, GrayImage};
@@ -50,7 +53,6 @@ fn crop_u8(case: &Value) -> GrayImage {
 }
 
 /// The float crop: `(v − 100) / 7` in `f32`, as the generator computes it.
-#[allow(dead_code)]
 fn crop_f32(case: &Value) -> FloatImage {
     let g = crop_u8(case);
     let data = g.data().iter().map(|&v| (v as f32 - 100.0) / 7.0).collect();
@@ -168,5 +170,112 @@ fn integral_matches_opencv() {
             ii.sq_sums().unwrap(),
         );
         assert_eq!(Integral::new(&img).sums(), ii.sums());
+    }
+}
+
+#[test]
+fn resize_area_matches_opencv() {
+    for case in cases("resize_area.json.gz") {
+        let what = name(&case);
+        let size: Vec<usize> = case["size"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap() as usize)
+            .collect();
+        let (w, h) = (size[0], size[1]);
+        if case["input"] == "u8" {
+            let got = vpr::image::resize::resize_area(&crop_u8(&case), w, h);
+            check(&what, &case["out"], w, h, got.data());
+        } else {
+            let got = vpr::image::resize_f32::resize_area_f32(&crop_f32(&case), w, h);
+            check(&what, &case["out"], w, h, got.data());
+        }
+    }
+}
+
+fn border(case: &Value) -> BorderMode {
+    match case["border"].as_str().unwrap() {
+        "reflect101" => BorderMode::Reflect101,
+        "replicate" => BorderMode::Replicate,
+        "constant" => BorderMode::Constant(0),
+        "reflect" => BorderMode::Reflect,
+        other => panic!("unknown border {other}"),
+    }
+}
+
+fn f32_bits(v: &Value) -> Vec<f32> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|b| f32::from_bits(b.as_u64().unwrap() as u32))
+        .collect()
+}
+
+#[test]
+fn sobel_and_scharr_match_opencv() {
+    for case in cases("deriv.json.gz") {
+        let what = name(&case);
+        let (dx, dy) = (
+            case["dx"].as_u64().unwrap() as usize,
+            case["dy"].as_u64().unwrap() as usize,
+        );
+        let ksize = case["ksize"].as_i64().unwrap() as i32;
+        let scale = case["scale"].as_f64().unwrap();
+        let delta = case["delta"].as_f64().unwrap();
+        let b = border(&case);
+        let scharr = case["op"] == "scharr";
+        if case["input"] == "u8" {
+            let img = crop_u8(&case);
+            let got = if scharr {
+                deriv::scharr_u8(&img, dx, dy, scale, delta, b)
+            } else {
+                deriv::sobel_u8(&img, dx, dy, ksize, scale, delta, b)
+            }
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
+            check(&what, &case["out"], got.width(), got.height(), got.data());
+        } else {
+            let img = crop_f32(&case);
+            let got = if scharr {
+                deriv::scharr_f32(&img, dx, dy, scale, delta, b)
+            } else {
+                deriv::sobel_f32(&img, dx, dy, ksize, scale, delta, b)
+            }
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
+            check(&what, &case["out"], got.width(), got.height(), got.data());
+        }
+    }
+}
+
+#[test]
+fn sep_filter2d_matches_opencv() {
+    for case in cases("sep_filter.json.gz") {
+        let what = name(&case);
+        let (kx, ky) = (f32_bits(&case["kx"]), f32_bits(&case["ky"]));
+        let delta = case["delta"].as_f64().unwrap();
+        let got = sep_filter2d(&crop_f32(&case), &kx, &ky, delta, border(&case))
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
+        check(&what, &case["out"], got.width(), got.height(), got.data());
+    }
+}
+
+#[test]
+fn solve_matches_opencv() {
+    use vpr::image::solve::{solve_2x2, solve_3x3};
+    for case in cases("solve.json.gz") {
+        let what = serde_json::to_string(&case).unwrap();
+        let (a, b) = (f32_bits(&case["a"]), f32_bits(&case["b"]));
+        let got: Option<Vec<f32>> = if case["n"] == 2 {
+            solve_2x2([[a[0], a[1]], [a[2], a[3]]], [b[0], b[1]]).map(|x| x.to_vec())
+        } else {
+            let m = [[a[0], a[1], a[2]], [a[3], a[4], a[5]], [a[6], a[7], a[8]]];
+            solve_3x3(m, [b[0], b[1], b[2]]).map(|x| x.to_vec())
+        };
+        let want = case["x"].as_array().map(|_| f32_bits(&case["x"]));
+        let bits = |v: &Option<Vec<f32>>| {
+            v.as_ref()
+                .map(|x| x.iter().map(|f| f.to_bits()).collect::<Vec<_>>())
+        };
+        assert_eq!(bits(&got), bits(&want), "{what}");
     }
 }

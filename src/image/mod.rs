@@ -10,13 +10,18 @@
 //! |---|---|
 //! | [`border`] | `borderInterpolate`, `copyMakeBorder` |
 //! | [`filter`] | `sepFilter2D` / `GaussianBlur` of 8-bit images on the float path |
-//! | [`filter_f32`] | `sepFilter2D` / `GaussianBlur` of `f32` images |
+//! | [`filter_f32`] | `GaussianBlur` of `f32` images (symmetric fast path) |
+//! | [`sep_filter`] | `sepFilter2D` of `f32` images, any kernels; 8-bit → 16-bit integer path (re-exported by [`filter_f32`]) |
+//! | [`deriv`] | `Sobel`, `Scharr` (8-bit → `i16`, `f32` → `f32`) |
 //! | [`kernel`] | `getGaussianKernel` |
 //! | [`integral`] | `integral` (sums and squared sums) |
 //! | [`resize`] | `resize` of 8-bit images: `INTER_LINEAR_EXACT`, `INTER_AREA` |
-//! | [`resize_f32`] | `resize` of `f32` images: `INTER_LINEAR`, `INTER_NEAREST`, `INTER_AREA` |
+//! | [`resize_f32`] | `resize` of `f32` images: `INTER_LINEAR`, `INTER_NEAREST` |
+//! | [`resize_area`] | `resize` with `INTER_AREA` at any ratio, 8-bit and `f32` (re-exported by both) |
+//! | [`solve`] | `Matx22f/33f::solve(DECOMP_LU)`, `cv::solve` 2×2 and 3×3 |
 //! | [`fastmath`], [`fastmath_hal`] | `cvRound`, `cvFloor`, `fastAtan2`, `exp32f`, … |
 //! | [`float`] | the `f32` image type (`CV_32F` Mat) |
+//! | [`view`] | [`View`] and [`Rect`]: windows into a buffer (a `Mat` ROI) |
 //!
 //! Each is checked bit for bit against cv2 in `tests/primitives.rs` (or,
 //! for the older ones, `tests/orb_stages.rs`), on fixtures written by
@@ -54,6 +59,7 @@
 //! 5. Randomness is a seeded `ChaCha8Rng`, specified bit for bit.
 
 pub mod border;
+pub mod deriv;
 pub mod fastmath;
 pub mod fastmath_hal;
 pub mod filter;
@@ -62,7 +68,14 @@ pub mod float;
 pub mod integral;
 pub mod kernel;
 pub mod resize;
+pub mod resize_area;
 pub mod resize_f32;
+pub mod sep_filter;
+pub(crate) mod simd;
+pub mod solve;
+pub mod view;
+
+pub use view::{Rect, View};
 
 use crate::error::{Error, Result};
 use std::path::Path;
@@ -169,12 +182,14 @@ pub fn decode_gray(bytes: &[u8], name: &Path) -> Result<GrayImage> {
     let img = image::load_from_memory(bytes).map_err(|e| Error::Image {
         path: name.to_path_buf(),
         message: e.to_string(),
+        source: Some(e),
     })?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w == 0 || h == 0 {
         return Err(Error::Image {
             path: name.to_path_buf(),
             message: "image has no pixels".into(),
+            source: None,
         });
     }
     let data = match img {
@@ -212,6 +227,7 @@ pub fn save_png(img: &GrayImage, path: impl AsRef<Path>) -> Result<()> {
     .map_err(|e| Error::Image {
         path: path.to_path_buf(),
         message: e.to_string(),
+        source: Some(e),
     })
 }
 
