@@ -27,6 +27,7 @@
 //! [`agast::raw_score_map`](crate::features::agast), in lanes.
 
 use crate::features::agast::{self, AgastType};
+use crate::image::resize_area::resize_area;
 use crate::image::GrayImage;
 
 /// The OAST-9/16 ring radius: `getAgastScore` gives 0 this close to the edge.
@@ -190,71 +191,7 @@ fn reduce(src: &GrayImage, w: usize, h: usize) -> GrayImage {
     if w == 0 || h == 0 || src.width() == 0 || src.height() == 0 {
         return GrayImage::filled(0, 0, 0);
     }
-    if w * 2 == src.width() && h * 2 == src.height() {
-        return crate::image::resize::resize_area_half(src);
-    }
-    stopgap_area(src, w, h)
-}
-
-// STOPGAP until image::resize::resize_area lands: OpenCV's general INTER_AREA on u8.
-fn stopgap_area(src: &GrayImage, w: usize, h: usize) -> GrayImage {
-    fn tab(ssize: usize, dsize: usize) -> Vec<(usize, usize, f32)> {
-        let scale = 1.0 / (dsize as f64 / ssize as f64);
-        let mut t = Vec::new();
-        for dx in 0..dsize {
-            let fsx1 = dx as f64 * scale;
-            let fsx2 = fsx1 + scale;
-            let cell = scale.min(ssize as f64 - fsx1);
-            let mut sx1 = fsx1.ceil() as i64;
-            let sx2 = (fsx2.floor() as i64).min(ssize as i64 - 1);
-            sx1 = sx1.min(sx2);
-            if sx1 as f64 - fsx1 > 1e-3 {
-                t.push((dx, (sx1 - 1) as usize, ((sx1 as f64 - fsx1) / cell) as f32));
-            }
-            for sx in sx1..sx2 {
-                t.push((dx, sx as usize, (1.0 / cell) as f32));
-            }
-            if fsx2 - sx2 as f64 > 1e-3 {
-                t.push((
-                    dx,
-                    sx2 as usize,
-                    ((fsx2 - sx2 as f64).min(1.0).min(cell) / cell) as f32,
-                ));
-            }
-        }
-        t
-    }
-    let xt = tab(src.width(), w);
-    let yt = tab(src.height(), h);
-    let mut out = GrayImage::filled(w, h, 0);
-    let mut sum = vec![0f32; w];
-    let mut buf = vec![0f32; w];
-    let mut prev = yt[0].0;
-    let store = |sum: &[f32], out: &mut GrayImage, dy: usize| {
-        for (d, &v) in out.data_mut()[dy * w..(dy + 1) * w].iter_mut().zip(sum) {
-            *d = crate::image::fastmath::cv_round(v).clamp(0, 255) as u8;
-        }
-    };
-    for &(dy, sy, beta) in &yt {
-        buf.iter_mut().for_each(|b| *b = 0.0);
-        let row = src.row(sy);
-        for &(dx, sx, alpha) in &xt {
-            buf[dx] += row[sx] as f32 * alpha;
-        }
-        if dy != prev {
-            store(&sum, &mut out, prev);
-            for (s, &b) in sum.iter_mut().zip(&buf) {
-                *s = beta * b;
-            }
-            prev = dy;
-        } else {
-            for (s, &b) in sum.iter_mut().zip(&buf) {
-                *s += beta * b;
-            }
-        }
-    }
-    store(&sum, &mut out, prev);
-    out
+    resize_area(src, w, h)
 }
 
 #[cfg(test)]
