@@ -11,11 +11,14 @@
 //! more than a few pixels (`dx + dy > 2`) the edge strips and the interior
 //! are box sums of the integral image, otherwise every pixel is visited.
 //! The result is `(Σ + scaling2/2) / scaling2` with
-//! `scaling2 = int(float(scaling)·area/1024)`, i.e. the mean ×1024… divided
-//! back, in integers. For `σ < 0.5` (never reached by the standard pattern,
-//! whose smallest σ is 0.65) it is OpenCV's bilinear interpolation, whose
-//! weights are reproduced as written there, with the `(y+1)` pixels' weights
-//! swapped and a result ×1024.
+//! `scaling2 = int(float(scaling)·area/1024)`: since the weights add up to
+//! about 2²², this is the box mean ×1024, in integers (only comparisons and
+//! differences of intensities are used). Two quirks of OpenCV are kept: in
+//! the integral-image path the two bottom corner pixels are read one row
+//! up and one column right of the box corners (its pointer walk), and for
+//! `σ < 0.5` (never reached by the standard pattern, whose smallest σ is
+//! 0.65) the bilinear interpolation gives the `(x, y+1)` pixel the weight
+//! of `(x+1, y+1)` and vice versa.
 
 use super::pattern::PatternPoint;
 

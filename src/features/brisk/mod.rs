@@ -113,8 +113,8 @@ impl Default for BriskParams {
     }
 }
 
-/// Largest `octaves`: 2⁸ = 256 halvings of the image are more than any
-/// image supports.
+/// Largest `octaves` accepted: 8 octaves reduce the image 2⁸ = 256 times,
+/// more than any image supports (OpenCV sets no bound).
 const MAX_OCTAVES: i32 = 8;
 /// Largest `pattern_scale` accepted: 16 times the standard pattern (which
 /// then spans ±147 px at scale 1, ±4400 px at the largest scale).
