@@ -142,7 +142,7 @@ fn refine_3d(pyr: &mut [Layer], layer: usize, x: i32, y: i32) -> Option<(f32, f3
         return None;
     }
     let (max, kx, ky, mut scale);
-    if layer % 2 == 0 {
+    if layer.is_multiple_of(2) {
         let (max_below, dx_below, dy_below);
         if layer == 0 {
             let l = &pyr[0];
@@ -223,7 +223,7 @@ fn score_max_above(
     y_layer: i32,
     threshold: i32,
 ) -> (f32, bool, f32, f32) {
-    let (x_1, x1, y_1, y1) = if layer % 2 == 0 {
+    let (x_1, x1, y_1, y1) = if layer.is_multiple_of(2) {
         (
             (4 * x_layer - 1 - 2) as f32 / 6.0,
             (4 * x_layer - 1 + 2) as f32 / 6.0,
@@ -247,7 +247,7 @@ fn score_max_above(
     let (refined, dx_1, dy_1) = subpixel_2d(&p);
     let real_x = max_x as f32 + dx_1;
     let real_y = max_y as f32 + dy_1;
-    let (dx, dy) = if layer % 2 == 0 {
+    let (dx, dy) = if layer.is_multiple_of(2) {
         (
             (real_x * 6.0 + 1.0) / 4.0 - x_layer as f32,
             (real_y * 6.0 + 1.0) / 4.0 - y_layer as f32,
@@ -269,7 +269,7 @@ fn score_max_below(
     y_layer: i32,
     threshold: i32,
 ) -> (f32, bool, f32, f32) {
-    let (x_1, x1, y_1, y1) = if layer % 2 == 0 {
+    let (x_1, x1, y_1, y1) = if layer.is_multiple_of(2) {
         (
             (8 * x_layer + 1 - 4) as f32 / 6.0,
             (8 * x_layer + 1 + 4) as f32 / 6.0,
@@ -293,7 +293,7 @@ fn score_max_below(
     let (refined, dx_1, dy_1) = subpixel_2d(&p);
     let real_x = (max_x as f32 + dx_1) as f64;
     let real_y = (max_y as f32 + dy_1) as f64;
-    let (dx, dy) = if layer % 2 == 0 {
+    let (dx, dy) = if layer.is_multiple_of(2) {
         (
             ((real_x * 6.0 + 1.0) / 8.0) as f32 - x_layer as f32,
             ((real_y * 6.0 + 1.0) / 8.0) as f32 - y_layer as f32,
