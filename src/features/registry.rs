@@ -34,7 +34,7 @@
 //! # Ok::<(), vpr::Error>(())
 //! ```
 
-use super::{fast, orb, sift, Detector};
+use super::{agast, brisk, fast, orb, sift, Detector};
 use crate::error::{Error, Result};
 use crate::parity::{CompareOptions, OctaveRule};
 
@@ -174,6 +174,14 @@ pub static REGISTRY: &[DetectorInfo] = &[
         build: |s| s.build_with(orb::Orb::new),
     },
     DetectorInfo {
+        name: "brisk",
+        summary: "BRISK, as cv2.BRISK_create (features2d/src/brisk.cpp, agast.cpp)",
+        keys: <brisk::BriskParams as Params>::KEYS,
+        default_words: Some(1024),
+        compare: EXACT_OCTAVE,
+        build: |s| s.build_with(brisk::Brisk::new),
+    },
+    DetectorInfo {
         name: "sift",
         summary: "SIFT, as cv2.SIFT_create (features2d/src/sift.dispatch.cpp)",
         keys: <sift::SiftParams as Params>::KEYS,
@@ -193,6 +201,14 @@ pub static REGISTRY: &[DetectorInfo] = &[
         default_words: None,
         compare: EXACT_OCTAVE,
         build: |s| s.build_with(fast::Fast::new),
+    },
+    DetectorInfo {
+        name: "agast",
+        summary: "AGAST corners alone (keypoints only), as cv2.AgastFeatureDetector_create (features2d/src/agast.cpp)",
+        keys: <agast::AgastParams as Params>::KEYS,
+        default_words: None,
+        compare: EXACT_OCTAVE,
+        build: |s| s.build_with(agast::Agast::new),
     },
 ];
 
