@@ -634,3 +634,99 @@ fn mini_writer_bags_read_back() {
         frames
     );
 }
+
+/// `vpr eval` on a dataset whose sequences are bags: the reference flight
+/// and a darker, half-step-shifted query flight over graf1, each a bag
+/// (`every = 1` and the default), ground truth by frame tolerance.
+#[test]
+fn eval_runs_from_a_bag_based_dataset() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    std::fs::create_dir_all(data.join("bags")).unwrap();
+    let reference = flight("graf1", 8, 60, 0, false);
+    let query = flight("graf1", 8, 60, 30, true);
+    std::fs::write(data.join("bags/ref.bag"), mini_writer::bag(&reference)).unwrap();
+    std::fs::write(data.join("bags/query.bag"), mini_writer::bag(&query)).unwrap();
+    let toml = r#"
+[[dataset]]
+name = "bagged"
+citation = "test"
+kind = "folder"
+reference = "ref"
+ground_truth = { tolerance = 1 }
+
+[[dataset.sequence]]
+name = "ref"
+bag = "bags/ref.bag"
+topic = "/cam0/image_raw"
+every = 1
+
+[[dataset.sequence]]
+name = "query"
+bag = "bags/query.bag"
+topic = "/cam0/image_raw"
+"#;
+    let cat = dir.path().join("cat.toml");
+    std::fs::write(&cat, toml).unwrap();
+    let out = dir.path().join("rep");
+    let (ok, stdout, stderr) = run(&[
+        "eval",
+        "--dataset",
+        "bagged",
+        "--datasets",
+        cat.to_str().unwrap(),
+        "--data-root",
+        data.to_str().unwrap(),
+        "--detector",
+        "orb",
+        "--words",
+        "16",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let doc: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let row = &doc["results"][0];
+    assert_eq!(row["queries"], 8, "{stdout}");
+    assert_eq!(row["references"], 8, "{stdout}");
+    let csv = std::fs::read_to_string(out.join("queries.csv")).unwrap();
+    assert!(csv.contains("frame_000007"), "{csv}");
+
+    // A missing bag, an unknown topic, a truncated bag and a sequence with
+    // both `path` and `bag` name the problem.
+    let q = std::fs::read(data.join("bags/query.bag")).unwrap();
+    std::fs::write(data.join("bags/cut.bag"), &q[..q.len() / 2]).unwrap();
+    for (edit, needle, expected) in [
+        ("bags/ref.bag", "bags/none.bag", "none.bag"),
+        (
+            "topic = \"/cam0/image_raw\"\nevery",
+            "topic = \"/cam9\"\nevery",
+            "image topics: /cam0/image_raw",
+        ),
+        ("bags/query.bag", "bags/cut.bag", "truncated"),
+        (
+            "every = 1",
+            "path = \"x\"",
+            "a sequence needs `path = \"DIR\"`",
+        ),
+    ] {
+        let bad = dir.path().join("bad.toml");
+        std::fs::write(&bad, toml.replacen(edit, needle, 1)).unwrap();
+        let (ok, _, stderr) = run(&[
+            "eval",
+            "--dataset",
+            "bagged",
+            "--datasets",
+            bad.to_str().unwrap(),
+            "--data-root",
+            data.to_str().unwrap(),
+            "--detector",
+            "orb",
+            "--words",
+            "16",
+        ]);
+        assert!(!ok);
+        assert!(stderr.contains(expected), "{needle}: {stderr}");
+    }
+}

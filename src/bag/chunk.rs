@@ -11,7 +11,7 @@
 //!   `roslz4` writes independent blocks (`B.Indep = 1`), 4 MiB maximum
 //!   block size, a content checksum and no content size; `rosbags` (python
 //!   `lz4.frame`) writes linked blocks with the content size. Both are read
-//!   by [`lz4frame`](super::lz4frame) (blocks by `lz4_flex`), which checks
+//!   by the frame decoder of `src/bag/lz4frame.rs` (blocks by `lz4_flex`), which checks
 //!   the checksums that are present.
 //!
 //! The output never grows past the declared `size` (+1 byte to detect an

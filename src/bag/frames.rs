@@ -69,6 +69,7 @@ pub(crate) struct Scanner {
     scratch: Vec<u8>,
     buf: Vec<u8>,
     warnings: Vec<String>,
+    truncated: bool,
     done: bool,
 }
 
@@ -82,6 +83,7 @@ impl Scanner {
             scratch: Vec::new(),
             buf: Vec::new(),
             warnings: Vec::new(),
+            truncated: false,
             done: false,
         }
     }
@@ -124,6 +126,7 @@ impl Scanner {
                         self.f.path.display(),
                         self.chunks
                     ));
+                    self.truncated = true;
                     self.done = true;
                     return Ok(None);
                 }
@@ -234,6 +237,7 @@ pub struct Frames {
     in_window: u64,
     delivered: usize,
     warnings: Vec<String>,
+    truncated: bool,
     done: bool,
 }
 
@@ -345,6 +349,7 @@ impl Frames {
             in_window: 0,
             delivered: 0,
             warnings: Vec::new(),
+            truncated: false,
             done: false,
         })
     }
@@ -353,6 +358,12 @@ impl Frames {
     /// Complete once the stream has ended.
     pub fn warnings(&self) -> &[String] {
         &self.warnings
+    }
+
+    /// Whether the stream ended at a truncation of the file rather than at
+    /// its end (known once the stream has ended).
+    pub fn truncated(&self) -> bool {
+        self.truncated
     }
 
     fn bound(&self, sec: Option<f64>) -> Option<u64> {
@@ -386,6 +397,7 @@ impl Frames {
                         Err(ReadError::Truncated(m)) => {
                             self.warnings
                                 .push(format!("{}: truncated: {m}", f.path.display()));
+                            self.truncated = true;
                             return Ok(false);
                         }
                         Err(ReadError::Bad(m)) => return Err(f.err(m)),
@@ -421,6 +433,7 @@ impl Frames {
             Mode::Scan(scan) => {
                 let Some(chunk) = scan.next_chunk()? else {
                     self.warnings.extend(scan.take_warnings());
+                    self.truncated |= scan.truncated;
                     return Ok(false);
                 };
                 std::mem::swap(&mut self.buf, &mut scan.buf);
@@ -456,7 +469,7 @@ impl Frames {
                     continue;
                 }
                 self.in_window += 1;
-                if (self.in_window - 1) % self.every as u64 != 0 {
+                if !(self.in_window - 1).is_multiple_of(self.every as u64) {
                     continue;
                 }
                 let kind = self.conns.iter().find(|k| k.0 == conn).map(|k| k.1);
@@ -470,10 +483,17 @@ impl Frames {
             if !self.next_chunk()? {
                 if let Mode::Scan(scan) = &self.mode {
                     if self.conns.is_empty() {
+                        // A topic missing from a truncated bag may be in
+                        // its lost part: say so.
+                        let cut = if self.truncated {
+                            format!(" ({})", self.warnings.join("; "))
+                        } else {
+                            String::new()
+                        };
                         return Err(Error::format(
                             &self.path,
                             format!(
-                                "no topic {}; image topics: {}",
+                                "no topic {}; image topics: {}{cut}",
                                 self.topic,
                                 image_topics(scan.connections())
                             ),

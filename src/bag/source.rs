@@ -23,6 +23,7 @@ pub struct BagSource {
     frames: Vec<Location>,
     last_chunk: Mutex<Option<(u64, Arc<Vec<u8>>)>>,
     warnings: Vec<String>,
+    truncated: bool,
 }
 
 impl BagSource {
@@ -53,12 +54,19 @@ impl BagSource {
             frames,
             last_chunk: Mutex::new(None),
             warnings,
+            truncated: stream.truncated(),
         })
     }
 
     /// What opening the bag recovered from (see [`Bag::warnings`]).
     pub fn warnings(&self) -> &[String] {
         &self.warnings
+    }
+
+    /// Whether the bag is truncated: the frames listed are those of its
+    /// intact chunks (see [`BagSource::warnings`]).
+    pub fn truncated(&self) -> bool {
+        self.truncated
     }
 
     /// The receipt time (ns) of frame `i`.

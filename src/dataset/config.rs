@@ -8,7 +8,8 @@
 //! Alternatives are serde enums, so a parsed entry cannot hold two of them
 //! or none: a ground truth is a [`GroundTruthSpec`] (`csv` or `tolerance`),
 //! a training set a [`Training`] (`path` or `dataset`), and where a
-//! sequence's images come from a [`SequenceSource`] (`path`). A new kind of
+//! sequence's images come from a [`SequenceSource`] (`path`, or `bag` and
+//! `topic`). A new kind of
 //! source is one variant of [`SequenceSource`] (with its table's keys) and
 //! its arm where a sequence is opened (`open_sequence`, in
 //! [`DatasetsFile::open`]). Errors while parsing name the file, the line
@@ -17,6 +18,7 @@
 use super::ground_truth::{from_tolerance, read_csv};
 use super::synthetic::{self, SyntheticParams};
 use super::{Dataset, FolderSource, GroundTruth, ImageSource, QuerySequence};
+use crate::bag::BagSource;
 use crate::error::{Error, Result};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -96,11 +98,13 @@ const ALTERNATIVES: [(&str, &str); 2] = [
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(
     untagged,
-    expecting = "a sequence needs `path = \"DIR\"` (its image folder); its other keys are `name`, `angle_deg`, `ground_truth`"
+    expecting = "a sequence needs `path = \"DIR\"` (its image folder) or `bag = \"FILE\"` and `topic = \"NAME\"` (an image topic of a ROS bag; optional `every = n`); its other keys are `name`, `angle_deg`, `ground_truth`"
 )]
 pub enum SequenceSource {
     /// A folder of images.
     Folder(FolderSequence),
+    /// An image topic of a ROS bag.
+    Bag(BagSequence),
 }
 
 /// `path = "DIR"`: a sequence read from a folder of images in file-name
@@ -110,6 +114,20 @@ pub enum SequenceSource {
 pub struct FolderSequence {
     /// Image folder, relative to the data root (or absolute).
     pub path: String,
+}
+
+/// `bag = "FILE"`, `topic = "NAME"`, optional `every = n`: a sequence read
+/// straight from an image topic of a ROS bag ([`crate::bag::BagSource`]),
+/// frames named `frame_000000`, … in message order.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BagSequence {
+    /// The bag (format 2.0), relative to the data root (or absolute).
+    pub bag: String,
+    /// Its image topic (`sensor_msgs/Image` or `sensor_msgs/CompressedImage`).
+    pub topic: String,
+    /// Keep every n-th message of the topic (≥ 1; default 1).
+    pub every: Option<usize>,
 }
 
 /// One image sequence of a folder dataset.
@@ -438,6 +456,24 @@ impl DatasetsFile {
             match &seq.source {
                 SequenceSource::Folder(FolderSequence { path }) => {
                     Ok(Box::new(open_folder(path, what)?))
+                }
+                SequenceSource::Bag(BagSequence { bag, topic, every }) => {
+                    let context = format!("dataset `{}`, {what}", e.name);
+                    let file = resolve(bag, &what)?;
+                    let source = BagSource::open(&file, topic, every.unwrap_or(1))
+                        .map_err(|err| in_context(err, &context))?;
+                    // An evaluation on the intact part of a truncated bag
+                    // would silently mismatch its ground truth.
+                    if source.truncated() {
+                        return Err(in_context(
+                            Error::format(
+                                &file,
+                                format!("truncated: {}", source.warnings().join("; ")),
+                            ),
+                            &context,
+                        ));
+                    }
+                    Ok(Box::new(source))
                 }
             }
         };

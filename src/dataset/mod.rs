@@ -29,7 +29,7 @@
 //! | `queries` | array of strings, optional | query sequences; default every sequence but the reference |
 //! | `training` | `{ path = "DIR" }` or `{ dataset = "NAME" }`, optional | dictionary training images: a folder, or another entry's training folder; default the reference folder |
 //! | `ground_truth` | `{ csv = "FILE" }` or `{ tolerance = n }`, optional | default ground truth of the queries |
-//! | `[[dataset.sequence]]` | table | `name`, `path`, optional `angle_deg` (degrees), optional `ground_truth` (overrides the entry's) |
+//! | `[[dataset.sequence]]` | table | `name`; `path` (an image folder) or `bag` and `topic` (an image topic of a ROS bag, read by [`crate::bag`]; optional `every`, keep every n-th frame); optional `angle_deg` (degrees), optional `ground_truth` (overrides the entry's) |
 //! | `[dataset.synthetic]` | table | generation parameters of a synthetic entry ([`synthetic::SyntheticParams`]) |
 //!
 //! Ground truth CSV (see [`ground_truth`]): lines `query,refs`, the refs
