@@ -6,6 +6,7 @@
 //! are exchanged as [`Features`], whose fields mean exactly what the fields
 //! of `cv::KeyPoint` and the descriptor `cv::Mat` mean for that detector.
 
+pub mod akaze;
 pub mod fast;
 pub mod json;
 pub(crate) mod keypoint_filter;

@@ -43,6 +43,7 @@ pub mod filter;
 pub mod filter_f32;
 pub mod float;
 pub mod kernel;
+pub mod prim_pending;
 pub mod resize;
 pub mod resize_f32;
 

@@ -1,0 +1,452 @@
+//! AKAZE: accelerated KAZE features in a nonlinear scale space, reproducing
+//! OpenCV 4.10's `cv2.AKAZE_create()` (`features2d/src/akaze.cpp`,
+//! `kaze/AKAZEFeatures.cpp`, `kaze/fed.cpp`, `kaze/nldiffusion_functions.cpp`).
+//!
+//! # Algorithm
+//! Alcantarilla, Nuevo and Bartoli, "Fast Explicit Diffusion for Accelerated
+//! Features in Nonlinear Scale Spaces", BMVC 2013, building on Alcantarilla,
+//! Bartoli and Davison, "KAZE Features", ECCV 2012. A Gaussian scale space
+//! blurs edges as much as noise; KAZE instead evolves the image under
+//! Perona–Malik diffusion, which smooths within regions but not across
+//! their boundaries, so that keypoints stay on object structure at coarse
+//! scales. AKAZE makes this fast with FED cycles and pairs it with a binary
+//! descriptor. The steps, in OpenCV's order, one module per step:
+//!
+//! 1. [`contrast`]: the contrast factor `k`, the 70th percentile of the
+//!    gradient magnitude of the 5×5, σ = 1 blur of `I/255`;
+//! 2. [`fed`]: the FED step sizes `τₖ` reaching each level's diffusion time
+//!    `t = σ²/2` from the previous one;
+//! 3. [`diffusion`]: the conductivity `g(|∇L_σ|²/k²)` (four choices) and the
+//!    explicit step `L += (τ/2)·Σₙ(g_c + g_n)(L_n − L_c)` with OpenCV's
+//!    border stencil; `scale_space` runs them over `octaves × layers` levels
+//!    (σ = 1.6·2^(o + j/layers)), halving with `INTER_AREA` at each octave;
+//! 4. [`hessian`]: `Ldet = (Lxx·Lyy − Lxy²)·s⁴` from Scharr-type kernels of
+//!    size `2s + 1`, `s = cvRound(1.5σ/2ᵒ)`;
+//! 5. [`detect`]: strict 3×3 maxima above `threshold`, suppression within a
+//!    level and across neighbouring levels, quadratic sub-pixel refinement;
+//! 6. [`orientation`]: the SURF-like dominant direction of weighted
+//!    gradients in a sliding π/3 window over 42 angular slices;
+//! 7. [`descriptor`]: M-LDB, binary comparisons of cell means of intensity
+//!    and rotated gradients over 2×2, 3×3 and 4×4 grids (486 bits), or
+//!    OpenCV's random selection of fewer bits.
+//!
+//! # OpenCV parity
+//! The reference is OpenCV with `setUseOptimized(False)` and one thread
+//! (`fixtures/opencv/akaze/`); `AKAZEFeatures.cpp` is baseline code on x86
+//! (no FMA), and so is this module. Keypoint fields mean what they mean in
+//! OpenCV: `size = 2·1.5·σ` in input pixels, `angle` in degrees,
+//! `response = Ldet`, `octave` the octave index, `class_id` the evolution
+//! level index (which `compute` needs to find the keypoint's level).
+//! `tests/akaze_parity.rs` prints and asserts the agreement on every
+//! fixture image; `tests/akaze_stages.rs` checks each stage on OpenCV's
+//! intermediate values.
+//!
+//! # Differences
+//! - The KAZE float descriptors (`DESCRIPTOR_KAZE`, `_UPRIGHT`) are not
+//!   offered; `descriptor_type` is `mldb` or `mldb_upright`.
+//! - No mask argument (the [`Detector`] trait has none).
+//! - With `max_points > 0` the kept keypoints are the strongest, as
+//!   OpenCV's `partial_sort`; on equal responses at the cut this keeps the
+//!   earlier keypoint (a stable sort) where libstdc++'s heap may not.
+//! - `MLDB_UPRIGHT` with `descriptor_size = 0` and fewer than 3 channels is
+//!   an error here, as it is an assertion failure in OpenCV.
+//!
+//! # Example
+//! ```
+//! use vpr::features::akaze::{Akaze, AkazeParams};
+//! use vpr::image::GrayImage;
+//!
+//! let (w, h) = (160usize, 120usize);
+//! let data = (0..w * h)
+//!     .map(|i| {
+//!         let (x, y) = ((i % w) as f32 - 80.0, (i / w) as f32 - 60.0);
+//!         if x * x + y * y < 400.0 { 220 } else { 30 }
+//!     })
+//!     .collect();
+//! let img = GrayImage::from_vec(w, h, data)?;
+//! let akaze = Akaze::new(AkazeParams::default())?;
+//! let features = akaze.detect_and_compute(&img)?;
+//! assert_eq!(features.descriptors.cols(), 61);
+//! assert_eq!(features.descriptors.rows(), features.keypoints.len());
+//! # Ok::<(), vpr::Error>(())
+//! ```
+
+pub mod contrast;
+pub mod descriptor;
+pub mod detect;
+pub mod diffusion;
+pub mod fed;
+pub mod hessian;
+pub mod orientation;
+pub(crate) mod scale_space;
+
+use crate::error::{Error, Result};
+use crate::features::{Descriptors, Detector, Features, KeyPoint};
+use crate::image::GrayImage;
+use descriptor::{generate_subsample, Subsample, FULL_BITS_PER_CHANNEL};
+use rayon::prelude::*;
+use scale_space::{Level, LevelSpec};
+
+/// `AKAZE::DescriptorType` (the binary ones).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DescriptorType {
+    /// `DESCRIPTOR_MLDB_UPRIGHT` (4): M-LDB without rotation.
+    MldbUpright,
+    /// `DESCRIPTOR_MLDB` (5): M-LDB in the keypoint's orientation.
+    Mldb,
+}
+
+/// `KAZE::DiffusivityType`: the conductivity `g(s)`, `s = |∇L_σ|²/k²`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Diffusivity {
+    /// `DIFF_PM_G1` (0): `exp(−s)`, favours high-contrast edges.
+    PmG1,
+    /// `DIFF_PM_G2` (1): `1/(1 + s)`, favours wide regions.
+    PmG2,
+    /// `DIFF_WEICKERT` (2): `1 − exp(−3.315/s⁴)`, smooths inside regions.
+    Weickert,
+    /// `DIFF_CHARBONNIER` (3): `1/√(1 + s)`.
+    Charbonnier,
+}
+
+/// AKAZE parameters; `Default` equals `cv2.AKAZE_create()`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AkazeParams {
+    /// `descriptor_type`: rotated or upright M-LDB. Default `Mldb`.
+    pub descriptor_type: DescriptorType,
+    /// `descriptor_size`: bits kept by OpenCV's random selection, in
+    /// `1..=162·descriptor_channels`; 0 (default) keeps the full
+    /// `162·channels` bits (486 for 3 channels: 61 bytes).
+    pub descriptor_size: usize,
+    /// `descriptor_channels`: 1 (intensity), 2 (+ gradient magnitude) or 3
+    /// (+ both rotated gradient components). Default 3.
+    pub descriptor_channels: usize,
+    /// `threshold`: minimum detector response `Ldet` (of the image scaled to
+    /// 0..1), ≥ 0 in practice. Default 0.001.
+    pub threshold: f32,
+    /// `nOctaves`: maximum octaves, 1..=32 (fewer if the image gets smaller
+    /// than 80×40). Default 4.
+    pub n_octaves: usize,
+    /// `nOctaveLayers`: sublevels per octave, 1..=32. Default 4.
+    pub n_octave_layers: usize,
+    /// `diffusivity`: the conductivity function. Default `PmG2`.
+    pub diffusivity: Diffusivity,
+    /// `max_points`: keep at most this many keypoints, strongest first;
+    /// ≤ 0 (default −1) keeps all.
+    pub max_points: i32,
+}
+
+impl Default for AkazeParams {
+    fn default() -> Self {
+        AkazeParams {
+            descriptor_type: DescriptorType::Mldb,
+            descriptor_size: 0,
+            descriptor_channels: 3,
+            threshold: 0.001,
+            n_octaves: 4,
+            n_octave_layers: 4,
+            diffusivity: Diffusivity::PmG2,
+            max_points: -1,
+        }
+    }
+}
+
+/// Most octaves or layers accepted (each level holds several full images).
+const MAX_LEVELS_PER_AXIS: usize = 32;
+/// Smallest image side AKAZE processes; smaller images give no keypoints
+/// (OpenCV's contrast step needs an interior).
+const MIN_SIDE: usize = 3;
+
+/// The AKAZE detector and descriptor.
+#[derive(Clone, Debug)]
+pub struct Akaze {
+    params: AkazeParams,
+    subsample: Option<Subsample>,
+}
+
+impl Akaze {
+    /// A detector with the given parameters.
+    ///
+    /// Fails if a parameter is outside its documented range.
+    pub fn new(params: AkazeParams) -> Result<Self> {
+        let p = &params;
+        if !(1..=3).contains(&p.descriptor_channels) {
+            return Err(Error::invalid(format!(
+                "AKAZE descriptor_channels must be 1, 2 or 3 (got {})",
+                p.descriptor_channels
+            )));
+        }
+        let full = FULL_BITS_PER_CHANNEL * p.descriptor_channels;
+        if p.descriptor_size > full {
+            return Err(Error::invalid(format!(
+                "AKAZE descriptor_size must be 0..={full} for {} channels (got {})",
+                p.descriptor_channels, p.descriptor_size
+            )));
+        }
+        if p.descriptor_type == DescriptorType::MldbUpright
+            && p.descriptor_size == 0
+            && p.descriptor_channels != 3
+        {
+            return Err(Error::invalid(
+                "AKAZE mldb_upright with descriptor_size 0 needs descriptor_channels 3 (OpenCV asserts)",
+            ));
+        }
+        for (name, v) in [
+            ("n_octaves", p.n_octaves),
+            ("n_octave_layers", p.n_octave_layers),
+        ] {
+            if !(1..=MAX_LEVELS_PER_AXIS).contains(&v) {
+                return Err(Error::invalid(format!(
+                    "AKAZE {name} must be 1..={MAX_LEVELS_PER_AXIS} (got {v})"
+                )));
+            }
+        }
+        if !p.threshold.is_finite() {
+            return Err(Error::invalid("AKAZE threshold must be finite"));
+        }
+        let subsample = (p.descriptor_size > 0)
+            .then(|| generate_subsample(p.descriptor_size, p.descriptor_channels));
+        Ok(Akaze { params, subsample })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &AkazeParams {
+        &self.params
+    }
+
+    /// Bytes per descriptor (`AKAZE::descriptorSize()`).
+    pub fn descriptor_bytes(&self) -> usize {
+        let bits = match self.params.descriptor_size {
+            0 => FULL_BITS_PER_CHANNEL * self.params.descriptor_channels,
+            n => n,
+        };
+        bits.div_ceil(8)
+    }
+
+    fn specs(&self, image: &GrayImage) -> Option<Vec<LevelSpec>> {
+        if image.width() < MIN_SIDE || image.height() < MIN_SIDE {
+            return None;
+        }
+        Some(scale_space::level_specs(
+            image.width(),
+            image.height(),
+            self.params.n_octaves,
+            self.params.n_octave_layers,
+        ))
+    }
+
+    fn empty(&self) -> Features {
+        Features {
+            keypoints: Vec::new(),
+            descriptors: Descriptors::Binary {
+                cols: self.descriptor_bytes(),
+                data: Vec::new(),
+            },
+        }
+    }
+
+    /// `Feature_Detection` plus the `max_points` cut.
+    fn find(&self, levels: &[Level]) -> Vec<KeyPoint> {
+        let masks = detect::find_scale_space_extrema(levels, self.params.threshold);
+        let mut kpts = detect::subpixel_refinement(levels, &masks);
+        let angles: Vec<Option<f32>> = kpts
+            .par_iter()
+            .map(|k| orientation::main_orientation(k, &levels[k.class_id as usize]))
+            .collect();
+        for (k, a) in kpts.iter_mut().zip(angles) {
+            // Detected keypoints lie inside the descriptor border, beyond
+            // the orientation disk, so the angle always exists.
+            k.angle = a.unwrap_or(0.0);
+        }
+        if self.params.max_points > 0 && kpts.len() > self.params.max_points as usize {
+            kpts.sort_by(|a, b| b.response.total_cmp(&a.response));
+            kpts.truncate(self.params.max_points as usize);
+        }
+        kpts
+    }
+
+    /// `Compute_Descriptors`: one row per keypoint, in keypoint order.
+    fn describe(&self, levels: &[Level], kpts: &[KeyPoint]) -> Vec<u8> {
+        let cols = self.descriptor_bytes();
+        let p = &self.params;
+        let mut data = vec![0u8; kpts.len() * cols];
+        data.par_chunks_mut(cols.max(1))
+            .zip(kpts.par_iter())
+            .for_each(|(row, k)| {
+                let e = &levels[k.class_id as usize];
+                match (&self.subsample, p.descriptor_type) {
+                    (None, DescriptorType::Mldb) => {
+                        descriptor::mldb_full(k, e, p.descriptor_channels, row)
+                    }
+                    (None, DescriptorType::MldbUpright) => descriptor::mldb_upright_full(k, e, row),
+                    (Some(s), t) => descriptor::mldb_subset(
+                        k,
+                        e,
+                        p.descriptor_channels,
+                        t == DescriptorType::MldbUpright,
+                        s,
+                        row,
+                    ),
+                }
+            });
+        data
+    }
+
+    /// Detected keypoints (OpenCV's `detect`).
+    pub fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
+        let Some(specs) = self.specs(image) else {
+            return Ok(Vec::new());
+        };
+        let (levels, _) = scale_space::build(image, &specs, self.params.diffusivity);
+        Ok(self.find(&levels))
+    }
+
+    /// Keypoints and descriptors (OpenCV's `detectAndCompute`).
+    pub fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
+        let Some(specs) = self.specs(image) else {
+            return Ok(self.empty());
+        };
+        let (levels, _) = scale_space::build(image, &specs, self.params.diffusivity);
+        let keypoints = self.find(&levels);
+        let data = self.describe(&levels, &keypoints);
+        Ok(Features {
+            keypoints,
+            descriptors: Descriptors::Binary {
+                cols: self.descriptor_bytes(),
+                data,
+            },
+        })
+    }
+
+    /// Descriptors of the given keypoints (OpenCV's `compute`): the scale
+    /// space is built and each keypoint described at its `class_id` level
+    /// with its own angle; none is dropped or changed. A `class_id` outside
+    /// the levels is an error (OpenCV asserts).
+    pub fn compute(&self, image: &GrayImage, keypoints: &[KeyPoint]) -> Result<Features> {
+        let specs = self.specs(image).unwrap_or_default();
+        if let Some(k) = keypoints
+            .iter()
+            .find(|k| k.class_id < 0 || k.class_id as usize >= specs.len())
+        {
+            return Err(Error::invalid(format!(
+                "AKAZE keypoint class_id {} is not an evolution level (0..{})",
+                k.class_id,
+                specs.len()
+            )));
+        }
+        if keypoints.is_empty() {
+            return Ok(self.empty());
+        }
+        if let Some(k) = keypoints
+            .iter()
+            .find(|k| k.octave as usize != specs[k.class_id as usize].octave)
+        {
+            return Err(Error::invalid(format!(
+                "AKAZE keypoint octave {} does not match its level {}",
+                k.octave, k.class_id
+            )));
+        }
+        let (levels, _) = scale_space::build(image, &specs, self.params.diffusivity);
+        let data = self.describe(&levels, keypoints);
+        Ok(Features {
+            keypoints: keypoints.to_vec(),
+            descriptors: Descriptors::Binary {
+                cols: self.descriptor_bytes(),
+                data,
+            },
+        })
+    }
+}
+
+impl Detector for Akaze {
+    fn name(&self) -> &'static str {
+        "akaze"
+    }
+
+    fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
+        Akaze::detect_and_compute(self, image)
+    }
+
+    fn compute(&self, image: &GrayImage, keypoints: &[KeyPoint]) -> Result<Features> {
+        Akaze::compute(self, image, keypoints)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_match_opencv() {
+        let p = AkazeParams::default();
+        assert_eq!(p.descriptor_type, DescriptorType::Mldb);
+        assert_eq!((p.descriptor_size, p.descriptor_channels), (0, 3));
+        assert_eq!(p.threshold, 0.001);
+        assert_eq!((p.n_octaves, p.n_octave_layers), (4, 4));
+        assert_eq!(p.diffusivity, Diffusivity::PmG2);
+        assert_eq!(p.max_points, -1);
+        assert_eq!(Akaze::new(p).unwrap().descriptor_bytes(), 61);
+    }
+
+    #[test]
+    fn bad_parameters_are_errors() {
+        for p in [
+            AkazeParams {
+                descriptor_channels: 0,
+                ..Default::default()
+            },
+            AkazeParams {
+                descriptor_size: 487,
+                ..Default::default()
+            },
+            AkazeParams {
+                n_octaves: 0,
+                ..Default::default()
+            },
+            AkazeParams {
+                n_octave_layers: 33,
+                ..Default::default()
+            },
+            AkazeParams {
+                descriptor_type: DescriptorType::MldbUpright,
+                descriptor_channels: 1,
+                ..Default::default()
+            },
+        ] {
+            assert!(Akaze::new(p).is_err());
+        }
+    }
+
+    #[test]
+    fn blank_and_tiny_images_give_no_keypoints() {
+        let a = Akaze::new(AkazeParams::default()).unwrap();
+        for (w, h) in [(1, 1), (2, 5), (24, 24), (100, 80)] {
+            let f = a.detect_and_compute(&GrayImage::filled(w, h, 128)).unwrap();
+            assert!(f.keypoints.is_empty());
+            assert_eq!(f.descriptors.rows(), 0);
+        }
+    }
+
+    #[test]
+    fn compute_rejects_unknown_levels() {
+        let a = Akaze::new(AkazeParams::default()).unwrap();
+        let img = GrayImage::filled(100, 80, 7);
+        let k = KeyPoint {
+            x: 50.0,
+            y: 40.0,
+            size: 4.8,
+            angle: 0.0,
+            response: 0.01,
+            octave: 0,
+            class_id: 99,
+        };
+        assert!(a.compute(&img, &[k]).is_err());
+        assert_eq!(
+            a.compute(&img, &[KeyPoint { class_id: 0, ..k }])
+                .unwrap()
+                .descriptors
+                .rows(),
+            1
+        );
+    }
+}

@@ -1,0 +1,220 @@
+//! The evolution levels and their construction (`Allocate_Memory_Evolution`
+//! and `create_nonlinear_scale_space`, `kaze/AKAZEFeatures.cpp:46-466`).
+//!
+//! # Level schedule
+//! Octave `o` (from 0) has size `(int)(W/2ᵒ) × (int)(H/2ᵒ)`; octaves stop
+//! before the first that is narrower than 80 or lower than 40 (octave 0 is
+//! always kept). Each has `n_octave_layers` sublevels `j`, with
+//!
+//! - `esigma = 1.6·2^(j/layers + o)` (`powf` in `f32`), `etime = esigma²/2`;
+//! - `sigma_size = cvRound(1.5·esigma/2ᵒ)`, the integer derivative scale;
+//! - `border = cvRound(10√2·sigma_size) + 1` (MLDB; `12√2` for KAZE).
+//!
+//! For 4 layers: σ = 1.6, 1.90, 2.26, 2.69, 3.2, …; `sigma_size` 2, 3, 3, 4.
+//!
+//! # Construction
+//! 1. `L₀ = GaussianBlur(I/255, 9×9, σ = 1.6, BORDER_REPLICATE)`;
+//! 2. the contrast factor `k` from the 5×5, σ = 1 blur of `I/255`
+//!    ([`contrast`](super::contrast));
+//! 3. for each further level: start from the previous level's `L` (halved
+//!    with `INTER_AREA` at a new octave, where `k` is multiplied by 0.75);
+//!    `L_σ` = its 5×5, σ = 1 blur (`BORDER_REPLICATE`); the conductivity from
+//!    the Scharr gradient of `L_σ`; then the FED cycle reaching
+//!    `etime − etime_prev` ([`fed`](super::fed), [`diffusion`](super::diffusion));
+//! 4. every level's response from its `L_σ` ([`hessian`](super::hessian)).
+
+use super::contrast::{compute_kcontrast, KCONTRAST_NBINS, KCONTRAST_PERCENTILE};
+use super::diffusion::{conductivity, diffusion_step};
+use super::fed::{fed_tau_by_process_time, TAU_MAX};
+use super::hessian::hessian_response;
+use super::Diffusivity;
+use crate::image::border::BorderMode;
+use crate::image::float::FloatImage;
+use crate::image::kernel::gaussian_kernel_f32;
+use crate::image::prim_pending::{resize_area_f32, scharr_f32, sep_filter2d};
+use crate::image::GrayImage;
+use rayon::prelude::*;
+
+/// `soffset`: the base scale of level 0, σ in pixels (`1.6f`).
+pub(crate) const SOFFSET: f32 = 1.6;
+/// `sderivatives`: σ of the 5×5 blur before derivatives.
+const SDERIVATIVES: f32 = 1.0;
+/// The 5×5 derivative blur size (`Size(5, 5)`).
+const DERIVATIVE_BLUR_KSIZE: usize = 5;
+/// Smallest width of an octave beyond the first.
+const MIN_OCTAVE_WIDTH: usize = 80;
+/// Smallest height of an octave beyond the first.
+const MIN_OCTAVE_HEIGHT: usize = 40;
+/// `kcontrast *= 0.75f` at each new octave.
+const KCONTRAST_OCTAVE_FACTOR: f32 = 0.75;
+
+/// The reach of the M-LDB pattern in units of `sigma_size`: `10·√2`
+/// (`smax = 10.0f*sqrtf(2.0f)`).
+pub(crate) fn smax_mldb() -> f32 {
+    10.0f32 * 2.0f32.sqrt()
+}
+
+/// One evolution level's schedule (`MEvolution` without the images).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct LevelSpec {
+    pub width: usize,
+    pub height: usize,
+    pub esigma: f32,
+    pub etime: f32,
+    pub sigma_size: usize,
+    pub octave: usize,
+    pub octave_ratio: f32,
+    pub border: usize,
+}
+
+/// One evolution level (`MEvolution`): the diffused image `lt`, the
+/// scaled first derivatives `lx`, `ly` and the response `ldet`.
+pub(crate) struct Level {
+    pub width: usize,
+    pub height: usize,
+    pub esigma: f32,
+    pub sigma_size: usize,
+    pub octave: usize,
+    pub octave_ratio: f32,
+    pub border: usize,
+    pub lt: FloatImage,
+    pub lx: FloatImage,
+    pub ly: FloatImage,
+    pub ldet: FloatImage,
+}
+
+/// `Allocate_Memory_Evolution`: the level schedule for a `w × h` image.
+pub(crate) fn level_specs(w: usize, h: usize, n_octaves: usize, layers: usize) -> Vec<LevelSpec> {
+    let mut specs = Vec::new();
+    let smax = smax_mldb();
+    for i in 0..n_octaves {
+        let power = 1usize << i;
+        let rfactor = 1.0f32 / power as f32;
+        let lh = (h as f32 * rfactor) as usize;
+        let lw = (w as f32 * rfactor) as usize;
+        if (lw < MIN_OCTAVE_WIDTH || lh < MIN_OCTAVE_HEIGHT) && i != 0 {
+            break;
+        }
+        for j in 0..layers {
+            let esigma = SOFFSET * libm::powf(2.0f32, j as f32 / layers as f32 + i as f32);
+            let sigma_size = crate::image::fastmath::cv_round(
+                esigma * super::detect::DERIVATIVE_FACTOR / power as f32,
+            )
+            .max(0) as usize;
+            specs.push(LevelSpec {
+                width: lw,
+                height: lh,
+                esigma,
+                etime: 0.5f32 * (esigma * esigma),
+                sigma_size,
+                octave: i,
+                octave_ratio: power as f32,
+                border: (crate::image::fastmath::cv_round(smax * sigma_size as f32) + 1) as usize,
+            });
+        }
+    }
+    specs
+}
+
+/// The FED step list of every level after the first.
+pub(crate) fn fed_steps(specs: &[LevelSpec]) -> Vec<Vec<f32>> {
+    specs
+        .windows(2)
+        .map(|p| fed_tau_by_process_time(p[1].etime - p[0].etime, TAU_MAX))
+        .collect()
+}
+
+/// `GaussianBlur(src, Size(n, n), σ, σ, BORDER_REPLICATE)` on `f32`.
+fn blur_replicate(src: &FloatImage, n: usize, sigma: f32) -> FloatImage {
+    let k = gaussian_kernel_f32(n, f64::from(sigma)).expect("valid Gaussian kernel");
+    sep_filter2d(src, &k, &k, BorderMode::Replicate)
+}
+
+/// `getGaussianKernelSize(soffset)`: `ceil(2(1 + (σ − 0.8)/0.3)) | 1`.
+fn gaussian_kernel_size(sigma: f32) -> usize {
+    let v = 2.0f32 * (1.0f32 + (sigma - 0.8f32) / 0.3f32);
+    (libm::ceilf(v) as usize) | 1
+}
+
+/// `prepareInputImage`: `I·(1/255)` as `convertTo(CV_32F, 1.0/255.0)`.
+pub(crate) fn input_image(image: &GrayImage) -> FloatImage {
+    let a = (1.0f64 / 255.0) as f32;
+    let data = image
+        .data()
+        .iter()
+        .map(|&v| f32::from(v) * a + 0.0)
+        .collect();
+    FloatImage::from_vec(image.width(), image.height(), data).expect("same size")
+}
+
+/// What the construction observed, for the stage tests.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Trace {
+    /// The contrast factor of the input image (before octave scaling).
+    pub kcontrast: f32,
+}
+
+/// `create_nonlinear_scale_space` followed by
+/// `Compute_Determinant_Hessian_Response`.
+pub(crate) fn build(
+    image: &GrayImage,
+    specs: &[LevelSpec],
+    diffusivity: Diffusivity,
+) -> (Vec<Level>, Trace) {
+    let img = input_image(image);
+    let tsteps = fed_steps(specs);
+    let lsmooth0 = blur_replicate(&img, gaussian_kernel_size(SOFFSET), SOFFSET);
+    let mut lts: Vec<FloatImage> = vec![lsmooth0.clone()];
+    let mut smooths: Vec<FloatImage> = vec![lsmooth0];
+    let mut trace = Trace { kcontrast: 0.03 };
+    if specs.len() > 1 {
+        let ls = blur_replicate(&img, DERIVATIVE_BLUR_KSIZE, SDERIVATIVES);
+        let lx = scharr_f32(&ls, true);
+        let ly = scharr_f32(&ls, false);
+        let mut k = compute_kcontrast(&lx, &ly, KCONTRAST_PERCENTILE, KCONTRAST_NBINS);
+        trace.kcontrast = k;
+        let mut scratch = Vec::new();
+        for i in 1..specs.len() {
+            let prev = &lts[i - 1];
+            let mut lt = if specs[i].octave > specs[i - 1].octave {
+                k *= KCONTRAST_OCTAVE_FACTOR;
+                resize_area_f32(prev, specs[i].width, specs[i].height)
+            } else {
+                prev.clone()
+            };
+            let lsmooth = blur_replicate(&lt, DERIVATIVE_BLUR_KSIZE, SDERIVATIVES);
+            let lx = scharr_f32(&lsmooth, true);
+            let ly = scharr_f32(&lsmooth, false);
+            let lflow = conductivity(&lx, &ly, k, diffusivity);
+            for &tau in &tsteps[i - 1] {
+                diffusion_step(&mut lt, &lflow, tau * 0.5f32, &mut scratch);
+            }
+            lts.push(lt);
+            smooths.push(lsmooth);
+        }
+    }
+    let responses: Vec<(FloatImage, FloatImage, FloatImage)> = smooths
+        .par_iter()
+        .zip(specs)
+        .map(|(s, spec)| hessian_response(s, spec.sigma_size))
+        .collect();
+    let levels = specs
+        .iter()
+        .zip(lts)
+        .zip(responses)
+        .map(|((s, lt), (lx, ly, ldet))| Level {
+            width: s.width,
+            height: s.height,
+            esigma: s.esigma,
+            sigma_size: s.sigma_size,
+            octave: s.octave,
+            octave_ratio: s.octave_ratio,
+            border: s.border,
+            lt,
+            lx,
+            ly,
+            ldet,
+        })
+        .collect();
+    (levels, trace)
+}
