@@ -162,49 +162,55 @@ fn akaze_matches_opencv_on_every_fixture() {
     );
 }
 
-/// Non-default parameters on one image: every diffusivity, upright, random
-/// bit selection, 1 and 2 channels, fewer octaves and layers, a threshold.
+/// `tools/opencv_reference.py`'s directory for a spec: `:` and `,` as `_`, `=` as `-`.
+fn spec_dir(spec: &str) -> String {
+    spec.replace([':', ','], "_").replace('=', "-")
+}
+
+/// Non-default parameters on one image (graf1): every diffusivity, upright,
+/// random bit selection with 1, 2 and 3 channels, fewer octaves and layers
+/// with another threshold, `max_points`.
 #[test]
 fn akaze_non_default_parameters_match_opencv() {
     let d = AkazeParams::default();
     let cases: Vec<(&str, AkazeParams)> = vec![
         (
-            "akaze_pm_g1",
+            "akaze:diffusivity=pm_g1",
             AkazeParams {
                 diffusivity: Diffusivity::PmG1,
                 ..d.clone()
             },
         ),
         (
-            "akaze_weickert",
+            "akaze:diffusivity=weickert",
             AkazeParams {
                 diffusivity: Diffusivity::Weickert,
                 ..d.clone()
             },
         ),
         (
-            "akaze_charbonnier",
+            "akaze:diffusivity=charbonnier",
             AkazeParams {
                 diffusivity: Diffusivity::Charbonnier,
                 ..d.clone()
             },
         ),
         (
-            "akaze_upright",
+            "akaze:descriptor_type=mldb_upright",
             AkazeParams {
                 descriptor_type: DescriptorType::MldbUpright,
                 ..d.clone()
             },
         ),
         (
-            "akaze_size256",
+            "akaze:descriptor_size=256",
             AkazeParams {
                 descriptor_size: 256,
                 ..d.clone()
             },
         ),
         (
-            "akaze_upright_size160_ch2",
+            "akaze:descriptor_type=mldb_upright,descriptor_size=160,descriptor_channels=2",
             AkazeParams {
                 descriptor_type: DescriptorType::MldbUpright,
                 descriptor_size: 160,
@@ -213,21 +219,7 @@ fn akaze_non_default_parameters_match_opencv() {
             },
         ),
         (
-            "akaze_ch1",
-            AkazeParams {
-                descriptor_channels: 1,
-                ..d.clone()
-            },
-        ),
-        (
-            "akaze_ch2",
-            AkazeParams {
-                descriptor_channels: 2,
-                ..d.clone()
-            },
-        ),
-        (
-            "akaze_size100_ch1",
+            "akaze:descriptor_size=100,descriptor_channels=1",
             AkazeParams {
                 descriptor_size: 100,
                 descriptor_channels: 1,
@@ -235,7 +227,7 @@ fn akaze_non_default_parameters_match_opencv() {
             },
         ),
         (
-            "akaze_oct2_layers3_thr0.003",
+            "akaze:threshold=0.003,n_octaves=2,n_octave_layers=3",
             AkazeParams {
                 n_octaves: 2,
                 n_octave_layers: 3,
@@ -243,23 +235,70 @@ fn akaze_non_default_parameters_match_opencv() {
                 ..d.clone()
             },
         ),
+        (
+            "akaze:max_points=500",
+            AkazeParams {
+                max_points: 500,
+                ..d.clone()
+            },
+        ),
     ];
     let mut table = String::new();
     let mut failures = Vec::new();
-    for (name, params) in cases {
-        run(
-            name,
-            params,
-            &["graf1"],
-            &format!("params/{name}"),
-            &mut table,
-            &mut failures,
-        );
+    for (spec, params) in cases {
+        let dir = format!("params/{}", spec_dir(spec));
+        run(spec, params, &["graf1"], &dir, &mut table, &mut failures);
     }
     let _ = std::io::stderr().write_all(table.as_bytes());
     assert!(
         failures.is_empty(),
         "AKAZE parity failures:\n{}",
+        failures.join("\n")
+    );
+}
+
+/// `compute` on OpenCV's own keypoints (`fixtures/opencv/compute/akaze/`),
+/// so that a detector difference cannot hide a descriptor bug: the
+/// keypoints must come back unchanged and the descriptors meet the bars.
+#[test]
+fn akaze_compute_on_opencv_keypoints() {
+    let akaze = Akaze::new(AkazeParams::default()).unwrap();
+    let mut table = format!(
+        "\nAKAZE compute() on OpenCV keypoints\n{:<13} {} exact\n",
+        "image",
+        ParityReport::header()
+    );
+    let mut failures = Vec::new();
+    for &image in images() {
+        let img = load_gray(root().join("images").join(format!("{image}.png"))).unwrap();
+        let path = root()
+            .join("opencv/compute/akaze")
+            .join(format!("{image}.json.gz"));
+        let reference = FeatureFile::read(&path)
+            .unwrap_or_else(|e| {
+                panic!("reference missing (run tools/opencv_reference.py --compute): {e}")
+            })
+            .features;
+        let ours = akaze
+            .compute(&img, &reference.keypoints)
+            .expect("compute runs");
+        assert_eq!(
+            ours.keypoints, reference.keypoints,
+            "{image}: compute changed keypoints"
+        );
+        let report = compare(&reference, &ours, &CompareOptions::default());
+        let exact = bit_exact(&reference, &ours);
+        table.push_str(&format!(
+            "{image:<13} {} {}\n",
+            report.row(),
+            if exact { "yes" } else { "no" }
+        ));
+        failures.extend(check("compute", image, &reference, &ours, &report));
+    }
+    let _ = std::io::stderr().write_all(table.as_bytes());
+    assert!(
+        failures.is_empty(),
+        "AKAZE compute failures:\n{}",
         failures.join("\n")
     );
 }

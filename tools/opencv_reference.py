@@ -50,10 +50,17 @@ DESCRIPTOR_SHAPE = {"fast": ("u8", 0), "orb": ("u8", 32), "brisk": ("u8", 64),
 
 
 # Argument names whose snake_case does not camel-case back to OpenCV's spelling.
-IRREGULAR_ARGS = {"wta_k": "WTA_K"}
+IRREGULAR_ARGS = {"wta_k": "WTA_K",
+                  # AKAZE_create keeps these in snake_case.
+                  "descriptor_type": "descriptor_type", "descriptor_size": "descriptor_size",
+                  "descriptor_channels": "descriptor_channels", "max_points": "max_points"}
 # Enumerated values, by vpr's lower-case name.
 ENUMS = {
     "score_type": {"harris": cv2.ORB_HARRIS_SCORE, "fast": cv2.ORB_FAST_SCORE},
+    "descriptor_type": {"mldb": cv2.AKAZE_DESCRIPTOR_MLDB,
+                        "mldb_upright": cv2.AKAZE_DESCRIPTOR_MLDB_UPRIGHT},
+    "diffusivity": {"pm_g1": cv2.KAZE_DIFF_PM_G1, "pm_g2": cv2.KAZE_DIFF_PM_G2,
+                    "weickert": cv2.KAZE_DIFF_WEICKERT, "charbonnier": cv2.KAZE_DIFF_CHARBONNIER},
 }
 
 

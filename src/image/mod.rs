@@ -46,6 +46,7 @@ pub mod kernel;
 pub mod prim_pending;
 pub mod resize;
 pub mod resize_f32;
+pub mod sincosf;
 
 use crate::error::{Error, Result};
 use std::path::Path;

@@ -5,11 +5,11 @@
 //! Around the keypoint, at its level and in units of `s = cvRound(size/2 / ratio)`,
 //! a square of side `2·10·s` is divided into grids of 2×2, 3×3 and 4×4
 //! cells (sample steps 10, 7, 5 samples). Each cell averages, over its
-//! `step²` nearest-pixel samples inside the level, up to three channels:
-//! the intensity `Lt`, and either `|∇L|` (2 channels) or the gradient in
-//! the keypoint frame (3 channels). Every pair of cells of a grid gives one
-//! bit per channel, `value_i > value_j`: 6 + 36 + 120 = 162 pairs, 486 bits
-//! for 3 channels, packed least significant bit first.
+//! `step²` nearest-pixel samples inside the level, three channels: the
+//! intensity `Lt` and the gradient in the keypoint frame. Every pair of
+//! cells of a grid gives one bit per channel, `value_i > value_j`:
+//! 6 + 36 + 120 = 162 pairs, 486 bits, packed least significant bit first.
+//! (OpenCV 4.10's full descriptor fails for 1 or 2 channels.)
 //!
 //! - **Rotated** (`MLDB`, `Get_MLDB_Full_Descriptor`): sample `(k, l)` of
 //!   the grid sits at `x = xf + (−l·sinθ·s + k·cosθ·s)`,
@@ -19,9 +19,11 @@
 //!   are compared as their IEEE bit patterns made monotonic
 //!   (`CV_TOGGLE_FLT`), so `−0.0 < +0.0`.
 //! - **Upright** (`MLDB_UPRIGHT`, `Get_Upright_MLDB_Full_Descriptor`):
-//!   samples at `(xf + k·s, yf + l·s)`, gradient `(Lx, Ly)`; always three
-//!   channels, bits grid by grid, then pair by pair, then channel; plain
-//!   float `>`. (OpenCV asserts, so fails, for fewer than 3 channels.)
+//!   samples at `(xf + k·s, yf + l·s)`, gradient `(Lx, Ly)`; bits grid by
+//!   grid, then pair by pair, then channel; plain float `>`.
+//!
+//! With 1 or 2 channels (random selection only) the cells carry the
+//! intensity, then `Σ|∇L|` (2 channels).
 //!
 //! # Random bit selection (`descriptor_size > 0`)
 //! `generateDescriptorSubsample` picks `⌈bits/channels⌉` of the 162 cell
@@ -34,6 +36,7 @@
 use super::scale_space::Level;
 use crate::features::KeyPoint;
 use crate::image::fastmath::cv_round;
+use crate::image::sincosf;
 
 /// `descriptor_pattern_size`: half the side of the sampled square, in samples.
 pub(crate) const PATTERN_SIZE: i32 = 10;
@@ -90,7 +93,7 @@ fn frame<'a>(kpt: &KeyPoint, e: &'a Level) -> (Frame<'a>, i32) {
 /// `cos`, `sin` of the keypoint angle as `Get_MLDB_*` computes them.
 fn rotation(kpt: &KeyPoint) -> (f32, f32) {
     let angle = kpt.angle * (std::f64::consts::PI / 180.0) as f32;
-    (libm::cosf(angle), libm::sinf(angle))
+    (sincosf::cosf(angle), sincosf::sinf(angle))
 }
 
 /// `CV_TOGGLE_FLT`: the float's bits as an `i32` that orders like the float.
@@ -110,13 +113,15 @@ fn set_bit(desc: &mut [u8], pos: usize) {
 }
 
 /// `Get_MLDB_Full_Descriptor` with `MLDB_Fill_Values` and
-/// `MLDB_Binary_Comparisons`.
-pub(crate) fn mldb_full(kpt: &KeyPoint, e: &Level, channels: usize, desc: &mut [u8]) {
+/// `MLDB_Binary_Comparisons` (three channels: the only count OpenCV 4.10's
+/// full descriptor supports).
+pub(crate) fn mldb_full(kpt: &KeyPoint, e: &Level, desc: &mut [u8]) {
+    const CHANNELS: usize = 3;
     let (f, iscale) = frame(kpt, e);
     let scale = iscale as f32;
     let (co, si) = rotation(kpt);
     desc.fill(0);
-    let mut values = [0i32; 16 * 3];
+    let mut values = [0i32; 16 * CHANNELS];
     let mut dpos = 0usize;
     for (lvl, &step) in SAMPLE_STEP.iter().enumerate() {
         let count = (lvl + 2) * (lvl + 2);
@@ -136,14 +141,10 @@ pub(crate) fn mldb_full(kpt: &KeyPoint, e: &Level, channels: usize, desc: &mut [
                             continue;
                         };
                         di += ri;
-                        if channels == 2 {
-                            dx += (rx * rx + ry * ry).sqrt();
-                        } else if channels == 3 {
-                            let rry = rx * co + ry * si;
-                            let rrx = -rx * si + ry * co;
-                            dx += rrx;
-                            dy += rry;
-                        }
+                        let rry = rx * co + ry * si;
+                        let rrx = -rx * si + ry * co;
+                        dx += rrx;
+                        dy += rry;
                         n += 1;
                     }
                 }
@@ -153,20 +154,19 @@ pub(crate) fn mldb_full(kpt: &KeyPoint, e: &Level, channels: usize, desc: &mut [
                     dx *= inv;
                     dy *= inv;
                 }
-                let vals = [di, dx, dy];
-                for c in 0..channels {
-                    values[valpos + c] = toggle(vals[c]);
-                }
-                valpos += channels;
+                values[valpos] = toggle(di);
+                values[valpos + 1] = toggle(dx);
+                values[valpos + 2] = toggle(dy);
+                valpos += CHANNELS;
                 j += step;
             }
             i += step;
         }
-        for pos in 0..channels {
+        for pos in 0..CHANNELS {
             for a in 0..count {
-                let ival = values[channels * a + pos];
+                let ival = values[CHANNELS * a + pos];
                 for b in a + 1..count {
-                    if ival > values[channels * b + pos] {
+                    if ival > values[CHANNELS * b + pos] {
                         set_bit(desc, dpos);
                     }
                     dpos += 1;

@@ -38,7 +38,9 @@ fn fed_tau_internal(n: i32, scale: f32, tau_max: f32) -> Vec<f32> {
     let d = scale * tau_max / 2.0f32;
     let tauh: Vec<f32> = (0..nu)
         .map(|k| {
-            let h = libm::cosf(std::f32::consts::PI * (2.0f32 * k as f32 + 1.0f32) * c);
+            let h = crate::image::sincosf::cosf(
+                std::f32::consts::PI * (2.0f32 * k as f32 + 1.0f32) * c,
+            );
             d / (h * h)
         })
         .collect();

@@ -48,8 +48,10 @@
 //! - With `max_points > 0` the kept keypoints are the strongest, as
 //!   OpenCV's `partial_sort`; on equal responses at the cut this keeps the
 //!   earlier keypoint (a stable sort) where libstdc++'s heap may not.
-//! - `MLDB_UPRIGHT` with `descriptor_size = 0` and fewer than 3 channels is
-//!   an error here, as it is an assertion failure in OpenCV.
+//! - `descriptor_size = 0` (the full descriptor) with 1 or 2 channels is an
+//!   error here; OpenCV 4.10 fails an assertion (`MLDB`) or corrupts memory
+//!   (`MLDB_UPRIGHT`) there. One and two channels work with the random bit
+//!   selection (`descriptor_size > 0`), as in OpenCV.
 //!
 //! # Example
 //! ```
@@ -78,7 +80,7 @@ pub mod diffusion;
 pub mod fed;
 pub mod hessian;
 pub mod orientation;
-pub(crate) mod scale_space;
+pub mod scale_space;
 
 use crate::error::{Error, Result};
 use crate::features::{Descriptors, Detector, Features, KeyPoint};
@@ -183,13 +185,12 @@ impl Akaze {
                 p.descriptor_channels, p.descriptor_size
             )));
         }
-        if p.descriptor_type == DescriptorType::MldbUpright
-            && p.descriptor_size == 0
-            && p.descriptor_channels != 3
-        {
-            return Err(Error::invalid(
-                "AKAZE mldb_upright with descriptor_size 0 needs descriptor_channels 3 (OpenCV asserts)",
-            ));
+        if p.descriptor_size == 0 && p.descriptor_channels != 3 {
+            return Err(Error::invalid(format!(
+                "AKAZE with descriptor_channels {} needs descriptor_size > 0 (OpenCV 4.10's full \
+                 descriptor supports 3 channels only and fails otherwise)",
+                p.descriptor_channels
+            )));
         }
         for (name, v) in [
             ("n_octaves", p.n_octaves),
@@ -275,9 +276,7 @@ impl Akaze {
             .for_each(|(row, k)| {
                 let e = &levels[k.class_id as usize];
                 match (&self.subsample, p.descriptor_type) {
-                    (None, DescriptorType::Mldb) => {
-                        descriptor::mldb_full(k, e, p.descriptor_channels, row)
-                    }
+                    (None, DescriptorType::Mldb) => descriptor::mldb_full(k, e, row),
                     (None, DescriptorType::MldbUpright) => descriptor::mldb_upright_full(k, e, row),
                     (Some(s), t) => descriptor::mldb_subset(
                         k,
@@ -410,6 +409,10 @@ mod tests {
             AkazeParams {
                 descriptor_type: DescriptorType::MldbUpright,
                 descriptor_channels: 1,
+                ..Default::default()
+            },
+            AkazeParams {
+                descriptor_channels: 2,
                 ..Default::default()
             },
         ] {

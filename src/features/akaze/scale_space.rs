@@ -56,35 +56,55 @@ pub(crate) fn smax_mldb() -> f32 {
 
 /// One evolution level's schedule (`MEvolution` without the images).
 #[derive(Clone, Debug, PartialEq)]
-pub(crate) struct LevelSpec {
+pub struct LevelSpec {
+    /// Level width, pixels.
     pub width: usize,
+    /// Level height, pixels.
     pub height: usize,
+    /// `esigma`: the level's scale σ in input pixels.
     pub esigma: f32,
+    /// `etime = esigma²/2`: the diffusion time reached at this level.
     pub etime: f32,
+    /// `sigma_size = cvRound(1.5·esigma/2ᵒ)`: the derivative scale in level pixels.
     pub sigma_size: usize,
+    /// Octave index `o`.
     pub octave: usize,
+    /// `2ᵒ`, input pixels per level pixel.
     pub octave_ratio: f32,
+    /// Rows and columns skipped by the detector at each edge.
     pub border: usize,
 }
 
 /// One evolution level (`MEvolution`): the diffused image `lt`, the
 /// scaled first derivatives `lx`, `ly` and the response `ldet`.
-pub(crate) struct Level {
+pub struct Level {
+    /// Level width, pixels.
     pub width: usize,
+    /// Level height, pixels.
     pub height: usize,
+    /// The level's scale σ in input pixels.
     pub esigma: f32,
+    /// The derivative scale in level pixels.
     pub sigma_size: usize,
+    /// Octave index.
     pub octave: usize,
+    /// `2ᵒ`.
     pub octave_ratio: f32,
+    /// Detector border, level pixels.
     pub border: usize,
+    /// `Lt`: the evolution image (intensity 0..1).
     pub lt: FloatImage,
+    /// `Lx`: first x derivative at `sigma_size` (of `L_σ`).
     pub lx: FloatImage,
+    /// `Ly`: first y derivative at `sigma_size`.
     pub ly: FloatImage,
+    /// `Ldet`: the scale-normalised Hessian determinant.
     pub ldet: FloatImage,
 }
 
-/// `Allocate_Memory_Evolution`: the level schedule for a `w × h` image.
-pub(crate) fn level_specs(w: usize, h: usize, n_octaves: usize, layers: usize) -> Vec<LevelSpec> {
+/// `Allocate_Memory_Evolution`: the level schedule for a `w × h` image,
+/// `n_octaves` octaves at most of `layers` levels each.
+pub fn level_specs(w: usize, h: usize, n_octaves: usize, layers: usize) -> Vec<LevelSpec> {
     let mut specs = Vec::new();
     let smax = smax_mldb();
     for i in 0..n_octaves {
@@ -117,7 +137,7 @@ pub(crate) fn level_specs(w: usize, h: usize, n_octaves: usize, layers: usize) -
 }
 
 /// The FED step list of every level after the first.
-pub(crate) fn fed_steps(specs: &[LevelSpec]) -> Vec<Vec<f32>> {
+pub fn fed_steps(specs: &[LevelSpec]) -> Vec<Vec<f32>> {
     specs
         .windows(2)
         .map(|p| fed_tau_by_process_time(p[1].etime - p[0].etime, TAU_MAX))
@@ -137,7 +157,7 @@ fn gaussian_kernel_size(sigma: f32) -> usize {
 }
 
 /// `prepareInputImage`: `I·(1/255)` as `convertTo(CV_32F, 1.0/255.0)`.
-pub(crate) fn input_image(image: &GrayImage) -> FloatImage {
+pub fn input_image(image: &GrayImage) -> FloatImage {
     let a = (1.0f64 / 255.0) as f32;
     let data = image
         .data()
@@ -149,14 +169,14 @@ pub(crate) fn input_image(image: &GrayImage) -> FloatImage {
 
 /// What the construction observed, for the stage tests.
 #[derive(Clone, Debug, PartialEq)]
-pub(crate) struct Trace {
+pub struct Trace {
     /// The contrast factor of the input image (before octave scaling).
     pub kcontrast: f32,
 }
 
 /// `create_nonlinear_scale_space` followed by
 /// `Compute_Determinant_Hessian_Response`.
-pub(crate) fn build(
+pub fn build(
     image: &GrayImage,
     specs: &[LevelSpec],
     diffusivity: Diffusivity,
