@@ -122,6 +122,9 @@ def run(name, detector, img):
 
 def to_json(name, img, keypoints, descriptors):
     kind, cols = DESCRIPTOR_SHAPE[name]
+    if descriptors is not None and len(descriptors):
+        # Non-default specs may change the width (AKAZE's descriptor_size).
+        cols = int(descriptors.shape[1])
     if kind is None:
         rows = None
     elif descriptors is None:

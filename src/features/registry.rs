@@ -34,7 +34,7 @@
 //! # Ok::<(), vpr::Error>(())
 //! ```
 
-use super::{fast, orb, sift, Detector};
+use super::{akaze, fast, orb, sift, Detector};
 use crate::error::{Error, Result};
 use crate::parity::{CompareOptions, OctaveRule};
 
@@ -172,6 +172,14 @@ pub static REGISTRY: &[DetectorInfo] = &[
         default_words: Some(256),
         compare: EXACT_OCTAVE,
         build: |s| s.build_with(orb::Orb::new),
+    },
+    DetectorInfo {
+        name: "akaze",
+        summary: "AKAZE, as cv2.AKAZE_create (features2d/src/kaze/AKAZEFeatures.cpp)",
+        keys: <akaze::AkazeParams as Params>::KEYS,
+        default_words: Some(1024),
+        compare: EXACT_OCTAVE,
+        build: |s| s.build_with(akaze::Akaze::new),
     },
     DetectorInfo {
         name: "sift",

@@ -56,6 +56,7 @@
 //! # Example
 //! ```
 //! use vpr::features::akaze::{Akaze, AkazeParams};
+//! use vpr::features::Detector;
 //! use vpr::image::GrayImage;
 //!
 //! let (w, h) = (160usize, 120usize);
@@ -83,7 +84,10 @@ pub mod orientation;
 pub mod scale_space;
 
 use crate::error::{Error, Result};
-use crate::features::{Descriptors, Detector, Features, KeyPoint};
+use crate::features::registry::{
+    canonical_spec, parse_choice, parse_float, parse_int, unknown_key, Params,
+};
+use crate::features::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};
 use crate::image::GrayImage;
 use descriptor::{generate_subsample, Subsample, FULL_BITS_PER_CHANNEL};
 use rayon::prelude::*;
@@ -150,6 +154,84 @@ impl Default for AkazeParams {
             diffusivity: Diffusivity::PmG2,
             max_points: -1,
         }
+    }
+}
+
+/// `descriptor_type` names in spec order of [`DescriptorType`].
+const DESCRIPTOR_TYPES: [&str; 2] = ["mldb_upright", "mldb"];
+/// `diffusivity` names in the order of [`Diffusivity`].
+const DIFFUSIVITIES: [&str; 4] = ["pm_g1", "pm_g2", "weickert", "charbonnier"];
+
+impl Params for AkazeParams {
+    const KEYS: &'static [&'static str] = &[
+        "descriptor_type",
+        "descriptor_size",
+        "descriptor_channels",
+        "threshold",
+        "n_octaves",
+        "n_octave_layers",
+        "diffusivity",
+        "max_points",
+    ];
+
+    fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        let levels = MAX_LEVELS_PER_AXIS as i64;
+        match key {
+            "descriptor_type" => {
+                self.descriptor_type = [DescriptorType::MldbUpright, DescriptorType::Mldb]
+                    [parse_choice(key, value, &DESCRIPTOR_TYPES)?]
+            }
+            "descriptor_size" => {
+                self.descriptor_size =
+                    parse_int(key, value, 0, (3 * FULL_BITS_PER_CHANNEL) as i64)? as usize
+            }
+            "descriptor_channels" => {
+                self.descriptor_channels = parse_int(key, value, 1, 3)? as usize
+            }
+            "threshold" => {
+                self.threshold =
+                    parse_float(key, value, f64::from(f32::MIN), f64::from(f32::MAX))? as f32
+            }
+            "n_octaves" => self.n_octaves = parse_int(key, value, 1, levels)? as usize,
+            "n_octave_layers" => self.n_octave_layers = parse_int(key, value, 1, levels)? as usize,
+            "diffusivity" => {
+                self.diffusivity = [
+                    Diffusivity::PmG1,
+                    Diffusivity::PmG2,
+                    Diffusivity::Weickert,
+                    Diffusivity::Charbonnier,
+                ][parse_choice(key, value, &DIFFUSIVITIES)?]
+            }
+            "max_points" => {
+                self.max_points =
+                    parse_int(key, value, i64::from(i32::MIN), i64::from(i32::MAX))? as i32
+            }
+            _ => return Err(unknown_key(key, Self::KEYS)),
+        }
+        Ok(())
+    }
+
+    fn values(&self) -> Vec<String> {
+        vec![
+            match self.descriptor_type {
+                DescriptorType::MldbUpright => "mldb_upright",
+                DescriptorType::Mldb => "mldb",
+            }
+            .to_string(),
+            self.descriptor_size.to_string(),
+            self.descriptor_channels.to_string(),
+            self.threshold.to_string(),
+            self.n_octaves.to_string(),
+            self.n_octave_layers.to_string(),
+            match self.diffusivity {
+                Diffusivity::PmG1 => "pm_g1",
+                Diffusivity::PmG2 => "pm_g2",
+                Diffusivity::Weickert => "weickert",
+                Diffusivity::Charbonnier => "charbonnier",
+            }
+            .to_string(),
+            self.max_points.to_string(),
+        ]
     }
 }
 
@@ -290,9 +372,25 @@ impl Akaze {
             });
         data
     }
+}
+
+impl Detector for Akaze {
+    fn name(&self) -> &'static str {
+        "akaze"
+    }
+
+    fn spec(&self) -> String {
+        canonical_spec(self.name(), &self.params)
+    }
+
+    fn descriptor(&self) -> Option<DescriptorKind> {
+        Some(DescriptorKind::Binary {
+            bytes: self.descriptor_bytes(),
+        })
+    }
 
     /// Detected keypoints (OpenCV's `detect`).
-    pub fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
+    fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
         let Some(specs) = self.specs(image) else {
             return Ok(Vec::new());
         };
@@ -301,7 +399,7 @@ impl Akaze {
     }
 
     /// Keypoints and descriptors (OpenCV's `detectAndCompute`).
-    pub fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
+    fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
         let Some(specs) = self.specs(image) else {
             return Ok(self.empty());
         };
@@ -321,7 +419,7 @@ impl Akaze {
     /// space is built and each keypoint described at its `class_id` level
     /// with its own angle; none is dropped or changed. A `class_id` outside
     /// the levels is an error (OpenCV asserts).
-    pub fn compute(&self, image: &GrayImage, keypoints: &[KeyPoint]) -> Result<Features> {
+    fn compute(&self, image: &GrayImage, keypoints: &[KeyPoint]) -> Result<Features> {
         let specs = self.specs(image).unwrap_or_default();
         if let Some(k) = keypoints
             .iter()
@@ -354,20 +452,6 @@ impl Akaze {
                 data,
             },
         })
-    }
-}
-
-impl Detector for Akaze {
-    fn name(&self) -> &'static str {
-        "akaze"
-    }
-
-    fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
-        Akaze::detect_and_compute(self, image)
-    }
-
-    fn compute(&self, image: &GrayImage, keypoints: &[KeyPoint]) -> Result<Features> {
-        Akaze::compute(self, image, keypoints)
     }
 }
 
