@@ -12,7 +12,10 @@
 //!   the smallest prime > n) so that the large unstable steps are spread
 //!   out and rounding errors stay bounded.
 //!
-//! Everything is `f32` as in OpenCV, `cosf` from `libm`.
+//! Everything is `f32` as in OpenCV, `cosf` as glibc computes it
+//! ([`crate::image::sincosf`]). One deliberate difference: a one-step cycle
+//! (`T ≤ 1/6`, only with many layers per octave) has κ = 0, for which
+//! OpenCV reads before its step array; here it takes the one step.
 
 /// `tau_max` passed by `Allocate_Memory_Evolution`: the explicit scheme's
 /// stability limit.
@@ -60,7 +63,9 @@ fn fed_tau_internal(n: i32, scale: f32, tau_max: f32) -> Vec<f32> {
             }
             k += 1;
         }
-        *slot = tauh[index as usize];
+        // For n = 1, κ = 0 and OpenCV reads tauh[−1] (out of bounds); the
+        // one step there is tauh[0], which reaches T exactly.
+        *slot = tauh[index.max(0) as usize];
         k += 1;
     }
     tau

@@ -8,7 +8,8 @@
 //!
 //! - difference `[−1, 0, …, 0, 1]` (taps only at the ends, no `1/2s` factor);
 //! - smoothing `[n, 0, …, 0, w·n, 0, …, 0, n]` with `w = 10/3` and
-//!   `n = 1/(2s(w + 2))`, so that the taps sum to `1/s`;
+//!   `n = 1/(2s(w + 2))`, so that the taps sum to `1/(2s)`, which makes the
+//!   stretched difference a derivative (its ends are `2s` apart);
 //! - for `s = 1` OpenCV's normalised Scharr kernels `[−1, 0, 1]` and
 //!   `[3, 10, 3]/32` (`getDerivKernels(…, 0, true)`).
 //!
@@ -92,11 +93,11 @@ mod tests {
     }
 
     #[test]
-    fn smoothing_taps_sum_to_one_over_scale() {
+    fn smoothing_taps_sum_to_one_over_twice_the_scale() {
         for s in 2..6 {
             let (_, k) = derivative_kernels(true, s);
             let sum: f32 = k.iter().sum();
-            assert!((sum - 1.0 / s as f32).abs() < 1e-6);
+            assert!((sum - 0.5 / s as f32).abs() < 1e-6);
         }
     }
 }
