@@ -5,6 +5,27 @@
 //! code path that the reference detector actually runs (which is not always
 //! the one its documentation suggests; each function says which one it is).
 //!
+//! # Modules
+//! | module | OpenCV function(s) reproduced |
+//! |---|---|
+//! | [`border`] | `borderInterpolate`, `copyMakeBorder` |
+//! | [`filter`] | `sepFilter2D` / `GaussianBlur` of 8-bit images on the float path |
+//! | [`filter_f32`] | `GaussianBlur` of `f32` images (symmetric fast path) |
+//! | [`sep_filter`] | `sepFilter2D` of `f32` images, any kernels; 8-bit → 16-bit integer path (re-exported by [`filter_f32`]) |
+//! | [`deriv`] | `Sobel`, `Scharr` (8-bit → `i16`, `f32` → `f32`) |
+//! | [`kernel`] | `getGaussianKernel` |
+//! | [`integral`] | `integral` (sums and squared sums) |
+//! | [`resize`] | `resize` of 8-bit images: `INTER_LINEAR_EXACT`, `INTER_AREA` |
+//! | [`resize_f32`] | `resize` of `f32` images: `INTER_LINEAR`, `INTER_NEAREST` |
+//! | [`resize_area`] | `resize` with `INTER_AREA` at any ratio, 8-bit and `f32` (re-exported by both) |
+//! | [`solve`] | `Matx22f/33f::solve(DECOMP_LU)`, `cv::solve` 2×2 and 3×3 |
+//! | [`fastmath`], [`fastmath_hal`] | `cvRound`, `cvFloor`, `fastAtan2`, `exp32f`, … |
+//! | [`float`] | the `f32` image type (`CV_32F` Mat) |
+//!
+//! Each is checked bit for bit against cv2 in `tests/primitives.rs` (or,
+//! for the older ones, `tests/orb_stages.rs`), on fixtures written by
+//! `tools/gen_primitives.py`.
+//!
 //! # Conventions
 //! - Images are row-major, `data[y * width + x]`, x to the right, y down.
 //! - Gray conversion uses OpenCV's fixed-point `BGR2GRAY` weights
@@ -37,16 +58,20 @@
 //! 5. Randomness is a seeded `ChaCha8Rng`, specified bit for bit.
 
 pub mod border;
+pub mod deriv;
 pub mod fastmath;
 pub mod fastmath_hal;
 pub mod filter;
 pub mod filter_f32;
 pub mod float;
+pub mod integral;
 pub mod kernel;
-pub mod prim_pending;
 pub mod resize;
+pub mod resize_area;
 pub mod resize_f32;
+pub mod sep_filter;
 pub mod sincosf;
+pub mod solve;
 
 use crate::error::{Error, Result};
 use std::path::Path;

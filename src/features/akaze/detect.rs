@@ -27,7 +27,7 @@
 
 use super::scale_space::Level;
 use crate::features::KeyPoint;
-use crate::image::prim_pending::solve_2x2;
+use crate::image::solve::solve_2x2;
 
 /// `derivative_factor`: keypoint radius in units of `esigma`.
 pub(crate) const DERIVATIVE_FACTOR: f32 = 1.5;

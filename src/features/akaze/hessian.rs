@@ -20,7 +20,7 @@
 
 use crate::image::border::BorderMode;
 use crate::image::float::FloatImage;
-use crate::image::prim_pending::sep_filter2d;
+use crate::image::sep_filter::sep_filter2d;
 
 /// The Scharr centre weight `w = 10/3` of `compute_derivative_kernels`.
 const SCHARR_CENTRE: f32 = 10.0 / 3.0;
@@ -57,14 +57,17 @@ pub(crate) fn hessian_response(
     lsmooth: &FloatImage,
     sigma_size: usize,
 ) -> (FloatImage, FloatImage, FloatImage) {
-    let b = BorderMode::Reflect101;
     let (dxx, dxy) = derivative_kernels(true, sigma_size);
     let (dyx, dyy) = derivative_kernels(false, sigma_size);
-    let lx = sep_filter2d(lsmooth, &dxx, &dxy, b);
-    let lxx = sep_filter2d(&lx, &dxx, &dxy, b);
-    let lxy = sep_filter2d(&lx, &dyx, &dyy, b);
-    let ly = sep_filter2d(lsmooth, &dyx, &dyy, b);
-    let lyy = sep_filter2d(&ly, &dyx, &dyy, b);
+    let f = |src: &FloatImage, kx: &[f32], ky: &[f32]| {
+        sep_filter2d(src, kx, ky, 0.0, BorderMode::Reflect101)
+            .expect("a non-empty level and kernels")
+    };
+    let lx = f(lsmooth, &dxx, &dxy);
+    let lxx = f(&lx, &dxx, &dxy);
+    let lxy = f(&lx, &dyx, &dyy);
+    let ly = f(lsmooth, &dyx, &dyy);
+    let lyy = f(&ly, &dyx, &dyy);
     let s2 = sigma_size * sigma_size;
     let quat = (s2 * s2) as f32;
     let det: Vec<f32> = lxx

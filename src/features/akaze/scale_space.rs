@@ -29,9 +29,11 @@ use super::fed::{fed_tau_by_process_time, TAU_MAX};
 use super::hessian::hessian_response;
 use super::Diffusivity;
 use crate::image::border::BorderMode;
+use crate::image::deriv::scharr_f32;
 use crate::image::float::FloatImage;
 use crate::image::kernel::gaussian_kernel_f32;
-use crate::image::prim_pending::{resize_area_f32, scharr_f32, sep_filter2d};
+use crate::image::resize_area::resize_area_f32;
+use crate::image::sep_filter::sep_filter2d;
 use crate::image::GrayImage;
 use rayon::prelude::*;
 
@@ -147,7 +149,16 @@ pub fn fed_steps(specs: &[LevelSpec]) -> Vec<Vec<f32>> {
 /// `GaussianBlur(src, Size(n, n), σ, σ, BORDER_REPLICATE)` on `f32`.
 fn blur_replicate(src: &FloatImage, n: usize, sigma: f32) -> FloatImage {
     let k = gaussian_kernel_f32(n, f64::from(sigma)).expect("valid Gaussian kernel");
-    sep_filter2d(src, &k, &k, BorderMode::Replicate)
+    sep_filter2d(src, &k, &k, 0.0, BorderMode::Replicate).expect("a non-empty image")
+}
+
+/// `Scharr(src, CV_32F, 1, 0)` and `Scharr(src, CV_32F, 0, 1)` (scale 1,
+/// `BORDER_DEFAULT`).
+fn scharr_xy(src: &FloatImage) -> (FloatImage, FloatImage) {
+    let d = |dx, dy| {
+        scharr_f32(src, dx, dy, 1.0, 0.0, BorderMode::Reflect101).expect("a non-empty image")
+    };
+    (d(1, 0), d(0, 1))
 }
 
 /// `getGaussianKernelSize(soffset)`: `ceil(2(1 + (σ − 0.8)/0.3)) | 1`.
@@ -189,8 +200,7 @@ pub fn build(
     let mut trace = Trace { kcontrast: 0.03 };
     if specs.len() > 1 {
         let ls = blur_replicate(&img, DERIVATIVE_BLUR_KSIZE, SDERIVATIVES);
-        let lx = scharr_f32(&ls, true);
-        let ly = scharr_f32(&ls, false);
+        let (lx, ly) = scharr_xy(&ls);
         let mut k = compute_kcontrast(&lx, &ly, KCONTRAST_PERCENTILE, KCONTRAST_NBINS);
         trace.kcontrast = k;
         let mut scratch = Vec::new();
@@ -203,8 +213,7 @@ pub fn build(
                 prev.clone()
             };
             let lsmooth = blur_replicate(&lt, DERIVATIVE_BLUR_KSIZE, SDERIVATIVES);
-            let lx = scharr_f32(&lsmooth, true);
-            let ly = scharr_f32(&lsmooth, false);
+            let (lx, ly) = scharr_xy(&lsmooth);
             let lflow = conductivity(&lx, &ly, k, diffusivity);
             for &tau in &tsteps[i - 1] {
                 diffusion_step(&mut lt, &lflow, tau * 0.5f32, &mut scratch);
