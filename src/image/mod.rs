@@ -70,6 +70,7 @@ pub mod resize;
 pub mod resize_area;
 pub mod resize_f32;
 pub mod sep_filter;
+pub mod sep_filter_sparse;
 pub mod sincosf;
 pub mod solve;
 

@@ -16,11 +16,13 @@
 //! `Lx`, `Ly` are kept for the orientation and the descriptor; `Lxx`,
 //! `Lxy`, `Lyy` are the same kernels applied again (to `Lx`, `Lx`, `Ly`), and
 //! the response is `Ldet = (Lxx·Lyy − Lxy²)·s⁴` (the `s⁴` normalises the
-//! two second derivatives for scale). All filters use `BORDER_REFLECT_101`.
+//! two second derivatives for scale). All filters use `BORDER_REFLECT_101`,
+//! through [`sep_filter2d_sparse`] (OpenCV's `sepFilter2D` bits, zero taps
+//! skipped).
 
 use crate::image::border::BorderMode;
 use crate::image::float::FloatImage;
-use crate::image::sep_filter::sep_filter2d;
+use crate::image::sep_filter_sparse::sep_filter2d_sparse;
 
 /// The Scharr centre weight `w = 10/3` of `compute_derivative_kernels`.
 const SCHARR_CENTRE: f32 = 10.0 / 3.0;
@@ -60,7 +62,7 @@ pub(crate) fn hessian_response(
     let (dxx, dxy) = derivative_kernels(true, sigma_size);
     let (dyx, dyy) = derivative_kernels(false, sigma_size);
     let f = |src: &FloatImage, kx: &[f32], ky: &[f32]| {
-        sep_filter2d(src, kx, ky, 0.0, BorderMode::Reflect101)
+        sep_filter2d_sparse(src, kx, ky, BorderMode::Reflect101)
             .expect("a non-empty level and kernels")
     };
     let lx = f(lsmooth, &dxx, &dxy);

@@ -1,0 +1,269 @@
+//! `cv::sepFilter2D` for kernels that are mostly zeros, skipping the zero
+//! taps: the same bits as [`sep_filter2d`](super::sep_filter::sep_filter2d)
+//! at a fraction of the cost (AKAZE's Scharr-type derivative kernels of size
+//! `2s + 1` have two or three non-zero taps out of up to nine).
+//!
+//! # Why skipping zero taps keeps OpenCV's bits
+//! A zero tap contributes `0·x = ±0`, and adding `±0` to a non-zero sum
+//! leaves it unchanged; so OpenCV's sum equals the sum of its non-zero
+//! terms taken in OpenCV's order, except possibly for the sign of a zero
+//! result. The order is kept where it matters (see
+//! [`sep_filter2d`](super::sep_filter::sep_filter2d)'s table):
+//! - rows, general path (length > 5, or not symmetric/antisymmetric):
+//!   `Σ kᵢ·sᵢ` over the non-zero taps in increasing `i`;
+//! - rows, folded small path (length ≤ 5, symmetric or antisymmetric): the
+//!   SIMD, pair and tail loops group their terms differently, so this path
+//!   is taken only when at most two terms are non-zero, where every grouping
+//!   gives the same sum;
+//! - columns, folded path (length ≥ 5): `k'₀·c + Σ k'ⱼ(bⱼ ± aⱼ)` over the
+//!   non-zero `k'ⱼ`, in increasing `j`; general path: `Σ kᵢ·sᵢ` in order.
+//!
+//! OpenCV adds `delta` (here 0) right after the first column term, so its
+//! output is never `−0`; adding `+0` last does the same here. Every other
+//! case (3-tap columns, denser kernels) is passed to `sep_filter2d`.
+
+use super::border::{border_interpolate, BorderMode};
+use super::float::FloatImage;
+use super::sep_filter::sep_filter2d;
+use crate::error::Result;
+
+/// Longest row kernel OpenCV filters with its folded small-kernel loops.
+const SMALL_ROW_KSIZE: usize = 5;
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Symmetry {
+    Symmetric,
+    Antisymmetric,
+    General,
+}
+
+/// OpenCV's `getKernelType` symmetry (odd length, centre anchor).
+fn symmetry(k: &[f32]) -> Symmetry {
+    let n = k.len();
+    if n % 2 == 1 && (0..n).all(|i| k[i] == k[n - 1 - i]) {
+        Symmetry::Symmetric
+    } else if n % 2 == 1 && (0..n).all(|i| k[i] == -k[n - 1 - i]) {
+        Symmetry::Antisymmetric
+    } else {
+        Symmetry::General
+    }
+}
+
+/// One weighted term of the row pass: `(weight, offsets)`; a folded term
+/// reads `ext[x + o₁] ± ext[x + o₂]`.
+#[derive(Clone, Copy)]
+enum Term {
+    One(f32, usize),
+    Sum(f32, usize, usize),
+    Diff(f32, usize, usize),
+}
+
+/// The row-pass terms in OpenCV's order, or `None` if the kernel is not
+/// sparse enough for an exact shortcut.
+fn row_terms(k: &[f32]) -> Option<Vec<Term>> {
+    let n = k.len();
+    let sym = symmetry(k);
+    if sym == Symmetry::General || n > SMALL_ROW_KSIZE {
+        let t: Vec<Term> = k
+            .iter()
+            .enumerate()
+            .filter(|(_, &v)| v != 0.0)
+            .map(|(i, &v)| Term::One(v, i))
+            .collect();
+        return (!t.is_empty()).then_some(t);
+    }
+    let r = n / 2;
+    let mut t = Vec::new();
+    if sym == Symmetry::Symmetric && k[r] != 0.0 {
+        t.push(Term::One(k[r], r));
+    }
+    for j in 1..=r {
+        let kj = k[r + j];
+        if kj != 0.0 {
+            t.push(match sym {
+                Symmetry::Symmetric => Term::Sum(kj, r - j, r + j),
+                _ => Term::Diff(kj, r + j, r - j),
+            });
+        }
+    }
+    (!t.is_empty() && t.len() <= 2).then_some(t)
+}
+
+/// The column-pass terms (offsets relative to `y − anchor`), or `None`.
+fn column_terms(k: &[f32]) -> Option<Vec<Term>> {
+    let n = k.len();
+    let sym = symmetry(k);
+    if n == 3 && sym != Symmetry::General {
+        return None;
+    }
+    let t: Vec<Term> = if sym == Symmetry::General {
+        k.iter()
+            .enumerate()
+            .filter(|(_, &v)| v != 0.0)
+            .map(|(i, &v)| Term::One(v, i))
+            .collect()
+    } else {
+        let r = n / 2;
+        let mut t = Vec::new();
+        if sym == Symmetry::Symmetric && k[r] != 0.0 {
+            t.push(Term::One(k[r], r));
+        }
+        for j in 1..=r {
+            let kj = k[r + j];
+            if kj != 0.0 {
+                t.push(match sym {
+                    Symmetry::Symmetric => Term::Sum(kj, r + j, r - j),
+                    _ => Term::Diff(kj, r + j, r - j),
+                });
+            }
+        }
+        t
+    };
+    (!t.is_empty()).then_some(t)
+}
+
+/// `dst[x] (=|+=) term(x)` over a whole row; `src(o)` is the slice for offset `o`.
+#[inline]
+fn apply<'a>(first: bool, term: Term, src: impl Fn(usize) -> &'a [f32], dst: &mut [f32]) {
+    let w = dst.len();
+    match term {
+        Term::One(kv, o) => {
+            let s = &src(o)[..w];
+            if first {
+                dst.iter_mut().zip(s).for_each(|(d, &v)| *d = kv * v);
+            } else {
+                dst.iter_mut().zip(s).for_each(|(d, &v)| *d += kv * v);
+            }
+        }
+        Term::Sum(kv, o1, o2) => {
+            let (a, b) = (&src(o1)[..w], &src(o2)[..w]);
+            let it = dst.iter_mut().zip(a.iter().zip(b));
+            if first {
+                it.for_each(|(d, (&p, &q))| *d = (p + q) * kv);
+            } else {
+                it.for_each(|(d, (&p, &q))| *d += (p + q) * kv);
+            }
+        }
+        Term::Diff(kv, o1, o2) => {
+            let (a, b) = (&src(o1)[..w], &src(o2)[..w]);
+            let it = dst.iter_mut().zip(a.iter().zip(b));
+            match (first, kv == 1.0) {
+                (true, true) => it.for_each(|(d, (&p, &q))| *d = p - q),
+                (true, false) => it.for_each(|(d, (&p, &q))| *d = (p - q) * kv),
+                (false, _) => it.for_each(|(d, (&p, &q))| *d += (p - q) * kv),
+            }
+        }
+    }
+}
+
+/// `cv::sepFilter2D(src, dst, CV_32F, kx, ky, Point(-1,-1), 0, border)`,
+/// bit-identical to [`sep_filter2d`](super::sep_filter::sep_filter2d), for
+/// `BORDER_REFLECT_101` or `BORDER_REPLICATE`.
+///
+/// Fails as `sep_filter2d` does (empty image or kernel).
+pub fn sep_filter2d_sparse(
+    src: &FloatImage,
+    kx: &[f32],
+    ky: &[f32],
+    border: BorderMode,
+) -> Result<FloatImage> {
+    let (w, h) = (src.width(), src.height());
+    let plain = matches!(border, BorderMode::Reflect101 | BorderMode::Replicate);
+    let (Some(rt), Some(ct)) = (row_terms(kx), column_terms(ky)) else {
+        return sep_filter2d(src, kx, ky, 0.0, border);
+    };
+    if !plain || w == 0 || h == 0 {
+        return sep_filter2d(src, kx, ky, 0.0, border);
+    }
+    let rx = kx.len() / 2;
+    let xtab: Vec<usize> = (0..w + kx.len() - 1)
+        .map(|i| border_interpolate(i as isize - rx as isize, w, border).expect("not constant"))
+        .collect();
+    let mut rows = vec![0f32; w * h];
+    let mut ext = vec![0f32; w + kx.len() - 1];
+    for y in 0..h {
+        let s = src.row(y);
+        ext[rx..rx + w].copy_from_slice(s);
+        for i in (0..rx).chain(rx + w..ext.len()) {
+            ext[i] = s[xtab[i]];
+        }
+        let dst = &mut rows[y * w..(y + 1) * w];
+        for (i, &t) in rt.iter().enumerate() {
+            apply(i == 0, t, |o| &ext[o..], dst);
+        }
+    }
+    let ry = ky.len() / 2;
+    let mut out = FloatImage::filled(w, h, 0.0);
+    for y in 0..h {
+        let row = |o: usize| {
+            let sy = border_interpolate(y as isize + o as isize - ry as isize, h, border)
+                .expect("not constant");
+            &rows[sy * w..(sy + 1) * w]
+        };
+        let dst = out.row_mut(y);
+        for (i, &t) in ct.iter().enumerate() {
+            apply(i == 0, t, row, dst);
+        }
+        dst.iter_mut().for_each(|v| *v += 0.0);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn image(w: usize, h: usize, seed: u64) -> FloatImage {
+        let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+        let data = (0..w * h)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                // Some exact zeros and repeated values, to exercise signed zeros.
+                let v = (s >> 40) % 64;
+                if v < 8 {
+                    0.0
+                } else {
+                    v as f32 / 37.0 - 0.8
+                }
+            })
+            .collect();
+        FloatImage::from_vec(w, h, data).unwrap()
+    }
+
+    /// AKAZE's kernels for scale `s`: difference and smoothing.
+    fn kernels(s: usize) -> (Vec<f32>, Vec<f32>) {
+        let n = 2 * s + 1;
+        let w = 10.0f32 / 3.0;
+        let norm = 1.0f32 / (2.0 * s as f32 * (w + 2.0));
+        let mut sm = vec![0.0f32; n];
+        sm[0] = norm;
+        sm[s] = w * norm;
+        sm[n - 1] = norm;
+        let mut d = vec![0.0f32; n];
+        d[0] = -1.0;
+        d[n - 1] = 1.0;
+        (d, sm)
+    }
+
+    fn bits(img: &FloatImage) -> Vec<u32> {
+        img.data().iter().map(|v| v.to_bits()).collect()
+    }
+
+    proptest! {
+        /// The naive twin is the dense `sep_filter2d`: every bit equal.
+        #[test]
+        fn matches_dense_sep_filter(w in 1usize..40, h in 1usize..30, s in 2usize..6,
+                                    seed in 0u64..1000, dx in any::<bool>(), replicate in any::<bool>()) {
+            let img = image(w, h, seed);
+            let (d, sm) = kernels(s);
+            let (kx, ky) = if dx { (d, sm) } else { (sm, d) };
+            let b = if replicate { BorderMode::Replicate } else { BorderMode::Reflect101 };
+            let fast = sep_filter2d_sparse(&img, &kx, &ky, b).unwrap();
+            let dense = sep_filter2d(&img, &kx, &ky, 0.0, b).unwrap();
+            prop_assert_eq!(bits(&fast), bits(&dense));
+        }
+    }
+}
