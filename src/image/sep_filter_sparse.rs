@@ -1,7 +1,8 @@
-//! `cv::sepFilter2D` for kernels that are mostly zeros, skipping the zero
+//! `cv::sepFilter2D` with whole-row (vectorisable) loops that skip zero
 //! taps: the same bits as [`sep_filter2d`](super::sep_filter::sep_filter2d)
-//! at a fraction of the cost (AKAZE's Scharr-type derivative kernels of size
-//! `2s + 1` have two or three non-zero taps out of up to nine).
+//! at a fraction of the cost, for the kernels AKAZE uses (its Scharr-type
+//! derivative kernels of size `2s + 1`, which have two or three non-zero
+//! taps out of up to nine, Scharr's 3-tap kernels and small Gaussians).
 //!
 //! # Why skipping zero taps keeps OpenCV's bits
 //! A zero tap contributes `0·x = ±0`, and adding `±0` to a non-zero sum
@@ -11,16 +12,17 @@
 //! [`sep_filter2d`](super::sep_filter::sep_filter2d)'s table):
 //! - rows, general path (length > 5, or not symmetric/antisymmetric):
 //!   `Σ kᵢ·sᵢ` over the non-zero taps in increasing `i`;
-//! - rows, folded small path (length ≤ 5, symmetric or antisymmetric): the
-//!   SIMD, pair and tail loops group their terms differently, so this path
-//!   is taken only when at most two terms are non-zero, where every grouping
-//!   gives the same sum;
-//! - columns, folded path (length ≥ 5): `k'₀·c + Σ k'ⱼ(bⱼ ± aⱼ)` over the
-//!   non-zero `k'ⱼ`, in increasing `j`; general path: `Σ kᵢ·sᵢ` in order.
+//! - rows, folded small path (length 3 or 5, symmetric or antisymmetric):
+//!   `(centre + pair₁) + pair₂` over the non-zero terms; OpenCV's SIMD loop
+//!   adds the same two operands last in the other order (see `row_terms`);
+//! - columns, folded path: `k'₀·c + Σ k'ⱼ(bⱼ ± aⱼ)` over the non-zero `k'ⱼ`,
+//!   in increasing `j` (see `column_terms` for 3 taps); general path:
+//!   `Σ kᵢ·sᵢ` in order.
 //!
 //! OpenCV adds `delta` (here 0) right after the first column term, so its
-//! output is never `−0`; adding `+0` last does the same here. Every other
-//! case (3-tap columns, denser kernels) is passed to `sep_filter2d`.
+//! output is never `−0`; adding `+0` last does the same here. The kernels
+//! OpenCV special-cases (`[1, ±2, 1]`, `[1, 0, −2, 0, 1]`, length 1) and
+//! other borders are passed to `sep_filter2d`.
 
 use super::border::{border_interpolate, BorderMode};
 use super::float::FloatImage;
@@ -58,8 +60,12 @@ enum Term {
     Diff(f32, usize, usize),
 }
 
-/// The row-pass terms in OpenCV's order, or `None` if the kernel is not
-/// sparse enough for an exact shortcut.
+/// The row-pass terms in OpenCV's order, or `None` for the kernels OpenCV
+/// special-cases (`[1, 2, 1]`, `[1, −2, 1]`, `[1, 0, −2, 0, 1]`, length 1).
+///
+/// The folded small path (length 3 or 5) sums `((centre + pair₁) + pair₂)`
+/// in its pair and tail loops and `pair₂ + (centre + pair₁)` in its SIMD
+/// loop: the same two operands of the last addition, so the same bits.
 fn row_terms(k: &[f32]) -> Option<Vec<Term>> {
     let n = k.len();
     let sym = symmetry(k);
@@ -73,6 +79,13 @@ fn row_terms(k: &[f32]) -> Option<Vec<Term>> {
         return (!t.is_empty()).then_some(t);
     }
     let r = n / 2;
+    let kc = &k[r..];
+    let special = n == 1
+        || (sym == Symmetry::Symmetric
+            && ((n == 3 && kc[0].abs() == 2.0 && kc[1] == 1.0) || kc == [-2.0, 0.0, 1.0]));
+    if special {
+        return None;
+    }
     let mut t = Vec::new();
     if sym == Symmetry::Symmetric && k[r] != 0.0 {
         t.push(Term::One(k[r], r));
@@ -86,14 +99,19 @@ fn row_terms(k: &[f32]) -> Option<Vec<Term>> {
             });
         }
     }
-    (!t.is_empty() && t.len() <= 2).then_some(t)
+    (!t.is_empty()).then_some(t)
 }
 
-/// The column-pass terms (offsets relative to `y − anchor`), or `None`.
+/// The column-pass terms (offsets relative to `y − anchor`), or `None` for
+/// the 3-tap kernels OpenCV special-cases (`[1, ±2, 1]`-like).
+///
+/// 3-tap columns: OpenCV's SIMD loop computes `(a + b)·k'₁ + (c·k'₀ + δ)`
+/// and its tail `((a + b)·k'₁ + c·k'₀) + δ`: with `δ = 0` both are the sum
+/// of the same two terms (up to the sign of zero, fixed by the final `+0`).
 fn column_terms(k: &[f32]) -> Option<Vec<Term>> {
     let n = k.len();
     let sym = symmetry(k);
-    if n == 3 && sym != Symmetry::General {
+    if n == 3 && sym == Symmetry::Symmetric && k[1].abs() == 2.0 && k[2] == 1.0 {
         return None;
     }
     let t: Vec<Term> = if sym == Symmetry::General {
@@ -116,6 +134,9 @@ fn column_terms(k: &[f32]) -> Option<Vec<Term>> {
                     _ => Term::Diff(kj, r + j, r - j),
                 });
             }
+        }
+        if n == 3 && t.len() > 2 {
+            return None;
         }
         t
     };
@@ -248,6 +269,16 @@ mod tests {
         (d, sm)
     }
 
+    /// Scharr's kernels and a 5-tap Gaussian (σ = 1) as OpenCV builds it.
+    fn dense_kernels(which: u8) -> (Vec<f32>, Vec<f32>) {
+        let g = crate::image::kernel::gaussian_kernel_f32(5, 1.0).unwrap();
+        match which % 3 {
+            0 => (vec![-1.0, 0.0, 1.0], vec![3.0, 10.0, 3.0]),
+            1 => (vec![3.0, 10.0, 3.0], vec![-1.0, 0.0, 1.0]),
+            _ => (g.clone(), g),
+        }
+    }
+
     fn bits(img: &FloatImage) -> Vec<u32> {
         img.data().iter().map(|v| v.to_bits()).collect()
     }
@@ -260,6 +291,17 @@ mod tests {
             let img = image(w, h, seed);
             let (d, sm) = kernels(s);
             let (kx, ky) = if dx { (d, sm) } else { (sm, d) };
+            let b = if replicate { BorderMode::Replicate } else { BorderMode::Reflect101 };
+            let fast = sep_filter2d_sparse(&img, &kx, &ky, b).unwrap();
+            let dense = sep_filter2d(&img, &kx, &ky, 0.0, b).unwrap();
+            prop_assert_eq!(bits(&fast), bits(&dense));
+        }
+
+        #[test]
+        fn matches_dense_sep_filter_on_scharr_and_gaussian(w in 1usize..40, h in 1usize..30,
+                                    seed in 0u64..1000, which in 0u8..3, replicate in any::<bool>()) {
+            let img = image(w, h, seed);
+            let (kx, ky) = dense_kernels(which);
             let b = if replicate { BorderMode::Replicate } else { BorderMode::Reflect101 };
             let fast = sep_filter2d_sparse(&img, &kx, &ky, b).unwrap();
             let dense = sep_filter2d(&img, &kx, &ky, 0.0, b).unwrap();

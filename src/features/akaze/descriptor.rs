@@ -112,14 +112,40 @@ fn set_bit(desc: &mut [u8], pos: usize) {
     desc[pos >> 3] |= 1 << (pos & 7);
 }
 
+/// Sample offsets `k`, `l` of the full descriptor: every grid's cells lie in
+/// `[−10, 10]` (the 3×3 grid's last cells reach 10).
+const SAMPLE_SPAN: usize = 2 * PATTERN_SIZE as usize + 1;
+
 /// `Get_MLDB_Full_Descriptor` with `MLDB_Fill_Values` and
 /// `MLDB_Binary_Comparisons` (three channels: the only count OpenCV 4.10's
 /// full descriptor supports).
+///
+/// The three grids sample the same positions `(k, l) ∈ [−10, 10]²`, and a
+/// sample's value does not depend on the grid, so each position is sampled
+/// once; each cell then sums its samples in OpenCV's order (`k` outer, `l`
+/// inner), which keeps the bits.
 pub(crate) fn mldb_full(kpt: &KeyPoint, e: &Level, desc: &mut [u8]) {
     const CHANNELS: usize = 3;
     let (f, iscale) = frame(kpt, e);
     let scale = iscale as f32;
     let (co, si) = rotation(kpt);
+    // (Lt, rotated x gradient, rotated y gradient), or None outside the level.
+    let mut samples = [[None::<(f32, f32, f32)>; SAMPLE_SPAN]; SAMPLE_SPAN];
+    for (ki, row) in samples.iter_mut().enumerate() {
+        let k = ki as i32 - PATTERN_SIZE;
+        let kf = k as f32;
+        for (li, cell) in row.iter_mut().enumerate() {
+            let l = li as i32 - PATTERN_SIZE;
+            let lf = l as f32;
+            let sy = f.yf + (lf * co * scale + kf * si * scale);
+            let sx = f.xf + ((-l) as f32 * si * scale + kf * co * scale);
+            *cell = f.sample(sx, sy).map(|(ri, rx, ry)| {
+                let rry = rx * co + ry * si;
+                let rrx = -rx * si + ry * co;
+                (ri, rrx, rry)
+            });
+        }
+    }
     desc.fill(0);
     let mut values = [0i32; 16 * CHANNELS];
     let mut dpos = 0usize;
@@ -133,19 +159,14 @@ pub(crate) fn mldb_full(kpt: &KeyPoint, e: &Level, desc: &mut [u8]) {
                 let (mut di, mut dx, mut dy) = (0.0f32, 0.0f32, 0.0f32);
                 let mut n = 0;
                 for k in i..i + step {
+                    let row = &samples[(k + PATTERN_SIZE) as usize];
                     for l in j..j + step {
-                        let (lf, kf) = (l as f32, k as f32);
-                        let sy = f.yf + (lf * co * scale + kf * si * scale);
-                        let sx = f.xf + ((-l) as f32 * si * scale + kf * co * scale);
-                        let Some((ri, rx, ry)) = f.sample(sx, sy) else {
-                            continue;
-                        };
-                        di += ri;
-                        let rry = rx * co + ry * si;
-                        let rrx = -rx * si + ry * co;
-                        dx += rrx;
-                        dy += rry;
-                        n += 1;
+                        if let Some((ri, rrx, rry)) = row[(l + PATTERN_SIZE) as usize] {
+                            di += ri;
+                            dx += rrx;
+                            dy += rry;
+                            n += 1;
+                        }
                     }
                 }
                 if n > 0 {

@@ -29,11 +29,10 @@ use super::fed::{fed_tau_by_process_time, TAU_MAX};
 use super::hessian::hessian_response;
 use super::Diffusivity;
 use crate::image::border::BorderMode;
-use crate::image::deriv::scharr_f32;
 use crate::image::float::FloatImage;
 use crate::image::kernel::gaussian_kernel_f32;
 use crate::image::resize_area::resize_area_f32;
-use crate::image::sep_filter::sep_filter2d;
+use crate::image::sep_filter_sparse::sep_filter2d_sparse;
 use crate::image::GrayImage;
 use rayon::prelude::*;
 
@@ -47,6 +46,10 @@ const DERIVATIVE_BLUR_KSIZE: usize = 5;
 const MIN_OCTAVE_WIDTH: usize = 80;
 /// Smallest height of an octave beyond the first.
 const MIN_OCTAVE_HEIGHT: usize = 40;
+/// Scharr's difference kernel (`getScharrKernels`, order 1, unnormalised).
+const SCHARR_DIFF: [f32; 3] = [-1.0, 0.0, 1.0];
+/// Scharr's smoothing kernel (order 0, unnormalised, as `cv::Scharr` uses it).
+const SCHARR_SMOOTH: [f32; 3] = [3.0, 10.0, 3.0];
 /// `kcontrast *= 0.75f` at each new octave.
 const KCONTRAST_OCTAVE_FACTOR: f32 = 0.75;
 
@@ -149,16 +152,18 @@ pub fn fed_steps(specs: &[LevelSpec]) -> Vec<Vec<f32>> {
 /// `GaussianBlur(src, Size(n, n), σ, σ, BORDER_REPLICATE)` on `f32`.
 fn blur_replicate(src: &FloatImage, n: usize, sigma: f32) -> FloatImage {
     let k = gaussian_kernel_f32(n, f64::from(sigma)).expect("valid Gaussian kernel");
-    sep_filter2d(src, &k, &k, 0.0, BorderMode::Replicate).expect("a non-empty image")
+    sep_filter2d_sparse(src, &k, &k, BorderMode::Replicate).expect("a non-empty image")
 }
 
 /// `Scharr(src, CV_32F, 1, 0)` and `Scharr(src, CV_32F, 0, 1)` (scale 1,
-/// `BORDER_DEFAULT`).
+/// `BORDER_DEFAULT`): `sepFilter2D` with Scharr's kernels, as `cv::Scharr`
+/// runs it (`image::deriv::scharr_f32` gives the same bits, more slowly).
 fn scharr_xy(src: &FloatImage) -> (FloatImage, FloatImage) {
-    let d = |dx, dy| {
-        scharr_f32(src, dx, dy, 1.0, 0.0, BorderMode::Reflect101).expect("a non-empty image")
+    let (d, s) = (SCHARR_DIFF, SCHARR_SMOOTH);
+    let f = |kx: &[f32], ky: &[f32]| {
+        sep_filter2d_sparse(src, kx, ky, BorderMode::Reflect101).expect("a non-empty image")
     };
-    (d(1, 0), d(0, 1))
+    (f(&d, &s), f(&s, &d))
 }
 
 /// `getGaussianKernelSize(soffset)`: `ceil(2(1 + (σ − 0.8)/0.3)) | 1`.
