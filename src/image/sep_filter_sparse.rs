@@ -1,5 +1,5 @@
 //! `cv::sepFilter2D` with whole-row (vectorisable) loops that skip zero
-//! taps: the same bits as [`sep_filter2d`](super::sep_filter::sep_filter2d)
+//! taps: the same bits as [`sep_filter2d`]
 //! at a fraction of the cost, for the kernels AKAZE uses (its Scharr-type
 //! derivative kernels of size `2s + 1`, which have two or three non-zero
 //! taps out of up to nine, Scharr's 3-tap kernels and small Gaussians).
@@ -9,7 +9,7 @@
 //! leaves it unchanged; so OpenCV's sum equals the sum of its non-zero
 //! terms taken in OpenCV's order, except possibly for the sign of a zero
 //! result. The order is kept where it matters (see
-//! [`sep_filter2d`](super::sep_filter::sep_filter2d)'s table):
+//! [`sep_filter2d`]'s table):
 //! - rows, general path (length > 5, or not symmetric/antisymmetric):
 //!   `Σ kᵢ·sᵢ` over the non-zero taps in increasing `i`;
 //! - rows, folded small path (length 3 or 5, symmetric or antisymmetric):
@@ -178,7 +178,7 @@ fn apply<'a>(first: bool, term: Term, src: impl Fn(usize) -> &'a [f32], dst: &mu
 }
 
 /// `cv::sepFilter2D(src, dst, CV_32F, kx, ky, Point(-1,-1), 0, border)`,
-/// bit-identical to [`sep_filter2d`](super::sep_filter::sep_filter2d), for
+/// bit-identical to [`sep_filter2d`], for
 /// `BORDER_REFLECT_101` or `BORDER_REPLICATE`.
 ///
 /// Fails as `sep_filter2d` does (empty image or kernel).

@@ -239,8 +239,8 @@ pub(crate) fn mldb_upright_full(kpt: &KeyPoint, e: &Level, desc: &mut [u8]) {
         let num = (z + 2) * (z + 2);
         for a in 0..num {
             for b in a + 1..num {
-                for k in 0..3 {
-                    if values[a][k] > values[b][k] {
+                for (va, vb) in values[a].iter().zip(&values[b]) {
+                    if va > vb {
                         set_bit(desc, dcount1);
                     }
                     dcount1 += 1;

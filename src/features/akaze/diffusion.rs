@@ -90,12 +90,12 @@ pub(crate) fn diffusion_step(
         if y == 0 || y == h - 1 {
             // First and last rows: no neighbour outside, corners stay 0.
             let n = if y == 0 { c + w } else { c - w };
-            for x in 1..w - 1 {
+            for (x, d) in dst.iter_mut().enumerate().take(w - 1).skip(1) {
                 let (i, j) = (c + x, n + x);
                 let s = (f[i] + f[i + 1]) * (t[i + 1] - t[i])
                     + (f[i] + f[i - 1]) * (t[i - 1] - t[i])
                     + (f[i] + f[j]) * (t[j] - t[i]);
-                dst[x] = s * step_size;
+                *d = s * step_size;
             }
             continue;
         }
