@@ -51,7 +51,10 @@ DESCRIPTOR_SHAPE = {"fast": (None, 0), "orb": ("u8", 32), "brisk": ("u8", 64),
 
 
 # Argument names whose snake_case does not camel-case back to OpenCV's spelling.
-IRREGULAR_ARGS = {"wta_k": "WTA_K"}
+IRREGULAR_ARGS = {"wta_k": "WTA_K",
+                  # AKAZE_create keeps these in snake_case.
+                  "descriptor_type": "descriptor_type", "descriptor_size": "descriptor_size",
+                  "descriptor_channels": "descriptor_channels", "max_points": "max_points"}
 # Enumerated values, by (detector, key) and then vpr's lower-case name: keyed by
 # detector so that two detectors may use the same argument name (FAST's and
 # AGAST's `type`) for different enums.
@@ -64,6 +67,11 @@ ENUMS = {
                         "agast_7_12d": cv2.AgastFeatureDetector_AGAST_7_12d,
                         "agast_7_12s": cv2.AgastFeatureDetector_AGAST_7_12s,
                         "oast_9_16": cv2.AgastFeatureDetector_OAST_9_16},
+    ("akaze", "descriptor_type"): {"mldb": cv2.AKAZE_DESCRIPTOR_MLDB,
+                                   "mldb_upright": cv2.AKAZE_DESCRIPTOR_MLDB_UPRIGHT},
+    ("akaze", "diffusivity"): {"pm_g1": cv2.KAZE_DIFF_PM_G1, "pm_g2": cv2.KAZE_DIFF_PM_G2,
+                               "weickert": cv2.KAZE_DIFF_WEICKERT,
+                               "charbonnier": cv2.KAZE_DIFF_CHARBONNIER},
 }
 
 
@@ -127,6 +135,9 @@ def run(name, detector, img):
 
 def to_json(name, img, keypoints, descriptors):
     kind, cols = DESCRIPTOR_SHAPE[name]
+    if descriptors is not None and len(descriptors):
+        # Non-default specs may change the width (AKAZE's descriptor_size).
+        cols = int(descriptors.shape[1])
     if kind is None:
         rows = None
     elif descriptors is None:

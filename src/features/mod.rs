@@ -8,6 +8,7 @@
 //! descriptor `cv::Mat` mean for that detector.
 
 pub mod agast;
+pub mod akaze;
 pub mod brisk;
 pub mod fast;
 pub mod json;

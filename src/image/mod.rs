@@ -71,7 +71,9 @@ pub mod resize;
 pub mod resize_area;
 pub mod resize_f32;
 pub mod sep_filter;
+pub mod sep_filter_sparse;
 pub(crate) mod simd;
+pub mod sincosf;
 pub mod solve;
 pub mod view;
 
