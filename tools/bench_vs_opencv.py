@@ -1,6 +1,9 @@
 #!/usr/bin/env python3
 """Time feature extraction: OpenCV's detectAndCompute vs `vpr bench`, for ORB
-(cv2.ORB_create(), the default) or SIFT (cv2.SIFT_create(), `--detector sift`).
+(cv2.ORB_create(), the default), SIFT (cv2.SIFT_create(), `--detector sift`)
+or SURF (cv2.xfeatures2d.SURF_create(), `--detector surf`, which needs the
+nonfree build of tools/build_opencv_nonfree.sh: run this script as
+`PYTHONPATH=/opt/opencv-nonfree/python LD_LIBRARY_PATH=/opt/opencv-nonfree/install/lib /usr/bin/python3`).
 
 Both sides see the same gray images in the same run. OpenCV runs single-
 threaded (cv2.setNumThreads(1)) in its default optimised mode
@@ -19,7 +22,7 @@ median ratios,
 and the batch speed-up of `vpr --threads 2` over `--threads 1` on all images
 (the images are extracted in parallel across the pool).
 
-Usage: python3 tools/bench_vs_opencv.py [--detector orb|sift] [--vpr target/release/vpr] [--repeat 15]
+Usage: python3 tools/bench_vs_opencv.py [--detector orb|sift|surf] [--vpr target/release/vpr] [--repeat 15]
        [--rounds 3] [--markdown] [IMAGE ...]
 """
 import argparse
@@ -38,7 +41,15 @@ PHOTOS = ["aero1", "aero3", "graf1", "graf3", "box", "box_in_scene", "building",
 
 
 # OpenCV constructors with default parameters, by vpr registry name.
-CREATE = {"orb": lambda: cv2.ORB_create(), "sift": lambda: cv2.SIFT_create()}
+def _surf():
+    if not hasattr(cv2, "xfeatures2d"):
+        sys.exit("--detector surf needs OpenCV with the nonfree contrib modules: build it with "
+                 "tools/build_opencv_nonfree.sh and run this script with the PYTHONPATH and "
+                 "LD_LIBRARY_PATH it prints")
+    return cv2.xfeatures2d.SURF_create()
+
+
+CREATE = {"orb": lambda: cv2.ORB_create(), "sift": lambda: cv2.SIFT_create(), "surf": _surf}
 
 
 def opencv_times(paths, repeat, detector="orb"):

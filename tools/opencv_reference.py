@@ -115,6 +115,8 @@ def run(name, detector, img):
 
 def to_json(name, img, keypoints, descriptors):
     kind, cols = DESCRIPTOR_SHAPE[name]
+    if descriptors is not None and descriptors.ndim == 2:
+        cols = descriptors.shape[1]  # SURF with extended=true: 128
     if descriptors is None:
         rows = []
     elif kind == "u8":
@@ -154,7 +156,8 @@ def images(folder):
 
 def build_flags():
     info = cv2.getBuildInformation()
-    keep = ("CPU/HW features", "Baseline", "requested", "Dispatched code", "IPP", "Parallel framework")
+    keep = ("CPU/HW features", "Baseline", "requested", "Dispatched code", "IPP", "Parallel framework",
+            "Extra modules", "Non-free algorithms", "C++ Compiler:", "CPU_BASELINE")
     return [line.strip() for line in info.splitlines() if any(k in line for k in keep)]
 
 
@@ -215,12 +218,73 @@ def generate(args):
             write_gz(os.path.join(out, name, stem + ".json.gz"), text)
             print(f"{name:6} {stem:14} {len(kps):6} keypoints")
         done.append(name)
-    with open(os.path.join(out, "VERSION"), "w") as f:
-        f.write(f"opencv {cv2.__version__}\n")
-        f.write("mode: setNumThreads(1), setUseOptimized(False) (portable path)\n")
-        f.write(f"detectors: {', '.join(done)}\n")
-        for line in build_flags():
-            f.write(f"build: {line}\n")
+    if done:
+        write_version(os.path.join(out, "VERSION"), done)
+
+
+def build_kind():
+    """`nonfree` for an OpenCV built with OPENCV_ENABLE_NONFREE (SURF works), else `wheel`."""
+    try:
+        cv2.xfeatures2d.SURF_create()
+        return "nonfree"
+    except (AttributeError, cv2.error):
+        return "wheel"
+
+
+def read_version_blocks(path):
+    """VERSION as {kind: [lines]}; a file from before the blocks is one `wheel` block."""
+    blocks, kind = {}, "wheel"
+    if not os.path.exists(path):
+        return blocks
+    with open(path) as f:
+        for line in f.read().splitlines():
+            if line.startswith("[") and line.endswith("]"):
+                kind = line[1:-1]
+                blocks[kind] = []
+            elif line:
+                blocks.setdefault(kind, []).append(line)
+    return blocks
+
+
+def write_version(path, done):
+    """Records which OpenCV build wrote which detectors' references.
+
+    One block per build ([wheel]: the pip wheel; [nonfree]: an
+    OPENCV_ENABLE_NONFREE build from tools/build_opencv_nonfree.sh). The
+    block of the running build is rewritten and lists its detectors (those
+    of this run added to those it already had); the detectors of this run
+    are removed from the other blocks, which are otherwise kept, so
+    regenerating SURF with the nonfree build leaves the wheel's lines alone.
+    """
+    kind = build_kind()
+    blocks = read_version_blocks(path)
+    detectors = []
+    for k, lines in list(blocks.items()):
+        for line in lines:
+            if line.startswith("detectors: "):
+                names = [d for d in line[len("detectors: "):].split(", ") if d]
+                if k == kind:
+                    detectors = [d for d in names if d not in done]
+                else:
+                    kept = [d for d in names if d not in done]
+                    if not kept:
+                        del blocks[k]
+                        break
+                    blocks[k] = [f"detectors: {', '.join(kept)}" if l == line else l for l in lines]
+    detectors += done
+    detectors.sort(key=DETECTORS.index)
+    lines = [f"opencv {cv2.__version__}",
+             "mode: setNumThreads(1), setUseOptimized(False) (portable path)",
+             f"detectors: {', '.join(detectors)}"]
+    if kind == "nonfree":
+        lines.append("source: opencv-contrib-python-headless 4.10.0.84 sdist, built by "
+                     "tools/build_opencv_nonfree.sh (OPENCV_ENABLE_NONFREE=ON, WITH_IPP=OFF)")
+    lines += [f"build: {line}" for line in build_flags()]
+    blocks[kind] = lines
+    with open(path, "w") as f:
+        for k in ("wheel", "nonfree"):
+            if k in blocks:
+                f.write(f"[{k}]\n" + "\n".join(blocks[k]) + "\n")
 
 
 def pair(k0, k1, low16):

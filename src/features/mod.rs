@@ -12,6 +12,7 @@ pub(crate) mod keypoint_filter;
 pub(crate) mod nth_element;
 pub mod orb;
 pub mod sift;
+pub mod surf;
 
 use crate::error::{Error, Result};
 use crate::image::GrayImage;

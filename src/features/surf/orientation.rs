@@ -1,0 +1,200 @@
+//! SURF step 5: the dominant orientation from Haar wavelet responses.
+//!
+//! # Algorithm (`surf.cpp`, `SURFInvoker`; Bay et al. 2008 §4.1)
+//! With the keypoint's scale `s = size·1.2f/9.0f` (the σ of the Gaussian
+//! that a 9×9 filter approximates is 1.2):
+//! 1. the Haar wavelets `dx = [−1 | +1]` and `dy = [+1 / −1]` of side
+//!    `grad_wav_size = 2·cvRound(2s)` (even, so they are centred), patterns
+//!    `{0,0,2,4,−1},{2,0,4,4,+1}` and `{0,0,4,2,+1},{0,2,4,4,−1}` scaled
+//!    from 4 as the Hessian's are ([`super::haar`]);
+//! 2. are evaluated at the 113 grid points `(i, j)`, `i² + j² ≤ 6²`
+//!    (`ORI_RADIUS = 6`), at pixel `cvRound(c + (i, j)·s − (gws − 1)/2)`,
+//!    skipping a point whose wavelet leaves the image;
+//! 3. each response is weighted by `G(i)·G(j)`, `G =
+//!    getGaussianKernel(13, SURF_ORI_SIGMA = 2.5, CV_32F)`, and its angle
+//!    taken with `cv::phase` in degrees (`fastAtan2`, ~0.3° accurate);
+//! 4. a window of `ORI_WIN = 60°` slides in steps of `SURF_ORI_SEARCH_INC =
+//!    5°`: window `k` sums the weighted responses whose rounded angle `a`
+//!    has `|a − k| < 30` or `|a − k| > 330`; the longest sum `(bx, by)`
+//!    (first one on ties) gives the orientation `fastAtan2(−by, bx)`.
+//!
+//! A keypoint with no sample inside the image is dropped, and so is one
+//! whose wavelet is larger than the image.
+//!
+//! # Conventions
+//! The `dy` wavelet is top minus bottom (a derivative with y up); the `−by`
+//! turns it back into image coordinates, so the angle is the direction of
+//! the summed gradient measured from the x axis towards y (down), in
+//! [0, 360), as OpenCV reports it.
+
+use super::haar::{haar_sum, resize_haar_pattern};
+use super::Integral;
+use crate::image::fastmath::{cv_round, fast_atan2};
+use crate::image::fastmath_hal::fast_atan2_slice;
+use crate::image::kernel::gaussian_kernel_f32;
+
+/// `ORI_RADIUS`: radius of the sample disc, in units of `s`.
+const ORI_RADIUS: i32 = 6;
+/// `ORI_WIN`: width of the sliding window, degrees.
+const ORI_WIN: i32 = 60;
+/// `SURF_ORI_SEARCH_INC`: step of the sliding window, degrees.
+const SURF_ORI_SEARCH_INC: usize = 5;
+/// `SURF_ORI_SIGMA`: σ of the sample weights, in units of `s`.
+const SURF_ORI_SIGMA: f64 = 2.5;
+/// `nOriSampleBound = (2·ORI_RADIUS + 1)²`.
+const N_ORI_SAMPLE_BOUND: usize = ((2 * ORI_RADIUS + 1) * (2 * ORI_RADIUS + 1)) as usize;
+
+/// `dx_s` of `SURFInvoker`: the 4×4 `x` wavelet.
+const DX_S: [[i32; 5]; 2] = [[0, 0, 2, 4, -1], [2, 0, 4, 4, 1]];
+/// `dy_s`: the 4×4 `y` wavelet.
+const DY_S: [[i32; 5]; 2] = [[0, 0, 4, 2, 1], [0, 2, 4, 4, -1]];
+
+/// The orientation samples `apt` and weights `aptw`, built once.
+#[derive(Clone, Debug)]
+pub(crate) struct OriSamples {
+    points: Vec<(i32, i32)>,
+    weights: Vec<f32>,
+}
+
+impl OriSamples {
+    /// The 113 points of the disc, `i` (x offset) outer, `j` (y offset) inner.
+    pub(crate) fn new() -> Self {
+        let g = gaussian_kernel_f32((2 * ORI_RADIUS + 1) as usize, SURF_ORI_SIGMA)
+            .expect("a positive σ always gives a kernel");
+        let mut points = Vec::with_capacity(N_ORI_SAMPLE_BOUND);
+        let mut weights = Vec::with_capacity(N_ORI_SAMPLE_BOUND);
+        for i in -ORI_RADIUS..=ORI_RADIUS {
+            for j in -ORI_RADIUS..=ORI_RADIUS {
+                if i * i + j * j <= ORI_RADIUS * ORI_RADIUS {
+                    points.push((i, j));
+                    weights.push(g[(i + ORI_RADIUS) as usize] * g[(j + ORI_RADIUS) as usize]);
+                }
+            }
+        }
+        OriSamples { points, weights }
+    }
+}
+
+/// `2·cvRound(2s)`: the side of the orientation wavelets.
+pub(crate) fn grad_wav_size(s: f32) -> i32 {
+    2 * cv_round(2.0 * s)
+}
+
+/// Per-thread buffers of [`dominant_orientation`].
+#[derive(Default)]
+pub(crate) struct OriScratch {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    angle: Vec<f32>,
+    rounded: Vec<i32>,
+}
+
+/// The orientation of the keypoint at `(cx, cy)` with scale `s` and
+/// wavelet side `gws`, or `None` when no sample lies inside the image.
+pub(crate) fn dominant_orientation(
+    sum: &Integral,
+    samples: &OriSamples,
+    (cx, cy): (f32, f32),
+    s: f32,
+    gws: i32,
+    scratch: &mut OriScratch,
+) -> Option<f32> {
+    let dx_t = resize_haar_pattern(&DX_S, 4, gws, sum.cols);
+    let dy_t = resize_haar_pattern(&DY_S, 4, gws, sum.cols);
+    let (rows, cols) = (sum.rows as i64, sum.cols as i64);
+    let half = (gws - 1) as f32 / 2.0;
+    scratch.x.clear();
+    scratch.y.clear();
+    for (&(i, j), &w) in samples.points.iter().zip(&samples.weights) {
+        let x = cv_round(cx + i as f32 * s - half) as i64;
+        let y = cv_round(cy + j as f32 * s - half) as i64;
+        if y < 0 || y >= rows - gws as i64 || x < 0 || x >= cols - gws as i64 {
+            continue;
+        }
+        let origin = y as usize * sum.cols + x as usize;
+        let vx = haar_sum(&sum.data, origin, &dx_t);
+        let vy = haar_sum(&sum.data, origin, &dy_t);
+        scratch.x.push(vx * w);
+        scratch.y.push(vy * w);
+    }
+    let n = scratch.x.len();
+    if n == 0 {
+        return None;
+    }
+    scratch.angle.resize(n, 0.0);
+    fast_atan2_slice(&scratch.y, &scratch.x, &mut scratch.angle);
+    scratch.rounded.clear();
+    scratch
+        .rounded
+        .extend(scratch.angle.iter().map(|&a| cv_round(a)));
+    let rounded = &scratch.rounded;
+    let (mut bestx, mut besty, mut best_mod) = (0.0f32, 0.0f32, 0.0f32);
+    for i in (0..360).step_by(SURF_ORI_SEARCH_INC) {
+        let (mut sumx, mut sumy) = (0.0f32, 0.0f32);
+        for k in 0..n {
+            let d = (rounded[k] - i as i32).abs();
+            if d < ORI_WIN / 2 || d > 360 - ORI_WIN / 2 {
+                sumx += scratch.x[k];
+                sumy += scratch.y[k];
+            }
+        }
+        let m = sumx * sumx + sumy * sumy;
+        if m > best_mod {
+            best_mod = m;
+            bestx = sumx;
+            besty = sumy;
+        }
+    }
+    Some(fast_atan2(-besty, bestx))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::GrayImage;
+
+    #[test]
+    fn the_disc_has_113_samples_with_gaussian_weights() {
+        let s = OriSamples::new();
+        assert_eq!(s.points.len(), 113);
+        assert_eq!(s.points[0], (-6, 0));
+        let centre = s.points.iter().position(|&p| p == (0, 0)).unwrap();
+        let max = s.weights.iter().cloned().fold(0.0f32, f32::max);
+        assert_eq!(s.weights[centre], max);
+    }
+
+    /// A horizontal ramp brightening to the right has its gradient along
+    /// +x: angle 0 (or just below 360 from fastAtan2's rounding).
+    #[test]
+    fn a_ramp_points_along_its_gradient() {
+        let (w, h) = (80usize, 80usize);
+        let data = (0..w * h).map(|i| (i % w) as u8 * 3).collect();
+        let img = GrayImage::from_vec(w, h, data).unwrap();
+        let sum = Integral::new(&img);
+        let mut scratch = OriScratch::default();
+        let s = 20.0 * 1.2 / 9.0;
+        let a = dominant_orientation(
+            &sum,
+            &OriSamples::new(),
+            (40.0, 40.0),
+            s,
+            grad_wav_size(s),
+            &mut scratch,
+        )
+        .unwrap();
+        assert!(!(0.5..=359.5).contains(&a), "{a}");
+        // The transposed ramp (brightening downwards) points along +y: 90°.
+        let data = (0..w * h).map(|i| (i / w) as u8 * 3).collect();
+        let sum = Integral::new(&GrayImage::from_vec(w, h, data).unwrap());
+        let a = dominant_orientation(
+            &sum,
+            &OriSamples::new(),
+            (40.0, 40.0),
+            s,
+            grad_wav_size(s),
+            &mut scratch,
+        )
+        .unwrap();
+        assert!((a - 90.0).abs() < 0.5, "{a}");
+    }
+}
