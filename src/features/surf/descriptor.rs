@@ -15,7 +15,8 @@
 //!    clamped to the image. With `upright` the window is not rotated:
 //!    pixel `(x₀ + i, y₀ − j)` lands at row `i`, column `j` (the window is
 //!    stored transposed and flipped, matching θ = 270° of the rotated path),
-//!    `x₀ = cvRound(cx + o)`, `y₀ = cvRound(cy − o)`, clamped to the image.
+//!    `x₀ = cvRound(cx + o)`, `y₀ = cvRound(cy − o)`, clamped to the image
+//!    (sampling: [`super::window`]).
 //! 2. **Resize** to 21×21 with `INTER_AREA` (so each pixel covers `s`).
 //! 3. **Gradients** on the 20×20 grid of 2×2 blocks: `dx = (P[i][j+1] −
 //!    P[i][j] + P[i+1][j+1] − P[i+1][j])·w`, `dy = (P[i+1][j] − P[i][j] +
@@ -29,7 +30,7 @@
 //!    squares in `f64`, and every value is multiplied by
 //!    `(float)(1/(sqrt(‖v‖²) + FLT_EPSILON))`.
 
-use crate::image::fastmath::{cv_floor, cv_round, cv_round_f64};
+use super::window::{sample_rotated, sample_upright};
 use crate::image::kernel::gaussian_kernel_f32;
 use crate::image::resize::resize_area;
 use crate::image::GrayImage;
@@ -162,63 +163,6 @@ pub(crate) fn describe(
     }
 }
 
-/// Step 1, rotated: bilinear samples along the rotated rows.
-fn sample_rotated(img: &GrayImage, (cx, cy): (f32, f32), win: usize, angle: f32, dst: &mut [u8]) {
-    let rad = angle * (std::f64::consts::PI / 180.0) as f32;
-    let sin_dir = -libm::sinf(rad);
-    let cos_dir = libm::cosf(rad);
-    let offset = -((win - 1) as f32) / 2.0;
-    let mut start_x = cx + offset * cos_dir + offset * sin_dir;
-    let mut start_y = cy - offset * sin_dir + offset * cos_dir;
-    let (w, h) = (img.width(), img.height());
-    let (ncols1, nrows1) = (w as i64 - 1, h as i64 - 1);
-    let data = img.data();
-    for row in dst.chunks_exact_mut(win) {
-        let mut px = start_x as f64;
-        let mut py = start_y as f64;
-        for d in row.iter_mut() {
-            let (ix, iy) = (cv_floor(px) as i64, cv_floor(py) as i64);
-            *d = if ix >= 0 && ix < ncols1 && iy >= 0 && iy < nrows1 {
-                let a = (px - ix as f64) as f32;
-                let b = (py - iy as f64) as f32;
-                let o = iy as usize * w + ix as usize;
-                let (p00, p01) = (data[o] as f32, data[o + 1] as f32);
-                let (p10, p11) = (data[o + w] as f32, data[o + w + 1] as f32);
-                cv_round(
-                    p00 * (1.0 - a) * (1.0 - b)
-                        + p01 * a * (1.0 - b)
-                        + p10 * (1.0 - a) * b
-                        + p11 * a * b,
-                ) as u8
-            } else {
-                let x = (cv_round_f64(px) as i64).clamp(0, ncols1.max(0));
-                let y = (cv_round_f64(py) as i64).clamp(0, nrows1.max(0));
-                data[y as usize * w + x as usize]
-            };
-            px += cos_dir as f64;
-            py -= sin_dir as f64;
-        }
-        start_x += sin_dir;
-        start_y += cos_dir;
-    }
-}
-
-/// Step 1, upright: nearest pixels of the axis-aligned window, transposed.
-fn sample_upright(img: &GrayImage, (cx, cy): (f32, f32), win: usize, dst: &mut [u8]) {
-    let offset = -((win - 1) as f32) / 2.0;
-    let start_x = cv_round(cx + offset) as i64;
-    let start_y = cv_round(cy - offset) as i64;
-    let (w, h) = (img.width() as i64, img.height() as i64);
-    let data = img.data();
-    for (i, row) in dst.chunks_exact_mut(win).enumerate() {
-        let x = (start_x + i as i64).max(0).min(w - 1);
-        for (j, d) in row.iter_mut().enumerate() {
-            let y = (start_y - j as i64).max(0).min(h - 1);
-            *d = data[(y * w + x) as usize];
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -249,18 +193,5 @@ mod tests {
             &mut out,
         );
         assert!(out.iter().all(|&v| v == 0.0));
-    }
-
-    /// At 270° the rotated sampler walks the same grid as the upright one
-    /// (sin = 1, cos ≈ −4·10⁻⁸), so on integer centres both windows agree.
-    #[test]
-    fn upright_window_is_the_rotated_window_at_270_degrees() {
-        let (w, h) = (64usize, 64usize);
-        let data = (0..w * h).map(|i| ((i * 37) % 251) as u8).collect();
-        let img = GrayImage::from_vec(w, h, data).unwrap();
-        let (mut a, mut b) = (vec![0u8; 25 * 25], vec![0u8; 25 * 25]);
-        sample_rotated(&img, (30.0, 31.0), 25, 270.0, &mut a);
-        sample_upright(&img, (30.0, 31.0), 25, &mut b);
-        assert_eq!(a, b);
     }
 }

@@ -91,6 +91,7 @@ pub(crate) mod extrema;
 pub(crate) mod haar;
 pub(crate) mod hessian;
 pub(crate) mod orientation;
+pub(crate) mod window;
 
 use crate::error::{Error, Result};
 use crate::features::{Descriptors, Detector, Features, KeyPoint};
