@@ -7,6 +7,7 @@
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use vpr::features::surf::Surf;
+use vpr::features::Detector;
 use vpr::image::load_gray;
 
 fn bench(c: &mut Criterion) {

@@ -14,27 +14,19 @@
 
 mod common;
 
-use vpr::features::json::FeatureFile;
 use vpr::features::surf::{Surf, SurfParams};
-use vpr::features::{Features, KeyPoint};
+use vpr::features::{Detector, KeyPoint};
 use vpr::image::kernel::gaussian_kernel_f32;
-use vpr::image::{load_gray, GrayImage};
+use vpr::image::GrayImage;
 
-use common::FIXTURE_IMAGES as IMAGES;
-
-fn root() -> std::path::PathBuf {
-    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use common::fixture_images;
 
 fn image(name: &str) -> GrayImage {
-    load_gray(root().join(format!("fixtures/images/{name}.png")))
-        .unwrap_or_else(|e| panic!("fixture image {name}: {e}"))
+    common::fixture_image(name)
 }
 
-fn reference(dir: &str, name: &str) -> Features {
-    FeatureFile::read(root().join(format!("fixtures/opencv/{dir}/{name}.json.gz")))
-        .unwrap_or_else(|e| panic!("fixture {dir}/{name}: {e}"))
-        .features
+fn reference_keypoints(name: &str) -> Vec<KeyPoint> {
+    common::reference("surf", name).keypoints
 }
 
 fn bits(k: &KeyPoint) -> [u32; 7] {
@@ -77,11 +69,11 @@ fn gaussian_weights_are_opencvs() {
 #[test]
 fn detection_matches_opencv_keypoints() {
     let surf = Surf::default();
-    for name in IMAGES {
-        let want = reference("surf", name);
+    for &name in fixture_images() {
+        let want = reference_keypoints(name);
         let got = surf.detect(&image(name)).unwrap();
-        assert_eq!(got.len(), want.keypoints.len(), "{name}: keypoint count");
-        for (i, (g, w)) in got.iter().zip(&want.keypoints).enumerate() {
+        assert_eq!(got.len(), want.len(), "{name}: keypoint count");
+        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
             assert_eq!(bits(g), bits(w), "{name}: keypoint {i}: {g:?} vs {w:?}");
         }
     }
@@ -100,7 +92,7 @@ fn orientation_of_opencv_keypoints() {
     .unwrap();
     for name in ["aero1", "graf1", "box", "noise"] {
         let img = image(name);
-        let want = reference("surf", name).keypoints;
+        let want = reference_keypoints(name);
         let erased: Vec<KeyPoint> = want
             .iter()
             .map(|k| KeyPoint { angle: -1.0, ..*k })
@@ -128,7 +120,7 @@ fn orientation_of_opencv_keypoints() {
 #[test]
 fn every_fixture_runs_and_bad_input_is_an_error() {
     let surf = Surf::default();
-    for name in IMAGES {
+    for &name in fixture_images() {
         let f = surf.detect_and_compute(&image(name)).unwrap();
         assert_eq!(f.descriptors.rows(), f.keypoints.len(), "{name}");
         assert_eq!(f.descriptors.cols(), 64);

@@ -34,7 +34,7 @@
 //! # Ok::<(), vpr::Error>(())
 //! ```
 
-use super::{fast, orb, sift, Detector};
+use super::{fast, orb, sift, surf, Detector};
 use crate::error::{Error, Result};
 use crate::parity::{CompareOptions, OctaveRule};
 
@@ -185,6 +185,14 @@ pub static REGISTRY: &[DetectorInfo] = &[
             ..EXACT_OCTAVE
         },
         build: |s| s.build_with(sift::Sift::new),
+    },
+    DetectorInfo {
+        name: "surf",
+        summary: "SURF, as cv2.xfeatures2d.SURF_create (opencv_contrib xfeatures2d/src/surf.cpp, nonfree)",
+        keys: <surf::SurfParams as Params>::KEYS,
+        default_words: Some(2048),
+        compare: EXACT_OCTAVE,
+        build: |s| s.build_with(surf::Surf::new),
     },
     DetectorInfo {
         name: "fast",

@@ -68,6 +68,7 @@
 //! # Example
 //! ```
 //! use vpr::features::surf::{Surf, SurfParams};
+//! use vpr::features::Detector;
 //! use vpr::image::GrayImage;
 //!
 //! // A dark disc on a light ground: one blob.
@@ -94,7 +95,10 @@ pub(crate) mod orientation;
 pub(crate) mod window;
 
 use crate::error::{Error, Result};
-use crate::features::{Descriptors, Detector, Features, KeyPoint};
+use crate::features::registry::{
+    canonical_spec, parse_bool, parse_float, parse_int, unknown_key, Params,
+};
+use crate::features::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};
 use crate::image::GrayImage;
 use descriptor::{DescScratch, Rotation, SURF_DESC_LEN, SURF_DESC_LEN_EXTENDED};
 use hessian::{layer_size, Layer, SAMPLE_STEP0};
@@ -114,7 +118,7 @@ const SCALE_PER_SIZE: (f32, f32) = (1.2, 9.0);
 #[derive(Clone, Debug, PartialEq)]
 pub struct SurfParams {
     /// `hessianThreshold`: minimum determinant of a keypoint (compared in
-    /// `f32`), ≥ 0. Default 100.
+    /// `f32`), 0..=1e12. Default 100.
     pub hessian_threshold: f64,
     /// `nOctaves`: octaves of the scale space, 1..=[`MAX_OCTAVES`]. Default 4.
     pub n_octaves: usize,
@@ -137,6 +141,46 @@ impl Default for SurfParams {
             extended: false,
             upright: false,
         }
+    }
+}
+
+/// Largest `hessian_threshold` accepted through a spec (any `f32` threshold
+/// above ~1e12 finds nothing on 8-bit images).
+const MAX_HESSIAN_THRESHOLD: f64 = 1e12;
+
+impl Params for SurfParams {
+    const KEYS: &'static [&'static str] = &[
+        "hessian_threshold",
+        "n_octaves",
+        "n_octave_layers",
+        "extended",
+        "upright",
+    ];
+
+    fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        match key {
+            "hessian_threshold" => {
+                self.hessian_threshold = parse_float(key, value, 0.0, MAX_HESSIAN_THRESHOLD)?
+            }
+            "n_octaves" => self.n_octaves = parse_int(key, value, 1, MAX_OCTAVES as i64)? as usize,
+            "n_octave_layers" => {
+                self.n_octave_layers = parse_int(key, value, 1, MAX_OCTAVE_LAYERS as i64)? as usize
+            }
+            "extended" => self.extended = parse_bool(key, value)?,
+            "upright" => self.upright = parse_bool(key, value)?,
+            _ => return Err(unknown_key(key, Self::KEYS)),
+        }
+        Ok(())
+    }
+
+    fn values(&self) -> Vec<String> {
+        vec![
+            self.hessian_threshold.to_string(),
+            self.n_octaves.to_string(),
+            self.n_octave_layers.to_string(),
+            self.extended.to_string(),
+            self.upright.to_string(),
+        ]
     }
 }
 
@@ -179,9 +223,9 @@ impl Surf {
     /// Fails if a parameter is outside its documented range.
     pub fn new(params: SurfParams) -> Result<Self> {
         let p = &params;
-        if !(p.hessian_threshold >= 0.0 && p.hessian_threshold.is_finite()) {
+        if !(0.0..=MAX_HESSIAN_THRESHOLD).contains(&p.hessian_threshold) {
             return Err(Error::invalid(format!(
-                "SURF hessian_threshold must be finite and ≥ 0, got {}",
+                "SURF hessian_threshold must be in [0, {MAX_HESSIAN_THRESHOLD}], got {}",
                 p.hessian_threshold
             )));
         }
@@ -216,42 +260,6 @@ impl Surf {
         } else {
             SURF_DESC_LEN
         }
-    }
-
-    /// Keypoints with their orientation (OpenCV's `detect`).
-    pub fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
-        let sum = Integral::new(image);
-        let kpts = self.fast_hessian(&sum);
-        Ok(self.orient_and_describe(image, &sum, kpts, false)?.0)
-    }
-
-    /// Keypoints and descriptors (OpenCV's `detectAndCompute`).
-    pub fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
-        let sum = Integral::new(image);
-        let kpts = self.fast_hessian(&sum);
-        let (keypoints, data) = self.orient_and_describe(image, &sum, kpts, true)?;
-        Ok(self.features(keypoints, data))
-    }
-
-    /// Descriptors of the given keypoints (OpenCV's `compute`): the angle
-    /// of each is recomputed (270° with `upright`) and keypoints that
-    /// cannot be oriented are dropped; the other fields are kept.
-    ///
-    /// Fails on a keypoint with a non-finite position or too small to
-    /// sample (`(int)(21·1.2·size/9) = 0`).
-    pub fn compute(&self, image: &GrayImage, keypoints: &[KeyPoint]) -> Result<Features> {
-        if let Some(k) = keypoints
-            .iter()
-            .find(|k| !(k.x.is_finite() && k.y.is_finite()))
-        {
-            return Err(Error::invalid(format!(
-                "SURF compute: keypoint at ({}, {}) is not finite",
-                k.x, k.y
-            )));
-        }
-        let sum = Integral::new(image);
-        let (keypoints, data) = self.orient_and_describe(image, &sum, keypoints.to_vec(), true)?;
-        Ok(self.features(keypoints, data))
     }
 
     fn features(&self, keypoints: Vec<KeyPoint>, data: Vec<f32>) -> Features {
@@ -389,18 +397,75 @@ impl Detector for Surf {
         "surf"
     }
 
-    fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
-        Surf::detect_and_compute(self, image)
+    fn spec(&self) -> String {
+        canonical_spec(self.name(), &self.params)
     }
 
+    fn descriptor(&self) -> Option<DescriptorKind> {
+        Some(DescriptorKind::Float {
+            len: self.descriptor_len(),
+        })
+    }
+
+    /// Keypoints with their orientation (OpenCV's `detect`, which runs the
+    /// orientation stage too and drops what it cannot orient).
+    fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
+        let sum = Integral::new(image);
+        let kpts = self.fast_hessian(&sum);
+        Ok(self.orient_and_describe(image, &sum, kpts, false)?.0)
+    }
+
+    fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
+        let sum = Integral::new(image);
+        let kpts = self.fast_hessian(&sum);
+        let (keypoints, data) = self.orient_and_describe(image, &sum, kpts, true)?;
+        Ok(self.features(keypoints, data))
+    }
+
+    /// OpenCV's `compute`: the angle of each keypoint is recomputed (270°
+    /// with `upright`) and keypoints that cannot be oriented are dropped;
+    /// the other fields are kept.
+    ///
+    /// Fails on a keypoint with a non-finite position or too small to
+    /// sample (`(int)(21·1.2·size/9) = 0`, where OpenCV's `resize` fails).
     fn compute(&self, image: &GrayImage, keypoints: &[KeyPoint]) -> Result<Features> {
-        Surf::compute(self, image, keypoints)
+        if let Some(k) = keypoints
+            .iter()
+            .find(|k| !(k.x.is_finite() && k.y.is_finite()))
+        {
+            return Err(Error::invalid(format!(
+                "SURF compute: keypoint at ({}, {}) is not finite",
+                k.x, k.y
+            )));
+        }
+        let sum = Integral::new(image);
+        let (keypoints, data) = self.orient_and_describe(image, &sum, keypoints.to_vec(), true)?;
+        Ok(self.features(keypoints, data))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::features::registry::detector;
+
+    #[test]
+    fn spec_round_trips_and_checks_ranges() {
+        let d = detector("surf:extended=true,hessian_threshold=400.5").unwrap();
+        assert_eq!(
+            d.spec(),
+            "surf:hessian_threshold=400.5,n_octaves=4,n_octave_layers=3,extended=true,upright=false"
+        );
+        assert_eq!(d.descriptor(), Some(DescriptorKind::Float { len: 128 }));
+        for bad in [
+            "surf:hessian_threshold=-1",
+            "surf:n_octaves=0",
+            "surf:n_octave_layers=33",
+            "surf:upright=yes",
+        ] {
+            assert!(detector(bad).is_err(), "{bad}");
+        }
+    }
 
     #[test]
     fn defaults_match_opencv() {
