@@ -128,30 +128,146 @@ pub(crate) fn dominant_orientation(
         .rounded
         .extend(scratch.angle.iter().map(|&a| cv_round(a)));
     let rounded = &scratch.rounded;
+    let (sumx, sumy) = window_sums(&scratch.x, &scratch.y, &scratch.rounded);
     let (mut bestx, mut besty, mut best_mod) = (0.0f32, 0.0f32, 0.0f32);
-    for i in (0..360).step_by(SURF_ORI_SEARCH_INC) {
-        let (mut sumx, mut sumy) = (0.0f32, 0.0f32);
-        for k in 0..n {
-            let d = (rounded[k] - i as i32).abs();
-            if d < ORI_WIN / 2 || d > 360 - ORI_WIN / 2 {
-                sumx += scratch.x[k];
-                sumy += scratch.y[k];
-            }
-        }
-        let m = sumx * sumx + sumy * sumy;
+    for (&sx, &sy) in sumx.iter().zip(&sumy) {
+        let m = sx * sx + sy * sy;
         if m > best_mod {
             best_mod = m;
-            bestx = sumx;
-            besty = sumy;
+            bestx = sx;
+            besty = sy;
         }
     }
     Some(fast_atan2(-besty, bestx))
+}
+
+/// Number of sliding windows, `360 / SURF_ORI_SEARCH_INC`.
+const N_WINDOWS: usize = 360 / SURF_ORI_SEARCH_INC;
+/// Windows summed side by side (one vector lane each).
+const LANES: usize = 8;
+
+/// `(Σx, Σy)` of every window `k·5°`: the responses whose rounded angle
+/// `a` has `|a − 5k| < 30` or `> 330`, added in sample order.
+///
+/// Each window is one lane of a fixed-size array, and a response outside a
+/// window adds `+0.0` to it, which leaves any sum unchanged (a sum that
+/// starts at `+0.0` is never `−0.0`), so every lane performs OpenCV's
+/// additions in OpenCV's order while the lanes vectorise. AVX2 when the
+/// CPU has it (no FMA).
+fn window_sums(x: &[f32], y: &[f32], rounded: &[i32]) -> ([f32; N_WINDOWS], [f32; N_WINDOWS]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { window_sums_avx2(x, y, rounded) };
+    }
+    window_sums_body(x, y, rounded)
+}
+
+/// [`window_sums_body`] with AVX2 intrinsics: lane `l` of group `g` is
+/// window `8g + l`; a masked-out response contributes `+0.0`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn window_sums_avx2(x: &[f32], y: &[f32], rounded: &[i32]) -> ([f32; N_WINDOWS], [f32; N_WINDOWS]) {
+    use std::arch::x86_64::*;
+    const HALF: i32 = ORI_WIN / 2;
+    let mut sumx = [0.0f32; N_WINDOWS];
+    let mut sumy = [0.0f32; N_WINDOWS];
+    let lo = _mm256_set1_epi32(HALF);
+    let hi = _mm256_set1_epi32(360 - HALF);
+    let step = SURF_ORI_SEARCH_INC as i32;
+    for g in 0..N_WINDOWS / LANES {
+        let c0 = (g * LANES) as i32 * step;
+        let centre = _mm256_setr_epi32(
+            c0,
+            c0 + step,
+            c0 + 2 * step,
+            c0 + 3 * step,
+            c0 + 4 * step,
+            c0 + 5 * step,
+            c0 + 6 * step,
+            c0 + 7 * step,
+        );
+        let mut sx = _mm256_setzero_ps();
+        let mut sy = _mm256_setzero_ps();
+        for ((&vx, &vy), &r) in x.iter().zip(y).zip(rounded) {
+            let d = _mm256_abs_epi32(_mm256_sub_epi32(_mm256_set1_epi32(r), centre));
+            let inside = _mm256_castsi256_ps(_mm256_or_si256(
+                _mm256_cmpgt_epi32(lo, d),
+                _mm256_cmpgt_epi32(d, hi),
+            ));
+            sx = _mm256_add_ps(sx, _mm256_and_ps(inside, _mm256_set1_ps(vx)));
+            sy = _mm256_add_ps(sy, _mm256_and_ps(inside, _mm256_set1_ps(vy)));
+        }
+        // SAFETY: each destination holds LANES floats from g·LANES.
+        unsafe {
+            _mm256_storeu_ps(sumx.as_mut_ptr().add(g * LANES), sx);
+            _mm256_storeu_ps(sumy.as_mut_ptr().add(g * LANES), sy);
+        }
+    }
+    (sumx, sumy)
+}
+
+#[inline(always)]
+fn window_sums_body(x: &[f32], y: &[f32], rounded: &[i32]) -> ([f32; N_WINDOWS], [f32; N_WINDOWS]) {
+    const HALF: i32 = ORI_WIN / 2;
+    let mut sumx = [0.0f32; N_WINDOWS];
+    let mut sumy = [0.0f32; N_WINDOWS];
+    for g in 0..N_WINDOWS / LANES {
+        let centre: [i32; LANES] =
+            std::array::from_fn(|l| ((g * LANES + l) * SURF_ORI_SEARCH_INC) as i32);
+        let mut sx = [0.0f32; LANES];
+        let mut sy = [0.0f32; LANES];
+        for ((&vx, &vy), &r) in x.iter().zip(y).zip(rounded) {
+            for l in 0..LANES {
+                let d = (r.wrapping_sub(centre[l])).wrapping_abs();
+                let inside = d < HALF || d > 360 - HALF;
+                sx[l] += if inside { vx } else { 0.0 };
+                sy[l] += if inside { vy } else { 0.0 };
+            }
+        }
+        sumx[g * LANES..(g + 1) * LANES].copy_from_slice(&sx);
+        sumy[g * LANES..(g + 1) * LANES].copy_from_slice(&sy);
+    }
+    (sumx, sumy)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::image::GrayImage;
+
+    /// Naive twin of [`window_sums`]: OpenCV's loop, one window at a time,
+    /// adding only the responses inside it.
+    fn naive_window_sums(x: &[f32], y: &[f32], r: &[i32]) -> Vec<(f32, f32)> {
+        (0..360)
+            .step_by(SURF_ORI_SEARCH_INC)
+            .map(|i| {
+                let (mut sx, mut sy) = (0.0f32, 0.0f32);
+                for k in 0..x.len() {
+                    let d = (r[k] - i).abs();
+                    if d < ORI_WIN / 2 || d > 360 - ORI_WIN / 2 {
+                        sx += x[k];
+                        sy += y[k];
+                    }
+                }
+                (sx, sy)
+            })
+            .collect()
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn window_sums_match_naive(v in proptest::collection::vec((-1e3f32..1e3, -1e3f32..1e3, 0i32..=360), 0..113)) {
+            let x: Vec<f32> = v.iter().map(|t| t.0).collect();
+            let y: Vec<f32> = v.iter().map(|t| t.1).collect();
+            let r: Vec<i32> = v.iter().map(|t| t.2).collect();
+            let want: Vec<(u32, u32)> = naive_window_sums(&x, &y, &r).iter().map(|(a, b)| (a.to_bits(), b.to_bits())).collect();
+            for (sx, sy) in [window_sums(&x, &y, &r), window_sums_body(&x, &y, &r)] {
+                let got: Vec<(u32, u32)> = sx.iter().zip(&sy).map(|(a, b)| (a.to_bits(), b.to_bits())).collect();
+                proptest::prop_assert_eq!(&got, &want);
+            }
+        }
+    }
 
     #[test]
     fn the_disc_has_113_samples_with_gaussian_weights() {
