@@ -32,7 +32,7 @@
 
 use super::window::{sample_rotated, sample_upright};
 use crate::image::kernel::gaussian_kernel_f32;
-use crate::image::resize::resize_area;
+use crate::image::resize_area::resize_area;
 use crate::image::GrayImage;
 
 /// `PATCH_SZ`: gradient samples per side of the descriptor window.

@@ -134,7 +134,7 @@ pub(crate) fn interpolate_keypoint(n: &N9, dx: i32, dy: i32, ds: i32, kpt: &mut 
         [dxy, n[1][1] - 2.0 * n[1][4] + n[1][7], dys],
         [dxs, dys, n[0][4] - 2.0 * n[1][4] + n[2][4]],
     ];
-    let x = crate::image::solve::solve3x3_f32(&a, &b).unwrap_or([0.0; 3]);
+    let x = crate::image::solve::matx33f_solve(a, b);
     let ok = (x[0] != 0.0 || x[1] != 0.0 || x[2] != 0.0)
         && x[0].abs() <= 1.0
         && x[1].abs() <= 1.0

@@ -133,10 +133,10 @@ impl Layer {
                     let base = i * st * sum.cols;
                     let out = &mut out[margin..margin + samples_j];
                     if st == 1 {
-                        row_det_contiguous(&sum.data, base, &p, out);
+                        row_det_contiguous(sum.data(), base, &p, out);
                     } else {
                         for (j, d) in out.iter_mut().enumerate() {
-                            let (dx, dy, dxy) = p.responses(&sum.data, base + j * st);
+                            let (dx, dy, dxy) = p.responses(sum.data(), base + j * st);
                             *d = determinant(dx, dy, dxy);
                         }
                     }
@@ -168,8 +168,8 @@ const ROW_BLOCK: usize = 256;
 /// adds its boxes in pattern order). AVX2 when the CPU has it (no FMA).
 fn row_det_contiguous(sum: &[i32], base: usize, p: &HessianPatterns, out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
+    if crate::image::simd::avx2() {
+        // SAFETY: `simd::avx2()` checked that the CPU supports AVX2.
         return unsafe { row_det_contiguous_avx2(sum, base, p, out) };
     }
     row_det_contiguous_body(sum, base, p, out)
@@ -215,7 +215,7 @@ fn row_det_contiguous_body(sum: &[i32], base: usize, p: &HessianPatterns, out: &
 /// corner is pixel `(x, y)`: `(t > 0) − (t < 0)`, OpenCV's `class_id`.
 pub(crate) fn trace_sign(sum: &Integral, size: i32, x: usize, y: usize) -> i32 {
     let p = HessianPatterns::new(size, sum.cols);
-    let (dx, dy, _) = p.responses(&sum.data, y * sum.cols + x);
+    let (dx, dy, _) = p.responses(sum.data(), y * sum.cols + x);
     let t = dx + dy;
     (t > 0.0) as i32 - (t < 0.0) as i32
 }
@@ -249,7 +249,7 @@ mod tests {
                 })
                 .collect()
         };
-        let s = |x: i32, y: i32| sum.data[y as usize * sum.cols + x as usize];
+        let s = |x: i32, y: i32| sum.data()[y as usize * sum.cols + x as usize];
         let apply = |bx: &[(i32, i32, i32, i32, f32)], x0: i32, y0: i32| -> f32 {
             let mut d = 0.0f64;
             for &(x1, y1, x2, y2, wt) in bx {

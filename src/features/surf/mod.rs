@@ -186,20 +186,26 @@ impl Params for SurfParams {
 
 /// The integral image as SURF reads it: `(H + 1) × (W + 1)` sums, row-major.
 pub(crate) struct Integral {
-    pub(crate) data: Vec<i32>,
+    sums: crate::image::integral::Integral,
+    /// `H + 1`.
     pub(crate) rows: usize,
+    /// `W + 1`, the row stride.
     pub(crate) cols: usize,
 }
 
 impl Integral {
     /// `integral(img, sum, CV_32S)`.
     pub(crate) fn new(img: &GrayImage) -> Integral {
-        let data = crate::image::integral::integral_i32(img);
         Integral {
-            data,
+            sums: crate::image::integral::Integral::new(img),
             rows: img.height() + 1,
             cols: img.width() + 1,
         }
+    }
+
+    /// The sums, row-major.
+    pub(crate) fn data(&self) -> &[i32] {
+        self.sums.sums()
     }
 }
 

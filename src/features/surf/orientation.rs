@@ -112,8 +112,8 @@ pub(crate) fn dominant_orientation(
             continue;
         }
         let origin = y as usize * sum.cols + x as usize;
-        let vx = haar_sum(&sum.data, origin, &dx_t);
-        let vy = haar_sum(&sum.data, origin, &dy_t);
+        let vx = haar_sum(sum.data(), origin, &dx_t);
+        let vy = haar_sum(sum.data(), origin, &dy_t);
         scratch.x.push(vx * w);
         scratch.y.push(vy * w);
     }
@@ -127,7 +127,6 @@ pub(crate) fn dominant_orientation(
     scratch
         .rounded
         .extend(scratch.angle.iter().map(|&a| cv_round(a)));
-    let rounded = &scratch.rounded;
     let (sumx, sumy) = window_sums(&scratch.x, &scratch.y, &scratch.rounded);
     let (mut bestx, mut besty, mut best_mod) = (0.0f32, 0.0f32, 0.0f32);
     for (&sx, &sy) in sumx.iter().zip(&sumy) {
@@ -156,8 +155,8 @@ const LANES: usize = 8;
 /// CPU has it (no FMA).
 fn window_sums(x: &[f32], y: &[f32], rounded: &[i32]) -> ([f32; N_WINDOWS], [f32; N_WINDOWS]) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
+    if crate::image::simd::avx2() {
+        // SAFETY: `simd::avx2()` checked that the CPU supports AVX2.
         return unsafe { window_sums_avx2(x, y, rounded) };
     }
     window_sums_body(x, y, rounded)

@@ -112,8 +112,8 @@ pub(crate) fn sample_rotated(
 ) {
     let g = Grid::new(centre, win, angle);
     #[cfg(target_arch = "x86_64")]
-    if img.width() >= 2 && img.height() >= 2 && std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
+    if img.width() >= 2 && img.height() >= 2 && crate::image::simd::avx2() {
+        // SAFETY: `simd::avx2()` checked that the CPU supports AVX2.
         let done = unsafe { avx2::sample_rows(img, &g, win, dst) };
         sample_rows_scalar(img, &g, win, done..win, dst);
         return;
@@ -143,12 +143,13 @@ mod avx2 {
     use crate::image::GrayImage;
     use std::arch::x86_64::*;
 
-    /// Rows `0..8·⌊win/8⌋` of the rotated window, eight rows at a time;
-    /// returns the number of rows done. The image is at least 2×2.
+    /// Every row of the rotated window, eight rows at a time (a last,
+    /// partial group repeats its last row in the unused lanes and does not
+    /// store them); returns the number of rows done. The image is at least 2×2.
     #[target_feature(enable = "avx2")]
     pub(super) fn sample_rows(img: &GrayImage, g: &Grid, win: usize, dst: &mut [u8]) -> usize {
         let (w, h, data) = (img.width(), img.height(), img.data());
-        let blocks = win / 8;
+        let blocks = win.div_ceil(8);
         let cos_v = _mm256_set1_pd(g.cos_dir as f64);
         let sin_v = _mm256_set1_pd(g.sin_dir as f64);
         let ncols1 = _mm256_set1_epi32(w as i32 - 1);
@@ -164,8 +165,9 @@ mod avx2 {
         let mut pys = [0.0f64; 8];
         for blk in 0..blocks {
             let i0 = blk * 8;
-            let sx: [f64; 8] = std::array::from_fn(|l| g.starts[i0 + l].0 as f64);
-            let sy: [f64; 8] = std::array::from_fn(|l| g.starts[i0 + l].1 as f64);
+            let lanes = (win - i0).min(8);
+            let sx: [f64; 8] = std::array::from_fn(|l| g.starts[i0 + l.min(lanes - 1)].0 as f64);
+            let sy: [f64; 8] = std::array::from_fn(|l| g.starts[i0 + l.min(lanes - 1)].1 as f64);
             // SAFETY: the arrays hold 8 doubles; loads are unaligned.
             let (mut px_lo, mut px_hi, mut py_lo, mut py_hi) = unsafe {
                 (
@@ -246,13 +248,13 @@ mod avx2 {
                         _mm256_storeu_pd(pys.as_mut_ptr(), py_lo);
                         _mm256_storeu_pd(pys.as_mut_ptr().add(4), py_hi);
                     }
-                    for l in 0..8 {
+                    for l in 0..lanes {
                         if mask & (1 << l) == 0 {
                             out[l] = sample_at(data, w, h, pxs[l], pys[l]) as i32;
                         }
                     }
                 }
-                for (l, &v) in out.iter().enumerate() {
+                for (l, &v) in out[..lanes].iter().enumerate() {
                     dst[(i0 + l) * win + j] = v as u8;
                 }
                 px_lo = _mm256_add_pd(px_lo, cos_v);
@@ -261,7 +263,7 @@ mod avx2 {
                 py_hi = _mm256_sub_pd(py_hi, sin_v);
             }
         }
-        blocks * 8
+        win
     }
 }
 
