@@ -17,6 +17,7 @@ pub(crate) mod nth_element;
 pub mod orb;
 pub mod registry;
 pub mod sift;
+pub mod surf;
 
 pub use registry::{detector, DetectorSpec};
 
