@@ -576,3 +576,67 @@ fn cli_rejects_bad_arguments() {
         assert!(text.contains("Usage"), "{text}");
     }
 }
+
+/// Rewrites a container file (magic, version, length, payload, CRC-32) as
+/// format version 1, whose parameters name the detector by its bare name.
+fn as_format_1(file: &[u8], bare_name: &str) -> Vec<u8> {
+    let json_len = u64::from_le_bytes(file[20..28].try_into().unwrap()) as usize;
+    let json = std::str::from_utf8(&file[28..28 + json_len]).unwrap();
+    let mut params: serde_json::Value = serde_json::from_str(json).unwrap();
+    params["detector"] = bare_name.into();
+    let json = params.to_string();
+    let rest = &file[28 + json_len..file.len() - 4];
+    let mut payload = (json.len() as u64).to_le_bytes().to_vec();
+    payload.extend_from_slice(json.as_bytes());
+    payload.extend_from_slice(rest);
+    let mut out = file[..8].to_vec();
+    out.extend_from_slice(&1u32.to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(&payload);
+    let crc = crc32fast::hash(&out);
+    out.extend_from_slice(&crc.to_le_bytes());
+    out
+}
+
+/// Files of format 1 (before detector specs) stored a bare detector name,
+/// which meant OpenCV's defaults: they are still read, as the canonical spec
+/// of those defaults, and a query with another configuration is refused.
+#[test]
+fn format_1_files_are_read_as_default_specs() {
+    let p = MapParams {
+        words: 4,
+        ..MapParams::for_detector("orb").unwrap()
+    };
+    let x: Vec<f32> = (0..64 * 32).map(|i| ((i * 37) % 255) as f32).collect();
+    let vocab = Vocabulary::train(&x, 32, &p.kmeans()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("v.vprvoc");
+    map::save_vocabulary(&path, &p, &vocab).unwrap();
+    let v1 = as_format_1(&std::fs::read(&path).unwrap(), "orb");
+    assert_eq!(&v1[8..12], &1u32.to_le_bytes());
+    std::fs::write(&path, v1).unwrap();
+    let (p1, v) = map::load_vocabulary(&path).unwrap();
+    assert_eq!(v, vocab);
+    assert_eq!(p1.detector, vpr::features::registry::canonical("orb").unwrap());
+    assert_eq!(p1, p);
+}
+
+#[test]
+fn a_map_refuses_a_query_detector_with_other_parameters() {
+    let p = MapParams {
+        words: 8,
+        ..MapParams::for_detector("orb:nfeatures=200").unwrap()
+    };
+    let detector = vpr::features::detector(&p.detector).unwrap();
+    let refs = MemorySource {
+        images: (0..3)
+            .map(|i| (format!("r{i}"), crop(&fixture("aero1"), 40 * i, 0, 160, 120)))
+            .collect(),
+    };
+    let vocab = map::train_vocabulary(&p, detector.as_ref(), &refs).unwrap();
+    let map = Map::build(&p, vocab, detector.as_ref(), &refs).unwrap();
+    let other = vpr::features::detector("orb:nfeatures=300").unwrap();
+    let e = map.query(other.as_ref(), &refs.images[0].1, 1).unwrap_err().to_string();
+    assert!(e.contains("nfeatures=200") && e.contains("nfeatures=300"), "{e}");
+    assert!(map.query(detector.as_ref(), &refs.images[0].1, 1).is_ok());
+}
