@@ -30,8 +30,10 @@
 #   4. test      `cargo test --release --target T` under qemu (all test files,
 #                with VPR_REDUCED selecting the reduced workloads, see below).
 #   5. features  `vpr features IMAGE --detector D --json OUT` for every
-#                fixtures/images/*.png and every detector the native binary
-#                implements (orb brisk akaze sift surf fast, skipping the ones
+#                fixtures/images/*.png (under VPR_REDUCED=1, the default:
+#                aero1 graf1 box blank tiny24 noise) and every detector the
+#                native binary implements (orb brisk akaze sift surf fast
+#                agast, skipping the ones
 #                it reports as not implemented / unknown), on the emulated ARM
 #                binary and on the native x86_64 binary (built with the same
 #                toolchain and flags, into target/cross): the JSON must be
@@ -84,7 +86,7 @@ cd "$ROOT"
 CROSS_CARGO=/usr/bin/cargo
 CROSS_RUSTC=/usr/bin/rustc
 TARGET_DIR=${VPR_CROSS_TARGET_DIR:-$ROOT/target/cross}
-DETECTORS=(orb brisk akaze sift surf fast)
+DETECTORS=(orb brisk akaze sift surf fast agast)
 NATIVE_TRIPLE=x86_64-unknown-linux-gnu
 
 die() {
@@ -378,6 +380,14 @@ compare_features() {
     fi
     local images=("$ROOT"/fixtures/images/*.png)
     [ -e "${images[0]}" ] || die "no fixture images in fixtures/images (git merge main?)"
+    # Reduced mode (the default under the script): one photograph per size
+    # class and the edge cases, as the reduced parity tests; never `large`.
+    if [ "${VPR_REDUCED:-1}" = 1 ]; then
+        images=()
+        for name in aero1 graf1 box blank tiny24 noise; do
+            images+=("$ROOT/fixtures/images/$name.png")
+        done
+    fi
     local det img name compared=0 differ=() used=() skipped=() t0
     t0=$(now)
     for det in "${DETECTORS[@]}"; do
