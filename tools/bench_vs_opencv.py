@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Time feature extraction: OpenCV's detectAndCompute vs `vpr bench`, for ORB
-(cv2.ORB_create(), the default), SIFT (cv2.SIFT_create(), `--detector sift`)
-or AKAZE (cv2.AKAZE_create(), `--detector akaze`).
+(cv2.ORB_create(), the default), SIFT (cv2.SIFT_create(), `--detector sift`),
+BRISK (cv2.BRISK_create(), `--detector brisk`) or AKAZE (cv2.AKAZE_create(),
+`--detector akaze`).
 
 Both sides see the same gray images in the same run. OpenCV runs single-
 threaded (cv2.setNumThreads(1)) in its default optimised mode
@@ -20,7 +21,7 @@ median ratios,
 and the batch speed-up of `vpr --threads 2` over `--threads 1` on all images
 (the images are extracted in parallel across the pool).
 
-Usage: python3 tools/bench_vs_opencv.py [--detector orb|sift|akaze] [--vpr target/release/vpr] [--repeat 15]
+Usage: python3 tools/bench_vs_opencv.py [--detector orb|sift|brisk|akaze] [--vpr target/release/vpr] [--repeat 15]
        [--rounds 3] [--markdown] [IMAGE ...]
 """
 import argparse
@@ -40,6 +41,7 @@ PHOTOS = ["aero1", "aero3", "graf1", "graf3", "box", "box_in_scene", "building",
 
 # OpenCV constructors with default parameters, by vpr registry name.
 CREATE = {"orb": lambda: cv2.ORB_create(), "sift": lambda: cv2.SIFT_create(),
+          "brisk": lambda: cv2.BRISK_create(),
           "akaze": lambda: cv2.AKAZE_create()}
 
 

@@ -21,6 +21,7 @@
 //! | [`solve`] | `Matx22f/33f::solve(DECOMP_LU)`, `cv::solve` 2×2 and 3×3 |
 //! | [`fastmath`], [`fastmath_hal`] | `cvRound`, `cvFloor`, `fastAtan2`, `exp32f`, … |
 //! | [`float`] | the `f32` image type (`CV_32F` Mat) |
+//! | [`view`] | [`View`] and [`Rect`]: windows into a buffer (a `Mat` ROI) |
 //!
 //! Each is checked bit for bit against cv2 in `tests/primitives.rs` (or,
 //! for the older ones, `tests/orb_stages.rs`), on fixtures written by
@@ -71,8 +72,12 @@ pub mod resize_area;
 pub mod resize_f32;
 pub mod sep_filter;
 pub mod sep_filter_sparse;
+pub(crate) mod simd;
 pub mod sincosf;
 pub mod solve;
+pub mod view;
+
+pub use view::{Rect, View};
 
 use crate::error::{Error, Result};
 use std::path::Path;
@@ -179,12 +184,14 @@ pub fn decode_gray(bytes: &[u8], name: &Path) -> Result<GrayImage> {
     let img = image::load_from_memory(bytes).map_err(|e| Error::Image {
         path: name.to_path_buf(),
         message: e.to_string(),
+        source: Some(e),
     })?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w == 0 || h == 0 {
         return Err(Error::Image {
             path: name.to_path_buf(),
             message: "image has no pixels".into(),
+            source: None,
         });
     }
     let data = match img {
@@ -222,6 +229,7 @@ pub fn save_png(img: &GrayImage, path: impl AsRef<Path>) -> Result<()> {
     .map_err(|e| Error::Image {
         path: path.to_path_buf(),
         message: e.to_string(),
+        source: Some(e),
     })
 }
 

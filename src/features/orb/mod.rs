@@ -1,6 +1,19 @@
 //! ORB: oriented FAST keypoints and rotated BRIEF descriptors, reproducing
 //! OpenCV 4.10's `cv::ORB` bit for bit.
 //!
+//! ```
+//! use vpr::features::orb::{Orb, OrbParams};
+//! use vpr::features::Detector;
+//!
+//! let image = vpr::image::load_gray(concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/images/box.png"))?;
+//! let orb = Orb::new(OrbParams { nfeatures: 100, ..OrbParams::default() })?;
+//! let f = orb.detect_and_compute(&image)?;
+//! assert!(!f.keypoints.is_empty() && f.keypoints.len() <= 100);
+//! assert_eq!(f.descriptors.rows(), f.keypoints.len());
+//! assert_eq!(f.descriptors.cols(), 32); // 256 bits
+//! # Ok::<(), vpr::Error>(())
+//! ```
+//!
 //! # Algorithm
 //! 1. **Pyramid** (`pyramid`): `nlevels` levels, each `scaleFactor` times
 //!    smaller than the previous, made with OpenCV's bit-exact linear resize
@@ -149,7 +162,9 @@ const MAX_FEATURES: i64 = 10_000_000;
 /// a spec accepts every image has shrunk below ORB's border long before.
 const MAX_LEVELS: i64 = 32;
 
-/// `HARRIS_BLOCK_SIZE` of `detectAndCompute`, used for the pyramid border.
+/// `HARRIS_BLOCK_SIZE` of `detectAndCompute` (9), which only sizes the
+/// pyramid border; the Harris responses themselves use a 7×7 block (the
+/// literal `computeKeyPoints` passes, `detect::HARRIS_RESPONSE_BLOCK`).
 const HARRIS_BLOCK_SIZE: i32 = 9;
 
 /// The ORB detector and descriptor.
