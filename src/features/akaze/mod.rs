@@ -33,21 +33,47 @@
 //! # OpenCV parity
 //! The reference is OpenCV with `setUseOptimized(False)` and one thread
 //! (`fixtures/opencv/akaze/`); `AKAZEFeatures.cpp` is baseline code on x86
-//! (no FMA), and so is this module. Keypoint fields mean what they mean in
-//! OpenCV: `size = 2·1.5·σ` in input pixels, `angle` in degrees,
-//! `response = Ldet`, `octave` the octave index, `class_id` the evolution
-//! level index (which `compute` needs to find the keypoint's level).
-//! `tests/akaze_parity.rs` prints and asserts the agreement on every
-//! fixture image; `tests/akaze_stages.rs` checks each stage on OpenCV's
-//! intermediate values.
+//! (no FMA), and so is this module. On every fixture image the output is
+//! OpenCV's bit for bit: the same keypoints in the same order with every
+//! field equal, and every descriptor byte equal; so is `compute` on
+//! OpenCV's keypoints and every non-default configuration tested
+//! (`tests/akaze_parity.rs`). `tests/akaze_stages.rs` checks each stage on
+//! OpenCV's intermediate values (level schedule, contrast factor, FED
+//! steps, CRCs of every `Lt` and `Ldet`).
+//!
+//! What that takes: the shared primitives' exact summation orders
+//! (`sepFilter2D`, `INTER_AREA`, `cv::solve`, `hal::fastAtan2`, OpenCV's
+//! table `cv::exp` for PM_G1 and WEICKERT), and glibc's `cosf`/`sinf`
+//! ([`crate::image::sincosf`]), which OpenCV calls for the FED step sizes
+//! and the descriptor rotation: musl's `cosf` changes 3 of the 15 FED
+//! cycles of a 640×480 image by a few ulps.
+//!
+//! Keypoint fields mean what they mean in OpenCV: `size = 2·1.5·σ` in
+//! input pixels, `angle` in degrees, `response = Ldet`, `octave` the octave
+//! index, `class_id` the evolution level index (which `compute` needs to
+//! find the keypoint's level).
+//!
+//! # Performance
+//! The Hessian's derivative kernels of size `2s + 1` have two or three
+//! non-zero taps; they, the 5×5 blurs and Scharr run through
+//! [`crate::image::sep_filter_sparse`] (whole-row loops, zero taps
+//! skipped, OpenCV's bits). The diffusion step is one row pass per FED
+//! step; M-LDB samples each of its 21×21 positions once for the three
+//! grids. Orientation and descriptors run in parallel over keypoints,
+//! the Hessian over levels; nothing depends on the thread count.
+//! Single-threaded on 640×480 photographs it takes 0.86× OpenCV's
+//! optimised time (median; `benches/BENCHMARKS.md`).
 //!
 //! # Differences
 //! - The KAZE float descriptors (`DESCRIPTOR_KAZE`, `_UPRIGHT`) are not
 //!   offered; `descriptor_type` is `mldb` or `mldb_upright`.
 //! - No mask argument (the [`Detector`] trait has none).
 //! - With `max_points > 0` the kept keypoints are the strongest, as
-//!   OpenCV's `partial_sort`; on equal responses at the cut this keeps the
-//!   earlier keypoint (a stable sort) where libstdc++'s heap may not.
+//!   OpenCV's `partial_sort`, in decreasing response; on equal responses at
+//!   the cut this keeps the earlier keypoint (a stable sort) where
+//!   libstdc++'s heap may keep another (graf1 with 500 agrees exactly).
+//! - A one-step FED cycle (only with many layers per octave) takes its one
+//!   step; OpenCV reads before its step array there ([`fed`]).
 //! - `descriptor_size = 0` (the full descriptor) with 1 or 2 channels is an
 //!   error here; OpenCV 4.10 fails an assertion (`MLDB`) or corrupts memory
 //!   (`MLDB_UPRIGHT`) there. One and two channels work with the random bit
