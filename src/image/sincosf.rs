@@ -9,7 +9,7 @@
 //! `libm` crate's `cosf` gives different FED step sizes from glibc's on 3 of
 //! the 15 level transitions of a 640×480 image (`tests/akaze_stages.rs`),
 //! which moves every later evolution level by a few ulps. This module
-//! agrees with the x86_64 glibc 2.3x build on all 419 900 arguments checked
+//! agrees with x86_64 glibc 2.36 (Debian 12) on all 419 900 arguments checked
 //! (those 19 900 and 200 000 uniform in [−7, 7] for each function).
 //!
 //! # Algorithm (Arm optimized-routines `math/cosf.c`, `sinf.c`, `sincosf.h`,
