@@ -8,6 +8,7 @@
 //! descriptor `cv::Mat` mean for that detector.
 
 pub mod agast;
+pub mod akaze;
 pub mod brisk;
 pub mod fast;
 pub mod json;
@@ -16,6 +17,7 @@ pub(crate) mod nth_element;
 pub mod orb;
 pub mod registry;
 pub mod sift;
+pub mod surf;
 
 pub use registry::{detector, DetectorSpec};
 

@@ -34,7 +34,7 @@
 //! # Ok::<(), vpr::Error>(())
 //! ```
 
-use super::{agast, brisk, fast, orb, sift, Detector};
+use super::{agast, akaze, brisk, fast, orb, sift, surf, Detector};
 use crate::error::{Error, Result};
 use crate::parity::{CompareOptions, OctaveRule};
 
@@ -182,6 +182,14 @@ pub static REGISTRY: &[DetectorInfo] = &[
         build: |s| s.build_with(brisk::Brisk::new),
     },
     DetectorInfo {
+        name: "akaze",
+        summary: "AKAZE, as cv2.AKAZE_create (features2d/src/kaze/AKAZEFeatures.cpp)",
+        keys: <akaze::AkazeParams as Params>::KEYS,
+        default_words: Some(1024),
+        compare: EXACT_OCTAVE,
+        build: |s| s.build_with(akaze::Akaze::new),
+    },
+    DetectorInfo {
         name: "sift",
         summary: "SIFT, as cv2.SIFT_create (features2d/src/sift.dispatch.cpp)",
         keys: <sift::SiftParams as Params>::KEYS,
@@ -193,6 +201,14 @@ pub static REGISTRY: &[DetectorInfo] = &[
             ..EXACT_OCTAVE
         },
         build: |s| s.build_with(sift::Sift::new),
+    },
+    DetectorInfo {
+        name: "surf",
+        summary: "SURF, as cv2.xfeatures2d.SURF_create (opencv_contrib xfeatures2d/src/surf.cpp, nonfree)",
+        keys: <surf::SurfParams as Params>::KEYS,
+        default_words: Some(2048),
+        compare: EXACT_OCTAVE,
+        build: |s| s.build_with(surf::Surf::new),
     },
     DetectorInfo {
         name: "fast",
