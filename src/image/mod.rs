@@ -253,3 +253,19 @@ mod tests {
         assert!(err.to_string().contains("x.png"));
     }
 }
+
+/// A seeded pseudo-random 8-bit image for unit tests (a 64-bit LCG, top
+/// byte), shared so that tests do not each carry a generator.
+#[cfg(test)]
+pub(crate) fn test_noise(w: usize, h: usize, seed: u64) -> GrayImage {
+    let mut s = seed;
+    let data = (0..w * h)
+        .map(|_| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 56) as u8
+        })
+        .collect();
+    GrayImage::from_vec(w, h, data).expect("w·h pixels")
+}

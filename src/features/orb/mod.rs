@@ -433,16 +433,7 @@ mod tests {
     use super::*;
 
     fn noise(w: usize, h: usize) -> GrayImage {
-        let mut s = 12345u64;
-        let data = (0..w * h)
-            .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (s >> 56) as u8
-            })
-            .collect();
-        GrayImage::from_vec(w, h, data).unwrap()
+        crate::image::test_noise(w, h, 12345)
     }
 
     #[test]
