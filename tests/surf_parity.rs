@@ -6,7 +6,8 @@
 //! `tools/build_opencv_nonfree.sh` (`setNumThreads(1)`,
 //! `setUseOptimized(False)`; `fixtures/opencv/VERSION`, block `[nonfree]`,
 //! records that build), `fixtures/opencv/compute/surf/` for `compute` on
-//! OpenCV's keypoints (`--compute --detectors surf`), and
+//! OpenCV's keypoints (`--compute --detectors surf --only
+//! aero1,graf1,box,noise,blank,tiny24`), and
 //! `fixtures/opencv/params/surf_*` for `extended` and `upright`
 //! (`--spec surf:extended=true --only graf1`, likewise `upright=true`). A
 //! missing reference is a failure, never a skip.
@@ -36,10 +37,26 @@ fn surf_is_bit_exact_on_every_fixture() {
     let images = fixture_images();
     run(
         "OpenCV parity: SURF (nonfree build, default parameters)",
-        &[
-            Case::detect("surf", "surf", images, Expect::Exact),
-            Case::compute("surf", "surf", "compute/surf", images, Expect::Exact),
-        ],
+        &[Case::detect("surf", "surf", images, Expect::Exact)],
+    );
+}
+
+/// `compute` on OpenCV's keypoints, on the images whose references are
+/// committed (`--compute --detectors surf --only …`: float descriptors of
+/// every image would double the fixtures' size).
+const COMPUTE_IMAGES: [&str; 6] = ["aero1", "graf1", "box", "noise", "blank", "tiny24"];
+
+#[test]
+fn compute_on_opencv_keypoints_is_bit_exact() {
+    run(
+        "OpenCV parity: SURF compute() on OpenCV's keypoints",
+        &[Case::compute(
+            "surf",
+            "surf",
+            "compute/surf",
+            &COMPUTE_IMAGES,
+            Expect::Exact,
+        )],
     );
 }
 

@@ -160,7 +160,7 @@ def images(folder):
 def build_flags():
     info = cv2.getBuildInformation()
     keep = ("CPU/HW features", "Baseline", "requested", "Dispatched code", "IPP", "Parallel framework",
-            "Extra modules", "Non-free algorithms", "C++ Compiler:", "CPU_BASELINE")
+            "Non-free algorithms", "C++ Compiler:", "CPU_BASELINE")
     return [line.strip() for line in info.splitlines() if any(k in line for k in keep)]
 
 

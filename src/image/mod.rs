@@ -29,7 +29,9 @@
 //!    SIFT's keypoint size uses the platform `powf`, because OpenCV calls
 //!    glibc's and musl's differs from it in the last bit on ~10% of
 //!    keypoints; `scripts/cross-test.sh` checks that the ARM build still
-//!    gives the same bytes. OpenCV's own approximations (`fastAtan2`,
+//!    gives the same bytes. Likewise SURF's descriptor rotation uses the
+//!    platform `sinf`/`cosf` (musl's move a window pixel on 0.02–0.2% of
+//!    descriptors). OpenCV's own approximations (`fastAtan2`,
 //!    `exp32f`, the table `exp` of kernel taps) are reimplemented exactly.
 //! 3. Sums never depend on the thread count: parallel work is split into
 //!    fixed-size blocks whose results are combined in index order.

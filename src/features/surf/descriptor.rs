@@ -21,7 +21,8 @@
 //! 3. **Gradients** on the 20×20 grid of 2×2 blocks: `dx = (P[i][j+1] −
 //!    P[i][j] + P[i+1][j+1] − P[i+1][j])·w`, `dy = (P[i+1][j] − P[i][j] +
 //!    P[i+1][j+1] − P[i][j+1])·w`, the integer difference times the weight
-//!    `w = G(i)·G(j)`, `G = getGaussianKernel(20, SURF_DESC_SIGMA = 3.3, CV_32F)`.
+//!    `w = G(i)·G(j)`, `G = getGaussianKernel(20, SURF_DESC_SIGMA = 3.3f, CV_32F)`
+//!    (σ is the `float` 3.3, i.e. 3.2999999523…).
 //! 4. **Cells.** Each of the 4×4 cells of 5×5 gradients gives `(Σdx, Σdy,
 //!    Σ|dx|, Σ|dy|)`, summed in `f32` in raster order; with `extended`,
 //!    eight values: `Σdx, Σ|dx|` split by the sign of `dy` (`dy ≥ 0` first)
@@ -37,8 +38,10 @@ use crate::image::GrayImage;
 
 /// `PATCH_SZ`: gradient samples per side of the descriptor window.
 pub(crate) const PATCH_SZ: usize = 20;
-/// `SURF_DESC_SIGMA`: σ of the gradient weights, in samples.
-const SURF_DESC_SIGMA: f64 = 3.3;
+/// `SURF_DESC_SIGMA = 3.3f`: σ of the gradient weights, in samples. It is
+/// a `float` constant, so `getGaussianKernel` receives `(double)3.3f` =
+/// 3.2999999523…, whose taps differ from those of σ = 3.3 in the last bit.
+const SURF_DESC_SIGMA: f32 = 3.3;
 /// Cells per side of the descriptor grid.
 const CELLS: usize = 4;
 /// Gradient samples per cell side (`PATCH_SZ / CELLS`).
@@ -50,8 +53,8 @@ pub(crate) const SURF_DESC_LEN_EXTENDED: usize = 128;
 
 /// The gradient weights `DW[i·20 + j] = G(i)·G(j)`, built once.
 pub(crate) fn descriptor_weights() -> Vec<f32> {
-    let g =
-        gaussian_kernel_f32(PATCH_SZ, SURF_DESC_SIGMA).expect("a positive σ always gives a kernel");
+    let g = gaussian_kernel_f32(PATCH_SZ, SURF_DESC_SIGMA as f64)
+        .expect("a positive σ always gives a kernel");
     let mut dw = Vec::with_capacity(PATCH_SZ * PATCH_SZ);
     for gi in &g {
         for gj in &g {

@@ -48,8 +48,12 @@
 //! is no FMA to reproduce; every `f32`/`f64` operation is done in OpenCV's
 //! order and precision, and `fastAtan2`, `getGaussianKernel`, `cvRound`,
 //! `Matx33f::solve` and `INTER_AREA` come from [`crate::image`]. The
-//! descriptor rotation calls `sinf`/`cosf` (libm crate) where OpenCV calls
-//! glibc's. `tests/surf_parity.rs` measures the result on every fixture.
+//! descriptor rotation calls the platform's `sinf`/`cosf`, as OpenCV does
+//! (glibc's; the libm crate's differ in the last bit on a few angles, see
+//! `window`). Note `SURF_DESC_SIGMA` is the `float` 3.3. On every fixture
+//! image the output is bit-identical to OpenCV's: the same keypoints in the
+//! same order, every field and every descriptor value equal, also for
+//! `compute`, `extended` and `upright` (`tests/surf_parity.rs`).
 //!
 //! # Conventions
 //! Keypoint coordinates are input pixels; `size` is the filter size (the

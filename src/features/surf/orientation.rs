@@ -39,8 +39,9 @@ const ORI_RADIUS: i32 = 6;
 const ORI_WIN: i32 = 60;
 /// `SURF_ORI_SEARCH_INC`: step of the sliding window, degrees.
 const SURF_ORI_SEARCH_INC: usize = 5;
-/// `SURF_ORI_SIGMA`: σ of the sample weights, in units of `s`.
-const SURF_ORI_SIGMA: f64 = 2.5;
+/// `SURF_ORI_SIGMA = 2.5f`: σ of the sample weights, in units of `s` (a
+/// `float` in OpenCV; 2.5 is exact in both precisions).
+const SURF_ORI_SIGMA: f32 = 2.5;
 /// `nOriSampleBound = (2·ORI_RADIUS + 1)²`.
 const N_ORI_SAMPLE_BOUND: usize = ((2 * ORI_RADIUS + 1) * (2 * ORI_RADIUS + 1)) as usize;
 
@@ -59,7 +60,7 @@ pub(crate) struct OriSamples {
 impl OriSamples {
     /// The 113 points of the disc, `i` (x offset) outer, `j` (y offset) inner.
     pub(crate) fn new() -> Self {
-        let g = gaussian_kernel_f32((2 * ORI_RADIUS + 1) as usize, SURF_ORI_SIGMA)
+        let g = gaussian_kernel_f32((2 * ORI_RADIUS + 1) as usize, SURF_ORI_SIGMA as f64)
             .expect("a positive σ always gives a kernel");
         let mut points = Vec::with_capacity(N_ORI_SAMPLE_BOUND);
         let mut weights = Vec::with_capacity(N_ORI_SAMPLE_BOUND);

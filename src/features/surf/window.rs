@@ -1,7 +1,8 @@
 //! SURF step 6a: sampling the descriptor window around a keypoint.
 //!
 //! # Algorithm (`surf.cpp`, `SURFInvoker::operator()`, the `#else` branch after `:715`)
-//! **Rotated** (the default): with `sin = −sinf(θ·(float)(π/180))`,
+//! **Rotated** (the default): with `sin = −sinf(θ·(float)(π/180))`
+//! (the platform's `sinf`/`cosf`, as OpenCV calls them: see below),
 //! `cos = cosf(θ·(float)(π/180))` and `o = −(float)(win − 1)/2`, row `i`
 //! of the `win × win` window starts at `(sx, sy)`, which begins at
 //! `(cx + o·cos + o·sin, cy − o·sin + o·cos)` and moves by `(sin, cos)`
@@ -18,6 +19,13 @@
 //! **Upright**: `x₀ = cvRound(cx + o)`, `y₀ = cvRound(cy − o)`; window
 //! entry `(i, j)` is the pixel `(x₀ + i, y₀ − j)` clamped to the image —
 //! the rotated grid at θ = 270°, read without interpolation.
+//!
+//! # Platform maths
+//! `sinf` and `cosf` are the platform's (glibc on Linux), the one exception
+//! to the crate's libm-crate rule here (like SIFT's `powf`): with the libm
+//! crate (musl's) 0.02–0.2% of the descriptors of an image differ from
+//! OpenCV's by a window pixel, with glibc's none does.
+//! `scripts/cross-test.sh` checks that the ARM builds give the same bytes.
 //!
 //! # Performance
 //! The rows of the rotated window are independent, so on x86_64 with AVX2
@@ -42,8 +50,12 @@ struct Grid {
 impl Grid {
     fn new((cx, cy): (f32, f32), win: usize, angle: f32) -> Grid {
         let rad = angle * (std::f64::consts::PI / 180.0) as f32;
-        let sin_dir = -libm::sinf(rad);
-        let cos_dir = libm::cosf(rad);
+        // The platform's sinf/cosf, not the libm crate's: OpenCV calls
+        // glibc's, and musl's differ from them in the last bit often enough
+        // to move a window pixel (measured: 0.02–0.2% of descriptors per
+        // image differ with the libm crate, none with the platform's).
+        let sin_dir = -rad.sin();
+        let cos_dir = rad.cos();
         let offset = -((win - 1) as f32) / 2.0;
         let mut start_x = cx + offset * cos_dir + offset * sin_dir;
         let mut start_y = cy - offset * sin_dir + offset * cos_dir;
