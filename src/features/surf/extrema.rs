@@ -55,8 +55,7 @@ pub(crate) fn find_maxima_in_layer(
         .map(|i| {
             let mut found = Vec::new();
             let row = &mid.det[i * mid.cols..(i + 1) * mid.cols];
-            for j in margin..mid.cols - margin {
-                let val0 = row[j];
+            for (j, &val0) in row.iter().enumerate().take(mid.cols - margin).skip(margin) {
                 if val0 <= hessian_threshold {
                     continue;
                 }

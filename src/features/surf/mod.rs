@@ -75,18 +75,22 @@
 //! use vpr::features::Detector;
 //! use vpr::image::GrayImage;
 //!
-//! // A dark disc on a light ground: one blob.
+//! // A dark disc of radius 6 on a light ground, centred off the pixel grid
+//! // (a perfectly symmetric blob has tied maxima, which the strict 3×3×3
+//! // test rejects): one blob.
 //! let (w, h) = (96usize, 96usize);
 //! let data = (0..w * h)
 //!     .map(|i| {
-//!         let (x, y) = ((i % w) as f32 - 47.5, (i / w) as f32 - 47.5);
-//!         if x * x + y * y < 100.0 { 40 } else { 200 }
+//!         let (x, y) = ((i % w) as f32 - 47.3, (i / w) as f32 - 46.6);
+//!         if x * x + y * y < 36.0 { 40 } else { 200 }
 //!     })
 //!     .collect();
 //! let img = GrayImage::from_vec(w, h, data)?;
 //! let surf = Surf::new(SurfParams::default())?;
 //! let f = surf.detect_and_compute(&img)?;
-//! assert!(f.keypoints.iter().any(|k| (k.x - 47.5).abs() < 1.0 && (k.y - 47.5).abs() < 1.0));
+//! let near = |k: &&vpr::features::KeyPoint| (k.x - 47.3).abs() < 0.5 && (k.y - 46.6).abs() < 0.5;
+//! let blob = f.keypoints.iter().find(near).expect("the disc is found");
+//! assert_eq!(blob.class_id, 1); // a dark blob: positive Laplacian
 //! assert_eq!(f.descriptors.cols(), 64);
 //! # Ok::<(), vpr::error::Error>(())
 //! ```
@@ -338,7 +342,7 @@ impl Surf {
                 || (OriScratch::default(), DescScratch::default()),
                 |(ori_scratch, desc_scratch), mut kp| -> Row {
                     // OpenCV removes every keypoint whose size is not > 0.
-                    if !(kp.size > 0.0) {
+                    if kp.size.is_nan() || kp.size <= 0.0 {
                         return Ok(None);
                     }
                     let s = kp.size * SCALE_PER_SIZE.0 / SCALE_PER_SIZE.1;

@@ -220,7 +220,7 @@ fn window_sums_body(x: &[f32], y: &[f32], rounded: &[i32]) -> ([f32; N_WINDOWS],
         for ((&vx, &vy), &r) in x.iter().zip(y).zip(rounded) {
             for l in 0..LANES {
                 let d = (r.wrapping_sub(centre[l])).wrapping_abs();
-                let inside = d < HALF || d > 360 - HALF;
+                let inside = !(HALF..=360 - HALF).contains(&d);
                 sx[l] += if inside { vx } else { 0.0 };
                 sy[l] += if inside { vy } else { 0.0 };
             }
@@ -238,6 +238,7 @@ mod tests {
 
     /// Naive twin of [`window_sums`]: OpenCV's loop, one window at a time,
     /// adding only the responses inside it.
+    #[allow(clippy::manual_range_contains)] // OpenCV's expression, literally
     fn naive_window_sums(x: &[f32], y: &[f32], r: &[i32]) -> Vec<(f32, f32)> {
         (0..360)
             .step_by(SURF_ORI_SEARCH_INC)
