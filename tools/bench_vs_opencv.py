@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Time feature extraction: OpenCV's detectAndCompute vs `vpr bench`, for ORB
-(cv2.ORB_create(), the default), SIFT (cv2.SIFT_create(), `--detector sift`)
-or SURF (cv2.xfeatures2d.SURF_create(), `--detector surf`, which needs the
-nonfree build of tools/build_opencv_nonfree.sh: run this script as
+(cv2.ORB_create(), the default), SIFT (cv2.SIFT_create(), `--detector sift`),
+BRISK (cv2.BRISK_create(), `--detector brisk`), AKAZE (cv2.AKAZE_create(),
+`--detector akaze`) or SURF (cv2.xfeatures2d.SURF_create(), `--detector surf`,
+which needs the nonfree build of tools/build_opencv_nonfree.sh: run this script as
 `PYTHONPATH=/opt/opencv-nonfree/python LD_LIBRARY_PATH=/opt/opencv-nonfree/install/lib /usr/bin/python3`).
 
 Both sides see the same gray images in the same run. OpenCV runs single-
@@ -22,7 +23,7 @@ median ratios,
 and the batch speed-up of `vpr --threads 2` over `--threads 1` on all images
 (the images are extracted in parallel across the pool).
 
-Usage: python3 tools/bench_vs_opencv.py [--detector orb|sift|surf] [--vpr target/release/vpr] [--repeat 15]
+Usage: python3 tools/bench_vs_opencv.py [--detector orb|sift|brisk|akaze|surf] [--vpr target/release/vpr] [--repeat 15]
        [--rounds 3] [--markdown] [IMAGE ...]
 """
 import argparse
@@ -49,7 +50,8 @@ def _surf():
     return cv2.xfeatures2d.SURF_create()
 
 
-CREATE = {"orb": lambda: cv2.ORB_create(), "sift": lambda: cv2.SIFT_create(), "surf": _surf}
+CREATE = {"orb": lambda: cv2.ORB_create(), "sift": lambda: cv2.SIFT_create(),
+          "brisk": lambda: cv2.BRISK_create(), "akaze": lambda: cv2.AKAZE_create(), "surf": _surf}
 
 
 def opencv_times(paths, repeat, detector="orb"):

@@ -43,17 +43,35 @@ import cv2
 import numpy as np
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
-DETECTORS = ["fast", "orb", "brisk", "akaze", "sift", "surf"]
+DETECTORS = ["fast", "orb", "brisk", "akaze", "sift", "surf", "agast"]
 # Descriptor (type, width) of each detector, also written when no keypoint was found.
 DESCRIPTOR_SHAPE = {"fast": (None, 0), "orb": ("u8", 32), "brisk": ("u8", 64),
-                    "akaze": ("u8", 61), "sift": ("f32", 128), "surf": ("f32", 64)}
+                    "akaze": ("u8", 61), "sift": ("f32", 128), "surf": ("f32", 64),
+                    "agast": (None, 0)}
 
 
 # Argument names whose snake_case does not camel-case back to OpenCV's spelling.
-IRREGULAR_ARGS = {"wta_k": "WTA_K"}
-# Enumerated values, by vpr's lower-case name.
+IRREGULAR_ARGS = {"wta_k": "WTA_K",
+                  # AKAZE_create keeps these in snake_case.
+                  "descriptor_type": "descriptor_type", "descriptor_size": "descriptor_size",
+                  "descriptor_channels": "descriptor_channels", "max_points": "max_points"}
+# Enumerated values, by (detector, key) and then vpr's lower-case name: keyed by
+# detector so that two detectors may use the same argument name (FAST's and
+# AGAST's `type`) for different enums.
 ENUMS = {
-    "score_type": {"harris": cv2.ORB_HARRIS_SCORE, "fast": cv2.ORB_FAST_SCORE},
+    ("orb", "score_type"): {"harris": cv2.ORB_HARRIS_SCORE, "fast": cv2.ORB_FAST_SCORE},
+    ("fast", "type"): {"5_8": cv2.FAST_FEATURE_DETECTOR_TYPE_5_8,
+                       "7_12": cv2.FAST_FEATURE_DETECTOR_TYPE_7_12,
+                       "9_16": cv2.FAST_FEATURE_DETECTOR_TYPE_9_16},
+    ("agast", "type"): {"agast_5_8": cv2.AgastFeatureDetector_AGAST_5_8,
+                        "agast_7_12d": cv2.AgastFeatureDetector_AGAST_7_12d,
+                        "agast_7_12s": cv2.AgastFeatureDetector_AGAST_7_12s,
+                        "oast_9_16": cv2.AgastFeatureDetector_OAST_9_16},
+    ("akaze", "descriptor_type"): {"mldb": cv2.AKAZE_DESCRIPTOR_MLDB,
+                                   "mldb_upright": cv2.AKAZE_DESCRIPTOR_MLDB_UPRIGHT},
+    ("akaze", "diffusivity"): {"pm_g1": cv2.KAZE_DIFF_PM_G1, "pm_g2": cv2.KAZE_DIFF_PM_G2,
+                               "weickert": cv2.KAZE_DIFF_WEICKERT,
+                               "charbonnier": cv2.KAZE_DIFF_CHARBONNIER},
 }
 
 
@@ -64,9 +82,9 @@ def opencv_arg(key):
     return head + "".join(w[:1].upper() + w[1:] for w in rest)
 
 
-def opencv_value(key, text):
-    if key in ENUMS:
-        return ENUMS[key][text]
+def opencv_value(detector, key, text):
+    if (detector, key) in ENUMS:
+        return ENUMS[(detector, key)][text]
     if text in ("true", "false"):
         return text == "true"
     try:
@@ -81,7 +99,7 @@ def parse_spec(spec):
     kwargs = {}
     for item in filter(None, rest.split(",")):
         key, _, value = item.partition("=")
-        kwargs[opencv_arg(key)] = opencv_value(key, value)
+        kwargs[opencv_arg(key)] = opencv_value(name, key, value)
     return name, kwargs
 
 
@@ -92,6 +110,8 @@ def spec_dir(spec):
 def create(name, **kwargs):
     if name == "fast":
         return cv2.FastFeatureDetector_create(**kwargs)
+    if name == "agast":
+        return cv2.AgastFeatureDetector_create(**kwargs)
     if name == "orb":
         return cv2.ORB_create(**kwargs)
     if name == "brisk":
@@ -108,15 +128,16 @@ def create(name, **kwargs):
 
 
 def run(name, detector, img):
-    if name == "fast":
+    if name in ("fast", "agast"):
         return detector.detect(img, None), None
     return detector.detectAndCompute(img, None)
 
 
 def to_json(name, img, keypoints, descriptors):
     kind, cols = DESCRIPTOR_SHAPE[name]
-    if descriptors is not None and descriptors.ndim == 2:
-        cols = descriptors.shape[1]  # SURF with extended=true: 128
+    if descriptors is not None and descriptors.ndim == 2 and len(descriptors):
+        # Non-default specs may change the width (AKAZE's descriptor_size, SURF's extended).
+        cols = int(descriptors.shape[1])
     if kind is None:
         rows = None
     elif descriptors is None:
@@ -192,7 +213,7 @@ def generate_compute(args):
     cv2.setUseOptimized(False)
     for name in args.detectors:
         det = create(name)
-        if det is None or name == "fast":
+        if det is None or name in ("fast", "agast"):
             continue
         for stem, img in images(args.images):
             if args.only and stem not in args.only:

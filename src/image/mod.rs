@@ -5,6 +5,28 @@
 //! code path that the reference detector actually runs (which is not always
 //! the one its documentation suggests; each function says which one it is).
 //!
+//! # Modules
+//! | module | OpenCV function(s) reproduced |
+//! |---|---|
+//! | [`border`] | `borderInterpolate`, `copyMakeBorder` |
+//! | [`filter`] | `sepFilter2D` / `GaussianBlur` of 8-bit images on the float path |
+//! | [`filter_f32`] | `GaussianBlur` of `f32` images (symmetric fast path) |
+//! | [`sep_filter`] | `sepFilter2D` of `f32` images, any kernels; 8-bit → 16-bit integer path (re-exported by [`filter_f32`]) |
+//! | [`deriv`] | `Sobel`, `Scharr` (8-bit → `i16`, `f32` → `f32`) |
+//! | [`kernel`] | `getGaussianKernel` |
+//! | [`integral`] | `integral` (sums and squared sums) |
+//! | [`resize`] | `resize` of 8-bit images: `INTER_LINEAR_EXACT`, `INTER_AREA` |
+//! | [`resize_f32`] | `resize` of `f32` images: `INTER_LINEAR`, `INTER_NEAREST` |
+//! | [`resize_area`] | `resize` with `INTER_AREA` at any ratio, 8-bit and `f32` (re-exported by both) |
+//! | [`solve`] | `Matx22f/33f::solve(DECOMP_LU)`, `cv::solve` 2×2 and 3×3 |
+//! | [`fastmath`], [`fastmath_hal`] | `cvRound`, `cvFloor`, `fastAtan2`, `exp32f`, … |
+//! | [`float`] | the `f32` image type (`CV_32F` Mat) |
+//! | [`view`] | [`View`] and [`Rect`]: windows into a buffer (a `Mat` ROI) |
+//!
+//! Each is checked bit for bit against cv2 in `tests/primitives.rs` (or,
+//! for the older ones, `tests/orb_stages.rs`), on fixtures written by
+//! `tools/gen_primitives.py`.
+//!
 //! # Conventions
 //! - Images are row-major, `data[y * width + x]`, x to the right, y down.
 //! - Gray conversion uses OpenCV's fixed-point `BGR2GRAY` weights
@@ -29,9 +51,9 @@
 //!    SIFT's keypoint size uses the platform `powf`, because OpenCV calls
 //!    glibc's and musl's differs from it in the last bit on ~10% of
 //!    keypoints; `scripts/cross-test.sh` checks that the ARM build still
-//!    gives the same bytes. Likewise SURF's descriptor rotation uses the
-//!    platform `sinf`/`cosf` (musl's move a window pixel on 0.02–0.2% of
-//!    descriptors). OpenCV's own approximations (`fastAtan2`,
+//!    gives the same bytes. Where OpenCV's result depends on glibc's
+//!    `sinf`/`cosf` (AKAZE, SURF's descriptor rotation), [`sincosf`]
+//!    reproduces glibc's in plain Rust. OpenCV's own approximations (`fastAtan2`,
 //!    `exp32f`, the table `exp` of kernel taps) are reimplemented exactly.
 //! 3. Sums never depend on the thread count: parallel work is split into
 //!    fixed-size blocks whose results are combined in index order.
@@ -39,15 +61,25 @@
 //! 5. Randomness is a seeded `ChaCha8Rng`, specified bit for bit.
 
 pub mod border;
+pub mod deriv;
 pub mod fastmath;
 pub mod fastmath_hal;
 pub mod filter;
 pub mod filter_f32;
 pub mod float;
+pub mod integral;
 pub mod kernel;
 pub mod resize;
+pub mod resize_area;
 pub mod resize_f32;
+pub mod sep_filter;
+pub mod sep_filter_sparse;
 pub(crate) mod simd;
+pub mod sincosf;
+pub mod solve;
+pub mod view;
+
+pub use view::{Rect, View};
 
 use crate::error::{Error, Result};
 use std::path::Path;

@@ -246,7 +246,7 @@ mod tests {
                 let (mut sx, mut sy) = (0.0f32, 0.0f32);
                 for k in 0..x.len() {
                     let d = (r[k] - i).abs();
-                    if d < ORI_WIN / 2 || d > 360 - ORI_WIN / 2 {
+                    if !(ORI_WIN / 2..=360 - ORI_WIN / 2).contains(&d) {
                         sx += x[k];
                         sy += y[k];
                     }
