@@ -617,7 +617,10 @@ fn format_1_files_are_read_as_default_specs() {
     std::fs::write(&path, v1).unwrap();
     let (p1, v) = map::load_vocabulary(&path).unwrap();
     assert_eq!(v, vocab);
-    assert_eq!(p1.detector, vpr::features::registry::canonical("orb").unwrap());
+    assert_eq!(
+        p1.detector,
+        vpr::features::registry::canonical("orb").unwrap()
+    );
     assert_eq!(p1, p);
 }
 
@@ -630,13 +633,24 @@ fn a_map_refuses_a_query_detector_with_other_parameters() {
     let detector = vpr::features::detector(&p.detector).unwrap();
     let refs = MemorySource {
         images: (0..3)
-            .map(|i| (format!("r{i}"), crop(&fixture("aero1"), 40 * i, 0, 160, 120)))
+            .map(|i| {
+                (
+                    format!("r{i}"),
+                    crop(&fixture("aero1"), 40 * i, 0, 160, 120),
+                )
+            })
             .collect(),
     };
     let vocab = map::train_vocabulary(&p, detector.as_ref(), &refs).unwrap();
     let map = Map::build(&p, vocab, detector.as_ref(), &refs).unwrap();
     let other = vpr::features::detector("orb:nfeatures=300").unwrap();
-    let e = map.query(other.as_ref(), &refs.images[0].1, 1).unwrap_err().to_string();
-    assert!(e.contains("nfeatures=200") && e.contains("nfeatures=300"), "{e}");
+    let e = map
+        .query(other.as_ref(), &refs.images[0].1, 1)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("nfeatures=200") && e.contains("nfeatures=300"),
+        "{e}"
+    );
     assert!(map.query(detector.as_ref(), &refs.images[0].1, 1).is_ok());
 }

@@ -51,7 +51,9 @@
 //!    SIFT's keypoint size uses the platform `powf`, because OpenCV calls
 //!    glibc's and musl's differs from it in the last bit on ~10% of
 //!    keypoints; `scripts/cross-test.sh` checks that the ARM build still
-//!    gives the same bytes. OpenCV's own approximations (`fastAtan2`,
+//!    gives the same bytes. Where OpenCV's result depends on glibc's
+//!    `sinf`/`cosf` (AKAZE, SURF's descriptor rotation), [`sincosf`]
+//!    reproduces glibc's in plain Rust. OpenCV's own approximations (`fastAtan2`,
 //!    `exp32f`, the table `exp` of kernel taps) are reimplemented exactly.
 //! 3. Sums never depend on the thread count: parallel work is split into
 //!    fixed-size blocks whose results are combined in index order.

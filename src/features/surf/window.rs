@@ -1,7 +1,8 @@
 //! SURF step 6a: sampling the descriptor window around a keypoint.
 //!
 //! # Algorithm (`surf.cpp`, `SURFInvoker::operator()`, the `#else` branch after `:715`)
-//! **Rotated** (the default): with `sin = −sinf(θ·(float)(π/180))`,
+//! **Rotated** (the default): with `sin = −sinf(θ·(float)(π/180))`
+//! (glibc's `sinf`/`cosf`, as OpenCV calls them: see below),
 //! `cos = cosf(θ·(float)(π/180))` and `o = −(float)(win − 1)/2`, row `i`
 //! of the `win × win` window starts at `(sx, sy)`, which begins at
 //! `(cx + o·cos + o·sin, cy − o·sin + o·cos)` and moves by `(sin, cos)`
@@ -19,6 +20,12 @@
 //! entry `(i, j)` is the pixel `(x₀ + i, y₀ − j)` clamped to the image —
 //! the rotated grid at θ = 270°, read without interpolation.
 //!
+//! # Platform maths
+//! `sinf` and `cosf` are glibc's, reimplemented in [`crate::image::sincosf`]
+//! (so every platform gets the same bits): with the libm crate's (musl's)
+//! 0.02–0.2% of the descriptors of an image differ from OpenCV's by a window
+//! pixel; with glibc's none does.
+//!
 //! # Performance
 //! The rows of the rotated window are independent, so on x86_64 with AVX2
 //! eight rows advance together, one `f64` lane each: every lane performs
@@ -29,6 +36,7 @@
 //! test compares the two paths.
 
 use crate::image::fastmath::{cv_floor, cv_round, cv_round_f64};
+use crate::image::sincosf;
 use crate::image::GrayImage;
 
 /// The row starts `(sx, sy)` and the in-row step `(cos, −sin)` of the
@@ -42,8 +50,11 @@ struct Grid {
 impl Grid {
     fn new((cx, cy): (f32, f32), win: usize, angle: f32) -> Grid {
         let rad = angle * (std::f64::consts::PI / 180.0) as f32;
-        let sin_dir = -libm::sinf(rad);
-        let cos_dir = libm::cosf(rad);
+        // glibc's sinf/cosf (image::sincosf), not the libm crate's: OpenCV
+        // calls glibc's, and musl's differ in the last bit often enough to
+        // move a window pixel (0.02–0.2% of an image's descriptors).
+        let sin_dir = -sincosf::sinf(rad);
+        let cos_dir = sincosf::cosf(rad);
         let offset = -((win - 1) as f32) / 2.0;
         let mut start_x = cx + offset * cos_dir + offset * sin_dir;
         let mut start_y = cy - offset * sin_dir + offset * cos_dir;
