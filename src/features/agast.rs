@@ -662,16 +662,7 @@ mod tests {
     }
 
     fn random_image(w: usize, h: usize, seed: u64, levels: u8) -> GrayImage {
-        let mut s = seed;
-        let data = (0..w * h)
-            .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                ((s >> 56) as u8 % levels) * (255 / (levels - 1).max(1))
-            })
-            .collect();
-        GrayImage::from_vec(w, h, data).unwrap()
+        crate::image::test_levels(w, h, seed, levels)
     }
 
     fn kind_strategy() -> impl Strategy<Value = AgastType> {

@@ -235,6 +235,34 @@ pub fn save_png(img: &GrayImage, path: impl AsRef<Path>) -> Result<()> {
     })
 }
 
+/// A seeded pseudo-random 8-bit image for unit tests (a 64-bit LCG, top
+/// byte), shared so that tests do not each carry a generator.
+#[cfg(test)]
+pub(crate) fn test_noise(w: usize, h: usize, seed: u64) -> GrayImage {
+    test_pixels(w, h, seed, |v| v)
+}
+
+/// [`test_noise`] quantised to `levels` gray levels spread over 0..=255
+/// (few levels make ties, which suppression tests need).
+#[cfg(test)]
+pub(crate) fn test_levels(w: usize, h: usize, seed: u64, levels: u8) -> GrayImage {
+    test_pixels(w, h, seed, |v| (v % levels) * (255 / (levels - 1).max(1)))
+}
+
+#[cfg(test)]
+fn test_pixels(w: usize, h: usize, seed: u64, map: impl Fn(u8) -> u8) -> GrayImage {
+    let mut s = seed;
+    let data = (0..w * h)
+        .map(|_| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            map((s >> 56) as u8)
+        })
+        .collect();
+    GrayImage::from_vec(w, h, data).expect("w·h pixels")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -254,20 +282,4 @@ mod tests {
         let err = decode_gray(b"not an image", Path::new("x.png")).unwrap_err();
         assert!(err.to_string().contains("x.png"));
     }
-}
-
-/// A seeded pseudo-random 8-bit image for unit tests (a 64-bit LCG, top
-/// byte), shared so that tests do not each carry a generator.
-#[cfg(test)]
-pub(crate) fn test_noise(w: usize, h: usize, seed: u64) -> GrayImage {
-    let mut s = seed;
-    let data = (0..w * h)
-        .map(|_| {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 56) as u8
-        })
-        .collect();
-    GrayImage::from_vec(w, h, data).expect("w·h pixels")
 }

@@ -274,16 +274,7 @@ mod tests {
     }
 
     fn pseudo_random_image(w: usize, h: usize, seed: u64) -> crate::image::GrayImage {
-        let mut s = seed;
-        let data = (0..w * h)
-            .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (s >> 56) as u8
-            })
-            .collect();
-        crate::image::GrayImage::from_vec(w, h, data).unwrap()
+        crate::image::test_noise(w, h, seed)
     }
 
     #[test]

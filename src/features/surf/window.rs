@@ -284,16 +284,7 @@ mod tests {
     use proptest::prelude::*;
 
     fn textured(w: usize, h: usize, seed: u64) -> GrayImage {
-        let mut s = seed;
-        let data = (0..w * h)
-            .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (s >> 56) as u8
-            })
-            .collect();
-        GrayImage::from_vec(w, h, data).unwrap()
+        crate::image::test_noise(w, h, seed)
     }
 
     /// At 270° the rotated sampler walks the same grid as the upright one
