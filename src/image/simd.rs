@@ -11,11 +11,11 @@
 //! older x86 machines run is checked on x86 too. Property tests also call
 //! both builds directly and compare them.
 
-use std::sync::OnceLock;
-
-/// `true` when `VPR_FORCE_SCALAR=1` was set at the first call.
-pub fn scalar_forced() -> bool {
-    static FORCED: OnceLock<bool> = OnceLock::new();
+/// `true` when `VPR_FORCE_SCALAR=1` was set at the first call (only x86_64
+/// has builds to choose between).
+#[cfg(target_arch = "x86_64")]
+fn scalar_forced() -> bool {
+    static FORCED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *FORCED.get_or_init(|| std::env::var("VPR_FORCE_SCALAR").is_ok_and(|v| v == "1"))
 }
 
