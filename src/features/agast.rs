@@ -125,8 +125,9 @@ impl AgastType {
     }
 }
 
-/// `offsets16` of `makeAgastOffsets`.
-const OFFSETS_16: [(isize, isize); 16] = [
+/// `offsets16` of `makeAgastOffsets` (the OAST-9/16 ring, shared with
+/// BRISK's tests).
+pub(crate) const OFFSETS_16: [(isize, isize); 16] = [
     (-3, 0),
     (-3, -1),
     (-2, -2),

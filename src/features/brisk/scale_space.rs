@@ -199,25 +199,7 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    /// The 16-pixel ring of OAST-9/16 (`offsets16`).
-    const RING: [(i32, i32); 16] = [
-        (-3, 0),
-        (-3, -1),
-        (-2, -2),
-        (-1, -3),
-        (0, -3),
-        (1, -3),
-        (2, -2),
-        (3, -1),
-        (3, 0),
-        (3, 1),
-        (2, 2),
-        (1, 3),
-        (0, 3),
-        (-1, 3),
-        (-2, 2),
-        (-3, 1),
-    ];
+    use crate::features::agast::OFFSETS_16 as RING;
 
     /// Naive twin of `getAgastScore(x, y, t)` without a cache: OpenCV's
     /// border test, the segment test by counting, the binary search of
@@ -231,7 +213,7 @@ mod tests {
         let corner = |b: i32| {
             let (mut cb, mut cd) = (0, 0);
             for k in 0..32 {
-                let (dx, dy) = RING[k % 16];
+                let (dx, dy) = (RING[k % 16].0 as i32, RING[k % 16].1 as i32);
                 let p = img.get((x + dx) as usize, (y + dy) as usize) as i32;
                 cb = if p > v + b { cb + 1 } else { 0 };
                 cd = if p < v - b { cd + 1 } else { 0 };
