@@ -551,9 +551,9 @@ compare_eval() {
         EVAL_RESULT="SKIPPED (vpr eval not implemented)"
         return
     fi
-    # FAST is a keypoint detector without descriptors: it cannot make a map.
+    # FAST and AGAST detect keypoints only, without descriptors: they cannot make a map.
     local eval_detectors
-    eval_detectors=$(tr ',' '\n' <<<"${IMPLEMENTED_DETECTORS:-}" | grep -vx fast | paste -sd, -)
+    eval_detectors=$(tr ',' '\n' <<<"${IMPLEMENTED_DETECTORS:-}" | grep -vxE 'fast|agast' | paste -sd, -)
     if [ -z "$eval_detectors" ]; then
         warn "no detector implemented: eval comparison SKIPPED"
         EVAL_RESULT="SKIPPED (no detector implemented)"
