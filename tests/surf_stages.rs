@@ -29,17 +29,7 @@ fn reference_keypoints(name: &str) -> Vec<KeyPoint> {
     common::reference("surf", name).keypoints
 }
 
-fn bits(k: &KeyPoint) -> [u32; 7] {
-    [
-        k.x.to_bits(),
-        k.y.to_bits(),
-        k.size.to_bits(),
-        k.angle.to_bits(),
-        k.response.to_bits(),
-        k.octave as u32,
-        k.class_id as u32,
-    ]
-}
+use common::parity::keypoint_bits as bits;
 
 #[test]
 fn gaussian_weights_are_opencvs() {

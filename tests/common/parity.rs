@@ -113,7 +113,8 @@ impl Case {
     }
 }
 
-fn keypoint_bits(k: &KeyPoint) -> [u32; 7] {
+/// Every field of `k` as bits, for bit-exact comparison.
+pub fn keypoint_bits(k: &KeyPoint) -> [u32; 7] {
     [
         k.x.to_bits(),
         k.y.to_bits(),
