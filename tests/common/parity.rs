@@ -20,7 +20,7 @@
 use std::fmt::Write as _;
 use std::io::Write as _;
 use vpr::features::json::FeatureFile;
-use vpr::features::{Descriptors, DetectorSpec, KeyPoint};
+use vpr::features::{Descriptors, Detector, DetectorSpec, KeyPoint};
 use vpr::parity::{compare, ParityReport};
 
 /// What a case runs.
@@ -225,13 +225,10 @@ fn tolerance_failures(t: &Tolerance, r: &ParityReport) -> Vec<String> {
 }
 
 /// Runs our detector for one case and image.
-fn ours(case: &Case, image: &str) -> Result<FeatureFile, String> {
-    let detector = DetectorSpec::parse(&case.spec)
-        .and_then(|s| s.build())
-        .map_err(|e| format!("bad spec `{}`: {e}", case.spec))?;
+fn ours(case: &Case, detector: &dyn Detector, image: &str) -> Result<FeatureFile, String> {
     let img = super::fixture_image(image);
     match &case.mode {
-        Mode::Detect => FeatureFile::extract(detector.as_ref(), &img).map_err(|e| e.to_string()),
+        Mode::Detect => FeatureFile::extract(detector, &img).map_err(|e| e.to_string()),
         Mode::Compute { input } => {
             let kps = super::reference(input, image).keypoints;
             let f = detector.compute(&img, &kps).map_err(|e| e.to_string())?;
@@ -256,8 +253,11 @@ pub fn run(title: &str, cases: &[Case]) {
             Mode::Detect => "detect".to_string(),
             Mode::Compute { input } => format!("compute on {input}"),
         };
-        let info = DetectorSpec::parse(&case.spec)
-            .map(|s| s.info())
+        let spec = DetectorSpec::parse(&case.spec)
+            .unwrap_or_else(|e| panic!("bad spec `{}`: {e}", case.spec));
+        let info = spec.info();
+        let detector = spec
+            .build()
             .unwrap_or_else(|e| panic!("bad spec `{}`: {e}", case.spec));
         let _ = write!(
             table,
@@ -270,7 +270,7 @@ pub fn run(title: &str, cases: &[Case]) {
         );
         for &image in &case.images {
             let reference = super::reference(&case.reference, image);
-            let ours = match ours(case, image) {
+            let ours = match ours(case, detector.as_ref(), image) {
                 Ok(f) => f,
                 Err(e) => {
                     failures.push(format!("{} on {image}: {e}", case.spec));
