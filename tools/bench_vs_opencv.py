@@ -14,8 +14,24 @@ threaded (cv2.setNumThreads(1)) in its default optimised mode
 --rounds times, alternating sides, and the smallest median per image and side
 is kept, which damps the noise of a shared machine.
 
-By default the images are the photographs of fixtures/images/ resized to
-640x480 (cv2.INTER_AREA), written to a temporary directory as PNG.
+By default (`--set fixtures`) the images are the photographs of
+fixtures/images/ resized to 640x480 (cv2.INTER_AREA), written to a temporary
+directory as PNG.
+
+`--set broad` is the broad set of issue 16: the BROAD photographs of the
+opencv-doc package's sample data (none of them a fixture), each resized with
+cv2.INTER_AREA to its size from BROAD_SIZES (320x240 to 1280x960, assigned
+in turn), written as PNG to target/bench-broad/ (regenerated on every run,
+never committed; the source directory is --broad-src, by default
+/work/opencv-doc/usr/share/doc/opencv-doc/examples/data, which
+`apt-get download opencv-doc && dpkg -x opencv-doc*.deb DIR` provides).
+In this mode every image is timed by both sides back to back (OpenCV
+--repeat runs, then `vpr bench` on that image alone) in each of --rounds
+rounds; the figure per image and side is the median over rounds of the
+per-round medians. `--threads N` runs both sides with N threads
+(cv2.setNumThreads(N), `vpr --threads N`) on one image at a time: the
+single-image latency of issue 16. The header names the host CPU, its SIMD
+level (from /proc/cpuinfo flags) and the load average.
 
 Prints per image: OpenCV ms, vpr ms, ratio vpr/OpenCV (of the medians, and
 of the minima, which other load on a shared machine disturbs least); then the
@@ -24,7 +40,7 @@ and the batch speed-up of `vpr --threads 2` over `--threads 1` on all images
 (the images are extracted in parallel across the pool).
 
 Usage: python3 tools/bench_vs_opencv.py [--detector orb|sift|brisk|akaze|surf] [--vpr target/release/vpr] [--repeat 15]
-       [--rounds 3] [--markdown] [IMAGE ...]
+       [--rounds 3] [--markdown] [--set fixtures|broad] [--threads N] [IMAGE ...]
 """
 import argparse
 import json
@@ -40,6 +56,57 @@ import cv2
 PHOTOS = ["aero1", "aero3", "graf1", "graf3", "box", "box_in_scene", "building",
           "basketball1", "baboon", "leuvenA"]
 
+# The broad set: opencv-doc sample photographs that are not fixtures, and the
+# size each is resized to (BROAD_SIZES in turn, so every size has 4 images).
+BROAD = ["Blender_Suzanne1.jpg", "HappyFish.jpg", "LinuxLogo.jpg", "aloeL.jpg",
+         "apple.jpg", "basketball2.png", "blox.jpg", "board.jpg",
+         "butterfly.jpg", "cards.png", "chicky_512.png", "detect_blob.png",
+         "ela_original.jpg", "fruits.jpg", "home.jpg", "left01.jpg",
+         "leuvenB.jpg", "licenseplate_motion.jpg", "messi5.jpg", "orange.jpg",
+         "pca_test1.jpg", "rubberwhale1.png", "starry_night.jpg", "sudoku.png"]
+BROAD_SIZES = [(320, 240), (480, 360), (640, 480), (800, 600), (1024, 768), (1280, 960)]
+BROAD_SRC = "/work/opencv-doc/usr/share/doc/opencv-doc/examples/data"
+
+
+def broad_set(src, out_dir):
+    """Writes the broad set into out_dir; returns the paths in BROAD order."""
+    os.makedirs(out_dir, exist_ok=True)
+    paths = []
+    for i, name in enumerate(BROAD):
+        img = cv2.imread(os.path.join(src, name), cv2.IMREAD_GRAYSCALE)
+        if img is None:
+            sys.exit(f"{src}/{name}: cannot read (see --broad-src)")
+        w, h = BROAD_SIZES[i % len(BROAD_SIZES)]
+        p = os.path.join(out_dir, f"{os.path.splitext(name)[0]}_{w}x{h}.png")
+        cv2.imwrite(p, cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA))
+        paths.append(p)
+    return paths
+
+
+def host_line():
+    """CPU model, SIMD level and load average, for the header of every table."""
+    model, flags = "unknown CPU", set()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                k, _, v = line.partition(":")
+                if k.strip() == "model name" and model == "unknown CPU":
+                    model = v.strip()
+                elif k.strip() in ("flags", "Features") and not flags:
+                    flags = set(v.split())
+    except OSError:
+        pass
+    if "avx512f" in flags:
+        simd = "AVX-512 (" + " ".join(sorted(f[6:].strip("_") for f in flags if f.startswith("avx512"))) + ")"
+    elif "avx2" in flags:
+        simd = "AVX2"
+    elif "asimd" in flags or "neon" in flags:
+        simd = "NEON"
+    else:
+        simd = "neither AVX2 nor AVX-512"
+    load = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    return f"host: {model}, {os.cpu_count()} CPUs, SIMD {simd}; load average {load}"
+
 
 # OpenCV constructors with default parameters, by vpr registry name.
 def _surf():
@@ -54,8 +121,8 @@ CREATE = {"orb": lambda: cv2.ORB_create(), "sift": lambda: cv2.SIFT_create(),
           "brisk": lambda: cv2.BRISK_create(), "akaze": lambda: cv2.AKAZE_create(), "surf": _surf}
 
 
-def opencv_times(paths, repeat, detector="orb"):
-    cv2.setNumThreads(1)
+def opencv_times(paths, repeat, detector="orb", threads=1):
+    cv2.setNumThreads(threads)
     cv2.setUseOptimized(True)
     det = CREATE[detector]()
     out = {}
@@ -107,6 +174,50 @@ def host_parallelism(n=3_000_000):
     return 2 * one / two
 
 
+def broad_main(args, paths):
+    """Per-image back-to-back timing (see the module doc)."""
+    med_cv = {p: [] for p in paths}
+    med_rs = {p: [] for p in paths}
+    kps, cv_kps, size = {}, {}, {}
+    for _ in range(args.rounds):
+        for p in paths:
+            med_cv[p].append(opencv_times([p], args.repeat, args.detector, args.threads)[p][0])
+            im = vpr_report(args.vpr, [p], args.repeat, args.threads, args.detector)["images"][0]
+            med_rs[p].append(im["median_ms"])
+            kps[p] = im["keypoints"]
+            size[p] = f"{im['width']}x{im['height']}"
+    det = CREATE[args.detector]()
+    for p in paths:
+        cv_kps[p] = len(det.detect(cv2.imread(p, cv2.IMREAD_GRAYSCALE), None))
+    rows = []
+    for p in paths:
+        c, s = statistics.median(med_cv[p]), statistics.median(med_rs[p])
+        rows.append((os.path.basename(p), size[p], kps[p], cv_kps[p], c, s, s / c))
+    ratios = [r[-1] for r in rows]
+    med = statistics.median(ratios)
+    worst = max(rows, key=lambda r: r[-1])
+    slower = sum(r > 1.0 for r in ratios)
+    print(host_line())
+    print(f"detector {args.detector}, threads {args.threads} (both sides), {args.rounds} rounds x "
+          f"{args.repeat} runs, median of per-round medians; OpenCV {cv2.__version__}, "
+          f"useOptimized={cv2.useOptimized()}, getNumThreads={cv2.getNumThreads()}")
+    if args.markdown:
+        print()
+        print("| image | size | keypoints (vpr / OpenCV) | OpenCV ms | vpr ms | ratio |")
+        print("|---|---|---:|---:|---:|---:|")
+        for name, sz, k, ck, c, s, r in rows:
+            print(f"| {name} | {sz} | {k} / {ck} | {c:.2f} | {s:.2f} | {r:.2f} |")
+        print(f"| **median** | | | | | **{med:.2f}** |")
+        print()
+    else:
+        print(f"{'image':<36} {'size':>9} {'kps':>11} {'OpenCV ms':>10} {'vpr ms':>10} {'ratio':>7}")
+        for name, sz, k, ck, c, s, r in rows:
+            print(f"{name:<36} {sz:>9} {f'{k}/{ck}':>11} {c:>10.2f} {s:>10.2f} {r:>7.2f}")
+    print(f"median ratio vpr/OpenCV {med:.2f}; worst {worst[0]} {worst[-1]:.2f}; "
+          f"{slower} of {len(rows)} images slower than OpenCV")
+    print(f"after: {host_line()}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--vpr", default=os.path.join(os.path.dirname(__file__), "..", "target", "release", "vpr"))
@@ -114,8 +225,17 @@ def main():
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
+    ap.add_argument("--set", choices=["fixtures", "broad"], default="fixtures",
+                    help="image set when no IMAGE is given (see the module doc)")
+    ap.add_argument("--broad-src", default=BROAD_SRC, help="opencv-doc sample data directory")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="threads of both sides per image (broad mode only)")
     ap.add_argument("images", nargs="*")
     args = ap.parse_args()
+    if args.set == "broad" and not args.images:
+        out = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "target", "bench-broad")
+        broad_main(args, broad_set(args.broad_src, out))
+        return
 
     tmp = None
     paths = args.images
