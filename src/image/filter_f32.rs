@@ -127,33 +127,32 @@ fn filter_rows(src: &FloatImage, kx: &[f32], out: &mut [f32]) {
     );
 }
 
-/// Pixels accumulated together in registers by the blocked loops.
-const BLOCK: usize = 16;
+/// Pixels accumulated together in registers by the blocked loops: every
+/// tap adds into `BLOCK` independent sums, so the adds of one tap do not
+/// wait for those of the previous tap (the loops are bound by the latency
+/// of the add chain otherwise). 64 fills 4 AVX-512, 8 AVX2 or 16 NEON
+/// registers; the AVX-512 build uses twice as many.
+const BLOCK: usize = 64;
+/// [`BLOCK`] of the AVX-512 builds.
+#[cfg(target_arch = "x86_64")]
+const BLOCK_AVX512: usize = 128;
+/// The narrower block that finishes a row before the scalar tail.
+const TAIL_BLOCK: usize = 16;
 
 /// `R(x) = Σₖ kₖ·ext(x + k)` in increasing `k` (`RowVec_32f`).
 ///
-/// Blocks of [`BLOCK`] outputs are accumulated in registers over all taps
-/// (the compiler turns the fixed-size inner loops into vector code); the
-/// order of operations per output is the same as the plain loop's.
+/// Blocks of `B` outputs (then of [`TAIL_BLOCK`]) are accumulated in
+/// registers over all taps (the compiler turns the fixed-size inner loops
+/// into vector code); the order of operations per output is the same as the
+/// plain loop's, so the block size changes no bit.
 #[inline(always)]
-fn row_general_body(ext: &[f32], k: &[f32], dst: &mut [f32]) {
+fn row_general_body<const B: usize>(ext: &[f32], k: &[f32], dst: &mut [f32]) {
     let w = dst.len();
-    let n = k.len();
-    let full = w / BLOCK * BLOCK;
-    for x0 in (0..full).step_by(BLOCK) {
-        let mut acc = [0.0f32; BLOCK];
-        let e = &ext[x0..x0 + BLOCK + n - 1];
-        for (a, &v) in acc.iter_mut().zip(&e[..BLOCK]) {
-            *a = v * k[0];
-        }
-        for (i, &ki) in k.iter().enumerate().skip(1) {
-            for (a, &v) in acc.iter_mut().zip(&e[i..i + BLOCK]) {
-                *a += v * ki;
-            }
-        }
-        dst[x0..x0 + BLOCK].copy_from_slice(&acc);
-    }
-    for x in full..w {
+    let full = w / B * B;
+    row_general_blocks::<B>(ext, k, &mut dst[..full], 0);
+    let part = full + (w - full) / TAIL_BLOCK * TAIL_BLOCK;
+    row_general_blocks::<TAIL_BLOCK>(ext, k, &mut dst[full..part], full);
+    for x in part..w {
         let mut s = ext[x] * k[0];
         for (i, &ki) in k.iter().enumerate().skip(1) {
             s += ext[x + i] * ki;
@@ -162,11 +161,39 @@ fn row_general_body(ext: &[f32], k: &[f32], dst: &mut [f32]) {
     }
 }
 
+/// Row outputs `x0 .. x0 + dst.len()` (a multiple of `B`) in blocks of `B`.
+#[inline(always)]
+fn row_general_blocks<const B: usize>(ext: &[f32], k: &[f32], dst: &mut [f32], x0: usize) {
+    let n = k.len();
+    for (b, out) in dst.chunks_exact_mut(B).enumerate() {
+        let xb = x0 + b * B;
+        let mut acc = [0.0f32; B];
+        let e = &ext[xb..xb + B + n - 1];
+        for (a, &v) in acc.iter_mut().zip(&e[..B]) {
+            *a = v * k[0];
+        }
+        for (i, &ki) in k.iter().enumerate().skip(1) {
+            for (a, &v) in acc.iter_mut().zip(&e[i..i + B]) {
+                *a += v * ki;
+            }
+        }
+        out.copy_from_slice(&acc);
+    }
+}
+
 /// [`row_general_body`] compiled for AVX2 (8 lanes; still no FMA).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn row_general_avx2(ext: &[f32], k: &[f32], dst: &mut [f32]) {
-    row_general_body(ext, k, dst)
+    row_general_body::<BLOCK>(ext, k, dst)
+}
+
+/// [`row_general_body`] compiled for AVX-512 (16 lanes, one register per
+/// block; still no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn row_general_avx512(ext: &[f32], k: &[f32], dst: &mut [f32]) {
+    row_general_body::<BLOCK_AVX512>(ext, k, dst)
 }
 
 /// Dispatches [`row_general_body`] to the widest vector unit available;
@@ -174,11 +201,16 @@ fn row_general_avx2(ext: &[f32], k: &[f32], dst: &mut [f32]) {
 #[inline]
 fn row_general(ext: &[f32], k: &[f32], dst: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
+    if super::simd::avx512() {
+        // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
+        return unsafe { row_general_avx512(ext, k, dst) };
+    }
+    #[cfg(target_arch = "x86_64")]
     if super::simd::avx2() {
         // SAFETY: `avx2()` checked that the CPU supports AVX2.
         return unsafe { row_general_avx2(ext, k, dst) };
     }
-    row_general_body(ext, k, dst)
+    row_general_body::<BLOCK>(ext, k, dst)
 }
 
 /// The folded small-kernel row formula (`SymmRowSmallVec_32f`): centre
@@ -200,36 +232,55 @@ fn row_small(ext: &[f32], k: &[f32], dst: &mut [f32]) {
 }
 
 /// One output row of the column pass: `D = ky'₀·R(y) + Σ ky'ⱼ·(R(y+j) + R(y−j))`.
-/// `above[j − 1]` is row `y − j`, `below[j − 1]` row `y + j`.
+/// `above[j − 1]` is row `y − j`, `below[j − 1]` row `y + j`; `dst` holds
+/// the output columns `x0 .. x0 + dst.len()`. Blocked as
+/// [`row_general_body`] (same bits for any block size).
 #[inline(always)]
-fn column_row_body(
+fn column_row_body<const B: usize>(
     centre: &[f32],
     below: &[&[f32]],
     above: &[&[f32]],
     kc: &[f32],
     dst: &mut [f32],
+    x0: usize,
 ) {
     let w = dst.len();
-    let full = w / BLOCK * BLOCK;
-    for x0 in (0..full).step_by(BLOCK) {
-        let mut acc = [0.0f32; BLOCK];
-        for (a, &v) in acc.iter_mut().zip(&centre[x0..x0 + BLOCK]) {
-            *a = v * kc[0];
-        }
-        for ((p, q), &kj) in below.iter().zip(above).zip(&kc[1..]) {
-            let (p, q) = (&p[x0..x0 + BLOCK], &q[x0..x0 + BLOCK]);
-            for ((a, &u), &v) in acc.iter_mut().zip(p).zip(q) {
-                *a += (u + v) * kj;
-            }
-        }
-        dst[x0..x0 + BLOCK].copy_from_slice(&acc);
-    }
-    for x in full..w {
+    let full = w / B * B;
+    column_row_blocks::<B>(centre, below, above, kc, &mut dst[..full], x0);
+    let part = full + (w - full) / TAIL_BLOCK * TAIL_BLOCK;
+    column_row_blocks::<TAIL_BLOCK>(centre, below, above, kc, &mut dst[full..part], x0 + full);
+    for (x, d) in (x0 + part..).zip(&mut dst[part..]) {
         let mut s = centre[x] * kc[0];
         for ((p, q), &kj) in below.iter().zip(above).zip(&kc[1..]) {
             s += (p[x] + q[x]) * kj;
         }
-        dst[x] = s;
+        *d = s;
+    }
+}
+
+/// Column outputs `x0 .. x0 + dst.len()` (a multiple of `B`) in blocks of `B`.
+#[inline(always)]
+fn column_row_blocks<const B: usize>(
+    centre: &[f32],
+    below: &[&[f32]],
+    above: &[&[f32]],
+    kc: &[f32],
+    dst: &mut [f32],
+    x0: usize,
+) {
+    for (b, out) in dst.chunks_exact_mut(B).enumerate() {
+        let xb = x0 + b * B;
+        let mut acc = [0.0f32; B];
+        for (a, &v) in acc.iter_mut().zip(&centre[xb..xb + B]) {
+            *a = v * kc[0];
+        }
+        for ((p, q), &kj) in below.iter().zip(above).zip(&kc[1..]) {
+            let (p, q) = (&p[xb..xb + B], &q[xb..xb + B]);
+            for ((a, &u), &v) in acc.iter_mut().zip(p).zip(q) {
+                *a += (u + v) * kj;
+            }
+        }
+        out.copy_from_slice(&acc);
     }
 }
 
@@ -242,11 +293,35 @@ fn column_row_avx2(
     above: &[&[f32]],
     kc: &[f32],
     dst: &mut [f32],
+    x0: usize,
 ) {
-    column_row_body(centre, below, above, kc, dst)
+    column_row_body::<BLOCK>(centre, below, above, kc, dst, x0)
 }
 
-/// Column pass over the row-filtered buffer (`SymmColumnVec_32f`).
+/// [`column_row_body`] compiled for AVX-512 (16 lanes; still no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn column_row_avx512(
+    centre: &[f32],
+    below: &[&[f32]],
+    above: &[&[f32]],
+    kc: &[f32],
+    dst: &mut [f32],
+    x0: usize,
+) {
+    column_row_body::<BLOCK_AVX512>(centre, below, above, kc, dst, x0)
+}
+
+/// Output rows per parallel task of the column pass.
+const COLUMN_BAND: usize = 32;
+/// Columns per strip of the column pass: a band is swept strip by strip so
+/// that the `2r + 1` source rows of a strip stay in the L1 cache (27 taps of
+/// 256 floats: 27 KiB) instead of streaming whole rows from L2.
+const COLUMN_STRIP: usize = 256;
+
+/// Column pass over the row-filtered buffer (`SymmColumnVec_32f`). Bands of
+/// rows run in parallel; every output's operations are the same whatever
+/// the band, strip or thread, so the bits are too.
 fn filter_columns(rows: &[f32], w: usize, h: usize, ky: &[f32]) -> FloatImage {
     let r = ky.len() / 2;
     let kc = &ky[r..];
@@ -256,21 +331,37 @@ fn filter_columns(rows: &[f32], w: usize, h: usize, ky: &[f32]) -> FloatImage {
         &rows[sy * w..(sy + 1) * w]
     };
     #[cfg(target_arch = "x86_64")]
-    let avx2 = super::simd::avx2();
+    let (avx512, avx2) = (super::simd::avx512(), super::simd::avx2());
     out.data_mut()
-        .par_chunks_mut(w)
+        .par_chunks_mut(w * COLUMN_BAND)
         .enumerate()
-        .for_each(|(y, dst)| {
-            let y = y as isize;
-            let below: Vec<&[f32]> = (1..=r as isize).map(|j| row(y + j)).collect();
-            let above: Vec<&[f32]> = (1..=r as isize).map(|j| row(y - j)).collect();
-            #[cfg(target_arch = "x86_64")]
-            if avx2 {
-                // SAFETY: `avx2()` checked that the CPU supports AVX2.
-                unsafe { column_row_avx2(row(y), &below, &above, kc, dst) };
-                return;
+        .for_each(|(band, out)| {
+            let mut below: Vec<&[f32]> = Vec::with_capacity(r);
+            let mut above: Vec<&[f32]> = Vec::with_capacity(r);
+            for x0 in (0..w).step_by(COLUMN_STRIP) {
+                let x1 = (x0 + COLUMN_STRIP).min(w);
+                for (i, dst) in out.chunks_exact_mut(w).enumerate() {
+                    let y = (band * COLUMN_BAND + i) as isize;
+                    below.clear();
+                    above.clear();
+                    below.extend((1..=r as isize).map(|j| row(y + j)));
+                    above.extend((1..=r as isize).map(|j| row(y - j)));
+                    let dst = &mut dst[x0..x1];
+                    #[cfg(target_arch = "x86_64")]
+                    if avx512 {
+                        // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
+                        unsafe { column_row_avx512(row(y), &below, &above, kc, dst, x0) };
+                        continue;
+                    }
+                    #[cfg(target_arch = "x86_64")]
+                    if avx2 {
+                        // SAFETY: `avx2()` checked that the CPU supports AVX2.
+                        unsafe { column_row_avx2(row(y), &below, &above, kc, dst, x0) };
+                        continue;
+                    }
+                    column_row_body::<BLOCK>(row(y), &below, &above, kc, dst, x0);
+                }
             }
-            column_row_body(row(y), &below, &above, kc, dst);
         });
     out
 }
@@ -362,6 +453,56 @@ mod tests {
             let n = gaussian_ksize(sigma, false);
             let k = gaussian_kernel_f32(n, sigma).unwrap();
             prop_assert_eq!(sep_filter_symm_f32(&img, &k, &k), naive(&img, &k, &k));
+        }
+
+        /// Rows wide enough for full blocks of every build and several
+        /// column strips, and bands cut at any row.
+        #[test]
+        fn wide_images_match_naive_twin(w in 100usize..700, h in 1usize..40, sigma in 0.8f64..3.2, seed in 0u64..1000) {
+            let img = image(w, h, seed);
+            let n = gaussian_ksize(sigma, false);
+            let k = gaussian_kernel_f32(n, sigma).unwrap();
+            prop_assert_eq!(sep_filter_symm_f32(&img, &k, &k), naive(&img, &k, &k));
+        }
+
+        /// The portable, AVX2 and AVX-512 builds of both passes give the
+        /// same bits (each build the CPU supports is called directly).
+        #[test]
+        fn builds_agree(w in 1usize..400, n in 3usize..15, seed in 0u64..1000) {
+            let k: Vec<f32> = image(2 * n + 1, 1, seed).data().iter().map(|v| v / 2000.0).collect();
+            let ext = image(w + 2 * n, 1, seed + 1);
+            let rows: Vec<FloatImage> = (0..2 * n + 1).map(|i| image(w, 1, seed + 2 + i as u64)).collect();
+            let below: Vec<&[f32]> = rows[1..=n].iter().map(|r| r.data()).collect();
+            let above: Vec<&[f32]> = rows[n + 1..].iter().map(|r| r.data()).collect();
+            let kc = &k[..n + 1];
+            let mut row_ref = vec![0.0; w];
+            row_general_body::<TAIL_BLOCK>(ext.data(), &k, &mut row_ref);
+            let mut col_ref = vec![0.0; w];
+            column_row_body::<TAIL_BLOCK>(rows[0].data(), &below, &above, kc, &mut col_ref, 0);
+            let mut out = vec![0.0; w];
+            row_general_body::<BLOCK>(ext.data(), &k, &mut out);
+            prop_assert_eq!(&out, &row_ref);
+            column_row_body::<BLOCK>(rows[0].data(), &below, &above, kc, &mut out, 0);
+            prop_assert_eq!(&out, &col_ref);
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: AVX2 was detected just above.
+                    unsafe { row_general_avx2(ext.data(), &k, &mut out) };
+                    prop_assert_eq!(&out, &row_ref);
+                    // SAFETY: as above.
+                    unsafe { column_row_avx2(rows[0].data(), &below, &above, kc, &mut out, 0) };
+                    prop_assert_eq!(&out, &col_ref);
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: AVX-512F was detected just above.
+                    unsafe { row_general_avx512(ext.data(), &k, &mut out) };
+                    prop_assert_eq!(&out, &row_ref);
+                    // SAFETY: as above.
+                    unsafe { column_row_avx512(rows[0].data(), &below, &above, kc, &mut out, 0) };
+                    prop_assert_eq!(&out, &col_ref);
+                }
+            }
         }
     }
 }

@@ -1,22 +1,34 @@
-//! The run-time choice between the portable code and its AVX2 builds.
+//! The run-time choice between the portable code and its AVX2 and AVX-512
+//! builds.
 //!
-//! Hot loops are written once, as portable Rust, and compiled a second time
-//! with `#[target_feature(enable = "avx2")]` on x86_64; [`avx2`] picks the
-//! build. Both perform the same IEEE operations in the same order (never a
-//! fused multiply-add), so they give the same bits: the AVX2 build only has
-//! wider registers to vectorise into.
+//! Hot loops are written once, as portable Rust, and compiled again with
+//! `#[target_feature(enable = "avx2")]` and, where OpenCV's wheel dispatches
+//! AVX-512 kernels too, `#[target_feature(enable = "avx512f")]` on x86_64;
+//! [`avx2`] and [`avx512`] pick the build. All perform the same IEEE
+//! operations in the same order (never a fused multiply-add: Rust does not
+//! contract `a * b + c`, whatever the target features), so they give the
+//! same bits: the wider builds only have wider registers to vectorise into.
+//! The portable loops are plain fixed-width blocks, which LLVM vectorises
+//! for NEON on aarch64 as well.
 //!
 //! Set `VPR_FORCE_SCALAR=1` to run the portable build on an AVX2 machine:
 //! CI runs the OpenCV parity tests both ways, so the build that ARM and
-//! older x86 machines run is checked on x86 too. Property tests also call
-//! both builds directly and compare them.
+//! older x86 machines run is checked on x86 too. `VPR_FORCE_AVX2=1` caps the
+//! choice at the AVX2 builds (to compare them with the AVX-512 builds on one
+//! machine). Property tests also call the builds directly and compare them.
+
+/// Whether the environment variable `name` was set to `1` at the first call.
+#[cfg(target_arch = "x86_64")]
+fn env_flag(name: &str, cell: &'static std::sync::OnceLock<bool>) -> bool {
+    *cell.get_or_init(|| std::env::var(name).is_ok_and(|v| v == "1"))
+}
 
 /// `true` when `VPR_FORCE_SCALAR=1` was set at the first call (only x86_64
 /// has builds to choose between).
 #[cfg(target_arch = "x86_64")]
 fn scalar_forced() -> bool {
     static FORCED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *FORCED.get_or_init(|| std::env::var("VPR_FORCE_SCALAR").is_ok_and(|v| v == "1"))
+    env_flag("VPR_FORCE_SCALAR", &FORCED)
 }
 
 /// Whether to run the AVX2 builds: the CPU has AVX2 and the portable path
@@ -26,6 +38,23 @@ pub fn avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         !scalar_forced() && std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Whether to run the AVX-512 builds: the CPU has AVX-512F (and AVX2), and
+/// neither `VPR_FORCE_SCALAR=1` nor `VPR_FORCE_AVX2=1` is set.
+#[inline]
+pub fn avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        static CAPPED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+        avx2()
+            && !env_flag("VPR_FORCE_AVX2", &CAPPED)
+            && std::arch::is_x86_feature_detected!("avx512f")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
