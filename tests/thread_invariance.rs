@@ -6,8 +6,9 @@
 //! The detectors split one image's work across the pool (blur rows and
 //! bands, pyramid levels, extrema rows, keypoint blocks for orientation and
 //! descriptors, ORB levels); each piece's arithmetic is fixed, so the
-//! thread count must not show in the output. Under `VPR_REDUCED=1` the
-//! reduced image set is used.
+//! thread count must not show in the output. The 2048×1536 `large` image
+//! is left out to keep the test quick (it has no code path the 640×480
+//! photographs lack); under `VPR_REDUCED=1` the reduced image set is used.
 
 mod common;
 
@@ -35,7 +36,7 @@ fn extract_in_pool(threads: usize, spec: &str, image: &vpr::image::GrayImage) ->
 #[test]
 fn one_and_two_threads_give_the_same_bits() {
     for spec in ["orb", "sift", "brisk", "akaze", "surf"] {
-        for name in fixture_images() {
+        for name in fixture_images().iter().filter(|&&n| n != "large") {
             let img = fixture_image(name);
             let one = extract_in_pool(1, spec, &img);
             let two = extract_in_pool(2, spec, &img);

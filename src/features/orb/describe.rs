@@ -32,6 +32,7 @@ use crate::image::filter::sep_filter_symm_u8_roi;
 use crate::image::kernel::gaussian_kernel_f32;
 use crate::image::GrayImage;
 use crate::image::Rect;
+use rayon::prelude::*;
 
 /// Bytes of an ORB descriptor (`kBytes`).
 pub(crate) const DESCRIPTOR_BYTES: usize = 32;
@@ -131,7 +132,9 @@ pub(crate) fn blur_levels(
     reach: usize,
 ) {
     let k = gaussian_kernel_f32(BLUR_KSIZE, BLUR_SIGMA).expect("σ > 0 kernel always exists");
-    for (l, lv) in levels.iter_mut().enumerate() {
+    // Levels are blurred in parallel; each level's bytes depend on that
+    // level alone.
+    levels.par_iter_mut().enumerate().for_each(|(l, lv)| {
         let (tw, th) = (lv.width.div_ceil(BLUR_TILE), lv.height.div_ceil(BLUR_TILE));
         let mut marked = vec![false; tw * th];
         let inv = 1.0f32 / lv.scale;
@@ -184,7 +187,7 @@ pub(crate) fn blur_levels(
                 dst[d..d + roi.width].copy_from_slice(blurred.row(y));
             }
         }
-    }
+    });
 }
 
 /// The largest distance, in whole pixels along either axis, at which

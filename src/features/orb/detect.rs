@@ -30,6 +30,7 @@ use crate::features::KeyPoint;
 use crate::image::deriv::sobel_3x3;
 use crate::image::fastmath::{cv_ceil, cv_floor, cv_round, cv_round_f64, fast_atan2};
 use crate::image::View;
+use rayon::prelude::*;
 
 /// `HARRIS_K`.
 const HARRIS_K: f32 = 0.04;
@@ -93,35 +94,48 @@ pub(crate) fn compute_keypoints(levels: &[Level], border: usize, p: &OrbParams) 
     let harris = p.score_type == ScoreType::Harris;
     let half_patch = p.patch_size / 2;
     let umax = umax_table(half_patch);
-    let mut all = Vec::new();
-    for (l, level) in levels.iter().enumerate() {
-        let (w, h) = (level.width, level.height);
-        let stride = level.padded.width();
-        let data = level.padded.data();
-        let mut kps = fast_on_level(level, border, edge, p.fast_threshold);
-        run_by_image_border(&mut kps, w, h, edge);
-        retain_best(&mut kps, if harris { 2 * budget[l] } else { budget[l] });
-        let size = p.patch_size as f32 * level.scale;
-        for k in &mut kps {
-            k.octave = l as i32;
-            k.size = size;
-        }
-        if harris {
+    // Levels are independent: detected in parallel, concatenated in level
+    // order, so the output does not depend on the thread count.
+    let per_level: Vec<Vec<KeyPoint>> = levels
+        .par_iter()
+        .enumerate()
+        .map(|(l, level)| {
+            let (w, h) = (level.width, level.height);
+            let stride = level.padded.width();
+            let data = level.padded.data();
+            #[cfg(feature = "profile")]
+            let t = std::time::Instant::now();
+            let mut kps = fast_on_level(level, border, edge, p.fast_threshold);
+            run_by_image_border(&mut kps, w, h, edge);
+            retain_best(&mut kps, if harris { 2 * budget[l] } else { budget[l] });
+            #[cfg(feature = "profile")]
+            let t = super::profile::lap(&super::profile::FAST_NS, t);
+            let size = p.patch_size as f32 * level.scale;
+            for k in &mut kps {
+                k.octave = l as i32;
+                k.size = size;
+            }
+            if harris {
+                for k in &mut kps {
+                    let c = centre(k, border, stride);
+                    k.response = harris_response(data, c, stride);
+                }
+                retain_best(&mut kps, budget[l]);
+            }
+            #[cfg(feature = "profile")]
+            let t = super::profile::lap(&super::profile::HARRIS_NS, t);
             for k in &mut kps {
                 let c = centre(k, border, stride);
-                k.response = harris_response(data, c, stride);
+                k.angle = ic_angle(data, c, stride, &umax, half_patch);
+                k.x *= level.scale;
+                k.y *= level.scale;
             }
-            retain_best(&mut kps, budget[l]);
-        }
-        for k in &mut kps {
-            let c = centre(k, border, stride);
-            k.angle = ic_angle(data, c, stride, &umax, half_patch);
-            k.x *= level.scale;
-            k.y *= level.scale;
-        }
-        all.extend(kps);
-    }
-    all
+            #[cfg(feature = "profile")]
+            super::profile::lap(&super::profile::ANGLE_NS, t);
+            kps
+        })
+        .collect();
+    per_level.into_iter().flatten().collect()
 }
 
 /// The padded-buffer index of a keypoint given in level coordinates.

@@ -46,6 +46,8 @@
 pub(crate) mod describe;
 pub(crate) mod detect;
 pub(crate) mod pattern;
+#[cfg(feature = "profile")]
+mod profile;
 pub(crate) mod pyramid;
 
 use super::registry::{canonical_spec, parse_choice, parse_float, parse_int, unknown_key, Params};
@@ -53,6 +55,7 @@ use super::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};
 use crate::error::{Error, Result};
 use crate::image::fastmath::{cv_ceil, cv_round};
 use crate::image::GrayImage;
+use rayon::prelude::*;
 
 /// How ORB ranks FAST corners (`ORB::ScoreType`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -263,9 +266,17 @@ impl Orb {
         keypoints: &[KeyPoint],
     ) -> Vec<u8> {
         describe::blur_levels(levels, border, keypoints, self.reach);
+        self.brief(levels, border, keypoints)
+    }
+
+    /// The BRIEF bytes of `keypoints` on levels already blurred.
+    fn brief(&self, levels: &[pyramid::Level], border: usize, keypoints: &[KeyPoint]) -> Vec<u8> {
         let mut data = vec![0u8; keypoints.len() * describe::DESCRIPTOR_BYTES];
-        data.chunks_mut(describe::DESCRIPTOR_BYTES)
+        // Each descriptor depends on its keypoint alone: blocks of keypoints
+        // are described in parallel, each row written at its own index.
+        data.par_chunks_mut(describe::DESCRIPTOR_BYTES)
             .zip(keypoints)
+            .with_min_len(32)
             .for_each(|(out, k)| {
                 let l = k.octave as usize;
                 describe::describe(

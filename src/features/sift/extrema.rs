@@ -165,6 +165,8 @@ pub(crate) fn find_scale_space_extrema(
                 };
                 let scl_octv = refined.kpt.size * 0.5 / (1u32 << o) as f32;
                 let gimg = &gpyr[o * (n + 3) + refined.layer];
+                #[cfg(feature = "profile")]
+                let t = std::time::Instant::now();
                 let (hist, omax) = orientation_histogram(
                     gimg,
                     refined.c,
@@ -173,7 +175,13 @@ pub(crate) fn find_scale_space_extrema(
                     SIFT_ORI_SIG_FCTR * scl_octv,
                     scratch,
                 );
-                for angle in peak_angles(&hist, omax) {
+                let angles = peak_angles(&hist, omax);
+                #[cfg(feature = "profile")]
+                super::profile::ORIENTATION_NS.fetch_add(
+                    t.elapsed().as_nanos() as u64,
+                    std::sync::atomic::Ordering::Relaxed,
+                );
+                for angle in angles {
                     out.push(KeyPoint {
                         angle,
                         ..refined.kpt

@@ -70,6 +70,8 @@ pub(crate) mod descriptor;
 pub(crate) mod extrema;
 pub(crate) mod keypoints;
 pub(crate) mod orientation;
+#[cfg(feature = "profile")]
+mod profile;
 pub(crate) mod pyramid;
 pub(crate) mod refine;
 
