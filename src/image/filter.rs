@@ -58,6 +58,22 @@ pub fn sep_filter_symm_u8_roi(
     }
     assert!(roi.x + roi.width <= whole.width() && roi.y + roi.height <= whole.height());
     #[cfg(target_arch = "x86_64")]
+    if super::simd::avx512() {
+        #[target_feature(enable = "avx512f")]
+        fn avx512(
+            whole: &GrayImage,
+            roi: Rect,
+            kx: &[f32],
+            ky: &[f32],
+            border: BorderMode,
+        ) -> GrayImage {
+            filter_impl::<BLOCK_AVX512>(whole, roi, kx, ky, border)
+        }
+        // SAFETY: `avx512()` checked that AVX-512F is available; as for
+        // AVX2 below, the lanes change no result.
+        return unsafe { avx512(whole, roi, kx, ky, border) };
+    }
+    #[cfg(target_arch = "x86_64")]
     if super::simd::avx2() {
         #[target_feature(enable = "avx2")]
         fn avx2(
@@ -67,19 +83,19 @@ pub fn sep_filter_symm_u8_roi(
             ky: &[f32],
             border: BorderMode,
         ) -> GrayImage {
-            filter_impl(whole, roi, kx, ky, border)
+            filter_impl::<BLOCK>(whole, roi, kx, ky, border)
         }
         // SAFETY: `avx2()` checked that AVX2 is available. The wider
         // registers change no result: every lane performs the same IEEE
         // multiply and add in the same order (Rust never fuses them).
         return unsafe { avx2(whole, roi, kx, ky, border) };
     }
-    filter_impl(whole, roi, kx, ky, border)
+    filter_impl::<BLOCK>(whole, roi, kx, ky, border)
 }
 
 /// The body of [`sep_filter_symm_u8_roi`], inlined into each target variant.
 #[inline(always)]
-fn filter_impl(
+fn filter_impl<const B: usize>(
     whole: &GrayImage,
     roi: Rect,
     kx: &[f32],
@@ -126,7 +142,7 @@ fn filter_impl(
     // Prime the ring with rows −ry..ry−1 (relative to the ROI top).
     for i in -(ry as isize)..ry as isize {
         let slot = (i + ry as isize) as usize % n_rows;
-        row_pass(
+        row_pass::<B>(
             &src,
             src_row(i),
             &mut ext,
@@ -137,7 +153,7 @@ fn filter_impl(
     for y in 0..h {
         let i = y as isize + ry as isize;
         let slot = (i + ry as isize) as usize % n_rows;
-        row_pass(
+        row_pass::<B>(
             &src,
             src_row(i),
             &mut ext,
@@ -150,7 +166,7 @@ fn filter_impl(
                 &ring[s * w..(s + 1) * w]
             })
             .collect();
-        column_filter_symm(&rows, ry, ky, &mut dst[y * w..(y + 1) * w]);
+        column_filter_symm::<B>(&rows, ry, ky, &mut dst[y * w..(y + 1) * w]);
     }
     out
 }
@@ -177,7 +193,12 @@ struct RowSource<'a> {
 /// Extends source row `sy` (`None`: a constant-border row) by the kernel
 /// radius on each side, as `f32`, and row-filters it into `dst`.
 #[inline(always)]
-fn row_pass(src: &RowSource<'_>, sy: Option<usize>, ext: &mut [f32], dst: &mut [f32]) {
+fn row_pass<const B: usize>(
+    src: &RowSource<'_>,
+    sy: Option<usize>,
+    ext: &mut [f32],
+    dst: &mut [f32],
+) {
     match sy {
         None => ext.iter_mut().for_each(|e| *e = src.fill),
         Some(sy) => {
@@ -192,33 +213,43 @@ fn row_pass(src: &RowSource<'_>, sy: Option<usize>, ext: &mut [f32], dst: &mut [
             }
         }
     }
-    row_filter(ext, src.kx, dst);
+    row_filter::<B>(ext, src.kx, dst);
 }
 
 /// Pixels per block of the fused loops: the accumulators of a block stay in
-/// registers across the kernel taps.
+/// registers across the kernel taps. The block size changes no result
+/// (every pixel sees the same operations in the same order).
 const BLOCK: usize = 32;
+/// [`BLOCK`] of the AVX-512 build: four independent 16-lane accumulators,
+/// so the adds of a tap do not wait on each other.
+#[cfg(target_arch = "x86_64")]
+const BLOCK_AVX512: usize = 64;
+/// The block of a row shorter than the build's block.
+const TAIL_BLOCK: usize = 16;
 
 /// `R(x) = Σₖ k[k]·ext[x + k]` in increasing `k` (OpenCV's row order).
 #[inline(always)]
-fn row_filter(ext: &[f32], k: &[f32], dst: &mut [f32]) {
+fn row_filter<const B: usize>(ext: &[f32], k: &[f32], dst: &mut [f32]) {
     let w = dst.len();
     let mut x0 = 0;
     while x0 < w {
-        let n = BLOCK.min(w - x0);
-        if n == BLOCK {
-            let mut acc = [0f32; BLOCK];
-            let e0 = &ext[x0..x0 + BLOCK];
-            for i in 0..BLOCK {
+        let n = B.min(w - x0);
+        if n == B {
+            let mut acc = [0f32; B];
+            let e0 = &ext[x0..x0 + B];
+            for i in 0..B {
                 acc[i] = k[0] * e0[i];
             }
             for (j, &kj) in k.iter().enumerate().skip(1) {
-                let e = &ext[x0 + j..x0 + j + BLOCK];
-                for i in 0..BLOCK {
+                let e = &ext[x0 + j..x0 + j + B];
+                for i in 0..B {
                     acc[i] += kj * e[i];
                 }
             }
-            dst[x0..x0 + BLOCK].copy_from_slice(&acc);
+            dst[x0..x0 + B].copy_from_slice(&acc);
+        } else if B > TAIL_BLOCK && n >= TAIL_BLOCK {
+            // A short run (narrow ORB tiles) in narrower blocks, not scalar.
+            row_filter::<TAIL_BLOCK>(&ext[x0..], k, &mut dst[x0..x0 + n]);
         } else {
             for x in x0..x0 + n {
                 let mut s = k[0] * ext[x];
@@ -235,12 +266,12 @@ fn row_filter(ext: &[f32], k: &[f32], dst: &mut [f32]) {
 /// `D = ky[r]·R₀ + Σ_{k=1..r} ky[r+k]·(R_k + R_−k)`, rounded half to even
 /// and saturated; `rows[j]` is the row-filtered row at offset `j − r`.
 #[inline(always)]
-fn column_filter_symm(rows: &[&[f32]], r: usize, ky: &[f32], dst: &mut [u8]) {
+fn column_filter_symm<const B: usize>(rows: &[&[f32]], r: usize, ky: &[f32], dst: &mut [u8]) {
     let w = dst.len();
     let mut x0 = 0;
     while x0 < w {
-        let n = BLOCK.min(w - x0);
-        let mut acc = [0f32; BLOCK];
+        let n = B.min(w - x0);
+        let mut acc = [0f32; B];
         let acc = &mut acc[..n];
         let c = &rows[r][x0..x0 + n];
         let k0 = ky[r];
@@ -329,6 +360,28 @@ mod tests {
                 sep_filter_symm_u8_roi(&img, roi, &k, &k5, border),
                 naive(&img, roi, &k, &k5, border)
             );
+        }
+
+        /// ROIs wide enough for the full blocks of every build: the
+        /// dispatched build (AVX-512 or AVX2 where the CPU has it) and the
+        /// portable body at every block size equal the naive twin.
+        #[test]
+        fn builds_agree_on_wide_rois(w in 20usize..200, h in 3usize..12, seed in any::<u64>()) {
+            let mut s = seed;
+            let data = (0..w * h).map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (s >> 56) as u8
+            }).collect();
+            let img = GrayImage::from_vec(w, h, data).unwrap();
+            let roi = Rect { x: 3, y: 1, width: w - 6, height: h - 2 };
+            let k = crate::image::kernel::gaussian_kernel_f32(7, 2.0).unwrap();
+            let b = BorderMode::Reflect101;
+            let expect = naive(&img, roi, &k, &k, b);
+            prop_assert_eq!(&sep_filter_symm_u8_roi(&img, roi, &k, &k, b), &expect);
+            prop_assert_eq!(&filter_impl::<BLOCK>(&img, roi, &k, &k, b), &expect);
+            prop_assert_eq!(&filter_impl::<TAIL_BLOCK>(&img, roi, &k, &k, b), &expect);
+            #[cfg(target_arch = "x86_64")]
+            prop_assert_eq!(&filter_impl::<BLOCK_AVX512>(&img, roi, &k, &k, b), &expect);
         }
     }
 }

@@ -74,6 +74,11 @@ pub(crate) fn sift_descriptor(
     s: &mut DescScratch,
 ) -> [f32; SIFT_DESCR_LEN] {
     #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx512() {
+        // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
+        return unsafe { sift_descriptor_avx512(img, ptf, ori, scl, s) };
+    }
+    #[cfg(target_arch = "x86_64")]
     if crate::image::simd::avx2() {
         // SAFETY: `avx2()` checked that the CPU supports AVX2.
         return unsafe { sift_descriptor_avx2(img, ptf, ori, scl, s) };
@@ -85,6 +90,20 @@ pub(crate) fn sift_descriptor(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn sift_descriptor_avx2(
+    img: &FloatImage,
+    ptf: (f32, f32),
+    ori: f32,
+    scl: f32,
+    s: &mut DescScratch,
+) -> [f32; SIFT_DESCR_LEN] {
+    sift_descriptor_body(img, ptf, ori, scl, s)
+}
+
+/// [`sift_descriptor_body`] compiled for AVX-512 (16 lanes; no FMA), as
+/// OpenCV's wheel dispatches `calcSIFTDescriptor` to AVX-512 on such CPUs.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn sift_descriptor_avx512(
     img: &FloatImage,
     ptf: (f32, f32),
     ori: f32,
@@ -371,6 +390,22 @@ mod tests {
             let portable = sift_descriptor_body(&img, (x, y), ori, scl, &mut s1);
             // SAFETY: AVX2 is available (checked above).
             let wide = unsafe { sift_descriptor_avx2(&img, (x, y), ori, scl, &mut s2) };
+            proptest::prop_assert!(portable.iter().zip(&wide).all(|(a, b)| a.to_bits() == b.to_bits()));
+        }
+
+        /// The AVX-512 build and the portable build give the same bits.
+        #[test]
+        fn avx512_build_equals_portable_build(
+            x in 14f32..50.0, y in 14f32..50.0, ori in 0f32..360.0, scl in 0.8f32..4.0,
+        ) {
+            if !std::arch::is_x86_feature_detected!("avx512f") {
+                return Ok(());
+            }
+            let img = textured(64, 64);
+            let (mut s1, mut s2) = (DescScratch::default(), DescScratch::default());
+            let portable = sift_descriptor_body(&img, (x, y), ori, scl, &mut s1);
+            // SAFETY: AVX-512F is available (checked above).
+            let wide = unsafe { sift_descriptor_avx512(&img, (x, y), ori, scl, &mut s2) };
             proptest::prop_assert!(portable.iter().zip(&wide).all(|(a, b)| a.to_bits() == b.to_bits()));
         }
     }

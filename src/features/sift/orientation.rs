@@ -55,6 +55,11 @@ pub(crate) fn orientation_histogram(
     s: &mut OriScratch,
 ) -> ([f32; SIFT_ORI_HIST_BINS], f32) {
     #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx512() {
+        // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
+        return unsafe { orientation_histogram_avx512(img, c, r, radius, sigma, s) };
+    }
+    #[cfg(target_arch = "x86_64")]
     if crate::image::simd::avx2() {
         // SAFETY: `avx2()` checked that the CPU supports AVX2.
         return unsafe { orientation_histogram_avx2(img, c, r, radius, sigma, s) };
@@ -66,6 +71,20 @@ pub(crate) fn orientation_histogram(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn orientation_histogram_avx2(
+    img: &FloatImage,
+    c: usize,
+    r: usize,
+    radius: i32,
+    sigma: f32,
+    s: &mut OriScratch,
+) -> ([f32; SIFT_ORI_HIST_BINS], f32) {
+    orientation_histogram_body(img, c, r, radius, sigma, s)
+}
+
+/// [`orientation_histogram_body`] compiled for AVX-512 (no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn orientation_histogram_avx512(
     img: &FloatImage,
     c: usize,
     r: usize,
@@ -199,6 +218,27 @@ mod tests {
             let portable = orientation_histogram_body(&img, c, r, radius, sigma, &mut s1);
             // SAFETY: AVX2 is available (checked above).
             let wide = unsafe { orientation_histogram_avx2(&img, c, r, radius, sigma, &mut s2) };
+            proptest::prop_assert_eq!(portable.1.to_bits(), wide.1.to_bits());
+            proptest::prop_assert!(portable.0.iter().zip(&wide.0).all(|(a, b)| a.to_bits() == b.to_bits()));
+        }
+
+        /// The AVX-512 build and the portable build give the same bits.
+        #[test]
+        fn avx512_build_equals_portable_build(
+            seed in 0u32..1000, c in 10usize..30, r in 10usize..30, radius in 1i32..10,
+            sigma in 0.8f32..6.0,
+        ) {
+            if !std::arch::is_x86_feature_detected!("avx512f") {
+                return Ok(());
+            }
+            let data = (0..41 * 41u32)
+                .map(|i| ((i.wrapping_mul(2654435761) ^ seed) % 997) as f32 * 0.25)
+                .collect();
+            let img = FloatImage::from_vec(41, 41, data).unwrap();
+            let (mut s1, mut s2) = (OriScratch::default(), OriScratch::default());
+            let portable = orientation_histogram_body(&img, c, r, radius, sigma, &mut s1);
+            // SAFETY: AVX-512F is available (checked above).
+            let wide = unsafe { orientation_histogram_avx512(&img, c, r, radius, sigma, &mut s2) };
             proptest::prop_assert_eq!(portable.1.to_bits(), wide.1.to_bits());
             proptest::prop_assert!(portable.0.iter().zip(&wide.0).all(|(a, b)| a.to_bits() == b.to_bits()));
         }
