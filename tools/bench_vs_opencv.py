@@ -30,7 +30,8 @@ In this mode every image is timed by both sides back to back (OpenCV
 rounds; the figure per image and side is the median over rounds of the
 per-round medians. `--threads N` runs both sides with N threads
 (cv2.setNumThreads(N), `vpr --threads N`) on one image at a time: the
-single-image latency of issue 16. The header names the host CPU, its SIMD
+single-image latency of issue 16. `--vpr-base BIN` times a second vpr
+binary in the same loop (before/after tables). The header names the host CPU, its SIMD
 level (from /proc/cpuinfo flags) and the load average.
 
 Prints per image: OpenCV ms, vpr ms, ratio vpr/OpenCV (of the medians, and
@@ -178,12 +179,21 @@ def broad_main(args, paths):
     """Per-image back-to-back timing (see the module doc)."""
     med_cv = {p: [] for p in paths}
     med_rs = {p: [] for p in paths}
+    med_base = {p: [] for p in paths}
+    min_cv = {p: float("inf") for p in paths}
+    min_rs = {p: float("inf") for p in paths}
     kps, cv_kps, size = {}, {}, {}
     for _ in range(args.rounds):
         for p in paths:
-            med_cv[p].append(opencv_times([p], args.repeat, args.detector, args.threads)[p][0])
+            c_med, c_min = opencv_times([p], args.repeat, args.detector, args.threads)[p]
+            med_cv[p].append(c_med)
+            min_cv[p] = min(min_cv[p], c_min)
             im = vpr_report(args.vpr, [p], args.repeat, args.threads, args.detector)["images"][0]
             med_rs[p].append(im["median_ms"])
+            min_rs[p] = min(min_rs[p], im["min_ms"])
+            if args.vpr_base:
+                imb = vpr_report(args.vpr_base, [p], args.repeat, args.threads, args.detector)["images"][0]
+                med_base[p].append(imb["median_ms"])
             kps[p] = im["keypoints"]
             size[p] = f"{im['width']}x{im['height']}"
     det = CREATE[args.detector]()
@@ -192,7 +202,8 @@ def broad_main(args, paths):
     rows = []
     for p in paths:
         c, s = statistics.median(med_cv[p]), statistics.median(med_rs[p])
-        rows.append((os.path.basename(p), size[p], kps[p], cv_kps[p], c, s, s / c))
+        b = statistics.median(med_base[p]) if args.vpr_base else float("nan")
+        rows.append((os.path.basename(p), size[p], kps[p], cv_kps[p], c, b, b / c, s, s / c))
     ratios = [r[-1] for r in rows]
     med = statistics.median(ratios)
     worst = max(rows, key=lambda r: r[-1])
@@ -201,20 +212,40 @@ def broad_main(args, paths):
     print(f"detector {args.detector}, threads {args.threads} (both sides), {args.rounds} rounds x "
           f"{args.repeat} runs, median of per-round medians; OpenCV {cv2.__version__}, "
           f"useOptimized={cv2.useOptimized()}, getNumThreads={cv2.getNumThreads()}")
+    base = ""
+    if args.vpr_base:
+        bratios = [r[6] for r in rows]
+        bworst = max(rows, key=lambda r: r[6])
+        base = (f"; before ({args.vpr_base}): median {statistics.median(bratios):.2f}, worst {bworst[0]} "
+                f"{bworst[6]:.2f}, {sum(r > 1.0 for r in bratios)} slower")
     if args.markdown:
         print()
-        print("| image | size | keypoints (vpr / OpenCV) | OpenCV ms | vpr ms | ratio |")
-        print("|---|---|---:|---:|---:|---:|")
-        for name, sz, k, ck, c, s, r in rows:
-            print(f"| {name} | {sz} | {k} / {ck} | {c:.2f} | {s:.2f} | {r:.2f} |")
-        print(f"| **median** | | | | | **{med:.2f}** |")
+        if args.vpr_base:
+            print("| image | size | keypoints (vpr / OpenCV) | OpenCV ms | vpr before ms | ratio before "
+                  "| vpr ms | ratio |")
+            print("|---|---|---:|---:|---:|---:|---:|---:|")
+        else:
+            print("| image | size | keypoints (vpr / OpenCV) | OpenCV ms | vpr ms | ratio |")
+            print("|---|---|---:|---:|---:|---:|")
+        for name, sz, k, ck, c, b, rb, s, r in rows:
+            before = f" {b:.2f} | {rb:.2f} |" if args.vpr_base else ""
+            print(f"| {name} | {sz} | {k} / {ck} | {c:.2f} |{before} {s:.2f} | {r:.2f} |")
+        if args.vpr_base:
+            print(f"| **median** | | | | | **{statistics.median(bratios):.2f}** | | **{med:.2f}** |")
+        else:
+            print(f"| **median** | | | | | **{med:.2f}** |")
         print()
     else:
-        print(f"{'image':<36} {'size':>9} {'kps':>11} {'OpenCV ms':>10} {'vpr ms':>10} {'ratio':>7}")
-        for name, sz, k, ck, c, s, r in rows:
-            print(f"{name:<36} {sz:>9} {f'{k}/{ck}':>11} {c:>10.2f} {s:>10.2f} {r:>7.2f}")
+        print(f"{'image':<36} {'size':>9} {'kps':>11} {'OpenCV ms':>10} {'before ms':>10} {'vpr ms':>10} "
+              f"{'ratio':>7}")
+        for name, sz, k, ck, c, b, rb, s, r in rows:
+            print(f"{name:<36} {sz:>9} {f'{k}/{ck}':>11} {c:>10.2f} {b:>10.2f} {s:>10.2f} {r:>7.2f}")
+    mins = {p: min_rs[p] / min_cv[p] for p in paths}
+    wmin = max(mins, key=mins.get)
     print(f"median ratio vpr/OpenCV {med:.2f}; worst {worst[0]} {worst[-1]:.2f}; "
-          f"{slower} of {len(rows)} images slower than OpenCV")
+          f"{slower} of {len(rows)} images slower than OpenCV{base}")
+    print(f"ratio of minima (least disturbed by other load): median {statistics.median(mins.values()):.2f}, "
+          f"worst {os.path.basename(wmin)} {mins[wmin]:.2f}, {sum(v > 1.0 for v in mins.values())} slower")
     print(f"after: {host_line()}")
 
 
@@ -230,6 +261,8 @@ def main():
     ap.add_argument("--broad-src", default=BROAD_SRC, help="opencv-doc sample data directory")
     ap.add_argument("--threads", type=int, default=1,
                     help="threads of both sides per image (broad mode only)")
+    ap.add_argument("--vpr-base", help="a second vpr binary (e.g. a build of the previous commit), "
+                    "timed in the same interleaved loop (broad mode only)")
     ap.add_argument("images", nargs="*")
     args = ap.parse_args()
     if args.set == "broad" and not args.images:
