@@ -2,9 +2,9 @@
 //! `profile_stages`), for `tools/bench_stages.py`.
 //!
 //! `cargo run --release --features profile --example stages -- sift|orb REPEAT THREADS IMAGE...`
-//! prints one JSON line per image: `{"path", "keypoints", "stages": [[name, median ms], …]}`,
-//! the median over REPEAT runs (after one warm-up run) of each stage, in a
-//! rayon pool of THREADS threads.
+//! prints one JSON line per image: `{"path", "keypoints", "stages": [[name, ms], …]}`,
+//! the minimum over REPEAT runs (after one warm-up run) of each stage (the
+//! figure least disturbed by other load), in a rayon pool of THREADS threads.
 
 use vpr::features::orb::{Orb, OrbParams};
 use vpr::features::sift::Sift;
@@ -38,9 +38,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .collect::<Result<_, _>>()?;
         let stages: Vec<(String, f64)> = (0..runs[0].len())
             .map(|i| {
-                let mut v: Vec<f64> = runs.iter().map(|r| r[i].1).collect();
-                v.sort_by(f64::total_cmp);
-                (runs[0][i].0.to_string(), v[v.len() / 2])
+                let min = runs.iter().map(|r| r[i].1).fold(f64::INFINITY, f64::min);
+                (runs[0][i].0.to_string(), min)
             })
             .collect();
         println!(

@@ -21,7 +21,8 @@ ORB (orb.cpp):
   Harris + orientation  estimated: detect() - (pyramid + FAST)
   blur              timed: GaussianBlur((7,7), 2, REFLECT_101) of every level
   BRIEF             estimated: detectAndCompute() - detect() - blur
-Stage figures are the sums over images of per-image medians; ours and
+Stage figures are the sums over images of per-image minima over --repeat
+runs (the least disturbed on a shared machine); ours and
 OpenCV's are measured image by image, back to back, in the same run.
 
 Usage: python3 tools/bench_stages.py --detector sift|orb [--set broad|fixtures] [--repeat 5]
@@ -31,7 +32,6 @@ import argparse
 import json
 import math
 import os
-import statistics
 import subprocess
 import sys
 import time
@@ -50,7 +50,7 @@ def timed(fn, repeat):
         t = time.perf_counter()
         fn()
         ts.append((time.perf_counter() - t) * 1e3)
-    return statistics.median(ts)
+    return min(ts)
 
 
 def sift_stages(img, repeat):
@@ -178,7 +178,7 @@ def main():
                   ("blur", ["blur"]), ("BRIEF", ["BRIEF"])]
     print(head)
     print(f"{args.detector} stages, {len(paths)} images ({args.set}), threads {args.threads}, "
-          f"median of {args.repeat} runs per image, summed over images")
+          f"minimum of {args.repeat} runs per stage and image, summed over images")
     detail = ", ".join(f"{k} {v:.1f}" for k, v in ours_sum.items())
     rows = []
     for name, parts in groups:
