@@ -24,12 +24,14 @@
 //!
 //! # Performance
 //! The row pass works on one reflected row at a time into a per-thread
-//! buffer (no allocation per call), the column pass on whole rows. Both
-//! accumulate blocks of 16 outputs in registers over all taps, which the
-//! compiler vectorises; on x86_64 an AVX2 build of the same loops is chosen
-//! at run time (AVX2 only, no FMA: the same operations, so the same bits).
-//! Rows are processed in parallel with rayon; the result does not depend on
-//! the number of threads.
+//! buffer (no allocation per call); the column pass on bands of 32 rows,
+//! swept in 256-column strips so that the source rows of a strip stay in
+//! L1. Both accumulate blocks of 64 outputs (128 in the AVX-512 build) in
+//! registers over all taps: independent adds, which the compiler vectorises
+//! (SSE, AVX2, AVX-512, NEON). On x86_64 AVX2 and AVX-512 builds of the same
+//! loops are chosen at run time (no FMA: the same operations, so the same
+//! bits). Rows and bands run in parallel with rayon; the result does not
+//! depend on the number of threads.
 
 use super::border::{border_interpolate, BorderMode};
 use super::float::FloatImage;

@@ -37,6 +37,14 @@
 //! build with another C++ library could order ties differently, never
 //! change the set). Masks are not supported (the `Detector` trait has none).
 //!
+//! # Performance
+//! Levels are detected (FAST, Harris, orientation) and blurred in parallel
+//! and descriptors computed in blocks of keypoints; each piece depends on
+//! its own level or keypoint only and results are concatenated in level
+//! order, so the output is the same on any thread count. The blur has an
+//! AVX-512 build next to its AVX2 one. With the `profile` feature,
+//! `Orb::profile_stages` times each step.
+//!
 //! # Conventions
 //! Keypoint coordinates are in input-image pixels; `angle` is in degrees in
 //! [0, 360), measured from the x axis towards y (down); `octave` is the

@@ -51,8 +51,11 @@
 //! Blurs run row-parallel with register-blocked loops; extrema are scanned
 //! row by row in parallel (a branch-free 8-neighbour pre-test first);
 //! descriptors run in parallel over keypoints, visited in memory order and
-//! written back in keypoint order. Hot loops have AVX2 builds chosen at run
-//! time (no FMA, identical bits). Nothing depends on the thread count.
+//! written back in keypoint order. Hot loops (blurs, orientation histogram,
+//! descriptor) have AVX2 and AVX-512 builds chosen at run time (no FMA,
+//! identical bits; `VPR_FORCE_SCALAR=1` / `VPR_FORCE_AVX2=1` cap the choice).
+//! Nothing depends on the thread count (`tests/thread_invariance.rs`).
+//! With the `profile` feature, `Sift::profile_stages` times each step.
 //!
 //! Elementary functions sit exactly where OpenCV calls them: `cosf`/`sinf`
 //! (descriptor rotation) and `pow`/`exp` in double (σ schedule, kernel taps)
