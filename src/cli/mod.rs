@@ -21,6 +21,10 @@ pub struct Cli {
     /// Defaults to the number of cores. Results do not depend on it.
     #[arg(long, global = true)]
     pub threads: Option<usize>,
+    /// Largest image accepted, in pixels (width × height); a larger one, or
+    /// a decompression bomb declaring one, is refused from its header.
+    #[arg(long, global = true, default_value_t = vpr::image::DEFAULT_MAX_PIXELS)]
+    pub max_pixels: u64,
     /// The subcommand.
     #[command(subcommand)]
     pub command: Command,
@@ -62,6 +66,7 @@ pub fn main() -> i32 {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> vpr::Result<()> {
     let threads = cli.threads.unwrap_or(0);
+    vpr::image::set_max_pixels(cli.max_pixels);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()

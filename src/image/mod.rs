@@ -83,6 +83,7 @@ pub use view::{Rect, View};
 
 use crate::error::{Error, Result};
 use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// An 8-bit single-channel image.
 #[derive(Clone, PartialEq, Eq)]
@@ -178,16 +179,80 @@ pub fn rgb_to_gray(r: u8, g: u8, b: u8) -> u8 {
     ((B2Y * b as u32 + G2Y * g as u32 + R2Y * r as u32 + (1 << (SHIFT - 1))) >> SHIFT) as u8
 }
 
+/// Default of [`max_pixels`]: 100 megapixels, ten times a 4K aerial frame.
+pub const DEFAULT_MAX_PIXELS: u64 = 100_000_000;
+
+/// Bytes per pixel of the widest layout a decoder may produce (RGBA, 16 bits
+/// per channel), which bounds the decoder's output buffer.
+const MAX_DECODED_BYTES_PER_PIXEL: u64 = 8;
+
+/// Decoder working memory allowed beyond the output buffer (row buffers,
+/// Huffman tables, the inflate window).
+const DECODER_SCRATCH_BYTES: u64 = 64 << 20;
+
+static MAX_PIXELS: AtomicU64 = AtomicU64::new(DEFAULT_MAX_PIXELS);
+
+/// Sets the largest image, in pixels (width × height), that [`decode_gray`]
+/// and [`load_gray`] accept, for the whole process (the CLI's global
+/// `--max-pixels`). A larger image, or a decompression bomb declaring one,
+/// is an [`Error::Image`] raised from its header, before anything is
+/// allocated for its pixels. Values below 1 are taken as 1.
+pub fn set_max_pixels(pixels: u64) {
+    MAX_PIXELS.store(pixels.max(1), Ordering::Relaxed);
+}
+
+/// The limit [`set_max_pixels`] set; [`DEFAULT_MAX_PIXELS`] until then.
+pub fn max_pixels() -> u64 {
+    MAX_PIXELS.load(Ordering::Relaxed)
+}
+
 /// Decodes an encoded image (PNG, JPEG) held in memory and converts it to gray.
 ///
 /// 16-bit images are reduced to 8 bits as OpenCV's `imread` does (`>> 8`);
-/// alpha is ignored.
+/// alpha is ignored. The header is read first: an image of more than
+/// [`max_pixels`] pixels is refused before decoding, and the decoder runs
+/// under `image`'s [`Limits`](image::Limits): the declared dimensions, and
+/// an allocation budget of the output buffer at 8 bytes per pixel plus
+/// 64 MiB, so a file whose header lies cannot make it allocate more.
 pub fn decode_gray(bytes: &[u8], name: &Path) -> Result<GrayImage> {
-    let img = image::load_from_memory(bytes).map_err(|e| Error::Image {
+    decode_gray_limited(bytes, name, max_pixels())
+}
+
+/// [`decode_gray`] with an explicit pixel limit instead of the process's.
+pub fn decode_gray_limited(bytes: &[u8], name: &Path, max_pixels: u64) -> Result<GrayImage> {
+    let image_err = |e: image::ImageError| Error::Image {
         path: name.to_path_buf(),
         message: e.to_string(),
         source: Some(e),
-    })?;
+    };
+    let reader = || {
+        image::ImageReader::new(std::io::Cursor::new(bytes))
+            .with_guessed_format()
+            .map_err(|e| Error::io(name, e))
+    };
+    let (w, h) = reader()?.into_dimensions().map_err(image_err)?;
+    let pixels = u64::from(w) * u64::from(h);
+    if pixels > max_pixels {
+        return Err(Error::Image {
+            path: name.to_path_buf(),
+            message: format!(
+                "image of {w}×{h} = {pixels} pixels exceeds the limit of {max_pixels} pixels \
+                 (--max-pixels)"
+            ),
+            source: None,
+        });
+    }
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(w);
+    limits.max_image_height = Some(h);
+    limits.max_alloc = Some(
+        pixels
+            .saturating_mul(MAX_DECODED_BYTES_PER_PIXEL)
+            .saturating_add(DECODER_SCRATCH_BYTES),
+    );
+    let mut r = reader()?;
+    r.limits(limits);
+    let img = r.decode().map_err(image_err)?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w == 0 || h == 0 {
         return Err(Error::Image {
@@ -266,6 +331,7 @@ fn test_pixels(w: usize, h: usize, seed: u64, map: impl Fn(u8) -> u8) -> GrayIma
 #[cfg(test)]
 mod tests {
     use super::*;
+    use image::ImageEncoder;
 
     #[test]
     fn gray_weights_match_opencv() {
@@ -281,5 +347,72 @@ mod tests {
     fn garbage_bytes_are_an_error() {
         let err = decode_gray(b"not an image", Path::new("x.png")).unwrap_err();
         assert!(err.to_string().contains("x.png"));
+    }
+
+    /// A PNG chunk: length, type, data, CRC-32 of type and data.
+    fn png_chunk(kind: &[u8; 4], data: &[u8]) -> Vec<u8> {
+        let mut c = (data.len() as u32).to_be_bytes().to_vec();
+        c.extend_from_slice(kind);
+        c.extend_from_slice(data);
+        c.extend(crc32fast::hash(&c[4..]).to_be_bytes());
+        c
+    }
+
+    /// A 57-byte PNG declaring a gray 100000×100000 image (10¹⁰ pixels) with
+    /// almost no data: a decoder trusting its header would allocate 10 GB.
+    fn png_bomb() -> Vec<u8> {
+        let mut ihdr = 100_000u32.to_be_bytes().to_vec();
+        ihdr.extend(100_000u32.to_be_bytes());
+        ihdr.extend([8, 0, 0, 0, 0]);
+        let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+        png.extend(png_chunk(b"IHDR", &ihdr));
+        png.extend(png_chunk(
+            b"IDAT",
+            &[0x78, 0x9c, 0x03, 0x00, 0x00, 0x00, 0x00, 0x01],
+        ));
+        png.extend(png_chunk(b"IEND", &[]));
+        png
+    }
+
+    #[test]
+    fn a_png_declaring_ten_gigapixels_is_refused_from_its_header() {
+        let bomb = png_bomb();
+        let err = decode_gray(&bomb, Path::new("bomb.png"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("100000×100000 = 10000000000 pixels exceeds the limit of 100000000"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_jpeg_declaring_65000_squared_is_refused_from_its_header() {
+        let mut jpeg = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new(&mut jpeg)
+            .encode(&[128u8; 64], 8, 8, image::ExtendedColorType::L8)
+            .unwrap();
+        // SOF0: FF C0, length (2), precision (1), height (2), width (2).
+        let sof = jpeg.windows(2).position(|w| w == [0xff, 0xc0]).unwrap();
+        jpeg[sof + 5..sof + 9].copy_from_slice(&[0xfd, 0xe8, 0xfd, 0xe8]);
+        let err = decode_gray(&jpeg, Path::new("bomb.jpg"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("65000×65000"), "{err}");
+    }
+
+    #[test]
+    fn the_pixel_limit_is_inclusive() {
+        let mut png = Vec::new();
+        image::codecs::png::PngEncoder::new(&mut png)
+            .write_image(&[7u8; 100], 10, 10, image::ExtendedColorType::L8)
+            .unwrap();
+        let name = Path::new("ten.png");
+        assert_eq!(
+            decode_gray_limited(&png, name, 100).unwrap().data(),
+            &[7u8; 100]
+        );
+        let err = decode_gray_limited(&png, name, 99).unwrap_err().to_string();
+        assert!(err.contains("exceeds the limit of 99 pixels"), "{err}");
     }
 }
