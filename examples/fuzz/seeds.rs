@@ -1,0 +1,552 @@
+//! Valid seed files, made by the library itself (maps, vocabularies,
+//! feature JSON, ground-truth CSV), by a tiny ROS bag writer below, or
+//! written out (datasets.toml); with the offsets of their integer fields,
+//! found by walking each format as its reader does.
+
+use crate::mutate::{Field, Seed};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::io::Write;
+use std::path::Path;
+use vpr::dataset::{ground_truth, GroundTruth, MemorySource};
+use vpr::features::json::FeatureFile;
+use vpr::image::GrayImage;
+use vpr::map::{save_vocabulary, Map, MapParams};
+use vpr::vocab::{descriptor_matrix, Vocabulary};
+
+/// A textured test image: random gray rectangles on a gray background,
+/// which gives every detector corners and blobs.
+pub fn texture(w: usize, h: usize, seed: u64) -> GrayImage {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut data = vec![rng.gen::<u8>(); w * h];
+    for _ in 0..(w * h / 300).max(4) {
+        let (x0, y0) = (rng.gen_range(0..w), rng.gen_range(0..h));
+        let (rw, rh) = (rng.gen_range(2..24), rng.gen_range(2..24));
+        let v = rng.gen::<u8>();
+        for y in y0..(y0 + rh).min(h) {
+            data[y * w + x0..y * w + (x0 + rw).min(w)].fill(v);
+        }
+    }
+    GrayImage::from_vec(w, h, data).expect("w·h pixels")
+}
+
+/// Seeds of the `map` and `vocab` targets: small maps and vocabularies of
+/// binary (ORB) and float (SIFT) descriptors, written by `Map::save` and
+/// `save_vocabulary`, read back as bytes.
+pub fn maps_and_vocabs(dir: &Path) -> vpr::Result<(Vec<Seed>, Vec<Seed>)> {
+    let mut maps = Vec::new();
+    let mut vocabs = Vec::new();
+    for (k, (spec, words, images, leaf)) in [
+        ("orb", 4, 3, 1),
+        ("orb", 8, 5, 2),
+        ("sift", 3, 2, 40),
+        ("akaze", 2, 4, 3),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let det = vpr::features::detector(spec)?;
+        let images: Vec<(String, GrayImage)> = (0..images)
+            .map(|i| {
+                (
+                    format!("ref{i}.png"),
+                    texture(200, 160, (k * 10 + i) as u64),
+                )
+            })
+            .collect();
+        let mut params = MapParams::for_detector(spec)?;
+        params.words = words;
+        params.leaf_size = leaf;
+        let mut data = Vec::new();
+        let mut dim = 0;
+        for (_, img) in &images {
+            let f = det.detect_and_compute(img)?;
+            let (m, d) = descriptor_matrix(&f.descriptors, params.binary_mode);
+            data.extend(m);
+            dim = d;
+        }
+        let vocab = Vocabulary::train(&data, dim, &params.kmeans())?;
+        let map = Map::build(&params, vocab.clone(), &*det, &MemorySource { images })?;
+        let (mp, vp) = (dir.join("seed.vprmap"), dir.join("seed.vprvoc"));
+        map.save(&mp)?;
+        save_vocabulary(&vp, &params, &vocab)?;
+        let read = |p: &Path| std::fs::read(p).map_err(|e| vpr::Error::io(p, e));
+        let (m, v) = (read(&mp)?, read(&vp)?);
+        maps.push(Seed {
+            fields: container_fields(&m, true),
+            bytes: m,
+        });
+        vocabs.push(Seed {
+            fields: container_fields(&v, false),
+            bytes: v,
+        });
+    }
+    Ok((maps, vocabs))
+}
+
+/// The integer fields of a map or vocabulary file (layout in
+/// `src/map/file.rs` and `src/map/codec.rs`): the header's version and
+/// length, every count and index of the payload, and the first values of
+/// each `f32` array.
+pub fn container_fields(b: &[u8], is_map: bool) -> Vec<Field> {
+    let mut w = Walker {
+        b,
+        pos: 20,
+        fields: vec![le(8, 4), le(12, 8)],
+    };
+    w.walk(is_map);
+    w.fields
+}
+
+fn le(offset: usize, width: usize) -> Field {
+    Field {
+        offset,
+        width,
+        big_endian: false,
+    }
+}
+
+struct Walker<'a> {
+    b: &'a [u8],
+    pos: usize,
+    fields: Vec<Field>,
+}
+
+impl Walker<'_> {
+    fn u64(&mut self) -> Option<usize> {
+        let v = self.b.get(self.pos..self.pos + 8)?;
+        self.fields.push(le(self.pos, 8));
+        self.pos += 8;
+        usize::try_from(u64::from_le_bytes(v.try_into().ok()?)).ok()
+    }
+
+    fn bytes(&mut self, item: usize) -> Option<usize> {
+        let n = self.u64()?;
+        let at = self.pos;
+        self.pos = self.pos.checked_add(n.checked_mul(item)?)?;
+        if item == 4 {
+            for i in 0..n.min(16) {
+                self.fields.push(le(at + 4 * i, 4));
+            }
+        }
+        (self.pos <= self.b.len()).then_some(n)
+    }
+
+    fn walk(&mut self, is_map: bool) -> Option<()> {
+        self.bytes(1)?;
+        self.u64()?;
+        self.bytes(4)?;
+        if !is_map {
+            return Some(());
+        }
+        for _ in 0..self.u64()? {
+            self.bytes(1)?;
+        }
+        self.bytes(4)?;
+        self.bytes(1)?;
+        self.u64()?;
+        for _ in 0..self.u64()? {
+            self.u64()?;
+        }
+        for _ in 0..self.u64()? {
+            for _ in 0..4 {
+                self.u64()?;
+            }
+            self.bytes(4)?;
+        }
+        self.bytes(4)?;
+        Some(())
+    }
+}
+
+/// Seeds of the feature JSON targets: the output of a binary, a float and a
+/// keypoint-only detector, written by `FeatureFile::write` as `.json` or
+/// `.json.gz` (`gz`).
+pub fn feature_json(dir: &Path, gz: bool) -> vpr::Result<Vec<Seed>> {
+    let mut seeds = Vec::new();
+    for (i, (spec, w, h)) in [
+        ("orb:nfeatures=12", 160, 120),
+        ("sift:nfeatures=6", 96, 80),
+        ("fast", 64, 48),
+        ("brisk", 8, 8),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let det = vpr::features::detector(spec)?;
+        let f = FeatureFile::extract(&*det, &texture(w, h, 100 + i as u64))?;
+        let p = dir.join(if gz { "seed.json.gz" } else { "seed.json" });
+        f.write(&p)?;
+        seeds.push(Seed {
+            bytes: std::fs::read(&p).map_err(|e| vpr::Error::io(&p, e))?,
+            fields: Vec::new(),
+        });
+    }
+    Ok(seeds)
+}
+
+/// Query and reference names the ground-truth target resolves against.
+pub fn truth_names() -> (Vec<String>, Vec<String>) {
+    (
+        (0..12).map(|i| format!("q{i:03}.png")).collect(),
+        (0..20).map(|i| format!("frame_{i:04}.png")).collect(),
+    )
+}
+
+/// Seeds of the ground-truth target: `to_csv` of a tolerance truth and of
+/// a sparse one, plus hand-written forms the reader accepts (indices,
+/// header, comments, BOM, CRLF).
+pub fn ground_truth_csv() -> Vec<Seed> {
+    let (q, r) = truth_names();
+    let mut texts = vec![
+        ground_truth::to_csv(&ground_truth::from_tolerance(q.len(), r.len(), 2), &q, &r),
+        ground_truth::to_csv(
+            &GroundTruth {
+                matches: (0..q.len())
+                    .map(|i| if i % 3 == 0 { vec![] } else { vec![i, 19 - i] })
+                    .collect(),
+            },
+            &q,
+            &r,
+        ),
+    ];
+    texts.push(
+        "\u{feff}query,refs\r\n# comment\r\n\r\n0,1;2\r\nq001.png,frame_0003.png\r\n5,\r\n".into(),
+    );
+    texts
+        .into_iter()
+        .map(|t| Seed {
+            bytes: t.into_bytes(),
+            fields: Vec::new(),
+        })
+        .collect()
+}
+
+/// Seeds of the datasets.toml target: the repository's catalogue and two
+/// small ones using every key of the schema.
+pub fn datasets_toml() -> Vec<Seed> {
+    let small = r#"
+[[dataset]]
+name = "mine"
+citation = "me"
+kind = "folder"
+reference = "ref"
+queries = ["q1"]
+training = { path = "train" }
+ground_truth = { tolerance = 3 }
+
+[[dataset.sequence]]
+name = "ref"
+path = "mine/ref"
+
+[[dataset.sequence]]
+name = "q1"
+bag = "mine/q1.bag"
+topic = "/cam0/image_raw"
+every = 2
+angle_deg = 15.5
+ground_truth = { csv = "mine/q1.csv" }
+
+[[dataset]]
+name = "train2"
+citation = "x"
+kind = "folder"
+training = { dataset = "mine" }
+"#;
+    let synthetic = r#"
+[[dataset]]
+name = "syn"
+citation = "generated"
+licence = "CC0"
+url = "https://example.org"
+kind = "synthetic"
+
+[dataset.synthetic]
+frames = 12
+reference_angle_deg = 0.0
+query_angles_deg = [15.0, 30.0]
+distance_px = 8.0
+half_size = true
+"#;
+    [include_str!("../../datasets.toml"), small, synthetic]
+        .into_iter()
+        .map(|t| Seed {
+            bytes: t.as_bytes().to_vec(),
+            fields: Vec::new(),
+        })
+        .collect()
+}
+
+/// Seeds of the bag target: bags from the tiny writer below (uncompressed
+/// and bz2 chunks, indexed or not, raw and PNG-compressed images) and the
+/// reader's fixtures (written by rosbags: bz2, lz4, roslz4, mixed topics),
+/// each with the integer fields found by [`bag_fields`].
+pub fn bags() -> Vec<Seed> {
+    let mut out = Vec::new();
+    for (i, (compression, indexed, compressed_image)) in [
+        ("none", true, false),
+        ("none", false, false),
+        ("bz2", true, false),
+        ("none", true, true),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let frames: Vec<GrayImage> = (0..3)
+            .map(|k| texture(24 + 8 * k, 16 + 4 * i, (i * 7 + k) as u64))
+            .collect();
+        out.push(mini_bag::bag(
+            &frames,
+            compression,
+            indexed,
+            compressed_image,
+        ));
+    }
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/bags");
+    let mut fixtures: Vec<_> = std::fs::read_dir(&dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "bag"))
+        .collect();
+    fixtures.sort();
+    out.extend(fixtures.iter().filter_map(|p| std::fs::read(p).ok()));
+    out.into_iter()
+        .map(|b| Seed {
+            fields: bag_fields(&b),
+            bytes: b,
+        })
+        .collect()
+}
+
+/// The integer fields of a bag (layout in `src/bag/mod.rs`): every record's
+/// header and data lengths, every header field's length and 1-, 4- or
+/// 8-byte value, and inside uncompressed chunks the same for the inner
+/// records plus the leading words of each message (image height, width,
+/// step, data length).
+pub fn bag_fields(b: &[u8]) -> Vec<Field> {
+    let mut fields = Vec::new();
+    records(b, 13, b.len(), &mut fields, 0);
+    fields
+}
+
+fn u32_at(b: &[u8], p: usize) -> Option<usize> {
+    Some(u32::from_le_bytes(b.get(p..p + 4)?.try_into().ok()?) as usize)
+}
+
+fn records(b: &[u8], mut p: usize, end: usize, fields: &mut Vec<Field>, depth: usize) {
+    while p + 4 <= end && fields.len() < 4096 {
+        let Some(hl) = u32_at(b, p) else { return };
+        fields.push(le(p, 4));
+        let h0 = p + 4;
+        let Some(h1) = h0.checked_add(hl).filter(|&e| e + 4 <= end) else {
+            return;
+        };
+        let mut q = h0;
+        let mut uncompressed = false;
+        let mut op = 0;
+        while q + 4 <= h1 {
+            let Some(fl) = u32_at(b, q) else { return };
+            fields.push(le(q, 4));
+            let f = &b[q + 4..(q + 4 + fl).min(h1)];
+            if let Some(eq) = f.iter().position(|&c| c == b'=') {
+                let (name, value) = (&f[..eq], &f[eq + 1..]);
+                let at = q + 4 + eq + 1;
+                if matches!(value.len(), 1 | 4 | 8) {
+                    fields.push(le(at, value.len()));
+                }
+                if name == b"op" && value.len() == 1 {
+                    op = value[0];
+                }
+                if name == b"compression" && value == b"none" {
+                    uncompressed = true;
+                }
+            }
+            q += 4 + fl;
+        }
+        let Some(dl) = u32_at(b, h1) else { return };
+        fields.push(le(h1, 4));
+        let d0 = h1 + 4;
+        let d1 = (d0 + dl).min(end);
+        match op {
+            5 if uncompressed && depth == 0 => records(b, d0, d1, fields, 1),
+            2 => message_fields(b, d0, d1, fields),
+            4 | 6 => {
+                for k in (d0..d1).step_by(4).take(24) {
+                    fields.push(le(k, 4));
+                }
+            }
+            _ => {}
+        }
+        p = d0 + dl;
+    }
+}
+
+/// `sensor_msgs/Image`: seq, stamp, frame_id, height, width, encoding,
+/// is_bigendian, step, data; `CompressedImage`: header, format, data.
+fn message_fields(b: &[u8], d0: usize, d1: usize, fields: &mut Vec<Field>) {
+    let mut p = d0 + 12;
+    let Some(id) = u32_at(b, p) else { return };
+    fields.push(le(p, 4));
+    p += 4 + id;
+    for _ in 0..4 {
+        if p + 4 > d1 {
+            return;
+        }
+        fields.push(le(p, 4));
+        p += 4;
+    }
+}
+
+/// A minimal ROS bag writer: one chunk of frames on `/cam0/image_raw`, its
+/// index data and, when `indexed`, the connection and chunk info index.
+mod mini_bag {
+    use super::*;
+
+    fn field(name: &str, value: &[u8]) -> Vec<u8> {
+        let mut f = ((name.len() + 1 + value.len()) as u32)
+            .to_le_bytes()
+            .to_vec();
+        f.extend_from_slice(name.as_bytes());
+        f.push(b'=');
+        f.extend_from_slice(value);
+        f
+    }
+
+    fn record(header: &[Vec<u8>], data: &[u8]) -> Vec<u8> {
+        let h = header.concat();
+        let mut r = (h.len() as u32).to_le_bytes().to_vec();
+        r.extend(h);
+        r.extend((data.len() as u32).to_le_bytes());
+        r.extend_from_slice(data);
+        r
+    }
+
+    fn time(ns: u64) -> Vec<u8> {
+        let mut t = ((ns / 1_000_000_000) as u32).to_le_bytes().to_vec();
+        t.extend(((ns % 1_000_000_000) as u32).to_le_bytes());
+        t
+    }
+
+    fn image(seq: u32, ns: u64, img: &GrayImage, png: bool) -> Vec<u8> {
+        let mut m = seq.to_le_bytes().to_vec();
+        m.extend(time(ns));
+        m.extend(0u32.to_le_bytes());
+        if png {
+            let mut enc = Vec::new();
+            image::ImageEncoder::write_image(
+                image::codecs::png::PngEncoder::new(&mut enc),
+                img.data(),
+                img.width() as u32,
+                img.height() as u32,
+                image::ExtendedColorType::L8,
+            )
+            .expect("PNG of a gray image");
+            m.extend(3u32.to_le_bytes());
+            m.extend(b"png");
+            m.extend((enc.len() as u32).to_le_bytes());
+            m.extend(enc);
+            return m;
+        }
+        m.extend((img.height() as u32).to_le_bytes());
+        m.extend((img.width() as u32).to_le_bytes());
+        m.extend(5u32.to_le_bytes());
+        m.extend(b"mono8");
+        m.push(0);
+        m.extend((img.width() as u32).to_le_bytes());
+        m.extend((img.data().len() as u32).to_le_bytes());
+        m.extend_from_slice(img.data());
+        m
+    }
+
+    fn bag_header(index_pos: u64, conns: u32, chunks: u32) -> Vec<u8> {
+        let fields = [
+            field("op", &[3]),
+            field("index_pos", &index_pos.to_le_bytes()),
+            field("conn_count", &conns.to_le_bytes()),
+            field("chunk_count", &chunks.to_le_bytes()),
+        ];
+        let pad = 4096 - 8 - fields.iter().map(Vec::len).sum::<usize>();
+        record(&fields, &vec![b' '; pad])
+    }
+
+    /// The bag's bytes: `frames` 50 ms apart.
+    pub fn bag(frames: &[GrayImage], compression: &str, indexed: bool, png: bool) -> Vec<u8> {
+        let topic = b"/cam0/image_raw";
+        let conn = [
+            field("op", &[7]),
+            field("conn", &0u32.to_le_bytes()),
+            field("topic", topic),
+        ];
+        let kind: &[u8] = if png {
+            b"sensor_msgs/CompressedImage"
+        } else {
+            b"sensor_msgs/Image"
+        };
+        let conn_data = [
+            field("topic", topic),
+            field("type", kind),
+            field("md5sum", b"060021388200f6f0f447d0fcd9c64743"),
+            field("message_definition", b""),
+        ]
+        .concat();
+        let mut chunk = record(&conn, &conn_data);
+        let mut entries = Vec::new();
+        let t0 = 1_700_000_000_000_000_000u64;
+        for (i, f) in frames.iter().enumerate() {
+            let t = t0 + i as u64 * 50_000_000;
+            entries.extend(time(t));
+            entries.extend((chunk.len() as u32).to_le_bytes());
+            let h = [
+                field("op", &[2]),
+                field("conn", &0u32.to_le_bytes()),
+                field("time", &time(t)),
+            ];
+            chunk.extend(record(&h, &image(i as u32, t, f, png)));
+        }
+        let stored = if compression == "bz2" {
+            let mut enc = bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::best());
+            enc.write_all(&chunk).expect("in memory");
+            enc.finish().expect("in memory")
+        } else {
+            chunk.clone()
+        };
+        let mut bag = b"#ROSBAG V2.0\n".to_vec();
+        bag.extend(bag_header(0, 1, 1));
+        let chunk_pos = bag.len() as u64;
+        let h = [
+            field("op", &[5]),
+            field("compression", compression.as_bytes()),
+            field("size", &(chunk.len() as u32).to_le_bytes()),
+        ];
+        bag.extend(record(&h, &stored));
+        let n = frames.len() as u32;
+        let h = [
+            field("op", &[4]),
+            field("ver", &1u32.to_le_bytes()),
+            field("conn", &0u32.to_le_bytes()),
+            field("count", &n.to_le_bytes()),
+        ];
+        bag.extend(record(&h, &entries));
+        if !indexed {
+            return bag;
+        }
+        let index_pos = bag.len() as u64;
+        bag.extend(record(&conn, &conn_data));
+        let end = t0 + (n.max(1) as u64 - 1) * 50_000_000;
+        let h = [
+            field("op", &[6]),
+            field("ver", &1u32.to_le_bytes()),
+            field("chunk_pos", &chunk_pos.to_le_bytes()),
+            field("start_time", &time(t0)),
+            field("end_time", &time(end)),
+            field("count", &1u32.to_le_bytes()),
+        ];
+        let counts = [0u32.to_le_bytes(), n.to_le_bytes()].concat();
+        bag.extend(record(&h, &counts));
+        let header = bag_header(index_pos, 1, 1);
+        bag[13..13 + header.len()].copy_from_slice(&header);
+        bag
+    }
+}
