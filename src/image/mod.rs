@@ -283,21 +283,24 @@ pub fn load_gray(path: impl AsRef<Path>) -> Result<GrayImage> {
     decode_gray(&bytes, path)
 }
 
-/// Writes `img` as an 8-bit gray PNG.
+/// Writes `img` as an 8-bit gray PNG, atomically ([`crate::util::write_atomic`]).
 pub fn save_png(img: &GrayImage, path: impl AsRef<Path>) -> Result<()> {
+    use image::ImageEncoder;
     let path = path.as_ref();
-    image::save_buffer(
-        path,
-        img.data(),
-        img.width() as u32,
-        img.height() as u32,
-        image::ExtendedColorType::L8,
-    )
-    .map_err(|e| Error::Image {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-        source: Some(e),
-    })
+    let mut png = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut png)
+        .write_image(
+            img.data(),
+            img.width() as u32,
+            img.height() as u32,
+            image::ExtendedColorType::L8,
+        )
+        .map_err(|e| Error::Image {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+            source: Some(e),
+        })?;
+    crate::util::write_atomic(path, &png)
 }
 
 /// A seeded pseudo-random 8-bit image for unit tests (a 64-bit LCG, top
