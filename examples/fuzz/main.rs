@@ -3,13 +3,14 @@
 //!
 //! ```text
 //! cargo run --release --example fuzz -- TARGET --iterations N --seed S
-//!     [--image-iterations M] [--crash-dir DIR] [--replay FILE] [--quiet]
+//!     [--image-iterations M] [--max-side PX] [--crash-dir DIR] [--replay FILE] [--quiet]
 //! ```
 //!
 //! TARGET is one of `map`, `vocab`, `features-json`, `features-json-gz`,
 //! `datasets-toml`, `ground-truth-csv`, `bag`, `image` (every implemented
-//! detector), `image:NAME` (one detector), or `all` (each in turn; image
-//! targets run `--image-iterations`).
+//! detector), `image:NAME` (one detector), or `all` (each in turn but
+//! `image:NAME`; the image target runs `--image-iterations`). Generated
+//! images have sides log-uniform in 1 … `--max-side` (default 4096).
 //!
 //! Each target starts from valid files the driver makes itself
 //! ([`seeds`]), mutates them ([`mutate`]: bit flips, byte insertions and
@@ -37,7 +38,7 @@ static ALLOC: alloc::Counting = alloc::Counting;
 
 fn usage() -> ! {
     eprintln!(
-        "usage: fuzz TARGET --iterations N --seed S [--image-iterations M] [--crash-dir DIR] [--replay FILE] [--quiet]\n  targets: all, {}",
+        "usage: fuzz TARGET --iterations N --seed S [--image-iterations M] [--max-side PX] [--crash-dir DIR] [--replay FILE] [--quiet]\n  targets: all, {}",
         targets::names().join(", ")
     );
     std::process::exit(2);
@@ -51,6 +52,7 @@ fn main() {
         image_iterations: None,
         seed: 0,
         crash_dir: PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/target/fuzz-crashes")),
+        max_side: 4096,
         verbose: true,
     };
     let mut replay = None;
@@ -61,6 +63,7 @@ fn main() {
             "--iterations" => o.iterations = number(value()),
             "--image-iterations" => o.image_iterations = Some(number(value())),
             "--seed" => o.seed = number(value()),
+            "--max-side" => o.max_side = (number(value()) as usize).clamp(1, 4096),
             "--crash-dir" => o.crash_dir = PathBuf::from(value()),
             "--replay" => replay = Some(PathBuf::from(value())),
             "--quiet" => o.verbose = false,

@@ -63,6 +63,8 @@ pub struct Options {
     pub seed: u64,
     /// Where failing inputs are saved.
     pub crash_dir: PathBuf,
+    /// Largest image side the image targets generate (default 4096).
+    pub max_side: usize,
     /// Progress lines.
     pub verbose: bool,
 }
@@ -182,7 +184,7 @@ pub fn run(target: &Target, work: &Path, o: &Options, run_start: Instant) -> Sum
         rng.set_stream(i);
         let input = match &target.inputs {
             Inputs::Mutate { .. } => targets::mutated_input(&mut rng, target),
-            Inputs::Images { .. } => targets::image_input(&mut rng),
+            Inputs::Images { .. } => targets::image_input(&mut rng, o.max_side),
         };
         let saved = o.crash_dir.join(format!(
             "{}-seed{}-iter{i}.bin",

@@ -346,9 +346,9 @@ fn image_run(t: &Target, p: &Path, work: &mut Work) -> Result<(), String> {
     Ok(())
 }
 
-/// Every target name `all` runs, in order.
+/// Every target name `all` runs, in order (`image` runs every detector).
 pub fn names() -> Vec<String> {
-    let mut v: Vec<String> = [
+    [
         "map",
         "vocab",
         "features-json",
@@ -359,9 +359,7 @@ pub fn names() -> Vec<String> {
         "image",
     ]
     .map(String::from)
-    .to_vec();
-    v.extend(detector_names().iter().map(|d| format!("image:{d}")));
-    v
+    .to_vec()
 }
 
 /// Builds the target called `name`, generating its seeds in `dir`.
@@ -501,16 +499,16 @@ fn mutate_text(rng: &mut ChaCha8Rng, b: &mut Vec<u8>, dict: &[&[u8]]) {
     }
 }
 
-/// Side lengths log-uniform in 1 … 4096, so most images are small.
-fn side(rng: &mut ChaCha8Rng) -> usize {
-    let l: f64 = rng.gen_range(0.0..(4097f64).ln());
-    (l.exp() as usize).clamp(1, 4096)
+/// Side lengths log-uniform in 1 … `max`, so most images are small.
+fn side(rng: &mut ChaCha8Rng, max: usize) -> usize {
+    let l: f64 = rng.gen_range(0.0..((max + 1) as f64).ln());
+    (l.exp() as usize).clamp(1, max)
 }
 
 /// A generated image: a random size and one of the content kinds
 /// (constant, stripes, checkerboard, noise, extreme gradients, texture).
-pub fn generated_image(rng: &mut ChaCha8Rng) -> GrayImage {
-    let (w, h) = (side(rng), side(rng));
+pub fn generated_image(rng: &mut ChaCha8Rng, max_side: usize) -> GrayImage {
+    let (w, h) = (side(rng, max_side), side(rng, max_side));
     let mut data = vec![0u8; w * h];
     let kind = rng.gen_range(0..7);
     let a: u8 = rng.gen();
@@ -632,9 +630,9 @@ pub fn png_fix_crcs(b: &mut [u8]) {
     }
 }
 
-/// Makes one input of the image target.
-pub fn image_input(rng: &mut ChaCha8Rng) -> Vec<u8> {
-    let img = generated_image(rng);
+/// Makes one input of the image target: sides log-uniform in 1 … `max_side`.
+pub fn image_input(rng: &mut ChaCha8Rng, max_side: usize) -> Vec<u8> {
+    let img = generated_image(rng, max_side);
     let mut b = encode(rng, &img);
     if rng.gen_bool(0.25) {
         let fields = image_fields(&b);

@@ -315,6 +315,11 @@ impl DatasetsFile {
                              [dataset.synthetic], not `sequence`, `reference` or `training`",
                         ));
                     }
+                    // Checked here too, not only when the dataset is
+                    // generated: a bad value is reported with the file.
+                    if let Some(p) = &e.synthetic {
+                        p.validate().map_err(|err| self.fail(&e.name, err))?;
+                    }
                 }
                 Kind::Folder => self.check_folder(e)?,
             }
@@ -593,6 +598,24 @@ angle_deg = 30.0
         assert_eq!(e.kind, Kind::Synthetic);
         for name in ["lagout", "corvin", "oldcity", "vase-jbl"] {
             assert!(file.get(name).is_ok(), "{name}");
+        }
+    }
+
+    /// Found by `examples/fuzz` (issue 17): these 90-byte files parsed, and
+    /// `vpr eval` on them then aborted allocating 16 TB of poses (frames =
+    /// 10¹²) or a 14 PB strip (strip_height = 10⁸).
+    #[test]
+    fn synthetic_sizes_that_would_exhaust_memory_are_refused_at_parse() {
+        for (key, message) in [
+            ("frames = 1000000000000", "frames = 1000000000000 (at most 100000)"),
+            ("frames = 100000\nquery_angles_deg = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]", "100000 frames × 11 sequences"),
+            ("strip_height = 100000000", "strip_height = 100000000 (at most 4096)"),
+        ] {
+            let text = format!(
+                "[[dataset]]\nname = \"syn\"\ncitation = \"x\"\nkind = \"synthetic\"\n[dataset.synthetic]\n{key}\n"
+            );
+            let e = DatasetsFile::parse(&text, Path::new("hostile.toml")).unwrap_err().to_string();
+            assert!(e.contains("hostile.toml") && e.contains("dataset `syn`") && e.contains(message), "{e}");
         }
     }
 

@@ -167,6 +167,16 @@ impl Default for SyntheticParams {
 const MAX_SUPERSAMPLE: usize = 8;
 /// Smallest strip height accepted, pixels.
 const MIN_STRIP_HEIGHT: usize = 16;
+/// Largest strip height accepted, pixels: the strip's memory grows with the
+/// square of its height (≈ 200 MB at 4096 rows), and a hostile
+/// datasets.toml must not make `vpr eval` allocate without bound.
+const MAX_STRIP_HEIGHT: usize = 4096;
+/// Largest number of frames per sequence accepted (poses are allocated up
+/// front, one per frame and sequence).
+const MAX_FRAMES: usize = 100_000;
+/// Largest number of frames of all sequences together (reference and
+/// queries).
+const MAX_TOTAL_FRAMES: usize = 1_000_000;
 
 impl SyntheticParams {
     /// The camera the frames are rendered with.
@@ -178,10 +188,26 @@ impl SyntheticParams {
         }
     }
 
-    fn validate(&self) -> Result<()> {
+    pub(crate) fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::invalid(format!("synthetic dataset: {m}")));
         if self.frames < 2 {
             return bad(format!("frames = {} (need at least 2)", self.frames));
+        }
+        if self.frames > MAX_FRAMES {
+            return bad(format!("frames = {} (at most {MAX_FRAMES})", self.frames));
+        }
+        let sequences = self.query_angles_deg.len().saturating_add(1);
+        if self.frames.saturating_mul(sequences) > MAX_TOTAL_FRAMES {
+            return bad(format!(
+                "{} frames × {sequences} sequences (at most {MAX_TOTAL_FRAMES} frames in all)",
+                self.frames
+            ));
+        }
+        if self.strip_height > MAX_STRIP_HEIGHT {
+            return bad(format!(
+                "strip_height = {} (at most {MAX_STRIP_HEIGHT})",
+                self.strip_height
+            ));
         }
         if !(self.distance_px.is_finite() && self.distance_px > 0.0) {
             return bad(format!("distance_px = {} (must be > 0)", self.distance_px));
