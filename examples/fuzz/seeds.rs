@@ -222,6 +222,24 @@ pub fn ground_truth_csv() -> Vec<Seed> {
         .collect()
 }
 
+/// The data root the datasets.toml target opens folder datasets under:
+/// the folders, images and ground truth of the `mine` seed entry.
+pub fn data_root(dir: &Path) -> vpr::Result<std::path::PathBuf> {
+    let root = dir.join("root");
+    for (folder, n) in [("mine/ref", 3), ("mine/q1", 2), ("train", 2)] {
+        let d = root.join(folder);
+        std::fs::create_dir_all(&d).map_err(|e| vpr::Error::io(&d, e))?;
+        for i in 0..n {
+            vpr::image::save_png(&texture(8, 8, i), d.join(format!("f{i}.png")))?;
+        }
+    }
+    let csv = root.join("mine/q1.csv");
+    std::fs::write(&csv, "f0.png,f1.png\n1,0;2\n").map_err(|e| vpr::Error::io(&csv, e))?;
+    let bag = root.join("mine/q2.bag");
+    std::fs::write(&bag, bags()[0].bytes.as_slice()).map_err(|e| vpr::Error::io(&bag, e))?;
+    Ok(root)
+}
+
 /// Seeds of the datasets.toml target: the repository's catalogue and two
 /// small ones using every key of the schema.
 pub fn datasets_toml() -> Vec<Seed> {
@@ -241,11 +259,15 @@ path = "mine/ref"
 
 [[dataset.sequence]]
 name = "q1"
-bag = "mine/q1.bag"
-topic = "/cam0/image_raw"
-every = 2
+path = "mine/q1"
 angle_deg = 15.5
 ground_truth = { csv = "mine/q1.csv" }
+
+[[dataset.sequence]]
+name = "q2"
+bag = "mine/q2.bag"
+topic = "/cam0/image_raw"
+every = 2
 
 [[dataset]]
 name = "train2"

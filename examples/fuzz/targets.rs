@@ -258,12 +258,22 @@ fn json_run(_: &Target, p: &Path, _: &mut Work) -> Result<(), String> {
     Ok(())
 }
 
+/// Parses the file, then opens its folder datasets under the seeds' data
+/// root (synthetic ones are generated, too slow for a fuzz loop: their
+/// parameters are checked at parse).
 fn toml_run(_: &Target, p: &Path, _: &mut Work) -> Result<(), String> {
     let f = vpr::dataset::DatasetsFile::read(p).map_err(|e| e.to_string())?;
+    let root = p.with_file_name("root");
+    let options = vpr::dataset::OpenOptions::with_data_root(Some(root));
+    let mut last = Ok(());
     for e in f.entries() {
-        let _ = f.get(&e.name);
+        if e.kind == vpr::dataset::config::Kind::Folder {
+            if let Err(err) = f.open(&e.name, &options) {
+                last = Err(err.to_string());
+            }
+        }
     }
-    Ok(())
+    last
 }
 
 fn csv_run(_: &Target, p: &Path, _: &mut Work) -> Result<(), String> {
@@ -405,7 +415,10 @@ pub fn build(name: &str, dir: &Path) -> Result<Target, String> {
                 json_run,
             ),
             "datasets-toml" => (
-                "datasets.toml",
+                {
+                    seeds::data_root(dir).map_err(e)?;
+                    "datasets.toml"
+                },
                 mutate(seeds::datasets_toml(), TOML_DICT, no_fixup),
                 toml_run,
             ),

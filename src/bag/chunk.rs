@@ -62,6 +62,13 @@ const LZ4_MAX_RATIO: usize = 256;
 /// buffer grows only as real output arrives.
 const RESERVE_CAP: usize = 64 << 20;
 
+/// Up-front reservation for a bz2 chunk per compressed byte: a generous
+/// ratio for camera frames, so a small chunk whose header claims hundreds
+/// of megabytes reserves little (found by `examples/fuzz`: 5 KB bags
+/// reserved 64 MiB); a chunk that really expands more grows its buffer as
+/// the output arrives.
+const BZ2_RESERVE_RATIO: usize = 16;
+
 /// Decompresses `data` into `out` (replacing its contents), which must come
 /// to exactly `size` bytes. `Err` says what went wrong (the caller adds the
 /// chunk's offset).
@@ -97,7 +104,10 @@ pub(crate) fn decompress(
     out.clear();
     let result = match compression {
         Compression::Bz2 => {
-            out.reserve(size.min(RESERVE_CAP));
+            out.reserve(
+                size.min(RESERVE_CAP)
+                    .min(data.len().saturating_mul(BZ2_RESERVE_RATIO)),
+            );
             bzip2::read::BzDecoder::new(data)
                 .take(size as u64 + 1)
                 .read_to_end(out)
@@ -141,5 +151,24 @@ mod tests {
         assert!(e.contains("corrupt bz2"), "{e}");
         let e = decompress(Compression::Lz4, b"not lz4!", 10, &mut out).unwrap_err();
         assert!(e.contains("corrupt lz4"), "{e}");
+    }
+
+    /// Regression (issue 17's fuzz driver): a bz2 chunk of a few bytes
+    /// whose header claims 400 MB reserved 64 MiB before failing.
+    #[test]
+    fn a_small_bz2_chunk_claiming_a_huge_size_reserves_little() {
+        let mut enc = bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::best());
+        std::io::Write::write_all(&mut enc, &[7u8; 3000]).unwrap();
+        let data = enc.finish().unwrap();
+        let mut out = Vec::new();
+        let e = decompress(Compression::Bz2, &data, 419_921_280, &mut out).unwrap_err();
+        assert!(e.contains("decompresses to 3000 bytes"), "{e}");
+        assert!(
+            out.capacity() < 64 << 10,
+            "reserved {} bytes",
+            out.capacity()
+        );
+        decompress(Compression::Bz2, &data, 3000, &mut out).unwrap();
+        assert_eq!(out, [7u8; 3000]);
     }
 }
