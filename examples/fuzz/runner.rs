@@ -290,9 +290,16 @@ fn run_one(
     STARTED_MS.store(run_start.elapsed().as_millis() as u64 + 1, Relaxed);
     alloc::set_hard_cap(base.saturating_add(cap));
     alloc::reset_peak();
-    let t = Instant::now();
+    let images = matches!(target.inputs, Inputs::Images { .. });
+    let (t, cpu0) = (Instant::now(), if images { cpu_time() } else { None });
     let r = std::panic::catch_unwind(AssertUnwindSafe(|| (target.run)(target, path, &mut work)));
-    let dt = t.elapsed();
+    // Image iterations are timed in process CPU time, which other jobs on
+    // a shared machine do not inflate; parser iterations (microseconds, a
+    // 1 s bound) in wall time.
+    let dt = match (cpu0, cpu_time()) {
+        (Some(a), Some(b)) if images => b.saturating_sub(a),
+        _ => t.elapsed(),
+    };
     let peak = alloc::peak().saturating_sub(base);
     alloc::set_hard_cap(usize::MAX);
     STARTED_MS.store(0, Relaxed);
@@ -304,6 +311,18 @@ fn run_one(
             .unwrap_or_else(|| "panic".into())
     });
     (work, outcome, dt, peak)
+}
+
+/// CPU time of the process (user + system, all threads), from
+/// `/proc/self/stat` in clock ticks of 10 ms (Linux); `None` elsewhere.
+fn cpu_time() -> Option<Duration> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name; utime and stime are the
+    // 14th and 15th of the line.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let mut f = rest.split(' ').skip(11);
+    let ticks: u64 = f.next()?.parse::<u64>().ok()? + f.next()?.parse::<u64>().ok()?;
+    Some(Duration::from_millis(ticks * 10))
 }
 
 /// Runs one saved input through `target` and prints the outcome.

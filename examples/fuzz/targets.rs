@@ -9,7 +9,7 @@
 //! | features-json | 8 MiB + 48 × input bytes (serde's `Number` is 16 bytes per 2-byte `0,`) | 1 s |
 //! | features-json-gz | 8 MiB + 48 × 1032 × input bytes (deflate expands at most 1032:1) | 1 s |
 //! | bag | 16 MiB + 64 × input bytes | 1 s |
-//! | image (decoded) | 64 MiB + 400 × pixels × (detectors run) … see [`image_mem_bound`] | 2 s + 3 µs × pixels per detector |
+//! | image (decoded) | 64 MiB + 16 × input bytes + 8 × pixels (decoder) + 600 × pixels (detectors, one at a time; see [`image_mem_bound`]) | 2 s + 10 µs × pixels per detector, process CPU time (SIFT on a 1-megapixel JPEG of fine texture: 263 064 keypoints, 6.6 s) |
 //! | image (refused) | as decoded, for the pixels the header declares when ≤ [`IMAGE_MAX_PIXELS`] (the decoder allocates its output before finding the data short), else 64 MiB + 16 × input bytes: refused from the header | 2 s |
 
 use crate::mutate::{self, Seed};
@@ -83,7 +83,7 @@ impl Target {
     pub fn time_bound(&self, work: Work) -> Duration {
         if self.name.starts_with("image") {
             Duration::from_secs(2)
-                + Duration::from_micros(3 * (work.pixels * work.detectors.max(1)) as u64)
+                + Duration::from_micros(10 * (work.pixels * work.detectors.max(1)) as u64)
         } else {
             Duration::from_secs(1)
         }
@@ -92,14 +92,17 @@ impl Target {
 
 /// Peak allocation allowed for an image iteration: the encoded input, the
 /// decoder's budget for the image it decoded, and per detector run at most
-/// 400 bytes per pixel (SIFT's doubled base image makes 4 × the pixels as
-/// `f32`, 6 Gaussian and 5 difference levels per octave, 4/3 for the
-/// octaves: ≈ 235 bytes per input pixel; the others use less). Detectors
-/// run one after another, so their peaks do not add.
+/// 600 bytes per pixel. Measured (README, "Hostile input"): SIFT's pyramid
+/// takes 251 bytes per pixel (its doubled base image makes 4 × the pixels
+/// as `f32`, 6 Gaussian and 5 difference levels per octave), and on fine
+/// texture its keypoints and descriptors up to 140 more (263 064 keypoints
+/// of 512-byte descriptors on a 1-megapixel image); AKAZE takes 110, the
+/// others under 20. Detectors run one after another, so their peaks do not
+/// add.
 pub fn image_mem_bound(len: usize, work: Work) -> usize {
     let decode = 8 * work.pixels;
     let detect = if work.detectors > 0 {
-        400 * work.pixels
+        600 * work.pixels
     } else {
         0
     };
