@@ -191,7 +191,7 @@ pub fn run(target: &Target, work: &Path, o: &Options, run_start: Instant) -> Sum
             target.name.replace(':', "_"),
             o.seed
         ));
-        let (mut w, outcome, dt, peak) = run_one(target, &path, &input, &saved, run_start);
+        let (mut w, outcome, dt, peak) = run_one(target, &path, &input, &saved, run_start, false);
         s.iterations += 1;
         let len = input.len();
         if w.detectors == 0 && w.pixels > 0 && outcome.as_ref().is_ok_and(|r| r.is_ok()) {
@@ -219,7 +219,13 @@ pub fn run(target: &Target, work: &Path, o: &Options, run_start: Instant) -> Sum
             failure = Some(format!("peak allocation {peak} bytes > bound {mem_bound}"));
         }
         if failure.is_none() && dt > time_bound {
-            failure = Some(format!("took {dt:?} > bound {time_bound:?}"));
+            // Parser iterations are timed in wall time (cheap); one over its
+            // bound is run again in CPU time, so that a busy machine's
+            // scheduling does not count as the parser's.
+            let (_, _, cpu, _) = run_one(target, &path, &input, &saved, run_start, true);
+            if cpu > time_bound {
+                failure = Some(format!("took {cpu:?} of CPU > bound {time_bound:?}"));
+            }
         }
         if let Some(f) = failure {
             let _ = std::fs::create_dir_all(&o.crash_dir);
@@ -263,12 +269,14 @@ type Outcome = Result<Result<(), String>, String>;
 
 /// Runs one input: writes it to `path`, runs the loader, returns what the
 /// iteration did, its outcome (outer `Err`: a panic), time and peak bytes.
+/// Time is process CPU time for image targets or when `cpu`, else wall time.
 fn run_one(
     target: &Target,
     path: &Path,
     input: &[u8],
     saved: &Path,
     run_start: Instant,
+    cpu: bool,
 ) -> (Work, Outcome, Duration, usize) {
     if let Err(e) = std::fs::write(path, input) {
         eprintln!("fuzz: cannot write {}: {e}", path.display());
@@ -290,14 +298,12 @@ fn run_one(
     STARTED_MS.store(run_start.elapsed().as_millis() as u64 + 1, Relaxed);
     alloc::set_hard_cap(base.saturating_add(cap));
     alloc::reset_peak();
-    let images = matches!(target.inputs, Inputs::Images { .. });
-    let (t, cpu0) = (Instant::now(), if images { cpu_time() } else { None });
+    let cpu = cpu || matches!(target.inputs, Inputs::Images { .. });
+    let (t, cpu0) = (Instant::now(), if cpu { cpu_time() } else { None });
     let r = std::panic::catch_unwind(AssertUnwindSafe(|| (target.run)(target, path, &mut work)));
-    // Image iterations are timed in process CPU time, which other jobs on
-    // a shared machine do not inflate; parser iterations (microseconds, a
-    // 1 s bound) in wall time.
+    // CPU time is what other jobs on a shared machine do not inflate.
     let dt = match (cpu0, cpu_time()) {
-        (Some(a), Some(b)) if images => b.saturating_sub(a),
+        (Some(a), Some(b)) if cpu => b.saturating_sub(a),
         _ => t.elapsed(),
     };
     let peak = alloc::peak().saturating_sub(base);
@@ -336,7 +342,7 @@ pub fn replay(target: &Target, work: &Path, file: &Path, run_start: Instant) -> 
     };
     let path = work.join(target.file_name);
     let saved = work.join("replay.bin");
-    let (w, outcome, dt, peak) = run_one(target, &path, &input, &saved, run_start);
+    let (w, outcome, dt, peak) = run_one(target, &path, &input, &saved, run_start, true);
     let bound = target.mem_bound(input.len(), w);
     println!(
         "{}: {:?}; peak {peak} bytes (bound {bound}); {dt:?} (bound {:?})",

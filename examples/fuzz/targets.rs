@@ -45,7 +45,7 @@ pub enum Inputs {
         /// Tokens spliced into the input (text formats).
         dict: &'static [&'static [u8]],
         /// Repairs a mutated input's outer framing (checksums, lengths).
-        fixup: fn(&mut ChaCha8Rng, &mut Vec<u8>),
+        fixup: fn(&mut ChaCha8Rng, &mut [u8]),
     },
     /// Generated images, encoded, sometimes mutated.
     Images {
@@ -53,6 +53,9 @@ pub enum Inputs {
         detectors: Vec<&'static str>,
     },
 }
+
+/// A target's loader: runs the file at the path, records its [`Work`].
+pub type RunFn = fn(&Target, &Path, &mut Work) -> Result<(), String>;
 
 /// One target.
 pub struct Target {
@@ -63,7 +66,7 @@ pub struct Target {
     /// Its inputs.
     pub inputs: Inputs,
     /// Loads the file; `Err` carries the loader's message.
-    pub run: fn(&Target, &Path, &mut Work) -> Result<(), String>,
+    pub run: RunFn,
 }
 
 impl Target {
@@ -194,12 +197,12 @@ const CSV_DICT: &[&[u8]] = &[
     b",,",
 ];
 
-fn no_fixup(_: &mut ChaCha8Rng, _: &mut Vec<u8>) {}
+fn no_fixup(_: &mut ChaCha8Rng, _: &mut [u8]) {}
 
 /// Repairs a mutated map or vocabulary file's container: most of the time
 /// its payload length and CRC are recomputed (so the mutation reaches the
 /// payload decoder), sometimes only the CRC, sometimes nothing.
-fn container_fixup(rng: &mut ChaCha8Rng, b: &mut Vec<u8>) {
+fn container_fixup(rng: &mut ChaCha8Rng, b: &mut [u8]) {
     if b.len() < 24 {
         return;
     }
@@ -379,81 +382,80 @@ pub fn names() -> Vec<String> {
 pub fn build(name: &str, dir: &Path) -> Result<Target, String> {
     let e = |e: vpr::Error| e.to_string();
     let mutate = |seeds, dict, fixup| Inputs::Mutate { seeds, dict, fixup };
-    let (file_name, inputs, run): (_, _, fn(&Target, &Path, &mut Work) -> Result<(), String>) =
-        match name {
-            "map" => (
-                "fuzz.vprmap",
-                mutate(
-                    seeds::maps_and_vocabs(dir).map_err(e)?.0,
-                    JSON_DICT,
-                    container_fixup,
-                ),
-                map_run,
+    let (file_name, inputs, run): (_, _, RunFn) = match name {
+        "map" => (
+            "fuzz.vprmap",
+            mutate(
+                seeds::maps_and_vocabs(dir).map_err(e)?.0,
+                JSON_DICT,
+                container_fixup,
             ),
-            "vocab" => (
-                "fuzz.vprvoc",
-                mutate(
-                    seeds::maps_and_vocabs(dir).map_err(e)?.1,
-                    JSON_DICT,
-                    container_fixup,
-                ),
-                vocab_run,
+            map_run,
+        ),
+        "vocab" => (
+            "fuzz.vprvoc",
+            mutate(
+                seeds::maps_and_vocabs(dir).map_err(e)?.1,
+                JSON_DICT,
+                container_fixup,
             ),
-            "features-json" => (
-                "fuzz.json",
-                mutate(
-                    seeds::feature_json(dir, false).map_err(e)?,
-                    JSON_DICT,
-                    no_fixup,
-                ),
-                json_run,
+            vocab_run,
+        ),
+        "features-json" => (
+            "fuzz.json",
+            mutate(
+                seeds::feature_json(dir, false).map_err(e)?,
+                JSON_DICT,
+                no_fixup,
             ),
-            "features-json-gz" => (
-                "fuzz.json.gz",
-                mutate(
-                    seeds::feature_json(dir, true).map_err(e)?,
-                    JSON_DICT,
-                    no_fixup,
-                ),
-                json_run,
+            json_run,
+        ),
+        "features-json-gz" => (
+            "fuzz.json.gz",
+            mutate(
+                seeds::feature_json(dir, true).map_err(e)?,
+                JSON_DICT,
+                no_fixup,
             ),
-            "datasets-toml" => (
-                {
-                    seeds::data_root(dir).map_err(e)?;
-                    "datasets.toml"
-                },
-                mutate(seeds::datasets_toml(), TOML_DICT, no_fixup),
-                toml_run,
-            ),
-            "ground-truth-csv" => (
-                "truth.csv",
-                mutate(seeds::ground_truth_csv(), CSV_DICT, no_fixup),
-                csv_run,
-            ),
-            "bag" => ("fuzz.bag", mutate(seeds::bags(), &[], no_fixup), bag_run),
-            "image" => (
+            json_run,
+        ),
+        "datasets-toml" => (
+            {
+                seeds::data_root(dir).map_err(e)?;
+                "datasets.toml"
+            },
+            mutate(seeds::datasets_toml(), TOML_DICT, no_fixup),
+            toml_run,
+        ),
+        "ground-truth-csv" => (
+            "truth.csv",
+            mutate(seeds::ground_truth_csv(), CSV_DICT, no_fixup),
+            csv_run,
+        ),
+        "bag" => ("fuzz.bag", mutate(seeds::bags(), &[], no_fixup), bag_run),
+        "image" => (
+            "fuzz.img",
+            Inputs::Images {
+                detectors: detector_names(),
+            },
+            image_run,
+        ),
+        n => match n.strip_prefix("image:") {
+            Some(d) if detector_names().contains(&d) => (
                 "fuzz.img",
                 Inputs::Images {
-                    detectors: detector_names(),
+                    detectors: detector_names().into_iter().filter(|x| *x == d).collect(),
                 },
                 image_run,
             ),
-            n => match n.strip_prefix("image:") {
-                Some(d) if detector_names().contains(&d) => (
-                    "fuzz.img",
-                    Inputs::Images {
-                        detectors: detector_names().into_iter().filter(|x| *x == d).collect(),
-                    },
-                    image_run,
-                ),
-                _ => {
-                    return Err(format!(
-                        "unknown target `{n}`; targets: all, {}",
-                        names().join(", ")
-                    ))
-                }
-            },
-        };
+            _ => {
+                return Err(format!(
+                    "unknown target `{n}`; targets: all, {}",
+                    names().join(", ")
+                ))
+            }
+        },
+    };
     Ok(Target {
         name: name.to_string(),
         file_name,
@@ -542,14 +544,14 @@ pub fn generated_image(rng: &mut ChaCha8Rng, max_side: usize) -> GrayImage {
                 0 => a,
                 1 => {
                     let t = [x, y, x + y][orient];
-                    if (t / period) % 2 == 0 {
+                    if (t / period).is_multiple_of(2) {
                         a
                     } else {
                         b
                     }
                 }
                 2 => {
-                    if (x / period + y / period) % 2 == 0 {
+                    if (x / period + y / period).is_multiple_of(2) {
                         a
                     } else {
                         b
