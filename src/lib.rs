@@ -34,6 +34,8 @@ pub mod image;
 pub mod index;
 pub mod map;
 pub mod parity;
+#[cfg(feature = "study")]
+pub mod study;
 pub mod util;
 pub mod vlad;
 pub mod vocab;

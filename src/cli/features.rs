@@ -15,6 +15,10 @@ pub struct FeaturesArgs {
     /// Write feature JSON here (`-` for stdout; a `.gz` name is gzip-compressed).
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Draw the keypoints on the image into this PNG: a circle of each
+    /// keypoint's size and a tick for its orientation.
+    #[arg(long, value_name = "OUT.png")]
+    pub draw: Option<PathBuf>,
 }
 
 /// Runs `vpr features`.
@@ -24,6 +28,12 @@ pub fn run(args: FeaturesArgs) -> vpr::Result<()> {
     let start = std::time::Instant::now();
     let file = FeatureFile::extract(detector.as_ref(), &img)?;
     let ms = start.elapsed().as_secs_f64() * 1e3;
+    if let Some(out) = &args.draw {
+        use vpr::eval::{chart::detector_colour, draw};
+        let colour = draw::hex_colour(detector_colour(detector.name()));
+        let png = draw::png(&draw::keypoints(&img, &file.keypoints, colour))?;
+        vpr::util::write_atomic(out, &png)?;
+    }
     match &args.json {
         Some(p) if p.as_os_str() == "-" => println!("{}", file.to_json()),
         Some(p) => file.write(p)?,

@@ -9,6 +9,7 @@ mod eval;
 mod features;
 mod map;
 mod query;
+mod study;
 mod vocab;
 
 use clap::{Parser, Subcommand};
@@ -45,6 +46,8 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Inspect a ROS bag, or extract an image topic as gray PNGs.
     Bag(bag::BagArgs),
+    /// Regenerate the reference study: figures, tables, report and claims.
+    Study(study::StudyArgs),
 }
 
 /// Parses the process arguments, runs the subcommand and returns the exit status.
@@ -75,5 +78,6 @@ pub fn run(cli: Cli) -> vpr::Result<()> {
         Command::Audit(a) => audit::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Bag(a) => bag::run(a),
+        Command::Study(a) => study::run(a),
     })
 }

@@ -7,6 +7,9 @@
 //! them as JSON, CSV and an SVG plot (`plot`).
 
 pub mod metrics;
+pub mod chart;
+#[cfg(feature = "study")]
+pub mod draw;
 pub(crate) mod plot;
 pub mod report;
 pub mod run;

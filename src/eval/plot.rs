@@ -73,7 +73,7 @@ fn y_of(y: f64) -> f64 {
 }
 
 /// Escapes text for an SVG element or attribute.
-fn escape(s: &str) -> String {
+pub(crate) fn escape(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for c in s.chars() {
         match c {

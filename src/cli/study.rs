@@ -1,0 +1,87 @@
+//! `vpr study`: regenerate the reference study's figures, tables and claims
+//! (the library's [`vpr::study`]).
+
+use std::path::PathBuf;
+use vpr::dataset::config::DatasetsFile;
+use vpr::error::{Error, Result};
+use vpr::features::registry::DetectorSpec;
+use vpr::study::{self, StudyOptions};
+
+/// Default catalogue, read when it exists in the working directory.
+const DATASETS_FILE: &str = "datasets.toml";
+
+/// Arguments of `vpr study`.
+#[derive(clap::Args, Debug)]
+pub struct StudyArgs {
+    /// Dataset to run (repeatable; default: the synthetic dataset and every
+    /// V4RL dataset present under the data root).
+    #[arg(long, value_name = "NAME")]
+    dataset: Vec<String>,
+    /// Catalogue of datasets (default: ./datasets.toml, else the embedded copy).
+    #[arg(long, value_name = "FILE")]
+    datasets: Option<PathBuf>,
+    /// Root folder of the datasets' files (default: $VPR_DATA_ROOT).
+    #[arg(long, value_name = "DIR")]
+    data_root: Option<PathBuf>,
+    /// Detector specs, comma-separated or repeated (default: every implemented study detector).
+    #[arg(long, value_name = "SPECS")]
+    detector: Vec<String>,
+    /// k-means seeds, comma-separated.
+    #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "0,1,2")]
+    seeds: Vec<u64>,
+    /// Reduced run for tests and CI: fewer frames, fewer words, two seeds.
+    #[arg(long)]
+    quick: bool,
+    /// Output folder (figures, tables, reports and the feature cache).
+    #[arg(long, value_name = "DIR", default_value = "target/vpr-study")]
+    out: PathBuf,
+}
+
+/// Runs `vpr study`.
+pub fn run(args: StudyArgs) -> Result<()> {
+    let catalogue = match &args.datasets {
+        Some(path) => DatasetsFile::read(path)?,
+        None if std::path::Path::new(DATASETS_FILE).is_file() => {
+            DatasetsFile::read(std::path::Path::new(DATASETS_FILE))?
+        }
+        None => DatasetsFile::embedded()?,
+    };
+    let mut detectors = Vec::new();
+    for list in &args.detector {
+        for spec in DetectorSpec::parse_list(list)? {
+            if spec.info().default_words.is_none() {
+                return Err(Error::invalid(format!(
+                    "detector `{}` has no descriptors, so it cannot build a dictionary",
+                    spec.name()
+                )));
+            }
+            detectors.push(spec.canonical()?);
+        }
+    }
+    let outcome = study::run(&StudyOptions {
+        datasets: args.dataset,
+        catalogue,
+        data_root: args.data_root,
+        detectors,
+        seeds: args.seeds,
+        quick: args.quick,
+        out: args.out.clone(),
+    })?;
+    for (name, why) in &outcome.skipped {
+        println!("skipped {name}: {why}");
+    }
+    if !outcome.missing_detectors.is_empty() {
+        println!("not implemented: {}", outcome.missing_detectors.join(", "));
+    }
+    println!("| claim | measurement | verdict |\n|---|---|---|");
+    for c in &outcome.claims {
+        println!("| {} | {} | {} |", c.claim, c.measurement, c.verdict.text());
+    }
+    println!(
+        "vpr study: {} in {:.0} s; report: {}",
+        outcome.datasets.join(", "),
+        outcome.wall_s,
+        args.out.join(study::REPORT_HTML).display()
+    );
+    Ok(())
+}
