@@ -27,7 +27,12 @@ pub struct StudyArgs {
     #[arg(long, value_name = "SPECS")]
     detector: Vec<String>,
     /// k-means seeds, comma-separated.
-    #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "0,1,2")]
+    #[arg(
+        long,
+        value_name = "LIST",
+        value_delimiter = ',',
+        default_value = "0,1,2"
+    )]
     seeds: Vec<u64>,
     /// Reduced run for tests and CI: fewer frames, fewer words, two seeds.
     #[arg(long)]
@@ -77,6 +82,11 @@ pub fn run(args: StudyArgs) -> Result<()> {
     for c in &outcome.claims {
         println!("| {} | {} | {} |", c.claim, c.measurement, c.verdict.text());
     }
+    let c = outcome.cache;
+    println!(
+        "feature cache: {} hits, {} misses, {} rejected (damaged or foreign, recomputed)",
+        c.hits, c.misses, c.rejected
+    );
     println!(
         "vpr study: {} in {:.0} s; report: {}",
         outcome.datasets.join(", "),

@@ -103,11 +103,7 @@ pub fn match_pair(query: &RgbImage, reference: &RgbImage, correct: bool) -> RgbI
     let mut out = RgbImage::from_pixel(w, h, Rgb(colour));
     fill(
         &mut out,
-        Rect::at(
-            (FRAME + query.width()) as i32,
-            FRAME as i32,
-        )
-        .of_size(gap, h - 2 * FRAME),
+        Rect::at((FRAME + query.width()) as i32, FRAME as i32).of_size(gap, h - 2 * FRAME),
         [255, 255, 255],
     );
     image::imageops::replace(&mut out, query, i64::from(FRAME), i64::from(FRAME));
@@ -119,14 +115,42 @@ pub fn match_pair(query: &RgbImage, reference: &RgbImage, correct: bool) -> RgbI
     );
     // The mark: a 44 px white badge in the query's top-left corner.
     let (bx, by, side) = (FRAME as i32 + 6, FRAME as i32 + 6, 44u32);
-    fill(&mut out, Rect::at(bx, by).of_size(side, side), [255, 255, 255]);
+    fill(
+        &mut out,
+        Rect::at(bx, by).of_size(side, side),
+        [255, 255, 255],
+    );
     let (x0, y0) = (bx as f32, by as f32);
     if correct {
-        thick_line(&mut out, (x0 + 8.0, y0 + 24.0), (x0 + 18.0, y0 + 34.0), 5, colour);
-        thick_line(&mut out, (x0 + 18.0, y0 + 34.0), (x0 + 36.0, y0 + 10.0), 5, colour);
+        thick_line(
+            &mut out,
+            (x0 + 8.0, y0 + 24.0),
+            (x0 + 18.0, y0 + 34.0),
+            5,
+            colour,
+        );
+        thick_line(
+            &mut out,
+            (x0 + 18.0, y0 + 34.0),
+            (x0 + 36.0, y0 + 10.0),
+            5,
+            colour,
+        );
     } else {
-        thick_line(&mut out, (x0 + 10.0, y0 + 10.0), (x0 + 34.0, y0 + 34.0), 5, colour);
-        thick_line(&mut out, (x0 + 34.0, y0 + 10.0), (x0 + 10.0, y0 + 34.0), 5, colour);
+        thick_line(
+            &mut out,
+            (x0 + 10.0, y0 + 10.0),
+            (x0 + 34.0, y0 + 34.0),
+            5,
+            colour,
+        );
+        thick_line(
+            &mut out,
+            (x0 + 34.0, y0 + 10.0),
+            (x0 + 10.0, y0 + 34.0),
+            5,
+            colour,
+        );
     }
     out
 }

@@ -6,10 +6,10 @@
 //! query (VPR-Bench's convention, stated there exactly); [`report`] writes
 //! them as JSON, CSV and an SVG plot (`plot`).
 
-pub mod metrics;
 pub mod chart;
 #[cfg(feature = "study")]
 pub mod draw;
+pub mod metrics;
 pub(crate) mod plot;
 pub mod report;
 pub mod run;

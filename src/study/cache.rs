@@ -55,11 +55,12 @@ pub fn image_hash(image: &GrayImage) -> u64 {
     fn dim(v: usize) -> [u8; 8] {
         (v as u64).to_le_bytes()
     }
-    fnv1a(&[
-        &dim(image.width()),
-        &dim(image.height()),
-        image.data(),
-    ])
+    fnv1a(&[&dim(image.width()), &dim(image.height()), image.data()])
+}
+
+/// The folder under `root` of the entries of the canonical detector spec `spec`.
+pub fn config_dir(root: &Path, spec: &str) -> PathBuf {
+    root.join(format!("{:016x}", fnv1a(&[spec.as_bytes()])))
 }
 
 /// How the cache answered, counted over its life.
@@ -93,7 +94,7 @@ impl<'a> CachedDetector<'a> {
     /// Wraps `inner`, keeping entries under `root/<spec hash>/`.
     pub fn new(inner: &'a dyn Detector, root: &Path) -> CachedDetector<'a> {
         let spec = inner.spec();
-        let dir = root.join(format!("{:016x}", fnv1a(&[spec.as_bytes()])));
+        let dir = config_dir(root, &spec);
         CachedDetector {
             inner,
             spec,

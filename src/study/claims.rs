@@ -28,6 +28,7 @@
 //!    [`LOW_CORRELATION`] for every detector and, where there are several
 //!    such pairs (several datasets), within [`NEAR_EQUAL`] of each other.
 
+use super::correlation::CHOSEN;
 use super::run::{Cell, DatasetRun, TrainingSet};
 
 /// "Low" correlation: below this.
@@ -316,8 +317,8 @@ fn claim_correlation(runs: &[DatasetRun]) -> Claim {
                 .find(|p| p.training == "training" && p.mapping == "reference")
             {
                 match per_detector.iter_mut().find(|(x, _)| x == d) {
-                    Some((_, v)) => v.push(p.bow_pearson),
-                    None => per_detector.push((d.clone(), vec![p.bow_pearson])),
+                    Some((_, v)) => v.push((CHOSEN.value)(p)),
+                    None => per_detector.push((d.clone(), vec![(CHOSEN.value)(p)])),
                 }
             }
         }
@@ -329,7 +330,9 @@ fn claim_correlation(runs: &[DatasetRun]) -> Claim {
             verdict: Verdict::NotMeasurable,
         };
     }
-    let low = per_detector.iter().all(|(_, v)| v.iter().all(|&x| x < LOW_CORRELATION));
+    let low = per_detector
+        .iter()
+        .all(|(_, v)| v.iter().all(|&x| x < LOW_CORRELATION));
     let pairs = per_detector[0].1.len();
     let ranges: Vec<f64> = per_detector
         .iter()
@@ -372,7 +375,8 @@ fn claim_correlation(runs: &[DatasetRun]) -> Claim {
     Claim {
         claim: "The correlation coefficients are low and nearly equal across pairs".into(),
         measurement: format!(
-            "unrelated training set vs reference (BoW Pearson): {}; {} {LOW_CORRELATION}{measurement_tail}",
+            "unrelated training set vs reference ({}): {}; {} {LOW_CORRELATION}{measurement_tail}",
+            CHOSEN.name,
             values.join(", "),
             if low { "all below" } else { "not all below" }
         ),

@@ -39,6 +39,39 @@ use crate::vocab::{descriptor_matrix, Vocabulary};
 use rayon::prelude::*;
 use std::sync::Arc;
 
+/// One definition of the coefficient: its name in files and how to read it off a [`Pair`].
+#[derive(Clone, Copy, Debug)]
+pub struct Definition {
+    /// Name in `correlation.csv`'s `definition` column.
+    pub name: &'static str,
+    /// One line for the report.
+    pub description: &'static str,
+    /// The coefficient of a pair.
+    pub value: fn(&Pair) -> f64,
+}
+
+/// The three definitions, in the order of the files.
+pub const DEFINITIONS: [Definition; 3] = [
+    Definition {
+        name: "bow_pearson",
+        description: "Pearson correlation of the two sets' normalised word-occupancy histograms",
+        value: |p| p.bow_pearson,
+    },
+    Definition {
+        name: "vlad_cosine",
+        description: "mean cosine between the VLADs of the two sets' images",
+        value: |p| p.vlad_cosine,
+    },
+    Definition {
+        name: "set_vlad_cosine",
+        description: "cosine between the two sets' mean VLADs",
+        value: |p| p.set_vlad_cosine,
+    },
+];
+
+/// The definition the claims table and the report lead with.
+pub const CHOSEN: Definition = DEFINITIONS[0];
+
 /// The coefficients of one (training, mapping) pair.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pair {
@@ -140,7 +173,11 @@ fn pair(training: &str, mapping: &str, baseline: bool, a: &[&Summary], b: &[&Sum
         baseline,
         bow_pearson: pearson(&ha, &hb),
         vlad_cosine: dot,
-        set_vlad_cosine: if na > 0.0 && nb > 0.0 { dot / (na * nb) } else { 0.0 },
+        set_vlad_cosine: if na > 0.0 && nb > 0.0 {
+            dot / (na * nb)
+        } else {
+            0.0
+        },
     }
 }
 

@@ -26,7 +26,10 @@ fn first_cell<'a>(
     training: TrainingSet,
 ) -> Option<&'a Cell> {
     run.cells.iter().find(|c| {
-        c.detector == detector && c.query == query && c.training == training && c.seed == run.seeds[0]
+        c.detector == detector
+            && c.query == query
+            && c.training == training
+            && c.seed == run.seeds[0]
     })
 }
 
@@ -119,7 +122,10 @@ pub fn timing(run: &DatasetRun) -> String {
         })
         .collect();
     chart::bars_svg(&Bars {
-        title: format!("Localisation time per query, {} (one thread; medians)", run.name),
+        title: format!(
+            "Localisation time per query, {} (one thread; medians)",
+            run.name
+        ),
         y_label: "time per query (ms)".into(),
         segments: vec!["extraction".into(), "VLAD".into(), "search".into()],
         colours: run

@@ -30,7 +30,8 @@
 //! # Quick mode
 //! [`StudyOptions::quick`]: the synthetic dataset at half size with
 //! [`QUICK_FRAMES`] frames per pass and no supersampling, the vocabulary
-//! sizes divided by [`QUICK_WORDS_DIVISOR`], and the first two seeds. Folder
+//! sizes divided by [`QUICK_WORDS_DIVISOR`], the first
+//! [`QUICK_TRAINING_IMAGES`] training images and the first two seeds. Folder
 //! datasets keep all their frames in quick mode (their ground truth is per
 //! frame), only the words and seeds are reduced.
 
@@ -60,9 +61,15 @@ pub const V4RL_DATASETS: [&str; 3] = ["lagout", "corvin", "oldcity"];
 /// Default seeds.
 pub const DEFAULT_SEEDS: [u64; 3] = [0, 1, 2];
 /// Frames per pass of the synthetic dataset in quick mode.
-pub const QUICK_FRAMES: usize = 12;
+pub const QUICK_FRAMES: usize = 24;
+/// Ground-truth radius of the quick synthetic dataset, strip pixels: with
+/// fewer frames the step between frames grows, and the default radius (100)
+/// would leave the queries, half a step from the map frames, without a true match.
+pub const QUICK_MATCH_RADIUS_PX: f64 = 150.0;
 /// Vocabulary sizes are divided by this in quick mode.
 pub const QUICK_WORDS_DIVISOR: usize = 16;
+/// Training images used in quick mode (the first ones).
+pub const QUICK_TRAINING_IMAGES: usize = 8;
 /// Seeds kept in quick mode.
 pub const QUICK_SEEDS: usize = 2;
 /// Report file names.
@@ -106,6 +113,8 @@ pub struct Outcome {
     pub claims: Vec<Claim>,
     /// Wall time, s.
     pub wall_s: f64,
+    /// Feature cache counters, summed over datasets and detectors.
+    pub cache: cache::CacheStats,
 }
 
 fn open(opts: &StudyOptions, name: &str) -> Result<Dataset> {
@@ -115,6 +124,7 @@ fn open(opts: &StudyOptions, name: &str) -> Result<Dataset> {
         params.frames = QUICK_FRAMES;
         params.half_size = true;
         params.supersample = 1;
+        params.match_radius_px = QUICK_MATCH_RADIUS_PX;
         return synthetic::dataset(name, &params);
     }
     opts.catalogue
@@ -172,6 +182,7 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
         detectors: &detectors,
         seeds: &seeds,
         words_divisor: if opts.quick { QUICK_WORDS_DIVISOR } else { 1 },
+        training_limit: opts.quick.then_some(QUICK_TRAINING_IMAGES),
         cache_dir: &out.join("cache"),
         scratch_dir: &out.join("cache").join("scratch"),
     };
@@ -190,12 +201,22 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
     let mut blocks = vec![Block::Heading(1, "vpr study".into())];
     let mut header = format!(
         "Datasets run: {}. Detectors: {}. Seeds: {}.",
-        runs.iter().map(|r| r.name.as_str()).collect::<Vec<_>>().join(", "),
-        runs.first().map_or(String::new(), |r| r.detectors.join(", ")),
-        seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")
+        runs.iter()
+            .map(|r| r.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+        runs.first()
+            .map_or(String::new(), |r| r.detectors.join(", ")),
+        seeds
+            .iter()
+            .map(|s| s.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     if opts.quick {
-        header.push_str(" Quick mode: reduced frames, words and seeds; the figures are not the study's.");
+        header.push_str(
+            " Quick mode: reduced frames, words and seeds; the figures are not the study's.",
+        );
     }
     blocks.push(Block::Para(header));
     for (name, why) in &skipped {
@@ -226,9 +247,12 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
             write(&file, svg.as_bytes())?;
             blocks.push(Block::Svg(file, svg, caption.into()));
         }
-        blocks.push(Block::Heading(3, "Correlation between training and mapping sets".into()));
+        blocks.push(Block::Heading(
+            3,
+            "Correlation between training and mapping sets".into(),
+        ));
         blocks.push(Block::Para(
-            "Chosen definition: the Pearson correlation of the two sets' normalised word-occupancy histograms under the dictionary trained on the unrelated training set (first seed); see vpr::study::correlation. The two VLAD cosines are the alternatives measured beside it. Rows marked baseline compare two halves of one set.".into(),
+            format!("Chosen definition: {} ({}), under the dictionary trained on the unrelated training set (first seed); see vpr::study::correlation for all three definitions and the reasoning. Rows marked baseline compare two halves of one set.", correlation::CHOSEN.name, correlation::CHOSEN.description),
         ));
         blocks.push(correlation_table(r));
         for (file, png, caption) in pictures(r)? {
@@ -241,16 +265,28 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
         "Accuracy figures are means ± spread (sample standard deviation) over the seeds; a difference is significant only when it exceeds the sum of the two spreads.".into(),
     ));
     blocks.push(Block::Table(
-        vec!["the study's conclusion".into(), "our measurement".into(), "verdict".into()],
+        vec![
+            "the study's conclusion".into(),
+            "our measurement".into(),
+            "verdict".into(),
+        ],
         claims
             .iter()
-            .map(|c| vec![c.claim.clone(), c.measurement.clone(), c.verdict.text().into()])
+            .map(|c| {
+                vec![
+                    c.claim.clone(),
+                    c.measurement.clone(),
+                    c.verdict.text().into(),
+                ]
+            })
             .collect(),
     ));
     let wall_s = start.elapsed().as_secs_f64();
     blocks.insert(
         2,
-        Block::Para(format!("Wall time: {wall_s:.0} s (figures and reports excluded)."))
+        Block::Para(format!(
+            "Wall time: {wall_s:.0} s (figures and reports excluded)."
+        )),
     );
     write(REPORT_MD, report::markdown(&blocks).as_bytes())?;
     write(REPORT_HTML, report::html("vpr study", &blocks).as_bytes())?;
@@ -261,6 +297,13 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
         missing_detectors,
         claims,
         wall_s,
+        cache: runs
+            .iter()
+            .fold(cache::CacheStats::default(), |a, r| cache::CacheStats {
+                hits: a.hits + r.cache.hits,
+                misses: a.misses + r.cache.misses,
+                rejected: a.rejected + r.cache.rejected,
+            }),
     })
 }
 
@@ -298,8 +341,18 @@ fn summary_table(r: &DatasetRun) -> Block {
     }
     Block::Table(
         [
-            "detector", "query", "dictionary", "words", "AUC-PR", "R@1", "R@5", "extract ms",
-            "VLAD ms", "search ms", "query ms", "queries",
+            "detector",
+            "query",
+            "dictionary",
+            "words",
+            "AUC-PR",
+            "R@1",
+            "R@5",
+            "extract ms",
+            "VLAD ms",
+            "search ms",
+            "query ms",
+            "queries",
         ]
         .iter()
         .map(|s| s.to_string())
@@ -309,26 +362,37 @@ fn summary_table(r: &DatasetRun) -> Block {
 }
 
 fn correlation_table(r: &DatasetRun) -> Block {
-    let mut header = vec!["training set".to_string(), "mapping set".into(), "definition".into()];
+    let mut header = vec![
+        "training set".to_string(),
+        "mapping set".into(),
+        "definition".into(),
+    ];
     header.extend(r.detectors.iter().cloned());
     let mut rows = Vec::new();
     let Some((_, first)) = r.correlations.first() else {
         return Block::Table(header, rows);
     };
-    let defs: [(&str, fn(&correlation::Pair) -> f64); 3] = [
-        ("BoW Pearson (chosen)", |p| p.bow_pearson),
-        ("mean VLAD cosine", |p| p.vlad_cosine),
-        ("cosine of mean VLADs", |p| p.set_vlad_cosine),
-    ];
-    for (def, f) in defs {
+    for def in correlation::DEFINITIONS {
         for (i, p) in first.pairs.iter().enumerate() {
             let mut row = vec![
-                format!("{}{}", p.training, if p.baseline { " (baseline)" } else { "" }),
+                format!(
+                    "{}{}",
+                    p.training,
+                    if p.baseline { " (baseline)" } else { "" }
+                ),
                 p.mapping.clone(),
-                def.to_string(),
+                if def.name == correlation::CHOSEN.name {
+                    format!("{} (chosen)", def.name)
+                } else {
+                    def.name.to_string()
+                },
             ];
             for (_, c) in &r.correlations {
-                row.push(c.pairs.get(i).map_or("-".into(), |p| format!("{:.3}", f(p))));
+                row.push(
+                    c.pairs
+                        .get(i)
+                        .map_or("-".into(), |p| format!("{:.3}", (def.value)(p))),
+                );
             }
             rows.push(row);
         }
@@ -336,35 +400,42 @@ fn correlation_table(r: &DatasetRun) -> Block {
     Block::Table(header, rows)
 }
 
-/// `correlation.csv`: the chosen definition, one row per (dataset, training, mapping) pair.
+/// `correlation.csv`: one row per (dataset, definition, training set,
+/// mapping set), the chosen definition ([`correlation::CHOSEN`]) first, one
+/// column per study detector (empty for a detector not run).
 fn correlation_csv(runs: &[DatasetRun]) -> String {
-    let mut out = String::from("dataset,training,mapping,baseline");
+    let mut out = String::from("dataset,definition,training,mapping,baseline");
     for d in STUDY_DETECTORS {
         out.push(',');
         out.push_str(d);
     }
     out.push('\n');
     for r in runs {
-        let Some((_, first)) = r.correlations.first() else { continue };
-        for (i, p) in first.pairs.iter().enumerate() {
-            out.push_str(&format!(
-                "{},{},{},{}",
-                csv_field(&r.name),
-                csv_field(&p.training),
-                csv_field(&p.mapping),
-                u8::from(p.baseline)
-            ));
-            for d in STUDY_DETECTORS {
-                let v = r
-                    .correlations
-                    .iter()
-                    .find(|(x, _)| x == d)
-                    .and_then(|(_, c)| c.pairs.get(i))
-                    .map_or(String::new(), |p| format!("{:.4}", p.bow_pearson));
-                out.push(',');
-                out.push_str(&v);
+        let Some((_, first)) = r.correlations.first() else {
+            continue;
+        };
+        for def in correlation::DEFINITIONS {
+            for (i, p) in first.pairs.iter().enumerate() {
+                out.push_str(&format!(
+                    "{},{},{},{},{}",
+                    csv_field(&r.name),
+                    def.name,
+                    csv_field(&p.training),
+                    csv_field(&p.mapping),
+                    u8::from(p.baseline)
+                ));
+                for d in STUDY_DETECTORS {
+                    let v = r
+                        .correlations
+                        .iter()
+                        .find(|(x, _)| x == d)
+                        .and_then(|(_, c)| c.pairs.get(i))
+                        .map_or(String::new(), |p| format!("{:.4}", (def.value)(p)));
+                    out.push(',');
+                    out.push_str(&v);
+                }
+                out.push('\n');
             }
-            out.push('\n');
         }
     }
     out
@@ -399,7 +470,9 @@ fn pictures(r: &DatasetRun) -> Result<Vec<(String, Vec<u8>, String)>> {
         .map(|x| x.0.clone());
     let Some(best) = best else { return Ok(out) };
     for m in r.matches.iter().filter(|m| m.detector == best) {
-        let Some(qi) = r.queries.iter().position(|q| *q == m.query) else { continue };
+        let Some(qi) = r.queries.iter().position(|q| *q == m.query) else {
+            continue;
+        };
         let query = draw::to_rgb(&r.query_images[qi][m.query_index]);
         let reference = match m.reference {
             Some(i) => draw::to_rgb(&r.reference_images[i]),
@@ -418,8 +491,13 @@ fn pictures(r: &DatasetRun) -> Result<Vec<(String, Vec<u8>, String)>> {
                 "{best}, query {} `{}` (left) and its best match, reference {} (right): {}",
                 m.query,
                 m.query_name,
-                m.reference.map_or("none (no descriptor)".into(), |i| i.to_string()),
-                if m.correct { "correct (green, tick)" } else { "wrong (red, cross)" }
+                m.reference
+                    .map_or("none (no descriptor)".into(), |i| i.to_string()),
+                if m.correct {
+                    "correct (green, tick)"
+                } else {
+                    "wrong (red, cross)"
+                }
             ),
         ));
     }
@@ -428,7 +506,13 @@ fn pictures(r: &DatasetRun) -> Result<Vec<(String, Vec<u8>, String)>> {
 
 fn file_safe(s: &str) -> String {
     s.chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect()
 }
 

@@ -62,7 +62,11 @@ pub fn markdown(blocks: &[Block]) -> String {
                 out.push('\n');
             }
             Block::Svg(file, _, caption) | Block::Png(file, _, caption) => {
-                out.push_str(&format!("![{}]({file})\n\n*{}*\n\n", md_cell(caption), caption));
+                out.push_str(&format!(
+                    "![{}]({file})\n\n*{}*\n\n",
+                    md_cell(caption),
+                    caption
+                ));
             }
         }
     }
@@ -171,12 +175,17 @@ mod tests {
         let blocks = vec![
             Block::Heading(1, "T<1>".into()),
             Block::Para("a & b".into()),
-            Block::Table(vec!["x".into(), "y".into()], vec![vec!["1|2".into(), "3".into()]]),
+            Block::Table(
+                vec!["x".into(), "y".into()],
+                vec![vec!["1|2".into(), "3".into()]],
+            ),
             Block::Svg("f.svg".into(), "<svg></svg>".into(), "fig".into()),
             Block::Png("p.png".into(), vec![1, 2, 3], "pic".into()),
         ];
         let md = markdown(&blocks);
-        assert!(md.contains("# T<1>") && md.contains("| 1\\|2 | 3 |") && md.contains("![fig](f.svg)"));
+        assert!(
+            md.contains("# T<1>") && md.contains("| 1\\|2 | 3 |") && md.contains("![fig](f.svg)")
+        );
         let html = html("t", &blocks);
         assert!(html.contains("<h1>T&lt;1&gt;</h1>") && html.contains("<svg></svg>"));
         assert!(html.contains("data:image/png;base64,AQID"));

@@ -137,9 +137,10 @@ pub struct DatasetRun {
 }
 
 /// Loads every image of `source` (in parallel), with a progress bar.
-fn load_all(source: &dyn ImageSource, what: &str) -> Result<Vec<GrayImage>> {
-    let bar = crate::util::progress(source.len() as u64, what);
-    let images: Vec<Result<GrayImage>> = (0..source.len())
+fn load_all(source: &dyn ImageSource, what: &str, limit: usize) -> Result<Vec<GrayImage>> {
+    let n = source.len().min(limit);
+    let bar = crate::util::progress(n as u64, what);
+    let images: Vec<Result<GrayImage>> = (0..n)
         .into_par_iter()
         .map(|i| {
             let image = source.load(i);
@@ -194,6 +195,8 @@ pub struct RunOptions<'a> {
     pub seeds: &'a [u64],
     /// Divide each detector's vocabulary size by this (1 = the study's).
     pub words_divisor: usize,
+    /// Use only the first this many training images (`None`: all).
+    pub training_limit: Option<usize>,
     /// Folder of the feature cache.
     pub cache_dir: &'a Path,
     /// Folder for the temporary map files (their size is measured).
@@ -203,14 +206,17 @@ pub struct RunOptions<'a> {
 /// Runs the study on one dataset.
 pub fn run_dataset(dataset: &Dataset, opts: &RunOptions) -> Result<DatasetRun> {
     if opts.seeds.is_empty() || opts.detectors.is_empty() {
-        return Err(Error::invalid("the study needs at least one seed and one detector"));
+        return Err(Error::invalid(
+            "the study needs at least one seed and one detector",
+        ));
     }
     let one_thread = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .map_err(|e| Error::invalid(format!("cannot start the timing thread: {e}")))?;
-    let training_images = load_all(dataset.training.as_ref(), "training")?;
-    let reference_images = load_all(dataset.reference.as_ref(), "reference")?;
+    let training_limit = opts.training_limit.unwrap_or(usize::MAX);
+    let training_images = load_all(dataset.training.as_ref(), "training", training_limit)?;
+    let reference_images = load_all(dataset.reference.as_ref(), "reference", usize::MAX)?;
     let mut query_images = Vec::new();
     for seq in &dataset.queries {
         if seq.ground_truth.matches.len() != seq.images.len() {
@@ -222,10 +228,13 @@ pub fn run_dataset(dataset: &Dataset, opts: &RunOptions) -> Result<DatasetRun> {
                 seq.ground_truth.matches.len()
             )));
         }
-        query_images.push(load_all(seq.images.as_ref(), &seq.name)?);
+        query_images.push(load_all(seq.images.as_ref(), &seq.name, usize::MAX)?);
     }
     let training_src = Loaded {
-        names: names(dataset.training.as_ref()),
+        names: names(dataset.training.as_ref())
+            .into_iter()
+            .take(training_images.len())
+            .collect(),
         images: &training_images,
     };
     let reference_src = Loaded {
@@ -236,7 +245,11 @@ pub fn run_dataset(dataset: &Dataset, opts: &RunOptions) -> Result<DatasetRun> {
     let mut out = DatasetRun {
         name: dataset.name.clone(),
         queries: dataset.queries.iter().map(|q| q.name.clone()).collect(),
-        detectors: opts.detectors.iter().map(|d| features::registry::short(d)).collect(),
+        detectors: opts
+            .detectors
+            .iter()
+            .map(|d| features::registry::short(d))
+            .collect(),
         seeds: opts.seeds.to_vec(),
         cells: Vec::new(),
         correlations: Vec::new(),
@@ -332,7 +345,11 @@ pub fn run_dataset(dataset: &Dataset, opts: &RunOptions) -> Result<DatasetRun> {
                                 bar.inc(1);
                                 Ok(QueryRecord {
                                     query: seq.images.name(i),
-                                    ranked: loc.ranked.iter().map(|r| (r.index, r.distance)).collect(),
+                                    ranked: loc
+                                        .ranked
+                                        .iter()
+                                        .map(|r| (r.index, r.distance))
+                                        .collect(),
                                     truth: truth.clone(),
                                     empty: loc.empty,
                                     keypoints: f.keypoints.len(),
@@ -379,7 +396,8 @@ pub fn run_dataset(dataset: &Dataset, opts: &RunOptions) -> Result<DatasetRun> {
         }
         if let Some(first) = query_features.first() {
             if let Some((f, _)) = first.get(first.len() / 2) {
-                out.frame_keypoints.push((short.clone(), f.keypoints.clone()));
+                out.frame_keypoints
+                    .push((short.clone(), f.keypoints.clone()));
             }
         }
         let s = cached.stats();
