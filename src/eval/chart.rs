@@ -1,7 +1,7 @@
 //! Multi-panel figures as hand-written SVG, for the study: precision-recall
 //! panels and stacked timing bars, with one fixed colour per detector.
 //!
-//! [`plot`](super::plot) draws one unit-square plot; this module lays out
+//! The `plot` module draws one unit-square plot; this module lays out
 //! several such panels on a grid ([`Panels`]) and draws bar charts
 //! ([`Bars`]). Every figure colours a detector by [`detector_colour`], so a
 //! detector keeps its colour across figures. Legends sit below each panel
@@ -9,6 +9,25 @@
 //! height of their longest legend, so labels cannot overlap. Text is SVG
 //! `<text>` (escaped), rendered by the viewer; coordinates are printed with
 //! two decimals so the files are the same on every platform.
+//!
+//! # Example
+//! ```
+//! use vpr::eval::chart::{bars_svg, detector_colour, Bar, Bars, Group};
+//!
+//! let bar = |d: &str, ms: f64| Bar {
+//!     colour: detector_colour(d).into(),
+//!     segments: vec![ms, 1.0, 0.5],
+//!     iqr: (ms, ms + 2.0),
+//! };
+//! let svg = bars_svg(&Bars {
+//!     title: "Time per query".into(),
+//!     y_label: "ms".into(),
+//!     segments: vec!["extraction".into(), "VLAD".into(), "search".into()],
+//!     colours: vec![("orb".into(), detector_colour("orb").into())],
+//!     groups: vec![Group { label: "15deg".into(), bars: vec![bar("orb", 4.0)] }],
+//! });
+//! assert!(svg.starts_with("<svg") && svg.contains(detector_colour("orb")));
+//! ```
 
 use super::plot::escape;
 use std::fmt::Write as _;

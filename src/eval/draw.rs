@@ -10,6 +10,19 @@
 //!
 //! Images are converted from gray to RGB; [`png`] encodes with the `image`
 //! crate's pure-Rust PNG encoder.
+//!
+//! # Example
+//! ```
+//! use vpr::eval::draw;
+//! use vpr::dataset::{synthetic::TrainingSource, ImageSource};
+//!
+//! let image = TrainingSource.load(0)?;
+//! let f = vpr::features::detector("orb:nfeatures=50")?.detect_and_compute(&image)?;
+//! let picture = draw::keypoints(&image, &f.keypoints, [0, 114, 178]);
+//! assert_eq!(picture.width() as usize, image.width());
+//! assert!(draw::png(&picture)?.starts_with(b"\x89PNG"));
+//! # Ok::<(), vpr::Error>(())
+//! ```
 
 use crate::error::{Error, Result};
 use crate::features::KeyPoint;

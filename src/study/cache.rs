@@ -19,6 +19,22 @@
 //! An entry that is truncated, fails its checksum, has another version, or
 //! names another spec, image or size is recomputed and rewritten (atomically,
 //! [`write_atomic`]); it is never used.
+//!
+//! # Example
+//! ```
+//! use vpr::study::cache::CachedDetector;
+//! use vpr::dataset::{synthetic::TrainingSource, ImageSource};
+//!
+//! let dir = tempfile::tempdir()?;
+//! let orb = vpr::features::detector("orb:nfeatures=100")?;
+//! let image = TrainingSource.load(0)?;
+//! let first = CachedDetector::new(orb.as_ref(), dir.path()).features(&image)?;
+//! // A new process (a new wrapper) reads the entry instead of extracting.
+//! let cache = CachedDetector::new(orb.as_ref(), dir.path());
+//! assert_eq!(*cache.features(&image)?, *first);
+//! assert_eq!(cache.stats().hits, 1);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 use crate::error::{Error, Result};
 use crate::features::{Descriptors, Detector, Features, KeyPoint};

@@ -214,15 +214,9 @@ pub fn compute(
         &r[..half].iter().collect::<Vec<_>>(),
         &r[half..].iter().collect::<Vec<_>>(),
     ));
-    let (even, odd): (Vec<(usize, &Summary)>, Vec<(usize, &Summary)>) =
-        t.iter().enumerate().partition(|(i, _)| i % 2 == 0);
-    pairs.push(pair(
-        "training (even)",
-        "training (odd)",
-        true,
-        &even.into_iter().map(|x| x.1).collect::<Vec<_>>(),
-        &odd.into_iter().map(|x| x.1).collect::<Vec<_>>(),
-    ));
+    let even: Vec<&Summary> = t.iter().step_by(2).collect();
+    let odd: Vec<&Summary> = t.iter().skip(1).step_by(2).collect();
+    pairs.push(pair("training (even)", "training (odd)", true, &even, &odd));
     Ok(Correlation { pairs })
 }
 

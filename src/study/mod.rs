@@ -12,7 +12,7 @@
 //!    synthetic dataset plus every V4RL dataset ([`V4RL_DATASETS`]) that
 //!    opens under the data root; the others are listed as skipped, with
 //!    the reason.
-//! 2. **Runs** ([`run`]): per dataset and detector, features through the
+//! 2. **Runs** ([`mod@run`]): per dataset and detector, features through the
 //!    per-image cache ([`cache`]); per training set (unrelated, reference)
 //!    and seed, a dictionary and a map; every query ranked on one thread.
 //! 3. **Correlation** ([`correlation`]): the training/mapping coefficients.
@@ -34,6 +34,26 @@
 //! [`QUICK_TRAINING_IMAGES`] training images and the first two seeds. Folder
 //! datasets keep all their frames in quick mode (their ground truth is per
 //! frame), only the words and seeds are reduced.
+//!
+//! # Example
+//! ```no_run
+//! use vpr::dataset::DatasetsFile;
+//! use vpr::study::{run, StudyOptions};
+//!
+//! let outcome = run(&StudyOptions {
+//!     datasets: vec![],
+//!     catalogue: DatasetsFile::embedded()?,
+//!     data_root: None,
+//!     detectors: vec![],
+//!     seeds: vec![0, 1, 2],
+//!     quick: true,
+//!     out: "target/vpr-study".into(),
+//! })?;
+//! for c in &outcome.claims {
+//!     println!("{}: {}", c.claim, c.verdict.text());
+//! }
+//! # Ok::<(), vpr::Error>(())
+//! ```
 
 pub mod cache;
 pub mod claims;
@@ -137,7 +157,7 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
     let detectors: Vec<String> = if opts.detectors.is_empty() {
         registry::implemented()
             .into_iter()
-            .map(|d| registry::canonical(d))
+            .map(registry::canonical)
             .collect::<Result<_>>()?
     } else {
         opts.detectors.clone()
