@@ -222,3 +222,22 @@ fn quick_study_writes_every_documented_file() {
     let orb_after: Vec<Vec<String>> = rows_again[1..].iter().map(|r| stable(r)).collect();
     assert_eq!(orb_before, orb_after);
 }
+
+#[test]
+fn features_draw_writes_a_png_of_the_image_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("orb.png");
+    let image = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/images/graf1.png");
+    let status = Command::new(env!("CARGO_BIN_EXE_vpr"))
+        .args(["features", "--detector", "orb", "--draw"])
+        .arg(&out)
+        .arg(&image)
+        .output()
+        .expect("vpr runs");
+    assert!(status.status.success(), "{status:?}");
+    let drawn = image::open(&out).unwrap().to_rgb8();
+    let gray = image::open(&image).unwrap();
+    assert_eq!(drawn.dimensions(), (gray.width(), gray.height()));
+    // Keypoints are drawn in ORB's colour (#0072B2) over a gray image.
+    assert!(drawn.pixels().any(|p| p.0 == [0x00, 0x72, 0xB2]));
+}
