@@ -152,7 +152,7 @@ fn has(run: &DatasetRun, d: &str) -> bool {
     run.detectors.iter().any(|x| x == d)
 }
 
-fn claim_accuracy(runs: &[DatasetRun]) -> Claim {
+fn claim_accuracy(runs: &[&DatasetRun]) -> Claim {
     let mut parts = Vec::new();
     let mut verdicts = Vec::new();
     for run in runs {
@@ -220,7 +220,7 @@ fn verdict(oks: &[bool]) -> Verdict {
 }
 
 fn claim_ratio(
-    runs: &[DatasetRun],
+    runs: &[&DatasetRun],
     claim: &str,
     pairs: &[(&str, &str)],
     range: (f64, f64),
@@ -252,7 +252,7 @@ fn claim_ratio(
     }
 }
 
-fn claim_training(runs: &[DatasetRun]) -> Claim {
+fn claim_training(runs: &[&DatasetRun]) -> Claim {
     let mut gains = Vec::new();
     let mut losses = 0;
     let mut total = 0;
@@ -307,7 +307,7 @@ fn claim_training(runs: &[DatasetRun]) -> Claim {
     }
 }
 
-fn claim_correlation(runs: &[DatasetRun]) -> Claim {
+fn claim_correlation(runs: &[&DatasetRun]) -> Claim {
     let mut per_detector: Vec<(String, Vec<f64>)> = Vec::new();
     for run in runs {
         for (d, c) in &run.correlations {
@@ -385,7 +385,7 @@ fn claim_correlation(runs: &[DatasetRun]) -> Claim {
 }
 
 /// The claims table of the datasets run.
-pub fn claims(runs: &[DatasetRun]) -> Vec<Claim> {
+pub fn claims(runs: &[&DatasetRun]) -> Vec<Claim> {
     vec![
         claim_accuracy(runs),
         claim_ratio(

@@ -206,11 +206,66 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
         cache_dir: &out.join("cache"),
         scratch_dir: &out.join("cache").join("scratch"),
     };
-    let mut runs = Vec::new();
-    for d in &datasets {
-        runs.push(run::run_dataset(d, &run_opts)?);
+    let mut runs: Vec<DatasetRun> = Vec::new();
+    let context = Context {
+        out,
+        seeds: &seeds,
+        quick: opts.quick,
+        skipped: &skipped,
+        missing_detectors: &missing_detectors,
+        start,
+    };
+    for (k, d) in datasets.iter().enumerate() {
+        let remaining = datasets.len() - k - 1;
+        let run = run::run_dataset(d, &run_opts, &mut |partial| {
+            let mut so_far: Vec<&DatasetRun> = runs.iter().collect();
+            so_far.push(partial);
+            let pending = partial.detectors.len() < detectors.len() || remaining > 0;
+            write_files(&context, &so_far, pending).map(|_| ())
+        })?;
+        runs.push(run);
     }
-    let claims = claims::claims(&runs);
+    let all: Vec<&DatasetRun> = runs.iter().collect();
+    let (written, claims) = write_files(&context, &all, false)?;
+    Ok(Outcome {
+        written,
+        datasets: runs.iter().map(|r| r.name.clone()).collect(),
+        skipped,
+        missing_detectors,
+        claims,
+        wall_s: start.elapsed().as_secs_f64(),
+        cache: runs
+            .iter()
+            .fold(cache::CacheStats::default(), |a, r| cache::CacheStats {
+                hits: a.hits + r.cache.hits,
+                misses: a.misses + r.cache.misses,
+                rejected: a.rejected + r.cache.rejected,
+            }),
+    })
+}
+
+/// What every report needs besides the runs.
+struct Context<'a> {
+    out: &'a Path,
+    seeds: &'a [u64],
+    quick: bool,
+    skipped: &'a [(String, String)],
+    missing_detectors: &'a [String],
+    start: Instant,
+}
+
+/// Writes every file for the runs so far; `partial` marks the report as
+/// written before the last detector or dataset finished.
+fn write_files(
+    ctx: &Context,
+    runs: &[&DatasetRun],
+    partial: bool,
+) -> Result<(Vec<PathBuf>, Vec<Claim>)> {
+    let out = ctx.out;
+    let seeds = ctx.seeds;
+    let skipped = ctx.skipped;
+    let missing_detectors = ctx.missing_detectors;
+    let claims = claims::claims(runs);
     let mut written = Vec::new();
     let mut write = |name: &str, bytes: &[u8]| -> Result<()> {
         let path = out.join(name);
@@ -233,13 +288,13 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    if opts.quick {
+    if ctx.quick {
         header.push_str(
             " Quick mode: reduced frames, words and seeds; the figures are not the study's.",
         );
     }
     blocks.push(Block::Para(header));
-    for (name, why) in &skipped {
+    for (name, why) in skipped {
         blocks.push(Block::Para(format!("Skipped `{name}`: {why}")));
     }
     if !missing_detectors.is_empty() {
@@ -254,8 +309,8 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
     );
     write("results.json", results::json(&rows).as_bytes())?;
     write("results.csv", results::csv(&rows).as_bytes())?;
-    write(CORRELATION_CSV, correlation_csv(&runs).as_bytes())?;
-    for r in &runs {
+    write(CORRELATION_CSV, correlation_csv(runs).as_bytes())?;
+    for r in runs {
         blocks.push(Block::Heading(2, format!("Dataset `{}`", r.name)));
         blocks.push(summary_table(r));
         let figs = [
@@ -301,30 +356,16 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
             })
             .collect(),
     ));
-    let wall_s = start.elapsed().as_secs_f64();
-    blocks.insert(
-        2,
-        Block::Para(format!(
-            "Wall time: {wall_s:.0} s (figures and reports excluded)."
-        )),
-    );
+    let wall_s = ctx.start.elapsed().as_secs_f64();
+    let status = if partial {
+        format!("PARTIAL: written after {wall_s:.0} s, while the study is still running (the detectors and datasets listed are those finished).")
+    } else {
+        format!("Wall time: {wall_s:.0} s.")
+    };
+    blocks.insert(2, Block::Para(status));
     write(REPORT_MD, report::markdown(&blocks).as_bytes())?;
     write(REPORT_HTML, report::html("vpr study", &blocks).as_bytes())?;
-    Ok(Outcome {
-        written,
-        datasets: runs.iter().map(|r| r.name.clone()).collect(),
-        skipped,
-        missing_detectors,
-        claims,
-        wall_s,
-        cache: runs
-            .iter()
-            .fold(cache::CacheStats::default(), |a, r| cache::CacheStats {
-                hits: a.hits + r.cache.hits,
-                misses: a.misses + r.cache.misses,
-                rejected: a.rejected + r.cache.rejected,
-            }),
-    })
+    Ok((written, claims))
 }
 
 fn summary_table(r: &DatasetRun) -> Block {
@@ -423,7 +464,7 @@ fn correlation_table(r: &DatasetRun) -> Block {
 /// `correlation.csv`: one row per (dataset, definition, training set,
 /// mapping set), the chosen definition ([`correlation::CHOSEN`]) first, one
 /// column per study detector (empty for a detector not run).
-fn correlation_csv(runs: &[DatasetRun]) -> String {
+fn correlation_csv(runs: &[&DatasetRun]) -> String {
     let mut out = String::from("dataset,definition,training,mapping,baseline");
     for d in STUDY_DETECTORS {
         out.push(',');

@@ -203,8 +203,14 @@ pub struct RunOptions<'a> {
     pub scratch_dir: &'a Path,
 }
 
-/// Runs the study on one dataset.
-pub fn run_dataset(dataset: &Dataset, opts: &RunOptions) -> Result<DatasetRun> {
+/// Runs the study on one dataset, calling `done` after each detector with
+/// the results so far (so that an interrupted study leaves its files
+/// written for the detectors finished).
+pub fn run_dataset(
+    dataset: &Dataset,
+    opts: &RunOptions,
+    done: &mut dyn FnMut(&DatasetRun) -> Result<()>,
+) -> Result<DatasetRun> {
     if opts.seeds.is_empty() || opts.detectors.is_empty() {
         return Err(Error::invalid(
             "the study needs at least one seed and one detector",
@@ -230,6 +236,20 @@ pub fn run_dataset(dataset: &Dataset, opts: &RunOptions) -> Result<DatasetRun> {
         }
         query_images.push(load_all(seq.images.as_ref(), &seq.name, usize::MAX)?);
     }
+    let mut out = DatasetRun {
+        name: dataset.name.clone(),
+        queries: dataset.queries.iter().map(|q| q.name.clone()).collect(),
+        detectors: Vec::new(),
+        seeds: opts.seeds.to_vec(),
+        cells: Vec::new(),
+        correlations: Vec::new(),
+        matches: Vec::new(),
+        frame_keypoints: Vec::new(),
+        reference_images,
+        query_images,
+        cache: CacheStats::default(),
+    };
+    let (reference_images, query_images) = (&out.reference_images, &out.query_images);
     let training_src = Loaded {
         names: names(dataset.training.as_ref())
             .into_iter()
@@ -239,26 +259,9 @@ pub fn run_dataset(dataset: &Dataset, opts: &RunOptions) -> Result<DatasetRun> {
     };
     let reference_src = Loaded {
         names: names(dataset.reference.as_ref()),
-        images: &reference_images,
+        images: reference_images,
     };
     std::fs::create_dir_all(opts.scratch_dir).map_err(|e| Error::io(opts.scratch_dir, e))?;
-    let mut out = DatasetRun {
-        name: dataset.name.clone(),
-        queries: dataset.queries.iter().map(|q| q.name.clone()).collect(),
-        detectors: opts
-            .detectors
-            .iter()
-            .map(|d| features::registry::short(d))
-            .collect(),
-        seeds: opts.seeds.to_vec(),
-        cells: Vec::new(),
-        correlations: Vec::new(),
-        matches: Vec::new(),
-        frame_keypoints: Vec::new(),
-        reference_images: Vec::new(),
-        query_images: Vec::new(),
-        cache: CacheStats::default(),
-    };
     for spec in opts.detectors {
         let short = features::registry::short(spec);
         let detector = features::detector(spec)?;
@@ -278,10 +281,10 @@ pub fn run_dataset(dataset: &Dataset, opts: &RunOptions) -> Result<DatasetRun> {
             f.into_iter().collect()
         };
         let training_features = extract(&training_images, "training")?;
-        let reference_features = extract(&reference_images, "reference")?;
+        let reference_features = extract(reference_images, "reference")?;
         // Step 2.2: the queries, timed one at a time on one thread.
         let mut query_features: Vec<Vec<(Features, f64)>> = Vec::new();
-        for (seq, images) in dataset.queries.iter().zip(&query_images) {
+        for (seq, images) in dataset.queries.iter().zip(query_images) {
             let bar = crate::util::progress(images.len() as u64, &format!("{} extract", seq.name));
             let timed: Result<Vec<(Features, f64)>> = one_thread.install(|| {
                 images
@@ -404,8 +407,8 @@ pub fn run_dataset(dataset: &Dataset, opts: &RunOptions) -> Result<DatasetRun> {
         out.cache.hits += s.hits;
         out.cache.misses += s.misses;
         out.cache.rejected += s.rejected;
+        out.detectors.push(short);
+        done(&out)?;
     }
-    out.reference_images = reference_images;
-    out.query_images = query_images;
     Ok(out)
 }
