@@ -11,6 +11,14 @@
 //! multiply-add is used. The order is fixed by the source, not by the SIMD
 //! width the compiler picks, so x86_64 and aarch64 give the same bits.
 //!
+//! # Nearest word
+//! [`nearest`] scans the words one pair at a time; [`Words::assign`]
+//! gives the same answer for many descriptors at once, bit for bit,
+//! through a blocked matrix-product kernel with an exact re-check (the
+//! `words` submodule). Everything that assigns descriptors to words (VLAD,
+//! k-means) goes through the latter; [`nearest`] is its reference and its
+//! fallback.
+//!
 //! # Speed
 //! The eight partials are two SSE2 registers and the loop vectorises.
 //! Measured on a shared 2-core Xeon (x86_64, rustc 1.95, release): about
@@ -19,10 +27,15 @@
 //! centres per pass, sixteen partials, an AVX2 copy selected at run time, and
 //! abandoning a centre early once its running sum exceeds the best.
 
+mod words;
+
+pub(crate) use words::Words;
+
 /// Number of partial sums (see the module docs).
 pub(crate) const LANES: usize = 8;
 
 /// Squared Euclidean distance in the fixed order of the module docs.
+#[inline]
 pub(crate) fn sq_dist(a: &[f32], b: &[f32]) -> f32 {
     debug_assert_eq!(a.len(), b.len());
     let mut acc = [0.0f32; LANES];
@@ -39,6 +52,25 @@ pub(crate) fn sq_dist(a: &[f32], b: &[f32]) -> f32 {
         acc[l] += d * d;
     }
     ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+}
+
+/// [`sq_dist`] compiled for the widest vector unit available: the same
+/// operations in the same order, so the same bits. For long vectors (VLADs),
+/// where the run-time choice costs nothing against the sum.
+pub(crate) fn sq_dist_wide(a: &[f32], b: &[f32]) -> f32 {
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx2() {
+        // SAFETY: `avx2()` checked that the CPU supports AVX2.
+        return unsafe { sq_dist_avx2(a, b) };
+    }
+    sq_dist(a, b)
+}
+
+/// [`sq_dist`] compiled for AVX2 (still no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn sq_dist_avx2(a: &[f32], b: &[f32]) -> f32 {
+    sq_dist(a, b)
 }
 
 /// The nearest row of `centroids` (`dim` columns) to `x` and its squared
@@ -68,6 +100,13 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn wide_build_gives_the_same_bits(v in proptest::collection::vec((-3f32..3f32, -3f32..3f32), 0..300)) {
+            let a: Vec<f32> = v.iter().map(|p| p.0).collect();
+            let b: Vec<f32> = v.iter().map(|p| p.1).collect();
+            prop_assert_eq!(sq_dist_wide(&a, &b).to_bits(), sq_dist(&a, &b).to_bits());
+        }
+
         #[test]
         fn sq_dist_matches_naive(v in proptest::collection::vec((-300f32..300f32, -300f32..300f32), 0..150)) {
             let a: Vec<f32> = v.iter().map(|p| p.0).collect();

@@ -117,8 +117,7 @@ pub fn encode_matrix(vocab: &Vocabulary, x: &[f32], intra_normalize: bool) -> Vl
         "matrix width differs from the vocabulary's"
     );
     let mut v = vec![0.0f64; vocab.words() * dim];
-    for row in x.chunks_exact(dim) {
-        let j = vocab.nearest_sq(row).0;
+    for (row, j) in x.chunks_exact(dim).zip(vocab.assign(x)) {
         for ((s, &xi), &ci) in v[j * dim..(j + 1) * dim]
             .iter_mut()
             .zip(row)

@@ -99,7 +99,7 @@ use serde::{Deserialize, Serialize};
 
 mod lloyd;
 
-use crate::distance::{nearest as nearest_in, sq_dist};
+use crate::distance::{sq_dist, Words};
 use lloyd::lloyd;
 
 /// Rows per block of the deterministic parallel sums. Any fixed value gives
@@ -194,8 +194,8 @@ pub struct TrainStats {
 /// Immutable after training and `Send + Sync`; lookups need no scratch.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Vocabulary {
-    dim: usize,
-    centroids: Vec<f32>,
+    /// The centres, packed for the blocked nearest-word kernel.
+    words: Words,
 }
 
 impl Vocabulary {
@@ -211,7 +211,9 @@ impl Vocabulary {
         if centroids.iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid("vocabulary holds a non-finite value"));
         }
-        Ok(Vocabulary { dim, centroids })
+        Ok(Vocabulary {
+            words: Words::new(centroids, dim),
+        })
     }
 
     /// Trains a vocabulary on the row-major matrix `data` of `dim` columns.
@@ -272,27 +274,33 @@ impl Vocabulary {
             inertia,
             relocated,
         };
-        Ok((Vocabulary { dim, centroids }, stats))
+        Ok((
+            Vocabulary {
+                words: Words::new(centroids, dim),
+            },
+            stats,
+        ))
     }
 
     /// Number of words `k`.
     pub fn words(&self) -> usize {
-        self.centroids.len() / self.dim
+        self.words.len()
     }
 
     /// Dimensions of a word (and of the descriptors it accepts).
     pub fn dim(&self) -> usize {
-        self.dim
+        self.words.dim()
     }
 
     /// The `k × dim` row-major centres.
     pub fn centroids(&self) -> &[f32] {
-        &self.centroids
+        self.words.centroids()
     }
 
     /// Centre of word `j`.
     pub fn centroid(&self, j: usize) -> &[f32] {
-        &self.centroids[j * self.dim..(j + 1) * self.dim]
+        let dim = self.dim();
+        &self.centroids()[j * dim..(j + 1) * dim]
     }
 
     /// The nearest word to `x` (Euclidean; ties go to the lowest index).
@@ -302,15 +310,27 @@ impl Vocabulary {
     pub fn nearest(&self, x: &[f32]) -> usize {
         assert_eq!(
             x.len(),
-            self.dim,
+            self.dim(),
             "descriptor width differs from the vocabulary's"
         );
-        nearest_in(&self.centroids, self.dim, x).0
+        self.assign(x)[0]
     }
 
-    /// The nearest word to `x` and the squared distance to it.
-    pub(crate) fn nearest_sq(&self, x: &[f32]) -> (usize, f32) {
-        nearest_in(&self.centroids, self.dim, x)
+    /// The nearest word to every row of the row-major matrix `x` (ties to
+    /// the lowest index), by the blocked kernel: the same words as calling
+    /// [`Vocabulary::nearest`] row by row, several times faster.
+    ///
+    /// # Panics
+    /// If `x.len()` is not a multiple of `self.dim()`.
+    pub fn assign(&self, x: &[f32]) -> Vec<usize> {
+        assert!(
+            x.len().is_multiple_of(self.dim()),
+            "descriptor width differs from the vocabulary's"
+        );
+        let n = x.len() / self.dim();
+        let (mut labels, mut dists) = (vec![0; n], vec![0.0; n]);
+        self.words.assign(x, &mut labels, &mut dists);
+        labels
     }
 }
 

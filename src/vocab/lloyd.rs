@@ -19,7 +19,7 @@
 //! ran slower than the plain scan. Plain Lloyd is kept.
 
 use super::{det_sum, KMeansParams, CHUNK_ROWS};
-use crate::distance::nearest;
+use crate::distance::Words;
 use rayon::prelude::*;
 
 /// Per-block cluster sums: `k × dim` sums and `k` counts, in `f64`.
@@ -42,15 +42,12 @@ pub(crate) fn lloyd(
     let mut prev = f64::INFINITY;
     let mut relocated = 0;
     for iter in 1..=params.max_iter {
+        let words = Words::new(centroids.to_vec(), dim);
         labels
             .par_chunks_mut(CHUNK_ROWS)
             .zip(dists.par_chunks_mut(CHUNK_ROWS))
             .zip(x.par_chunks(CHUNK_ROWS * dim))
-            .for_each(|((l, d), rows)| {
-                for ((li, di), r) in l.iter_mut().zip(d.iter_mut()).zip(rows.chunks_exact(dim)) {
-                    (*li, *di) = nearest(centroids, dim, r);
-                }
-            });
+            .for_each(|((l, d), rows)| words.assign(rows, l, d));
         let inertia = det_sum(&dists);
         let converged =
             inertia == 0.0 || (prev.is_finite() && (prev - inertia) / prev < params.tol);

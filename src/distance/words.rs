@@ -1,0 +1,424 @@
+//! Exact nearest-word assignment by a blocked kernel.
+//!
+//! [`Words::assign`] gives, for every row of a descriptor matrix, exactly
+//! what [`nearest`](super::nearest) gives — the index of the word with the
+//! smallest [`sq_dist`] (ties to the lowest index) and that `sq_dist` —
+//! but computes most of it as a small matrix product, several times faster.
+//!
+//! # Algorithm
+//! For a descriptor `x` and words `c_j`, `‖x − c_j‖² = ‖x‖² − 2 x·c_j + ‖c_j‖²`,
+//! and `‖x‖²` is the same for every word, so the nearest word minimises
+//! `e_j = ‖c_j‖² − 2 x·c_j`.
+//!
+//! 1. **Pack** (once per set of words): the words are cut into panels of
+//!    [`PANEL`] words, each stored transposed (dimension-major, `PANEL`
+//!    values per dimension), and `‖c_j‖²` is summed in `f32` in dimension
+//!    order.
+//! 2. **Dot products**: for a tile of descriptor rows and a panel, every
+//!    `x·c_j` is summed in `f32`, one product per dimension, in dimension
+//!    order; the `PANEL` words of a panel are the vector lanes. No fused
+//!    multiply-add. Every `e_j = ‖c_j‖² − 2 x·c_j` is rounded once.
+//! 3. **Candidates**: with `m = min_j e_j`, every word with
+//!    `e_j ≤ m + S(x)` is a candidate (`S` below).
+//! 4. **Exact re-check**: each candidate's [`sq_dist`] is computed, in
+//!    increasing word order; the smallest wins, the first on a tie.
+//!
+//! # Why it is exact
+//! Write `t_j` for the exact `‖x − c_j‖²`, `s_j` for its [`sq_dist`] and
+//! `e_j` for step 2's value; `X = ‖x‖²`, `C = max_j ‖c_j‖²`, `u = 2⁻²⁴`,
+//! `γ_n = n u / (1 − n u)` (Higham, *Accuracy and Stability of Numerical
+//! Algorithms*, §3.1), `D` the dimension. A sum of `n` rounded terms is off
+//! by at most `γ_n` times the sum of their magnitudes, and
+//! `2 Σ |x_d c_d| ≤ X + ‖c‖²`, so
+//!
+//! - `|e_j − (t_j − X)| ≤ E_a = γ_{D+1} (X + 2C)` (the dot product, the
+//!   norm and the final subtraction);
+//! - `|s_j − t_j| ≤ E_s = γ_{D+6} · 2 (X + C)` ([`sq_dist`] rounds each
+//!   difference and square, then sums at most `D/8 + 3` deep).
+//!
+//! Let `j*` be the naive winner (`s_{j*} ≤ s_j` for all `j`) and `j₀` the
+//! word of `m`. Then `e_{j*} ≤ t_{j*} − X + E_a ≤ s_{j*} + E_s − X + E_a ≤
+//! s_{j₀} + E_s − X + E_a ≤ t_{j₀} + 2E_s − X + E_a ≤ m + 2E_s + 2E_a`.
+//! So `S = 16 γ_{D+6} (X + C)` (twice `2E_a + 2E_s ≤ 8 γ_{D+6} (X + C)`,
+//! the factor 2 covering the `f64` evaluation of `X` and `S`), plus
+//! [`UNDERFLOW_SLACK`] per operation for gradual underflow, keeps `j*`
+//! among the candidates; step 4 then picks it, because no candidate has a
+//! smaller `s` and none of equal `s` has a lower index. Rows for which the
+//! bound cannot hold — a non-finite value, or `2 (X + C)` within a factor
+//! 2 of `f32::MAX`, where a sum could overflow — are assigned by the naive
+//! scan instead. For SIFT descriptors (`X ≈ 2.6·10⁵`, `D = 128`) `S` is
+//! about 33, far below typical gaps between the nearest two words, so
+//! almost every row has a single candidate.
+//!
+//! # Determinism and speed
+//! Every `e_j` is one sequence of IEEE operations fixed by the source,
+//! whatever the tile shape and vector width; the AVX2 and AVX-512 builds of
+//! the dot-product kernel (chosen at run time, as in [`crate::image::simd`])
+//! perform the same operations, so they give the same bits, and the result
+//! of [`Words::assign`] is [`nearest`](super::nearest)'s in any case.
+
+use super::{nearest, sq_dist};
+
+/// Words per panel: the vector lanes of the kernel (two AVX2 registers).
+pub(crate) const PANEL: usize = 16;
+/// Descriptor rows per micro-tile (four rows × two registers of
+/// accumulators fit the sixteen AVX2 registers with the loads).
+const TILE: usize = 4;
+/// Descriptor rows whose `e` values are kept at once (`BLOCK × k` floats);
+/// a multiple of [`TILE`].
+const BLOCK: usize = 16;
+/// Absolute slack per rounded operation for gradual underflow: half the
+/// spacing of subnormal `f32`, `2⁻¹⁵⁰`, rounded up to `2⁻¹⁴⁹`.
+pub(crate) const UNDERFLOW_SLACK: f64 = 1.401298464324817e-45;
+/// `2⁻²⁴`, the unit roundoff of `f32`.
+const U: f64 = 5.960464477539063e-8;
+
+/// `γ_n = n u / (1 − n u)`, or infinity when `n u ≥ 1`.
+pub(crate) fn gamma(n: usize) -> f64 {
+    let nu = n as f64 * U;
+    if nu >= 1.0 {
+        f64::INFINITY
+    } else {
+        nu / (1.0 - nu)
+    }
+}
+
+/// A set of `k` words of `dim` dimensions packed for [`Words::assign`].
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Words {
+    dim: usize,
+    /// `k × dim`, row-major: the words as given.
+    centroids: Vec<f32>,
+    /// `⌈k / PANEL⌉` panels of `dim × PANEL`; missing words are zeros.
+    panels: Vec<f32>,
+    /// `‖c_j‖²` in `f32`, dimension order; `PANEL`-padded with zeros.
+    norms: Vec<f32>,
+    /// `max_j ‖c_j‖²` in `f64`.
+    max_norm: f64,
+}
+
+impl Words {
+    /// Packs the row-major `centroids` of `dim` columns (`dim ≥ 1`).
+    pub(crate) fn new(centroids: Vec<f32>, dim: usize) -> Words {
+        debug_assert!(dim > 0 && centroids.len().is_multiple_of(dim));
+        let k = centroids.len() / dim;
+        let panels_n = k.div_ceil(PANEL);
+        let mut panels = vec![0.0f32; panels_n * dim * PANEL];
+        let mut norms = vec![0.0f32; panels_n * PANEL];
+        let mut max_norm = 0.0f64;
+        for (j, c) in centroids.chunks_exact(dim).enumerate() {
+            let (p, l) = (j / PANEL, j % PANEL);
+            for (d, &v) in c.iter().enumerate() {
+                panels[(p * dim + d) * PANEL + l] = v;
+            }
+            norms[j] = c.iter().fold(0.0f32, |s, &v| s + v * v);
+            let exact: f64 = c.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
+            max_norm = max_norm.max(exact);
+        }
+        Words {
+            dim,
+            centroids,
+            panels,
+            norms,
+            max_norm,
+        }
+    }
+
+    /// Number of words.
+    pub(crate) fn len(&self) -> usize {
+        self.centroids.len() / self.dim
+    }
+
+    /// Dimensions of a word.
+    pub(crate) fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// The words, row-major.
+    pub(crate) fn centroids(&self) -> &[f32] {
+        &self.centroids
+    }
+
+    /// The nearest word to every row of `x` and its [`sq_dist`], exactly as
+    /// [`nearest`] gives them (see the module docs).
+    ///
+    /// # Panics
+    /// If `x` does not hold `labels.len()` rows of `dim` values, or
+    /// `dists.len() != labels.len()`.
+    pub(crate) fn assign(&self, x: &[f32], labels: &mut [usize], dists: &mut [f32]) {
+        let (dim, k) = (self.dim, self.len());
+        assert!(x.len() == labels.len() * dim && dists.len() == labels.len());
+        let kp = self.norms.len();
+        let mut tile = vec![0.0f32; BLOCK * dim];
+        let mut e = vec![0.0f32; BLOCK * kp];
+        let kernel = Kernel::pick();
+        for ((rows, labels), dists) in x
+            .chunks(BLOCK * dim)
+            .zip(labels.chunks_mut(BLOCK))
+            .zip(dists.chunks_mut(BLOCK))
+        {
+            let n = labels.len();
+            let used = n.div_ceil(TILE) * TILE;
+            tile[..rows.len()].copy_from_slice(rows);
+            tile[rows.len()..used * dim].fill(0.0);
+            for p in 0..kp / PANEL {
+                let panel = &self.panels[p * dim * PANEL..(p + 1) * dim * PANEL];
+                let norms = &self.norms[p * PANEL..(p + 1) * PANEL];
+                for t in 0..used / TILE {
+                    let acc = kernel.dots(&tile[t * TILE * dim..(t + 1) * TILE * dim], panel);
+                    for (r, a) in acc.iter().enumerate() {
+                        let out = &mut e[(t * TILE + r) * kp + p * PANEL..][..PANEL];
+                        for ((o, &nc), &dot) in out.iter_mut().zip(norms).zip(a) {
+                            *o = nc - 2.0 * dot;
+                        }
+                    }
+                }
+            }
+            for (r, row) in rows.chunks_exact(dim).enumerate() {
+                (labels[r], dists[r]) = self.pick(row, &e[r * kp..r * kp + k]);
+            }
+        }
+    }
+
+    /// Steps 3 and 4 for one row, given its `e` values.
+    fn pick(&self, x: &[f32], e: &[f32]) -> (usize, f32) {
+        let xx: f64 = x.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
+        let both = 2.0 * (xx + self.max_norm);
+        let m = e.iter().copied().fold(f32::INFINITY, f32::min);
+        if !(both < f64::from(f32::MAX) / 2.0) || !m.is_finite() || e.iter().any(|v| v.is_nan()) {
+            return nearest(&self.centroids, self.dim, x);
+        }
+        let slack = 16.0 * gamma(self.dim + 6) * (xx + self.max_norm)
+            + (4 * self.dim + 16) as f64 * UNDERFLOW_SLACK;
+        let threshold = f64::from(m) + slack;
+        let mut best = (0, f32::INFINITY);
+        for (j, &v) in e.iter().enumerate() {
+            if f64::from(v) <= threshold {
+                let d = sq_dist(x, &self.centroids[j * self.dim..(j + 1) * self.dim]);
+                if d < best.1 {
+                    best = (j, d);
+                }
+            }
+        }
+        best
+    }
+}
+
+/// The build of the dot-product kernel this CPU runs.
+#[derive(Clone, Copy)]
+enum Kernel {
+    Portable,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Kernel {
+    fn pick() -> Kernel {
+        #[cfg(target_arch = "x86_64")]
+        if crate::image::simd::avx2() {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Kernel::Avx512;
+            }
+            return Kernel::Avx2;
+        }
+        Kernel::Portable
+    }
+
+    /// `x·c` for the [`TILE`] rows of `tile` and the words of `panel`.
+    #[inline]
+    fn dots(self, tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
+        match self {
+            Kernel::Portable => dots_body(tile, panel),
+            // SAFETY: `pick` checked that the CPU has the feature.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => unsafe { dots_avx2(tile, panel) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => unsafe { dots_avx512(tile, panel) },
+        }
+    }
+}
+
+/// The dot products of a tile and a panel (step 2): each `x·c_j` summed in
+/// dimension order, the panel's words in the vector lanes.
+#[inline(always)]
+fn dots_body(tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
+    let dim = panel.len() / PANEL;
+    debug_assert_eq!(tile.len(), TILE * dim);
+    let mut acc = [[0.0f32; PANEL]; TILE];
+    for (d, c) in panel.chunks_exact(PANEL).enumerate() {
+        let c: &[f32; PANEL] = c.try_into().expect("a panel row has PANEL values");
+        for (r, a) in acc.iter_mut().enumerate() {
+            let xv = tile[r * dim + d];
+            for (s, &cv) in a.iter_mut().zip(c) {
+                *s += xv * cv;
+            }
+        }
+    }
+    acc
+}
+
+/// [`dots_body`] compiled for AVX2 (still no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn dots_avx2(tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
+    dots_body(tile, panel)
+}
+
+/// [`dots_body`] compiled for AVX-512 (one register per row; no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn dots_avx512(tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
+    dots_body(tile, panel)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The naive twin: [`nearest`] row by row.
+    fn naive(c: &[f32], dim: usize, x: &[f32]) -> Vec<(usize, u32)> {
+        x.chunks_exact(dim)
+            .map(|r| {
+                let (j, d) = nearest(c, dim, r);
+                (j, d.to_bits())
+            })
+            .collect()
+    }
+
+    fn fast(c: &[f32], dim: usize, x: &[f32]) -> Vec<(usize, u32)> {
+        let n = x.len() / dim;
+        let (mut l, mut d) = (vec![0; n], vec![0.0; n]);
+        Words::new(c.to_vec(), dim).assign(x, &mut l, &mut d);
+        l.into_iter().zip(d.iter().map(|v| v.to_bits())).collect()
+    }
+
+    #[test]
+    fn every_kernel_build_gives_the_portable_bits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let dim = 37;
+        let t: Vec<f32> = (0..TILE * dim).map(|_| rng.gen_range(-3f32..3.0)).collect();
+        let p: Vec<f32> = (0..PANEL * dim)
+            .map(|_| rng.gen_range(-3f32..3.0))
+            .collect();
+        let bits = |a: [[f32; PANEL]; TILE]| a.map(|r| r.map(f32::to_bits));
+        let want = bits(dots_body(&t, &p));
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: checked just above.
+                assert_eq!(bits(unsafe { dots_avx2(&t, &p) }), want);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: checked just above.
+                assert_eq!(bits(unsafe { dots_avx512(&t, &p) }), want);
+            }
+        }
+        assert_eq!(bits(Kernel::pick().dots(&t, &p)), want);
+    }
+
+    /// Centres from a few distinct rows (so duplicates and ties abound) and
+    /// descriptors near midpoints of pairs of centres (adversarial near-ties).
+    fn near_ties(seed: u64, k: usize, dim: usize, n: usize, bytes: bool) -> (Vec<f32>, Vec<f32>) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut val = |rng: &mut ChaCha8Rng| {
+            if bytes {
+                f32::from(rng.gen::<u8>())
+            } else {
+                rng.gen_range(-1f32..1.0)
+            }
+        };
+        let distinct: Vec<Vec<f32>> = (0..k.div_ceil(3).max(1))
+            .map(|_| (0..dim).map(|_| val(&mut rng)).collect())
+            .collect();
+        let c: Vec<f32> = (0..k)
+            .flat_map(|_| distinct[rng.gen_range(0..distinct.len())].clone())
+            .collect();
+        let x: Vec<f32> = (0..n)
+            .flat_map(|_| {
+                let a = rng.gen_range(0..k);
+                let b = rng.gen_range(0..k);
+                let nudge = if bytes {
+                    0.0
+                } else {
+                    rng.gen_range(-1e-6f32..1e-6)
+                };
+                (0..dim)
+                    .map(|d| {
+                        let m = 0.5 * (c[a * dim + d] + c[b * dim + d]);
+                        if bytes {
+                            m.floor()
+                        } else {
+                            m + nudge
+                        }
+                    })
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        (c, x)
+    }
+
+    proptest! {
+        #[test]
+        fn equals_naive_on_random_float_data(
+            seed in any::<u64>(), k in 1usize..70, dim in 1usize..40, n in 0usize..60,
+        ) {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let c: Vec<f32> = (0..k * dim).map(|_| rng.gen_range(-100f32..100.0)).collect();
+            let x: Vec<f32> = (0..n * dim).map(|_| rng.gen_range(-100f32..100.0)).collect();
+            prop_assert_eq!(fast(&c, dim, &x), naive(&c, dim, &x));
+        }
+
+        #[test]
+        fn equals_naive_on_bytes(
+            c in proptest::collection::vec(0u8..=255, 33 * 32..=33 * 32),
+            x in proptest::collection::vec(0u8..=255, 0..=40 * 32),
+            coarse in 1u8..=128,
+        ) {
+            // ORB-like byte rows; coarse values make exact ties common.
+            let c: Vec<f32> = c.into_iter().map(|v| f32::from(v / coarse * coarse)).collect();
+            let x: Vec<f32> = x[..x.len() / 32 * 32].iter().map(|&v| f32::from(v)).collect();
+            prop_assert_eq!(fast(&c, 32, &x), naive(&c, 32, &x));
+        }
+
+        #[test]
+        fn equals_naive_on_near_ties_and_duplicate_words(
+            seed in any::<u64>(), k in 1usize..50, dim in 1usize..140, bytes in any::<bool>(),
+        ) {
+            let (c, x) = near_ties(seed, k, dim, 37, bytes);
+            prop_assert_eq!(fast(&c, dim, &x), naive(&c, dim, &x));
+        }
+
+        #[test]
+        fn equals_naive_at_extreme_magnitudes(
+            seed in any::<u64>(), k in 1usize..20, dim in 1usize..12, exp in -140i32..=125,
+        ) {
+            // Tiny values (subnormal products) and huge ones (overflow: the
+            // naive fallback) alike.
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let s = 2f32.powi(exp);
+            let c: Vec<f32> = (0..k * dim).map(|_| rng.gen_range(-4f32..4.0) * s).collect();
+            let x: Vec<f32> = (0..9 * dim).map(|_| rng.gen_range(-4f32..4.0) * s).collect();
+            prop_assert_eq!(fast(&c, dim, &x), naive(&c, dim, &x));
+        }
+    }
+
+    #[test]
+    fn sift_shaped_data() {
+        // 128-dimension integer data, as SIFT's; several blocks and panels.
+        let (c, x) = near_ties(3, 300, 128, 70, true);
+        assert_eq!(fast(&c, 128, &x), naive(&c, 128, &x));
+    }
+
+    #[test]
+    fn non_finite_rows_fall_back_to_the_naive_scan() {
+        let c = [0.0f32, 0.0, 1.0, 1.0, f32::MAX, 0.0];
+        let x = [f32::NAN, 0.0, f32::INFINITY, 1.0, 0.5, 0.5, 2.0, 2.0];
+        assert_eq!(fast(&c, 2, &x), naive(&c, 2, &x));
+    }
+}
