@@ -47,13 +47,23 @@
 //! relative [`PRUNE_SLACK`] of the quantities involved, which can only make
 //! the search visit slightly more nodes.
 //!
+//! # The flat scan, and choosing
+//! [`FlatScan`] computes the distance of the query to every point and
+//! keeps the `k` best by (squared distance, index): brute force itself, by
+//! construction equal to it. Its distances are the same function, compiled
+//! for the widest vector unit (see the crate's `distance` module), so both
+//! searches return the same neighbours in the same order with the same
+//! distances (property-tested against a brute-force twin). [`Search`] holds
+//! one or the other; [`Search::auto`] is the measured rule that picks the
+//! faster for given points.
+//!
 //! # Cost
 //! Building costs `O(n log n · D)`; a query visits about `log n` nodes when
 //! the data are clustered, and degrades gracefully towards brute force
 //! (`n · D`) in high dimensions — VLADs of a few hundred images are in the
 //! latter regime, where the tree costs little more than a scan.
 
-use crate::distance::sq_dist;
+use crate::distance::{sq_dist, sq_dist_wide};
 use crate::error::{Error, Result};
 
 /// scikit-learn's `BallTree` default leaf size, used by the study.
@@ -256,6 +266,8 @@ pub struct Searcher {
     /// (squared distance, original index), sorted, at most `k`.
     best: Vec<(f32, usize)>,
     stack: Vec<usize>,
+    /// Distances evaluated by the last search (centres and points).
+    evaluations: usize,
 }
 
 impl Searcher {
@@ -267,6 +279,7 @@ impl Searcher {
         assert_eq!(query.len(), tree.dim, "query width differs from the tree's");
         self.best.clear();
         self.stack.clear();
+        self.evaluations = 0;
         if k == 0 || tree.is_empty() {
             return Vec::new();
         }
@@ -279,14 +292,16 @@ impl Searcher {
                 continue;
             }
             if node.left == NO_CHILD {
+                self.evaluations += node.end - node.start;
                 for p in node.start..node.end {
-                    let d = sq_dist(query, &tree.points[p * dim..(p + 1) * dim]);
-                    self.offer(d, tree.ids[p], k);
+                    let d = sq_dist_wide(query, &tree.points[p * dim..(p + 1) * dim]);
+                    offer(&mut self.best, d, tree.ids[p], k);
                 }
                 continue;
             }
-            let dl = sq_dist(query, &tree.centres[node.left * dim..(node.left + 1) * dim]);
-            let dr = sq_dist(
+            self.evaluations += 2;
+            let dl = sq_dist_wide(query, &tree.centres[node.left * dim..(node.left + 1) * dim]);
+            let dr = sq_dist_wide(
                 query,
                 &tree.centres[node.right * dim..(node.right + 1) * dim],
             );
@@ -299,36 +314,216 @@ impl Searcher {
                 self.stack.push(node.left);
             }
         }
-        self.best
-            .iter()
-            .map(|&(d, index)| Neighbor {
-                index,
-                distance: d.sqrt(),
-            })
-            .collect()
+        neighbours(&self.best)
     }
 
     /// `true` when no point of the ball can enter the `k` best.
-    fn prunes(&self, query: &[f32], centre: &[f32], radius: f32, k: usize) -> bool {
+    fn prunes(&mut self, query: &[f32], centre: &[f32], radius: f32, k: usize) -> bool {
         if self.best.len() < k {
             return false;
         }
         let worst = self.best[k - 1].0.sqrt();
-        let to_centre = sq_dist(query, centre).sqrt();
+        self.evaluations += 1;
+        let to_centre = sq_dist_wide(query, centre).sqrt();
         let bound = to_centre - radius;
         bound - PRUNE_SLACK * (to_centre + radius + worst) > worst
     }
+}
 
-    /// Inserts a candidate if it ranks among the `k` best by (d, index).
-    fn offer(&mut self, d: f32, index: usize, k: usize) {
-        let key = (d, index);
-        let less = |a: &(f32, usize), b: &(f32, usize)| a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
-        if self.best.len() == k && !less(&key, &self.best[k - 1]) {
-            return;
+/// Inserts a candidate into `best` (sorted, at most `k ≥ 1`) if it ranks
+/// among the `k` best by (squared distance, index).
+fn offer(best: &mut Vec<(f32, usize)>, d: f32, index: usize, k: usize) {
+    let key = (d, index);
+    let less = |a: &(f32, usize), b: &(f32, usize)| a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
+    if best.len() == k && !less(&key, &best[k - 1]) {
+        return;
+    }
+    let pos = best.partition_point(|c| less(c, &key));
+    best.insert(pos, key);
+    best.truncate(k);
+}
+
+/// The candidates as neighbours (square roots of their distances).
+fn neighbours(best: &[(f32, usize)]) -> Vec<Neighbor> {
+    best.iter()
+        .map(|&(d, index)| Neighbor {
+            index,
+            distance: d.sqrt(),
+        })
+        .collect()
+}
+
+/// Exact k-NN by scanning every point (immutable once built).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FlatScan {
+    dim: usize,
+    /// `n × dim`, row-major, in the order given.
+    points: Vec<f32>,
+}
+
+impl FlatScan {
+    /// Keeps the row-major `points` of `dim` columns. Fails as
+    /// [`BallTree::build`] does on bad input.
+    pub fn build(points: &[f32], dim: usize) -> Result<FlatScan> {
+        if dim == 0 || !points.len().is_multiple_of(dim) {
+            return Err(Error::invalid(format!(
+                "flat scan needs dim ≥ 1 and a full matrix (got {} values, dim {dim})",
+                points.len()
+            )));
         }
-        let pos = self.best.partition_point(|c| less(c, &key));
-        self.best.insert(pos, key);
-        self.best.truncate(k);
+        if points.iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid("flat scan points hold a non-finite value"));
+        }
+        Ok(FlatScan {
+            dim,
+            points: points.to_vec(),
+        })
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.points.len() / self.dim
+    }
+
+    /// `true` when the scan holds no point.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// Dimensions of a point.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// The `k` nearest points to `query`, as [`BallTree::knn`] gives them.
+    ///
+    /// # Panics
+    /// If `query.len() != self.dim()`.
+    pub fn knn(&self, query: &[f32], k: usize) -> Vec<Neighbor> {
+        assert_eq!(query.len(), self.dim, "query width differs from the scan's");
+        let mut best = Vec::with_capacity(k.min(self.len()) + 1);
+        if k > 0 {
+            for (i, p) in self.points.chunks_exact(self.dim).enumerate() {
+                offer(&mut best, sq_dist_wide(query, p), i, k);
+            }
+        }
+        neighbours(&best)
+    }
+}
+
+/// Which exact search a [`Search`] runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SearchKind {
+    /// [`BallTree`].
+    Tree,
+    /// [`FlatScan`].
+    Flat,
+}
+
+/// Probe queries [`Search::auto`] runs through the tree: points spread
+/// evenly over the input order.
+pub const PROBES: usize = 16;
+
+/// [`Search::auto`] keeps the tree when its probes evaluate at most this
+/// fraction of the `n` distances a flat scan evaluates (see there).
+pub const TREE_MAX_COST: f64 = 0.8;
+
+/// Neighbours per probe query (the evaluation's ten).
+const PROBE_K: usize = 10;
+
+/// An exact k-NN search over fixed points: a ball tree or a flat scan, the
+/// same answers either way.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Search {
+    /// A ball tree.
+    Tree(BallTree),
+    /// A flat scan.
+    Flat(FlatScan),
+}
+
+impl Search {
+    /// The faster search over the row-major `points` of `dim` columns, by
+    /// a deterministic cost model rather than a clock.
+    ///
+    /// A ball tree of `leaf_size` is built and [`PROBES`] of the points
+    /// (evenly spaced) are searched in it for their ten nearest neighbours,
+    /// counting the distances evaluated (to node centres and to points).
+    /// The tree is kept when the mean count is at most [`TREE_MAX_COST`]
+    /// times `n`, the count of a flat scan; otherwise the flat scan is.
+    ///
+    /// Why a count: a tree's evaluation and a flat scan's cost the same
+    /// (one pass of the same kernel over `dim` values, memory-bound for
+    /// VLADs), and the tree adds its bookkeeping. Measured
+    /// (`benches/pipeline.rs`, `search/*`, ten neighbours): on VLAD-like
+    /// data whose vectors are nearly orthogonal beyond a few neighbours the
+    /// tree prunes nothing and the flat scan is 5–20 % faster at every size
+    /// measured (100–6,711 points, 8,192–262,144 dimensions); on data lying
+    /// along a smooth path the tree evaluates a few per cent of the points
+    /// and wins up to 25-fold from 400 points on. So neither size nor
+    /// dimension decides: the data's structure does, and the probes see it.
+    /// The count depends on the points only, so the choice is the same on
+    /// every machine and thread count.
+    pub fn auto(points: &[f32], dim: usize, leaf_size: usize) -> Result<Search> {
+        let tree = BallTree::build(points, dim, leaf_size)?;
+        let n = tree.len();
+        if n == 0 {
+            return Ok(Search::Tree(tree));
+        }
+        let mut searcher = tree.searcher();
+        let probes = PROBES.min(n);
+        let mut evaluations = 0usize;
+        for p in 0..probes {
+            let i = p * n / probes;
+            searcher.knn(&tree, &points[i * dim..(i + 1) * dim], PROBE_K);
+            evaluations += searcher.evaluations;
+        }
+        if evaluations as f64 <= TREE_MAX_COST * (probes * n) as f64 {
+            Ok(Search::Tree(tree))
+        } else {
+            Ok(Search::Flat(FlatScan::build(points, dim)?))
+        }
+    }
+
+    /// Builds a search of `kind` over the row-major `points` of `dim`
+    /// columns (`leaf_size` is the tree's).
+    pub fn build(points: &[f32], dim: usize, leaf_size: usize, kind: SearchKind) -> Result<Search> {
+        Ok(match kind {
+            SearchKind::Tree => Search::Tree(BallTree::build(points, dim, leaf_size)?),
+            SearchKind::Flat => Search::Flat(FlatScan::build(points, dim)?),
+        })
+    }
+
+    /// Which search this is.
+    pub fn kind(&self) -> SearchKind {
+        match self {
+            Search::Tree(_) => SearchKind::Tree,
+            Search::Flat(_) => SearchKind::Flat,
+        }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        match self {
+            Search::Tree(t) => t.len(),
+            Search::Flat(f) => f.len(),
+        }
+    }
+
+    /// `true` when the search holds no point.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The `k` nearest points to `query`, nearest first (ties: lower index
+    /// first).
+    ///
+    /// # Panics
+    /// If `query` does not have the points' dimensions.
+    pub fn knn(&self, query: &[f32], k: usize) -> Vec<Neighbor> {
+        match self {
+            Search::Tree(t) => t.knn(query, k),
+            Search::Flat(f) => f.knn(query, k),
+        }
     }
 }
 
@@ -336,6 +531,7 @@ impl Searcher {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+    use rand::{Rng, SeedableRng};
 
     /// Naive twin of [`Searcher::knn`]: scan every point, sort, take `k`.
     fn brute(points: &[f32], dim: usize, q: &[f32], k: usize) -> Vec<Neighbor> {
@@ -376,7 +572,9 @@ mod tests {
             let points: Vec<f32> = seed_points.chunks_exact(5).flat_map(|r| r[..dim].to_vec()).collect();
             let q: Vec<f32> = q[..dim].iter().map(|&v| v as f32 / 10.0).collect();
             let tree = BallTree::build(&points, dim, leaf).unwrap();
-            prop_assert_eq!(tree.knn(&q, k), brute(&points, dim, &q, k));
+            let want = brute(&points, dim, &q, k);
+            prop_assert_eq!(tree.knn(&q, k), want.clone());
+            prop_assert_eq!(FlatScan::build(&points, dim).unwrap().knn(&q, k), want);
         }
 
         #[test]
@@ -391,9 +589,32 @@ mod tests {
                 r.iter_mut().for_each(|v| *v /= n);
             }
             let q = points[qi * 64..(qi + 1) * 64].to_vec();
-            let tree = BallTree::build(&points, 64, 10).unwrap();
-            prop_assert_eq!(tree.knn(&q, 10), brute(&points, 64, &q, 10));
+            let want = brute(&points, 64, &q, 10);
+            for kind in [SearchKind::Tree, SearchKind::Flat] {
+                let s = Search::build(&points, 64, 10, kind).unwrap();
+                prop_assert_eq!(s.kind(), kind);
+                prop_assert_eq!(s.knn(&q, 10), want.clone());
+            }
         }
+    }
+
+    #[test]
+    fn auto_keeps_the_tree_where_it_prunes_and_scans_where_it_cannot() {
+        // Points along a line: the tree visits a few leaves.
+        let line: Vec<f32> = (0..2000).flat_map(|i| [i as f32, 0.0]).collect();
+        assert_eq!(Search::auto(&line, 2, 40).unwrap().kind(), SearchKind::Tree);
+        // Nearly orthogonal unit vectors: every ball reaches every query.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let dim = 512;
+        let mut ortho: Vec<f32> = (0..200 * dim).map(|_| rng.gen_range(-1f32..1.0)).collect();
+        for r in ortho.chunks_exact_mut(dim) {
+            let n = r.iter().map(|v| v * v).sum::<f32>().sqrt();
+            r.iter_mut().for_each(|v| *v /= n);
+        }
+        let s = Search::auto(&ortho, dim, 40).unwrap();
+        assert_eq!(s.kind(), SearchKind::Flat);
+        assert_eq!(s.len(), 200);
+        assert!(Search::auto(&[], 3, 40).unwrap().is_empty());
     }
 
     #[test]
@@ -427,5 +648,11 @@ mod tests {
         assert!(BallTree::build(&[1.0, 2.0], 2, 0).is_err());
         let empty = BallTree::build(&[], 4, 40).unwrap();
         assert!(empty.knn(&[0.0; 4], 5).is_empty());
+        assert!(FlatScan::build(&[1.0, 2.0, 3.0], 2).is_err());
+        assert!(FlatScan::build(&[1.0, f32::INFINITY], 2).is_err());
+        assert!(FlatScan::build(&[], 4)
+            .unwrap()
+            .knn(&[0.0; 4], 5)
+            .is_empty());
     }
 }

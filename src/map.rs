@@ -1,5 +1,5 @@
-//! The map: a visual dictionary, the VLADs of the reference images and a
-//! ball tree over them — built, saved, loaded and queried.
+//! The map: a visual dictionary, the VLADs of the reference images and an
+//! exact search over them — built, saved, loaded and queried.
 //!
 //! # Overview
 //! A map is built once from the images the drone saw on its reference pass
@@ -11,8 +11,12 @@
 //!    image order and clustered ([`crate::vocab`]).
 //! 2. **Reference VLADs** ([`Map::build`]): each reference image is
 //!    extracted and VLAD-encoded ([`crate::vlad`]).
-//! 3. **Index**: a ball tree ([`crate::index`]) over the reference VLADs of
-//!    the images that have descriptors (see *Empty images*).
+//! 3. **Index**: an exact k-NN search ([`crate::index::Search`]) over the
+//!    reference VLADs of the images that have descriptors (see *Empty
+//!    images*): the ball tree, or the flat scan where that is faster, as
+//!    [`Search::auto`](crate::index::Search::auto) rules from the VLADs.
+//!    Both return the same neighbours in the same order, so the choice
+//!    changes the time only; it is stored in the map file.
 //! 4. **Query** ([`Map::query`]): extract → VLAD → k-NN search; the result
 //!    lists reference images nearest first with their VLAD distances, and
 //!    the time spent in each stage.
@@ -45,7 +49,7 @@
 //! from every other (unit-norm) VLAD — nearer than most true matches, since
 //! unrelated VLADs are at distances above 1. Such reference images are kept
 //! in the map (names, indices and flags stay aligned with the source) but
-//! left out of the ball tree, so they are never returned. A query without
+//! left out of the search, so they are never returned. A query without
 //! descriptors is flagged [`Localisation::empty`]; its ranking (every
 //! reference at distance 1 up to the rounding of its norm) carries no
 //! information.
@@ -53,16 +57,17 @@
 //! # Timing
 //! [`StageTimes::extract_ms`] covers `detect_and_compute` only (decoding the
 //! image file is excluded); [`StageTimes::vlad_ms`] the descriptor
-//! conversion and VLAD encoding; [`StageTimes::search_ms`] the ball-tree
+//! conversion and VLAD encoding; [`StageTimes::search_ms`] the k-NN
 //! search and building the ranked list.
 //!
 //! # Files
 //! Maps (`.vprmap`) and vocabularies share one binary container (magic,
 //! version, payload, CRC-32; see the `file` submodule), written atomically.
 //! A map file holds, in order: the [`MapParams`] as JSON, the vocabulary,
-//! the reference names, the reference VLADs, their empty flags and the ball
-//! tree. On loading, the tree is rebuilt from the VLADs and must equal the
-//! stored one, so a map can never answer from an inconsistent index. The
+//! the reference names, the reference VLADs, their empty flags, the kind of
+//! search and, for a ball tree, the tree. On loading, the tree is rebuilt
+//! from the VLADs and must equal the stored one, so a map can never answer
+//! from an inconsistent index; files of formats 1 and 2 hold a tree. The
 //! pipeline lives here; the payloads are encoded and decoded by the `codec`
 //! submodule.
 
@@ -76,7 +81,7 @@ use crate::dataset::ImageSource;
 use crate::error::{Error, Result};
 use crate::features::{self, Descriptors, Detector, Features};
 use crate::image::GrayImage;
-use crate::index::{BallTree, LEAF_SIZE};
+use crate::index::{Search, SearchKind, LEAF_SIZE};
 use crate::vlad::{self, Vlad, VladParams};
 use crate::vocab::{self, BinaryMode, KMeansParams, Vocabulary};
 use rayon::prelude::*;
@@ -269,7 +274,7 @@ pub struct StageTimes {
     pub extract_ms: f64,
     /// Descriptor conversion and VLAD encoding.
     pub vlad_ms: f64,
-    /// Ball-tree search and ranking.
+    /// k-NN search and ranking.
     pub search_ms: f64,
 }
 
@@ -313,9 +318,9 @@ pub struct Map {
     /// `names.len() × vlad_dim`, row-major.
     vlads: Vec<f32>,
     empty: Vec<bool>,
-    /// Ball tree over the rows of the non-empty references, in index order.
-    tree: BallTree,
-    /// `searchable[t]` = reference index of tree point `t`.
+    /// Search over the rows of the non-empty references, in index order.
+    search: Search,
+    /// `searchable[t]` = reference index of search point `t`.
     searchable: Vec<usize>,
 }
 
@@ -374,19 +379,15 @@ impl Map {
             )));
         }
         let names = (0..reference.len()).map(|i| reference.name(i)).collect();
-        let (tree, searchable) = index_of(
-            &vlads,
-            &empty,
-            vocab.words() * vocab.dim(),
-            params.leaf_size,
-        )?;
+        let dim = vocab.words() * vocab.dim();
+        let (search, searchable) = index_of(&vlads, &empty, dim, params.leaf_size, None)?;
         Ok(Map {
             params: params.clone(),
             vocab,
             names,
             vlads,
             empty,
-            tree,
+            search,
             searchable,
         })
     }
@@ -432,13 +433,14 @@ impl Map {
         &self.empty
     }
 
-    /// The ball tree over the VLADs of the non-empty reference images;
-    /// tree point `t` is reference [`Map::searchable`]`()[t]`.
-    pub fn tree(&self) -> &BallTree {
-        &self.tree
+    /// The search over the VLADs of the non-empty reference images (a ball
+    /// tree or a flat scan); its point `t` is reference
+    /// [`Map::searchable`]`()[t]`.
+    pub fn search(&self) -> &Search {
+        &self.search
     }
 
-    /// Reference indices of the tree's points (the non-empty references,
+    /// Reference indices of the search's points (the non-empty references,
     /// increasing).
     pub fn searchable(&self) -> &[usize] {
         &self.searchable
@@ -482,7 +484,7 @@ impl Map {
         let vlad_ms = millis(t);
         let t = Instant::now();
         let ranked = self
-            .tree
+            .search
             .knn(&v.values, top)
             .into_iter()
             .map(|n| {
@@ -519,19 +521,24 @@ impl Map {
     }
 }
 
-/// The ball tree over the non-empty rows of `vlads`, and their indices.
-/// Compacting keeps index order, so the tree's tie-break by lower point
-/// index is a tie-break by lower reference index.
+/// The search of `kind` (chosen by [`Search::auto`] if `None`) over the
+/// non-empty rows of `vlads`, and their indices. Compacting keeps index order, so the search's tie-break by lower
+/// point index is a tie-break by lower reference index.
 fn index_of(
     vlads: &[f32],
     empty: &[bool],
     dim: usize,
     leaf_size: usize,
-) -> Result<(BallTree, Vec<usize>)> {
+    kind: Option<SearchKind>,
+) -> Result<(Search, Vec<usize>)> {
     let searchable: Vec<usize> = (0..empty.len()).filter(|&i| !empty[i]).collect();
     let rows: Vec<f32> = searchable
         .iter()
         .flat_map(|&i| vlads[i * dim..(i + 1) * dim].iter().copied())
         .collect();
-    Ok((BallTree::build(&rows, dim, leaf_size)?, searchable))
+    let search = match kind {
+        Some(kind) => Search::build(&rows, dim, leaf_size, kind)?,
+        None => Search::auto(&rows, dim, leaf_size)?,
+    };
+    Ok((search, searchable))
 }

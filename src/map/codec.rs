@@ -9,22 +9,26 @@
 //!   (its dimensions and its centres, row-major);
 //! - **map file**: the [`MapParams`] as JSON, the vocabulary, the number of
 //!   reference images and their names, the reference VLADs (row-major),
-//!   their empty flags, and the ball tree (leaf size, point permutation,
-//!   nodes as start, end, left, right and radius, then the node centres).
+//!   their empty flags, the search kind (format 3 on: `u64` 0 = ball tree,
+//!   1 = flat scan; formats 1 and 2 always hold a tree, without the field)
+//!   and, for a ball tree, the tree (leaf size, point permutation, nodes as
+//!   start, end, left, right and radius, then the node centres). A flat
+//!   scan stores nothing more: it is the VLADs.
 //!
 //! # Checks on reading
 //! The parameters' detector spec is canonicalised through the registry
 //! (format 1 stored a bare name, meaning OpenCV's defaults) and the
 //! parameters checked; the vocabulary's size must match the parameters';
-//! the counts of names, VLAD values and flags must agree; and the ball tree
-//! is rebuilt from the VLADs and must equal the stored one byte for byte.
+//! the counts of names, VLAD values and flags must agree; the search kind
+//! must be known; and a ball tree is rebuilt from the VLADs and must equal
+//! the stored one byte for byte.
 //! Any failure is an [`Error::Format`] naming the file.
 
 use super::file::{self, Reader, Writer, MAP_MAGIC, VOCAB_MAGIC};
 use super::{Map, MapParams};
 use crate::error::{Error, Result};
 use crate::features;
-use crate::index::BallTree;
+use crate::index::{BallTree, Search, SearchKind};
 use crate::vocab::Vocabulary;
 use std::path::Path;
 
@@ -39,11 +43,24 @@ pub(super) fn save_map(path: &Path, map: &Map) -> Result<()> {
     }
     w.f32s(&map.vlads);
     w.bools(&map.empty);
-    write_tree(&mut w, &map.tree);
+    match &map.search {
+        Search::Tree(tree) => {
+            w.u64(SEARCH_TREE);
+            write_tree(&mut w, tree);
+        }
+        Search::Flat(_) => w.u64(SEARCH_FLAT),
+    }
     file::write(path, MAP_MAGIC, &w.bytes)
 }
 
-/// Reads the map file at `path` ([`Map::load`]), rebuilding the ball tree
+/// Tag of a ball tree in the payload (format 3 on).
+const SEARCH_TREE: u64 = 0;
+/// Tag of a flat scan in the payload.
+const SEARCH_FLAT: u64 = 1;
+/// First format version whose map payload names the search kind.
+const SEARCH_TAG_VERSION: u32 = 3;
+
+/// Reads the map file at `path` ([`Map::load`]), rebuilding a ball tree
 /// from the VLADs and refusing the file unless it equals the stored one.
 pub(super) fn load_map(path: &Path) -> Result<Map> {
     let mut r = file::read(path, MAP_MAGIC)?;
@@ -63,14 +80,25 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
             empty.len()
         )));
     }
-    let mut stored = Writer::default();
-    let (tree, searchable) = super::index_of(&vlads, &empty, dim, params.leaf_size)
+    let kind = if r.version() < SEARCH_TAG_VERSION {
+        SearchKind::Tree
+    } else {
+        match r.u64("search kind")? {
+            SEARCH_TREE => SearchKind::Tree,
+            SEARCH_FLAT => SearchKind::Flat,
+            other => return Err(r.error(format!("unknown search kind {other}"))),
+        }
+    };
+    let (search, searchable) = super::index_of(&vlads, &empty, dim, params.leaf_size, Some(kind))
         .map_err(|e| r.error(e.to_string()))?;
-    write_tree(&mut stored, &tree);
-    let mut on_disk = Writer::default();
-    read_tree_bytes(&mut r, &mut on_disk)?;
-    if stored.bytes != on_disk.bytes {
-        return Err(r.error("the stored ball tree does not match the reference VLADs"));
+    if let Search::Tree(tree) = &search {
+        let mut stored = Writer::default();
+        write_tree(&mut stored, tree);
+        let mut on_disk = Writer::default();
+        read_tree_bytes(&mut r, &mut on_disk)?;
+        if stored.bytes != on_disk.bytes {
+            return Err(r.error("the stored ball tree does not match the reference VLADs"));
+        }
     }
     r.finish()?;
     Ok(Map {
@@ -79,7 +107,7 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
         names,
         vlads,
         empty,
-        tree,
+        search,
         searchable,
     })
 }
@@ -189,4 +217,84 @@ fn read_tree_bytes(r: &mut Reader, w: &mut Writer) -> Result<()> {
     }
     w.f32s(&r.f32s("tree centres")?);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::MapParams;
+
+    /// A map of six 2-word, 2-dimension references (one empty) searched by
+    /// `kind`.
+    fn map(kind: SearchKind) -> Map {
+        let vocab = Vocabulary::from_centroids(vec![0.0, 0.0, 1.0, 1.0], 2).unwrap();
+        let vlads: Vec<f32> = (0..6 * 4).map(|i| ((i * 7) % 5) as f32 * 0.1).collect();
+        let empty = vec![false, true, false, false, false, false];
+        let (search, searchable) =
+            super::super::index_of(&vlads, &empty, 4, 2, Some(kind)).unwrap();
+        Map {
+            params: MapParams {
+                leaf_size: 2,
+                words: 2,
+                ..MapParams::for_detector("orb").unwrap()
+            },
+            vocab,
+            names: (0..6).map(|i| format!("r{i}")).collect(),
+            vlads,
+            empty,
+            search,
+            searchable,
+        }
+    }
+
+    /// The container of [`file::write`] with another version number.
+    fn container(version: u32, payload: &[u8]) -> Vec<u8> {
+        let mut b = MAP_MAGIC.to_vec();
+        b.extend_from_slice(&version.to_le_bytes());
+        b.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        b.extend_from_slice(payload);
+        let crc = crc32fast::hash(&b);
+        b.extend_from_slice(&crc.to_le_bytes());
+        b
+    }
+
+    #[test]
+    fn both_search_kinds_round_trip_and_format_2_reads_as_a_tree() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("m.vprmap");
+        for kind in [SearchKind::Tree, SearchKind::Flat] {
+            let m = map(kind);
+            m.save(&p).unwrap();
+            let back = Map::load(&p).unwrap();
+            assert_eq!(back.search().kind(), kind);
+            assert_eq!(back, m);
+        }
+        // Format 2: the same fields without the search tag, always a tree.
+        let m = map(SearchKind::Tree);
+        let mut w = Writer::default();
+        write_params(&mut w, &m.params).unwrap();
+        write_vocab(&mut w, &m.vocab);
+        w.usize(m.names.len());
+        m.names.iter().for_each(|n| w.str(n));
+        w.f32s(&m.vlads);
+        w.bools(&m.empty);
+        let Search::Tree(tree) = &m.search else {
+            unreachable!()
+        };
+        write_tree(&mut w, tree);
+        std::fs::write(&p, container(2, &w.bytes)).unwrap();
+        assert_eq!(Map::load(&p).unwrap(), m);
+        // An unknown tag is refused.
+        let mut w = Writer::default();
+        write_params(&mut w, &m.params).unwrap();
+        write_vocab(&mut w, &m.vocab);
+        w.usize(m.names.len());
+        m.names.iter().for_each(|n| w.str(n));
+        w.f32s(&m.vlads);
+        w.bools(&m.empty);
+        w.u64(7);
+        std::fs::write(&p, container(3, &w.bytes)).unwrap();
+        let e = Map::load(&p).unwrap_err().to_string();
+        assert!(e.contains("unknown search kind 7"), "{e}");
+    }
 }

@@ -34,11 +34,13 @@ pub const MAP_MAGIC: [u8; 8] = *b"VPRMAP\r\n";
 pub const VOCAB_MAGIC: [u8; 8] = *b"VPRVOC\r\n";
 /// Format version written by this build.
 ///
+/// - 3: a map names its search (ball tree or flat scan) before the tree;
+///   vocabulary files are as in 2.
 /// - 2: the parameters' `detector` is the canonical detector spec, every
 ///   parameter given (`orb:nfeatures=500,…`).
 /// - 1: `detector` is a bare registry name, meaning OpenCV's defaults; read
 ///   as the canonical spec of those defaults.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// Oldest format version this build reads.
 pub const OLDEST_VERSION: u32 = 1;
 
@@ -122,6 +124,7 @@ pub(crate) fn read(path: &Path, magic: [u8; 8]) -> Result<Reader> {
     }
     Ok(Reader {
         path: path.to_path_buf(),
+        version,
         bytes,
         pos: HEADER_LEN,
         end,
@@ -171,12 +174,18 @@ impl Writer {
 /// Bounds-checked reader of payload fields; errors name the file.
 pub(crate) struct Reader {
     path: PathBuf,
+    version: u32,
     bytes: Vec<u8>,
     pos: usize,
     end: usize,
 }
 
 impl Reader {
+    /// The file's format version.
+    pub(crate) fn version(&self) -> u32 {
+        self.version
+    }
+
     /// An [`Error::Format`] about this file.
     pub(crate) fn error(&self, message: impl Into<String>) -> Error {
         Error::format(&self.path, message)
