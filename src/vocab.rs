@@ -362,7 +362,7 @@ pub(crate) fn det_sum(values: &[f32]) -> f64 {
 }
 
 /// k-means++ seeding: `k` centres drawn from the rows of `x`.
-fn kmeans_pp(x: &[f32], dim: usize, k: usize, rng: &mut ChaCha8Rng) -> Result<Vec<f32>> {
+pub(crate) fn kmeans_pp(x: &[f32], dim: usize, k: usize, rng: &mut ChaCha8Rng) -> Result<Vec<f32>> {
     let n = x.len() / dim;
     let mut centroids = Vec::with_capacity(k * dim);
     let first = rng.gen_range(0..n);

@@ -133,6 +133,142 @@ fn update(x: &[f32], dim: usize, labels: &[usize], dists: &[f32], centroids: &mu
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::distance::nearest;
+    use crate::vocab::{KMeansParams, Vocabulary};
+    use proptest::prelude::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Naive twin of [`lloyd`]: the same iterations with the one-pair
+    /// [`nearest`] scan instead of the blocked kernel (the code before it).
+    fn lloyd_naive(
+        x: &[f32],
+        dim: usize,
+        centroids: &mut [f32],
+        params: &KMeansParams,
+    ) -> (usize, f64, usize) {
+        let n = x.len() / dim;
+        let (mut labels, mut dists) = (vec![0usize; n], vec![0f32; n]);
+        let mut prev = f64::INFINITY;
+        let mut relocated = 0;
+        for iter in 1..=params.max_iter {
+            labels
+                .par_chunks_mut(CHUNK_ROWS)
+                .zip(dists.par_chunks_mut(CHUNK_ROWS))
+                .zip(x.par_chunks(CHUNK_ROWS * dim))
+                .for_each(|((l, d), rows)| {
+                    for ((li, di), r) in l.iter_mut().zip(d.iter_mut()).zip(rows.chunks_exact(dim))
+                    {
+                        (*li, *di) = nearest(centroids, dim, r);
+                    }
+                });
+            let inertia = det_sum(&dists);
+            let converged =
+                inertia == 0.0 || (prev.is_finite() && (prev - inertia) / prev < params.tol);
+            if converged || iter == params.max_iter {
+                return (iter, inertia, relocated);
+            }
+            prev = inertia;
+            relocated += update(x, dim, &labels, &dists, centroids);
+        }
+        unreachable!()
+    }
+
+    fn bits(c: &[f32]) -> Vec<u32> {
+        c.iter().map(|v| v.to_bits()).collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        #[test]
+        fn centres_are_bit_identical_to_naive_lloyd(
+            seed in any::<u64>(), n in 20usize..400, k in 1usize..20, dim in 1usize..40,
+            bytes in any::<bool>(), coarse in 1u8..=64,
+        ) {
+            // Byte data rounded to a coarse grid (ties and empty clusters
+            // abound) or floats.
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let x: Vec<f32> = (0..n * dim)
+                .map(|_| if bytes { f32::from(rng.gen::<u8>() / coarse * coarse) } else { rng.gen_range(-5f32..5.0) })
+                .collect();
+            let start: Vec<f32> = x[..k * dim].to_vec();
+            let p = KMeansParams { words: k, max_iter: 30, ..KMeansParams::default() };
+            let (mut a, mut b) = (start.clone(), start);
+            let fast = lloyd(&x, dim, &mut a, &p);
+            let naive = lloyd_naive(&x, dim, &mut b, &p);
+            prop_assert_eq!(fast.0, naive.0);
+            prop_assert_eq!(fast.1.to_bits(), naive.1.to_bits());
+            prop_assert_eq!(fast.2, naive.2);
+            prop_assert_eq!(bits(&a), bits(&b));
+        }
+    }
+
+    /// SIFT descriptors of the embedded training photographs (the map's
+    /// dictionary data), up to `cap` rows.
+    fn sift_training(cap: usize) -> Vec<f32> {
+        use crate::dataset::{synthetic::TrainingSource, ImageSource};
+        let sift = crate::features::detector("sift").unwrap();
+        let photos = TrainingSource;
+        let mut x = Vec::new();
+        for i in 0..photos.len() {
+            let f = sift.detect_and_compute(&photos.load(i).unwrap()).unwrap();
+            x.extend(crate::vocab::descriptor_matrix(&f.descriptors, Default::default()).0);
+            if x.len() >= cap * 128 {
+                break;
+            }
+        }
+        x.truncate(cap * 128);
+        x
+    }
+
+    #[test]
+    fn larger_sift_run_is_bit_identical_to_naive_lloyd() {
+        // 6,000 real SIFT descriptors, 256 words, 8 iterations.
+        let x = sift_training(6000);
+        let start = x[..256 * 128].to_vec();
+        let p = KMeansParams {
+            words: 256,
+            max_iter: 8,
+            ..KMeansParams::default()
+        };
+        let (mut a, mut b) = (start.clone(), start);
+        assert_eq!(lloyd(&x, 128, &mut a, &p), lloyd_naive(&x, 128, &mut b, &p));
+        assert_eq!(bits(&a), bits(&b));
+    }
+
+    /// Timing tool, not a test: `cargo test --release --lib
+    /// sift_training_time -- --ignored --nocapture`. Trains the map's SIFT
+    /// dictionary (2048 words, the map's cap of 100,000 rows) on the
+    /// embedded training photographs' SIFT descriptors and prints the time;
+    /// `VPR_NAIVE_LLOYD=1` times the naive twin instead.
+    #[test]
+    #[ignore]
+    fn sift_training_time() {
+        let x = sift_training(100_000);
+        let n = x.len() / 128;
+        let p = KMeansParams {
+            words: 2048,
+            max_training: Some(100_000),
+            ..KMeansParams::default()
+        };
+        let naive = std::env::var("VPR_NAIVE_LLOYD").is_ok_and(|v| v == "1");
+        let t = std::time::Instant::now();
+        let (iterations, inertia) = if naive {
+            let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
+            let mut c = crate::vocab::kmeans_pp(&x, 128, 2048, &mut rng).unwrap();
+            let (it, inertia, _) = lloyd_naive(&x, 128, &mut c, &p);
+            (it, inertia)
+        } else {
+            let (_, s) = Vocabulary::train_with_stats(&x, 128, &p).unwrap();
+            (s.iterations, s.inertia)
+        };
+        eprintln!(
+            "{} Lloyd: {n} rows × 128, 2048 words, {} threads: {iterations} iterations, inertia {inertia:.6e}, {:.1} s",
+            if naive { "naive" } else { "blocked" },
+            rayon::current_num_threads(),
+            t.elapsed().as_secs_f64()
+        );
+    }
 
     #[test]
     fn empty_clusters_are_relocated_to_the_farthest_row() {
