@@ -124,7 +124,7 @@ fn walk(n: usize, dim: usize, seed: u64) -> Vec<f32> {
         let norm = v.iter().map(|s| s * s).sum::<f32>().sqrt();
         v.iter_mut().for_each(|s| *s /= norm);
     };
-    let mut noise = |rng: &mut ChaCha8Rng| {
+    let noise = |rng: &mut ChaCha8Rng| {
         let mut v: Vec<f32> = (0..dim).map(|_| rng.gen_range(-1f32..1.0)).collect();
         unit(&mut v);
         v

@@ -55,9 +55,12 @@
 //!
 //! # Determinism and cost
 //! Encoding runs on the calling thread: `n · k · D` multiply-adds for the
-//! assignment (≈ 4·10⁶ for 500 ORB descriptors and 256 words), then `n · D`
-//! additions; the map builder parallelises over images instead. The result
-//! is stored as `f32`.
+//! assignment (≈ 4·10⁶ for 500 ORB descriptors and 256 words, 4·10⁸ for
+//! 1,500 SIFT descriptors and 2048 words), then `n · D` additions; the map
+//! builder parallelises over images instead. The assignment is the
+//! blocked nearest-word kernel ([`Vocabulary::assign`]), whose words equal
+//! the one-pair argmin's bit for bit, so the VLAD does too. The result is
+//! stored as `f32`.
 
 use crate::error::{Error, Result};
 use crate::features::Descriptors;

@@ -68,12 +68,13 @@
 //!   module), with no fused multiply-add.
 //!
 //! # Cost
-//! One Lloyd iteration costs `n · k · D` multiply-adds; the squared distance
-//! is computed directly (`Σ (x − c)²`) rather than as `‖x‖² − 2x·c + ‖c‖²`,
-//! which would be no cheaper for the small `D` of binary descriptors and
-//! suffers cancellation for near-equal vectors. Measured (`benches/pipeline.rs`,
-//! shared 2-core Xeon): 10 000 ORB-shaped rows, 256 words, ≈ 0.7 s to
-//! convergence; 100 000 rows ≈ 9 s.
+//! One Lloyd iteration costs `n · k · D` multiply-adds. The nearest word is
+//! found by a blocked kernel (`‖c‖² − 2x·c` as a small matrix product), and
+//! every word within a rigorous rounding bound of the best is re-checked
+//! with the direct `Σ (x − c)²`, so the labels and distances are exactly
+//! those of the one-pair scan and the centres those of plain Lloyd's (the
+//! crate's `distance` module proves the bound). Measured figures are in
+//! `benches/BENCHMARKS.md` ("Pipeline at flight scale: kernel").
 //!
 //! # Parameters
 //! | field of [`KMeansParams`] | default | turning it up |

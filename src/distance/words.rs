@@ -185,7 +185,9 @@ impl Words {
         let xx: f64 = x.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
         let both = 2.0 * (xx + self.max_norm);
         let m = e.iter().copied().fold(f32::INFINITY, f32::min);
-        if !(both < f64::from(f32::MAX) / 2.0) || !m.is_finite() || e.iter().any(|v| v.is_nan()) {
+        // `false` for NaN as well as for values that could overflow.
+        let fits = both < f64::from(f32::MAX) / 2.0;
+        if !fits || !m.is_finite() || e.iter().any(|v| v.is_nan()) {
             return nearest(&self.centroids, self.dim, x);
         }
         let slack = 16.0 * gamma(self.dim + 6) * (xx + self.max_norm)
@@ -326,7 +328,7 @@ mod tests {
     /// descriptors near midpoints of pairs of centres (adversarial near-ties).
     fn near_ties(seed: u64, k: usize, dim: usize, n: usize, bytes: bool) -> (Vec<f32>, Vec<f32>) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut val = |rng: &mut ChaCha8Rng| {
+        let val = |rng: &mut ChaCha8Rng| {
             if bytes {
                 f32::from(rng.gen::<u8>())
             } else {

@@ -1,9 +1,14 @@
 //! Lloyd iterations and the centre update with empty-cluster relocation.
 //!
 //! # Algorithm
-//! Each iteration assigns every row to its nearest centre (`k` squared
-//! distances per row, ties to the lowest index), sums the inertia, tests
-//! convergence, and moves each centre to the mean of its rows ([`update`]).
+//! Each iteration assigns every row to its nearest centre (ties to the
+//! lowest index) by the crate's blocked nearest-word kernel (the centres
+//! packed once per iteration), sums the inertia, tests convergence, and
+//! moves each centre to the mean of its rows ([`update`]). The kernel's
+//! labels and distances equal the one-pair scan's bit for bit, so the
+//! centres are those of plain Lloyd's; the naive twin in the tests is that
+//! scan, and a property test compares centres, iterations, inertia and
+//! relocations bit for bit.
 //!
 //! # Parallelism
 //! Rows are processed in blocks of [`CHUNK_ROWS`]; the assignment is per
@@ -16,7 +21,10 @@
 //! skipped only about 30 % of the rows on 32-dimensional byte descriptors
 //! with 256 words (uniform and clustered test data alike: with many words
 //! per natural cluster, the gap to the second-nearest word is small), and
-//! ran slower than the plain scan. Plain Lloyd is kept.
+//! ran slower than the plain one-pair scan; against the blocked kernel,
+//! which computes a row's `k` distances several times faster than that
+//! scan, a 30 % skip rate gains less still. Lloyd's iterations are kept
+//! plain, and the kernel makes them fast.
 
 use super::{det_sum, KMeansParams, CHUNK_ROWS};
 use crate::distance::Words;
@@ -204,14 +212,33 @@ mod tests {
     }
 
     /// SIFT descriptors of the embedded training photographs (the map's
-    /// dictionary data), up to `cap` rows.
+    /// dictionary data), then of the fixture photographs, up to `cap` rows.
     fn sift_training(cap: usize) -> Vec<f32> {
         use crate::dataset::{synthetic::TrainingSource, ImageSource};
         let sift = crate::features::detector("sift").unwrap();
         let photos = TrainingSource;
+        let fixtures = [
+            "large",
+            "aero1",
+            "aero3",
+            "graf1",
+            "graf3",
+            "building",
+            "leuvenA",
+            "baboon",
+            "box_in_scene",
+            "basketball1",
+            "box",
+        ]
+        .map(|f| format!("{}/fixtures/images/{f}.png", env!("CARGO_MANIFEST_DIR")));
+        let images = (0..photos.len()).map(|i| photos.load(i).unwrap()).chain(
+            fixtures
+                .iter()
+                .filter_map(|p| crate::image::load_gray(p).ok()),
+        );
         let mut x = Vec::new();
-        for i in 0..photos.len() {
-            let f = sift.detect_and_compute(&photos.load(i).unwrap()).unwrap();
+        for image in images {
+            let f = sift.detect_and_compute(&image).unwrap();
             x.extend(crate::vocab::descriptor_matrix(&f.descriptors, Default::default()).0);
             if x.len() >= cap * 128 {
                 break;
