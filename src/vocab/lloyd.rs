@@ -231,11 +231,24 @@ mod tests {
             "box",
         ]
         .map(|f| format!("{}/fixtures/images/{f}.png", env!("CARGO_MANIFEST_DIR")));
-        let images = (0..photos.len()).map(|i| photos.load(i).unwrap()).chain(
-            fixtures
-                .iter()
-                .filter_map(|p| crate::image::load_gray(p).ok()),
-        );
+        // More photographs for the timing tool, e.g. OpenCV's sample data.
+        let mut extra: Vec<_> = std::env::var("VPR_EXTRA_PHOTOS")
+            .ok()
+            .and_then(|d| std::fs::read_dir(d).ok())
+            .into_iter()
+            .flatten()
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "jpg" || x == "png"))
+            .collect();
+        extra.sort();
+        let images = (0..photos.len())
+            .map(|i| photos.load(i).unwrap())
+            .chain(
+                fixtures
+                    .iter()
+                    .filter_map(|p| crate::image::load_gray(p).ok()),
+            )
+            .chain(extra.iter().filter_map(|p| crate::image::load_gray(p).ok()));
         let mut x = Vec::new();
         for image in images {
             let f = sift.detect_and_compute(&image).unwrap();
@@ -266,8 +279,9 @@ mod tests {
     /// Timing tool, not a test: `cargo test --release --lib
     /// sift_training_time -- --ignored --nocapture`. Trains the map's SIFT
     /// dictionary (2048 words, the map's cap of 100,000 rows) on the
-    /// embedded training photographs' SIFT descriptors and prints the time;
-    /// `VPR_NAIVE_LLOYD=1` times the naive twin instead.
+    /// embedded training photographs' SIFT descriptors (then the fixture
+    /// photographs', then those of the photographs in `VPR_EXTRA_PHOTOS`)
+    /// and prints the time; `VPR_NAIVE_LLOYD=1` times the naive twin instead.
     #[test]
     #[ignore]
     fn sift_training_time() {
@@ -279,7 +293,23 @@ mod tests {
             ..KMeansParams::default()
         };
         let naive = std::env::var("VPR_NAIVE_LLOYD").is_ok_and(|v| v == "1");
-        let t = std::time::Instant::now();
+        // CPU seconds of this process (Linux), which a loaded machine
+        // inflates far less than wall time.
+        let cpu = || {
+            let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+            let f: Vec<f64> = stat
+                .rsplit(')')
+                .next()
+                .unwrap_or("")
+                .split_whitespace()
+                .filter_map(|v| v.parse().ok())
+                .collect();
+            // utime and stime: fields 14 and 15, in 100 Hz ticks.
+            f.get(10)
+                .zip(f.get(11))
+                .map_or(0.0, |(u, s)| (u + s) / 100.0)
+        };
+        let (t, c0) = (std::time::Instant::now(), cpu());
         let (iterations, inertia) = if naive {
             let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
             let mut c = crate::vocab::kmeans_pp(&x, 128, 2048, &mut rng).unwrap();
@@ -290,10 +320,12 @@ mod tests {
             (s.iterations, s.inertia)
         };
         eprintln!(
-            "{} Lloyd: {n} rows × 128, 2048 words, {} threads: {iterations} iterations, inertia {inertia:.6e}, {:.1} s",
+            "{} Lloyd: {n} rows × 128, 2048 words, {} threads: {iterations} iterations, \
+             inertia {inertia:.6e}, {:.1} s wall, {:.1} s CPU",
             if naive { "naive" } else { "blocked" },
             rayon::current_num_threads(),
-            t.elapsed().as_secs_f64()
+            t.elapsed().as_secs_f64(),
+            cpu() - c0
         );
     }
 
