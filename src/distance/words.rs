@@ -61,16 +61,11 @@ use super::{nearest, sq_dist};
 
 /// Words per panel: the vector lanes of the kernel (two AVX2 registers).
 pub(crate) const PANEL: usize = 16;
-/// Descriptor rows per micro-tile of the portable and AVX2 builds (four
-/// rows × two registers of accumulators fit the sixteen AVX2 registers with
-/// the loads).
+/// Descriptor rows per micro-tile (four rows × two registers of
+/// accumulators fit the sixteen AVX2 registers with the loads).
 const TILE: usize = 4;
-/// Rows per micro-tile of the AVX-512 build (one register per row; eight
-/// independent sums hide the latency of the additions).
-#[cfg(target_arch = "x86_64")]
-const TILE_512: usize = 8;
 /// Descriptor rows whose `e` values are kept at once (`BLOCK × k` floats);
-/// a multiple of every tile.
+/// a multiple of [`TILE`].
 const BLOCK: usize = 16;
 /// Absolute slack per rounded operation for gradual underflow: half the
 /// spacing of subnormal `f32`, `2⁻¹⁵⁰`, rounded up to `2⁻¹⁴⁹`.
@@ -156,24 +151,26 @@ impl Words {
         let kp = self.norms.len();
         let mut tile = vec![0.0f32; BLOCK * dim];
         let mut e = vec![0.0f32; BLOCK * kp];
-        let mut acc = [[0.0f32; PANEL]; BLOCK];
         let kernel = Kernel::pick();
         for ((rows, labels), dists) in x
             .chunks(BLOCK * dim)
             .zip(labels.chunks_mut(BLOCK))
             .zip(dists.chunks_mut(BLOCK))
         {
-            let used = labels.len().div_ceil(kernel.tile()) * kernel.tile();
+            let n = labels.len();
+            let used = n.div_ceil(TILE) * TILE;
             tile[..rows.len()].copy_from_slice(rows);
             tile[rows.len()..used * dim].fill(0.0);
             for p in 0..kp / PANEL {
                 let panel = &self.panels[p * dim * PANEL..(p + 1) * dim * PANEL];
                 let norms = &self.norms[p * PANEL..(p + 1) * PANEL];
-                kernel.dots(&tile[..used * dim], panel, &mut acc[..used]);
-                for (r, a) in acc[..used].iter().enumerate() {
-                    let out = &mut e[r * kp + p * PANEL..][..PANEL];
-                    for ((o, &nc), &dot) in out.iter_mut().zip(norms).zip(a) {
-                        *o = nc - 2.0 * dot;
+                for t in 0..used / TILE {
+                    let acc = kernel.dots(&tile[t * TILE * dim..(t + 1) * TILE * dim], panel);
+                    for (r, a) in acc.iter().enumerate() {
+                        let out = &mut e[(t * TILE + r) * kp + p * PANEL..][..PANEL];
+                        for ((o, &nc), &dot) in out.iter_mut().zip(norms).zip(a) {
+                            *o = nc - 2.0 * dot;
+                        }
                     }
                 }
             }
@@ -231,66 +228,52 @@ impl Kernel {
         Kernel::Portable
     }
 
-    /// Rows per micro-tile of this build.
-    fn tile(self) -> usize {
-        match self {
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => TILE_512,
-            _ => TILE,
-        }
-    }
-
-    /// `out[r][l] = x_r·c_l` for the rows of `rows` (a multiple of
-    /// [`Kernel::tile`]) and the words of `panel`.
+    /// `x·c` for the [`TILE`] rows of `tile` and the words of `panel`.
     #[inline]
-    fn dots(self, rows: &[f32], panel: &[f32], out: &mut [[f32; PANEL]]) {
+    fn dots(self, tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
         match self {
-            Kernel::Portable => dots_body::<TILE>(rows, panel, out),
+            Kernel::Portable => dots_body(tile, panel),
             // SAFETY: `pick` checked that the CPU has the feature.
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => unsafe { dots_avx2(rows, panel, out) },
+            Kernel::Avx2 => unsafe { dots_avx2(tile, panel) },
             // SAFETY: as above.
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => unsafe { dots_avx512(rows, panel, out) },
+            Kernel::Avx512 => unsafe { dots_avx512(tile, panel) },
         }
     }
 }
 
-/// The dot products of rows and a panel (step 2), `R` rows at a time: each
-/// `x·c_j` summed in dimension order, the panel's words in the vector
-/// lanes. The tile height `R` changes the schedule, not the operations of
-/// any one sum, so every `R` gives the same bits.
+/// The dot products of a tile and a panel (step 2): each `x·c_j` summed in
+/// dimension order, the panel's words in the vector lanes.
 #[inline(always)]
-fn dots_body<const R: usize>(rows: &[f32], panel: &[f32], out: &mut [[f32; PANEL]]) {
+fn dots_body(tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
     let dim = panel.len() / PANEL;
-    debug_assert_eq!(rows.len(), out.len() * dim);
-    for (tile, out) in rows.chunks_exact(R * dim).zip(out.chunks_exact_mut(R)) {
-        let mut acc = [[0.0f32; PANEL]; R];
-        for (d, c) in panel.chunks_exact(PANEL).enumerate() {
-            let c: &[f32; PANEL] = c.try_into().expect("a panel row has PANEL values");
-            for (r, a) in acc.iter_mut().enumerate() {
-                let xv = tile[r * dim + d];
-                for (s, &cv) in a.iter_mut().zip(c) {
-                    *s += xv * cv;
-                }
+    debug_assert_eq!(tile.len(), TILE * dim);
+    let mut acc = [[0.0f32; PANEL]; TILE];
+    for (d, c) in panel.chunks_exact(PANEL).enumerate() {
+        let c: &[f32; PANEL] = c.try_into().expect("a panel row has PANEL values");
+        for (r, a) in acc.iter_mut().enumerate() {
+            let xv = tile[r * dim + d];
+            for (s, &cv) in a.iter_mut().zip(c) {
+                *s += xv * cv;
             }
         }
-        out.copy_from_slice(&acc);
     }
+    acc
 }
 
 /// [`dots_body`] compiled for AVX2 (still no FMA).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn dots_avx2(rows: &[f32], panel: &[f32], out: &mut [[f32; PANEL]]) {
-    dots_body::<TILE>(rows, panel, out)
+fn dots_avx2(tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
+    dots_body(tile, panel)
 }
 
 /// [`dots_body`] compiled for AVX-512 (one register per row; no FMA).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn dots_avx512(rows: &[f32], panel: &[f32], out: &mut [[f32; PANEL]]) {
-    dots_body::<TILE_512>(rows, panel, out)
+fn dots_avx512(tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
+    dots_body(tile, panel)
 }
 
 #[cfg(test)]
@@ -321,31 +304,24 @@ mod tests {
     fn every_kernel_build_gives_the_portable_bits() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let dim = 37;
-        let t: Vec<f32> = (0..BLOCK * dim)
-            .map(|_| rng.gen_range(-3f32..3.0))
-            .collect();
+        let t: Vec<f32> = (0..TILE * dim).map(|_| rng.gen_range(-3f32..3.0)).collect();
         let p: Vec<f32> = (0..PANEL * dim)
             .map(|_| rng.gen_range(-3f32..3.0))
             .collect();
-        let run = |f: &dyn Fn(&mut [[f32; PANEL]])| {
-            let mut out = [[0.0f32; PANEL]; BLOCK];
-            f(&mut out);
-            out.map(|r| r.map(f32::to_bits))
-        };
-        let want = run(&|o| dots_body::<1>(&t, &p, o));
-        assert_eq!(run(&|o| dots_body::<TILE>(&t, &p, o)), want);
+        let bits = |a: [[f32; PANEL]; TILE]| a.map(|r| r.map(f32::to_bits));
+        let want = bits(dots_body(&t, &p));
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: checked just above.
-                assert_eq!(run(&|o| unsafe { dots_avx2(&t, &p, o) }), want);
+                assert_eq!(bits(unsafe { dots_avx2(&t, &p) }), want);
             }
             if std::arch::is_x86_feature_detected!("avx512f") {
                 // SAFETY: checked just above.
-                assert_eq!(run(&|o| unsafe { dots_avx512(&t, &p, o) }), want);
+                assert_eq!(bits(unsafe { dots_avx512(&t, &p) }), want);
             }
         }
-        assert_eq!(run(&|o| Kernel::pick().dots(&t, &p, o)), want);
+        assert_eq!(bits(Kernel::pick().dots(&t, &p)), want);
     }
 
     /// Centres from a few distinct rows (so duplicates and ties abound) and
