@@ -53,7 +53,8 @@
 //! # Determinism and speed
 //! Every `e_j` is one sequence of IEEE operations fixed by the source,
 //! whatever the tile shape and vector width; the AVX2 and AVX-512 builds of
-//! the dot-product kernel (chosen at run time, as in [`crate::image::simd`])
+//! the dot-product kernel (chosen at run time by [`crate::image::simd`],
+//! so `VPR_FORCE_SCALAR=1` and `VPR_FORCE_AVX2=1` select the narrower ones)
 //! perform the same operations, so they give the same bits, and the result
 //! of [`Words::assign`] is [`nearest`](super::nearest)'s in any case.
 
@@ -219,10 +220,9 @@ enum Kernel {
 impl Kernel {
     fn pick() -> Kernel {
         #[cfg(target_arch = "x86_64")]
-        if crate::image::simd::avx2() {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Kernel::Avx512;
-            }
+        if crate::image::simd::avx512() {
+            return Kernel::Avx512;
+        } else if crate::image::simd::avx2() {
             return Kernel::Avx2;
         }
         Kernel::Portable
