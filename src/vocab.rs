@@ -68,12 +68,13 @@
 //!   module), with no fused multiply-add.
 //!
 //! # Cost
-//! One Lloyd iteration costs `n · k · D` multiply-adds; the squared distance
-//! is computed directly (`Σ (x − c)²`) rather than as `‖x‖² − 2x·c + ‖c‖²`,
-//! which would be no cheaper for the small `D` of binary descriptors and
-//! suffers cancellation for near-equal vectors. Measured (`benches/pipeline.rs`,
-//! shared 2-core Xeon): 10 000 ORB-shaped rows, 256 words, ≈ 0.7 s to
-//! convergence; 100 000 rows ≈ 9 s.
+//! One Lloyd iteration costs `n · k · D` multiply-adds. The nearest word is
+//! found by a blocked kernel (`‖c‖² − 2x·c` as a small matrix product), and
+//! every word within a rigorous rounding bound of the best is re-checked
+//! with the direct `Σ (x − c)²`, so the labels and distances are exactly
+//! those of the one-pair scan and the centres those of plain Lloyd's (the
+//! crate's `distance` module proves the bound). Measured figures are in
+//! `benches/BENCHMARKS.md` ("Pipeline at flight scale: kernel").
 //!
 //! # Parameters
 //! | field of [`KMeansParams`] | default | turning it up |
@@ -99,7 +100,7 @@ use serde::{Deserialize, Serialize};
 
 mod lloyd;
 
-use crate::distance::{nearest as nearest_in, sq_dist};
+use crate::distance::{sq_dist, Words};
 use lloyd::lloyd;
 
 /// Rows per block of the deterministic parallel sums. Any fixed value gives
@@ -194,8 +195,8 @@ pub struct TrainStats {
 /// Immutable after training and `Send + Sync`; lookups need no scratch.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Vocabulary {
-    dim: usize,
-    centroids: Vec<f32>,
+    /// The centres, packed for the blocked nearest-word kernel.
+    words: Words,
 }
 
 impl Vocabulary {
@@ -211,7 +212,9 @@ impl Vocabulary {
         if centroids.iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid("vocabulary holds a non-finite value"));
         }
-        Ok(Vocabulary { dim, centroids })
+        Ok(Vocabulary {
+            words: Words::new(centroids, dim),
+        })
     }
 
     /// Trains a vocabulary on the row-major matrix `data` of `dim` columns.
@@ -272,27 +275,33 @@ impl Vocabulary {
             inertia,
             relocated,
         };
-        Ok((Vocabulary { dim, centroids }, stats))
+        Ok((
+            Vocabulary {
+                words: Words::new(centroids, dim),
+            },
+            stats,
+        ))
     }
 
     /// Number of words `k`.
     pub fn words(&self) -> usize {
-        self.centroids.len() / self.dim
+        self.words.len()
     }
 
     /// Dimensions of a word (and of the descriptors it accepts).
     pub fn dim(&self) -> usize {
-        self.dim
+        self.words.dim()
     }
 
     /// The `k × dim` row-major centres.
     pub fn centroids(&self) -> &[f32] {
-        &self.centroids
+        self.words.centroids()
     }
 
     /// Centre of word `j`.
     pub fn centroid(&self, j: usize) -> &[f32] {
-        &self.centroids[j * self.dim..(j + 1) * self.dim]
+        let dim = self.dim();
+        &self.centroids()[j * dim..(j + 1) * dim]
     }
 
     /// The nearest word to `x` (Euclidean; ties go to the lowest index).
@@ -302,15 +311,27 @@ impl Vocabulary {
     pub fn nearest(&self, x: &[f32]) -> usize {
         assert_eq!(
             x.len(),
-            self.dim,
+            self.dim(),
             "descriptor width differs from the vocabulary's"
         );
-        nearest_in(&self.centroids, self.dim, x).0
+        self.assign(x)[0]
     }
 
-    /// The nearest word to `x` and the squared distance to it.
-    pub(crate) fn nearest_sq(&self, x: &[f32]) -> (usize, f32) {
-        nearest_in(&self.centroids, self.dim, x)
+    /// The nearest word to every row of the row-major matrix `x` (ties to
+    /// the lowest index), by the blocked kernel: the same words as calling
+    /// [`Vocabulary::nearest`] row by row, several times faster.
+    ///
+    /// # Panics
+    /// If `x.len()` is not a multiple of `self.dim()`.
+    pub fn assign(&self, x: &[f32]) -> Vec<usize> {
+        assert!(
+            x.len().is_multiple_of(self.dim()),
+            "descriptor width differs from the vocabulary's"
+        );
+        let n = x.len() / self.dim();
+        let (mut labels, mut dists) = (vec![0; n], vec![0.0; n]);
+        self.words.assign(x, &mut labels, &mut dists);
+        labels
     }
 }
 
@@ -342,7 +363,7 @@ pub(crate) fn det_sum(values: &[f32]) -> f64 {
 }
 
 /// k-means++ seeding: `k` centres drawn from the rows of `x`.
-fn kmeans_pp(x: &[f32], dim: usize, k: usize, rng: &mut ChaCha8Rng) -> Result<Vec<f32>> {
+pub(crate) fn kmeans_pp(x: &[f32], dim: usize, k: usize, rng: &mut ChaCha8Rng) -> Result<Vec<f32>> {
     let n = x.len() / dim;
     let mut centroids = Vec::with_capacity(k * dim);
     let first = rng.gen_range(0..n);
