@@ -97,9 +97,11 @@ use serde::Deserialize;
 use std::path::Path;
 use std::sync::Arc;
 
+mod flight;
 mod render;
 
-use render::{homography, render, resize_to_height};
+pub use flight::MAX_STRIP_VARIANTS;
+use render::{homography, render};
 pub use render::{Camera, Pose, V4RL_CAMERA};
 
 /// Every view ray must make at least this angle (degrees) with the plane;
@@ -144,6 +146,10 @@ pub struct SyntheticParams {
     pub supersample: usize,
     /// Render with the half-size camera (376×240) instead of the full one. Default false.
     pub half_size: bool,
+    /// Copies of the strip photos laid end to end, each flipped, zoomed or
+    /// cropped differently (the long flight, see [`SyntheticParams::long_flight`]);
+    /// 1..=[`MAX_STRIP_VARIANTS`]. Default 1: the strip is the five photos once.
+    pub strip_variants: usize,
 }
 
 impl Default for SyntheticParams {
@@ -159,9 +165,15 @@ impl Default for SyntheticParams {
             margin_px: 16.0,
             supersample: 2,
             half_size: false,
+            strip_variants: 1,
         }
     }
 }
+
+/// Map-frame spacing, strip pixels, of the long flight: that of the
+/// default 100-frame flight (2586.8 / 99.5 ≈ 26.0 px, see the module docs),
+/// so a long flight has the default's overlap and ground truth.
+pub const LONG_FLIGHT_STEP_PX: f64 = 26.0;
 
 /// Largest supersampling factor accepted.
 const MAX_SUPERSAMPLE: usize = 8;
@@ -169,6 +181,38 @@ const MAX_SUPERSAMPLE: usize = 8;
 const MIN_STRIP_HEIGHT: usize = 16;
 
 impl SyntheticParams {
+    /// A flight of `frames` map frames at the default spacing
+    /// ([`LONG_FLIGHT_STEP_PX`]), with one query pass yawed by 15°: the strip
+    /// has as many variants as the path needs. Fails if `frames` needs more
+    /// strip than [`MAX_STRIP_VARIANTS`] give (about 7,700 frames).
+    pub fn long_flight(frames: usize, half_size: bool) -> Result<SyntheticParams> {
+        let base = SyntheticParams {
+            frames,
+            query_angles_deg: vec![15.0],
+            half_size,
+            ..SyntheticParams::default()
+        };
+        // The map view is about 600 strip pixels wide; margins on both sides.
+        let needed = (frames as f64 + base.query_offset) * LONG_FLIGHT_STEP_PX
+            + 600.0
+            + 2.0 * base.margin_px;
+        let widths = flight::variant_widths(base.strip_height)?;
+        let mut total = 0.0;
+        for (i, w) in widths.iter().enumerate() {
+            total += *w as f64;
+            if total >= needed {
+                return Ok(SyntheticParams {
+                    strip_variants: i + 1,
+                    ..base
+                });
+            }
+        }
+        Err(Error::invalid(format!(
+            "synthetic long flight: {frames} frames need {needed:.0} px of strip, \
+             the {MAX_STRIP_VARIANTS} variants give {total:.0}"
+        )))
+    }
+
     /// The camera the frames are rendered with.
     pub fn camera(&self) -> Camera {
         if self.half_size {
@@ -213,6 +257,12 @@ impl SyntheticParams {
                 self.supersample
             ));
         }
+        if !(1..=MAX_STRIP_VARIANTS).contains(&self.strip_variants) {
+            return bad(format!(
+                "strip_variants = {} (must be 1..={MAX_STRIP_VARIANTS})",
+                self.strip_variants
+            ));
+        }
         if self.query_angles_deg.is_empty() {
             return bad("query_angles_deg is empty".into());
         }
@@ -234,19 +284,35 @@ impl SyntheticParams {
 
 /// The scene strip: the strip photos resized to `height` rows, side by side.
 pub fn strip(height: usize) -> Result<GrayImage> {
+    strip_variants(height, 1)
+}
+
+/// The decoded strip photos.
+fn strip_photos() -> Result<Vec<GrayImage>> {
     if STRIP_PHOTOS.is_empty() {
         return Err(Error::invalid(
             "this build has no embedded photographs for the synthetic dataset \
              (rebuild with the `synthetic` feature)",
         ));
     }
-    let parts = STRIP_PHOTOS
+    STRIP_PHOTOS
         .iter()
-        .map(|(name, bytes)| {
-            let img = decode_gray(bytes, Path::new(&format!("{name}.png")))?;
-            Ok(resize_to_height(&img, height))
+        .map(|(name, bytes)| decode_gray(bytes, Path::new(&format!("{name}.png"))))
+        .collect()
+}
+
+/// The long strip: variants `0 … variants − 1` of the strip photos (see
+/// the `flight` submodule), each the five photos side by side, end to end.
+/// Variant 0 is [`strip`].
+pub fn strip_variants(height: usize, variants: usize) -> Result<GrayImage> {
+    let photos = strip_photos()?;
+    let parts: Vec<GrayImage> = (0..variants.min(MAX_STRIP_VARIANTS))
+        .flat_map(|v| {
+            photos
+                .iter()
+                .map(move |img| flight::variant(img, height, v))
         })
-        .collect::<Result<Vec<_>>>()?;
+        .collect();
     let width: usize = parts.iter().map(GrayImage::width).sum();
     let mut data = vec![0u8; width * height];
     let mut x0 = 0;
@@ -391,7 +457,7 @@ pub fn ground_truth(queries: &[Pose], references: &[Pose], radius: f64) -> Groun
 pub fn dataset(name: &str, params: &SyntheticParams) -> Result<Dataset> {
     params.validate()?;
     let camera = params.camera();
-    let strip = Arc::new(strip(params.strip_height)?);
+    let strip = Arc::new(strip_variants(params.strip_height, params.strip_variants)?);
     let (first, step) = path_layout(params, &camera, &strip)?;
     let source = |angle: f64, offset: f64| SyntheticSource {
         strip: Arc::clone(&strip),
@@ -523,6 +589,25 @@ mod tests {
     }
 
     #[test]
+    fn long_flight_has_the_default_spacing_and_fresh_strip() {
+        let widths = flight::variant_widths(480).unwrap();
+        let s = strip_variants(480, 6).unwrap();
+        assert_eq!(s.width(), widths[..6].iter().sum::<usize>());
+        assert_eq!(strip(480).unwrap().width(), widths[0]);
+        let params = SyntheticParams::long_flight(6711, true).unwrap();
+        assert!(params.strip_variants < MAX_STRIP_VARIANTS);
+        let camera = params.camera();
+        let full: usize = widths[..params.strip_variants].iter().sum();
+        let long = GrayImage::from_vec(full, 480, vec![0; full * 480]).unwrap();
+        let (_, step) = path_layout(&params, &camera, &long).unwrap();
+        assert!(
+            (LONG_FLIGHT_STEP_PX..LONG_FLIGHT_STEP_PX + 1.0).contains(&step),
+            "step {step}"
+        );
+        assert!(SyntheticParams::long_flight(9000, false).is_err());
+    }
+
+    #[test]
     fn invalid_parameters_are_errors() {
         let cases = [
             SyntheticParams {
@@ -543,6 +628,10 @@ mod tests {
             },
             SyntheticParams {
                 query_offset: 1.0,
+                ..Default::default()
+            },
+            SyntheticParams {
+                strip_variants: 0,
                 ..Default::default()
             },
         ];
