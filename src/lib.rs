@@ -25,6 +25,7 @@
 #![deny(missing_docs)]
 
 pub mod bag;
+pub mod compact;
 pub mod dataset;
 mod distance;
 pub mod error;

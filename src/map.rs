@@ -67,11 +67,13 @@
 //! submodule.
 
 mod codec;
+mod compact_part;
 mod file;
 
 pub use codec::{load_vocabulary, save_vocabulary};
 pub use file::{FORMAT_VERSION, MAP_MAGIC, VOCAB_MAGIC};
 
+use crate::compact::{self, Codes, CompactParams, Projection, Storage};
 use crate::dataset::ImageSource;
 use crate::error::{Error, Result};
 use crate::features::{self, Descriptors, Detector, Features};
@@ -118,6 +120,11 @@ pub struct MapParams {
     pub max_training: Option<usize>,
     /// Ball-tree leaf size (≥ 1). Default [`LEAF_SIZE`] = 40.
     pub leaf_size: usize,
+    /// Compact-map options ([`crate::compact`]): PCA (optionally whitened)
+    /// and f16/int8 storage. Default none (full `f32` VLADs); absent in
+    /// files of format ≤ 2.
+    #[serde(default)]
+    pub compact: CompactParams,
 }
 
 impl MapParams {
@@ -150,6 +157,7 @@ impl MapParams {
             tol: k.tol,
             max_training: Some(DEFAULT_MAX_TRAINING),
             leaf_size: LEAF_SIZE,
+            compact: CompactParams::default(),
         }
     }
 
@@ -185,7 +193,7 @@ impl MapParams {
                 self.tol
             )));
         }
-        Ok(())
+        self.compact.check()
     }
 }
 
@@ -267,7 +275,8 @@ pub fn train_vocabulary(
 pub struct StageTimes {
     /// Feature extraction (`detect_and_compute`; decoding excluded).
     pub extract_ms: f64,
-    /// Descriptor conversion and VLAD encoding.
+    /// Descriptor conversion and VLAD encoding (and the PCA projection of
+    /// a compact map).
     pub vlad_ms: f64,
     /// Ball-tree search and ranking.
     pub search_ms: f64,
@@ -317,7 +326,16 @@ pub struct Map {
     tree: BallTree,
     /// `searchable[t]` = reference index of tree point `t`.
     searchable: Vec<usize>,
+    /// The PCA of a compact map: `vlads` and `codes` hold projected rows.
+    projection: Option<Projection>,
+    /// The f16/int8 rows of a compact map (then `vlads` is empty and the
+    /// tree has no point).
+    codes: Option<Codes>,
 }
+
+/// References encoded per parallel batch while building: bounds the
+/// full-size VLADs in memory when the map keeps compact ones.
+const BUILD_BATCH: usize = 256;
 
 fn millis(since: Instant) -> f64 {
     since.elapsed().as_secs_f64() * 1e3
@@ -348,24 +366,71 @@ impl Map {
             return Err(Error::invalid("the reference set holds no image"));
         }
         let vp = params.vlad();
-        let bar = crate::util::progress(reference.len() as u64, "reference");
-        let encoded: Vec<Result<Vlad>> = (0..reference.len())
-            .into_par_iter()
-            .map(|i| {
-                let image = reference.load(i)?;
-                let f = detector.detect_and_compute(&image)?;
-                let v = vlad::encode(&vocab, &f.descriptors, &vp);
-                bar.inc(1);
-                v.map_err(|e| Error::invalid(format!("{}: {e}", reference.name(i))))
-            })
-            .collect();
-        bar.finish_and_clear();
-        let mut vlads = Vec::with_capacity(reference.len() * vocab.words() * vocab.dim());
-        let mut empty = Vec::with_capacity(reference.len());
-        for v in encoded {
-            let v = v?;
-            vlads.extend_from_slice(&v.values);
+        let n = reference.len();
+        let encode_all = |indices: &[usize], what: &str| -> Result<Vec<Vlad>> {
+            let bar = crate::util::progress(indices.len() as u64, what);
+            let encoded: Vec<Result<Vlad>> = indices
+                .par_iter()
+                .map(|&i| {
+                    let image = reference.load(i)?;
+                    let f = detector.detect_and_compute(&image)?;
+                    let v = vlad::encode(&vocab, &f.descriptors, &vp);
+                    bar.inc(1);
+                    v.map_err(|e| Error::invalid(format!("{}: {e}", reference.name(i))))
+                })
+                .collect();
+            bar.finish_and_clear();
+            encoded.into_iter().collect()
+        };
+        let c = &params.compact;
+        // The PCA sample is encoded first; when it is the whole map its
+        // VLADs are kept rather than encoded twice.
+        let mut kept = None;
+        let projection = match c.pca_dims {
+            None => None,
+            Some(dims) => {
+                let picks = compact::sample_positions(n, c.pca_sample);
+                let sample = encode_all(&picks, "PCA sample")?;
+                let rows: Vec<f32> = sample
+                    .iter()
+                    .filter(|v| !v.empty)
+                    .flat_map(|v| v.values.iter().copied())
+                    .collect();
+                let p = Projection::train(&rows, vocab.words() * vocab.dim(), dims, c.whiten)?;
+                if picks.len() == n {
+                    kept = Some(sample);
+                }
+                Some(p)
+            }
+        };
+        let out_dim = projection
+            .as_ref()
+            .map_or(vocab.words() * vocab.dim(), Projection::out_dim);
+        let mut codes = (c.storage != Storage::F32).then(|| Codes::new(c.storage, out_dim));
+        let mut vlads = Vec::new();
+        let mut empty = Vec::with_capacity(n);
+        let mut keep = |v: Vlad| {
+            let row = match &projection {
+                Some(p) if !v.empty => p.apply(&v.values),
+                Some(_) => vec![0.0; out_dim],
+                None => v.values,
+            };
+            match codes.as_mut() {
+                Some(codes) => codes.push(&row),
+                None => vlads.extend_from_slice(&row),
+            }
             empty.push(v.empty);
+        };
+        match kept {
+            Some(sample) => sample.into_iter().for_each(&mut keep),
+            None => {
+                let all: Vec<usize> = (0..n).collect();
+                for batch in all.chunks(BUILD_BATCH) {
+                    encode_all(batch, "reference")?
+                        .into_iter()
+                        .for_each(&mut keep);
+                }
+            }
         }
         if empty.iter().all(|&e| e) {
             return Err(Error::invalid(format!(
@@ -374,12 +439,7 @@ impl Map {
             )));
         }
         let names = (0..reference.len()).map(|i| reference.name(i)).collect();
-        let (tree, searchable) = index_of(
-            &vlads,
-            &empty,
-            vocab.words() * vocab.dim(),
-            params.leaf_size,
-        )?;
+        let (tree, searchable) = index_of(&vlads, &empty, out_dim, params.leaf_size)?;
         Ok(Map {
             params: params.clone(),
             vocab,
@@ -388,6 +448,8 @@ impl Map {
             empty,
             tree,
             searchable,
+            projection,
+            codes,
         })
     }
 
@@ -421,10 +483,49 @@ impl Map {
         self.vocab.words() * self.vocab.dim()
     }
 
-    /// The VLAD of reference image `i`.
+    /// Dimensions of the searched vectors: [`Map::vlad_dim`], or the PCA's
+    /// output of a compact map.
+    pub fn index_dim(&self) -> usize {
+        self.projection
+            .as_ref()
+            .map_or(self.vlad_dim(), Projection::out_dim)
+    }
+
+    /// The stored `f32` vector of reference image `i`: its VLAD, or its PCA
+    /// projection in a compact map ([`Map::index_dim`] values); empty when
+    /// the map keeps f16/int8 codes instead ([`Map::codes`]).
     pub fn vlad(&self, i: usize) -> &[f32] {
-        let d = self.vlad_dim();
+        if self.codes.is_some() {
+            return &[];
+        }
+        let d = self.index_dim();
         &self.vlads[i * d..(i + 1) * d]
+    }
+
+    /// The PCA projection of a compact map.
+    pub fn projection(&self) -> Option<&Projection> {
+        self.projection.as_ref()
+    }
+
+    /// The f16/int8 vectors of a compact map.
+    pub fn codes(&self) -> Option<&Codes> {
+        self.codes.as_ref()
+    }
+
+    /// Heap bytes of what the map keeps in memory to answer queries:
+    /// vocabulary, reference vectors (or codes), ball tree (which holds its
+    /// own copy of the points), PCA projection, names and flags.
+    pub fn heap_bytes(&self) -> usize {
+        let tree = 4 * (self.tree.len() * self.tree.dim() + self.tree.centres().len())
+            + 8 * self.tree.ids().len()
+            + std::mem::size_of::<crate::index::Node>() * self.tree.nodes().len();
+        4 * (self.vocab.centroids().len() + self.vlads.len())
+            + tree
+            + self.projection.as_ref().map_or(0, Projection::heap_bytes)
+            + self.codes.as_ref().map_or(0, Codes::heap_bytes)
+            + self.names.iter().map(String::len).sum::<usize>()
+            + 8 * self.searchable.len()
+            + self.empty.len()
     }
 
     /// Whether each reference image had no descriptor (all-zero VLAD).
@@ -479,11 +580,17 @@ impl Map {
     pub fn query_descriptors(&self, descriptors: &Descriptors, top: usize) -> Result<Localisation> {
         let t = Instant::now();
         let v = vlad::encode(&self.vocab, descriptors, &self.params.vlad())?;
+        let query = match &self.projection {
+            Some(p) => p.apply(&v.values),
+            None => v.values,
+        };
         let vlad_ms = millis(t);
         let t = Instant::now();
-        let ranked = self
-            .tree
-            .knn(&v.values, top)
+        let neighbours = match &self.codes {
+            Some(codes) => codes.knn(&self.searchable, &query, top),
+            None => self.tree.knn(&query, top),
+        };
+        let ranked = neighbours
             .into_iter()
             .map(|n| {
                 let index = self.searchable[n.index];
@@ -521,7 +628,8 @@ impl Map {
 
 /// The ball tree over the non-empty rows of `vlads`, and their indices.
 /// Compacting keeps index order, so the tree's tie-break by lower point
-/// index is a tie-break by lower reference index.
+/// index is a tie-break by lower reference index. Without `vlads` (a map
+/// of f16/int8 codes) the tree has no point.
 fn index_of(
     vlads: &[f32],
     empty: &[bool],
@@ -529,6 +637,9 @@ fn index_of(
     leaf_size: usize,
 ) -> Result<(BallTree, Vec<usize>)> {
     let searchable: Vec<usize> = (0..empty.len()).filter(|&i| !empty[i]).collect();
+    if vlads.is_empty() {
+        return Ok((BallTree::build(&[], dim, leaf_size)?, searchable));
+    }
     let rows: Vec<f32> = searchable
         .iter()
         .flat_map(|&i| vlads[i * dim..(i + 1) * dim].iter().copied())

@@ -5,6 +5,7 @@
 mod audit;
 mod bag;
 mod bench;
+mod bench_map;
 mod eval;
 mod features;
 mod map;
@@ -43,6 +44,8 @@ pub enum Command {
     Audit(audit::AuditArgs),
     /// Time feature extraction per image (median over repeats, decoding excluded).
     Bench(bench::BenchArgs),
+    /// Build a map of N synthetic frames and time its queries (flight scale).
+    BenchMap(bench_map::BenchMapArgs),
     /// Inspect a ROS bag, or extract an image topic as gray PNGs.
     Bag(bag::BagArgs),
 }
@@ -74,6 +77,7 @@ pub fn run(cli: Cli) -> vpr::Result<()> {
         Command::Features(a) => features::run(a),
         Command::Audit(a) => audit::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::BenchMap(a) => bench_map::run(a),
         Command::Bag(a) => bag::run(a),
     })
 }

@@ -37,6 +37,7 @@ pub(super) fn save_map(path: &Path, map: &Map) -> Result<()> {
     for n in &map.names {
         w.str(n);
     }
+    super::compact_part::write(&mut w, map.projection.as_ref(), map.codes.as_ref());
     w.f32s(&map.vlads);
     w.bools(&map.empty);
     write_tree(&mut w, &map.tree);
@@ -53,10 +54,33 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
     let names = (0..n)
         .map(|_| r.str("reference name"))
         .collect::<Result<Vec<_>>>()?;
+    let (projection, codes) = if r.version() >= 3 {
+        super::compact_part::read(&mut r)?
+    } else {
+        (None, None)
+    };
     let vlads = r.f32s("reference VLADs")?;
     let empty = r.bools("empty flags")?;
-    let dim = vocab.words() * vocab.dim();
-    if n == 0 || vlads.len() != n * dim || empty.len() != n {
+    let vlad_dim = vocab.words() * vocab.dim();
+    let dim = projection.as_ref().map_or(vlad_dim, |p| p.out_dim());
+    let c = &params.compact;
+    if projection.as_ref().is_some_and(|p| p.in_dim() != vlad_dim)
+        || projection.is_some() != c.pca_dims.is_some()
+        || super::compact_part::storage(codes.as_ref()) != c.storage
+    {
+        return Err(r.error(format!(
+            "the compact part does not match the parameters' compact option `{}`",
+            c.spec()
+        )));
+    }
+    if let Some(codes) = &codes {
+        if codes.dim() != dim {
+            return Err(r.error("the codes' dimensions differ from the map's"));
+        }
+        codes.check(n).map_err(|m| r.error(m))?;
+    }
+    let stored_values = if codes.is_some() { 0 } else { n * dim };
+    if n == 0 || vlads.len() != stored_values || empty.len() != n {
         return Err(r.error(format!(
             "{n} reference names, {} VLAD values ({dim} per image) and {} empty flags disagree",
             vlads.len(),
@@ -81,6 +105,8 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
         empty,
         tree,
         searchable,
+        projection,
+        codes,
     })
 }
 

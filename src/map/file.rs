@@ -34,11 +34,14 @@ pub const MAP_MAGIC: [u8; 8] = *b"VPRMAP\r\n";
 pub const VOCAB_MAGIC: [u8; 8] = *b"VPRVOC\r\n";
 /// Format version written by this build.
 ///
+/// - 3: a compact part (PCA projection, f16/int8 codes) follows the
+///   reference names (`compact_part` submodule); the parameters' JSON has
+///   a `compact` field (absent in older files: a full map).
 /// - 2: the parameters' `detector` is the canonical detector spec, every
 ///   parameter given (`orb:nfeatures=500,…`).
 /// - 1: `detector` is a bare registry name, meaning OpenCV's defaults; read
 ///   as the canonical spec of those defaults.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// Oldest format version this build reads.
 pub const OLDEST_VERSION: u32 = 1;
 
@@ -125,6 +128,7 @@ pub(crate) fn read(path: &Path, magic: [u8; 8]) -> Result<Reader> {
         bytes,
         pos: HEADER_LEN,
         end,
+        version,
     })
 }
 
@@ -166,6 +170,16 @@ impl Writer {
         self.usize(v.len());
         self.bytes.extend(v.iter().map(|&b| u8::from(b)));
     }
+
+    pub(crate) fn u8s(&mut self, v: &[u8]) {
+        self.usize(v.len());
+        self.bytes.extend_from_slice(v);
+    }
+
+    /// Bytes without a length prefix (the caller writes the length).
+    pub(crate) fn raw(&mut self, v: &[u8]) {
+        self.bytes.extend_from_slice(v);
+    }
 }
 
 /// Bounds-checked reader of payload fields; errors name the file.
@@ -174,9 +188,27 @@ pub(crate) struct Reader {
     bytes: Vec<u8>,
     pos: usize,
     end: usize,
+    version: u32,
 }
 
 impl Reader {
+    /// The file's format version.
+    pub(crate) fn version(&self) -> u32 {
+        self.version
+    }
+
+    /// A reader over `bytes`, a part of this file (errors name the file).
+    pub(crate) fn sub(&self, bytes: Vec<u8>) -> Reader {
+        let end = bytes.len();
+        Reader {
+            path: self.path.clone(),
+            bytes,
+            pos: 0,
+            end,
+            version: self.version,
+        }
+    }
+
     /// An [`Error::Format`] about this file.
     pub(crate) fn error(&self, message: impl Into<String>) -> Error {
         Error::format(&self.path, message)
@@ -227,6 +259,16 @@ impl Reader {
     pub(crate) fn usizes(&mut self, what: &str) -> Result<Vec<usize>> {
         let n = self.count(8, what)?;
         (0..n).map(|_| self.usize(what)).collect()
+    }
+
+    pub(crate) fn u8s(&mut self, what: &str) -> Result<Vec<u8>> {
+        let n = self.count(1, what)?;
+        Ok(self.take(n, what)?.to_vec())
+    }
+
+    /// `n` bytes without a length prefix.
+    pub(crate) fn raw(&mut self, n: usize, what: &str) -> Result<Vec<u8>> {
+        Ok(self.take(n, what)?.to_vec())
     }
 
     pub(crate) fn bools(&mut self, what: &str) -> Result<Vec<bool>> {

@@ -1,0 +1,347 @@
+//! PCA of reference VLADs by the dual (Gram) trick, optionally whitened.
+//!
+//! A VLAD has `D = k·d` dimensions (262,144 for SIFT with 2048 words), so
+//! the `D × D` covariance cannot even be stored. The `m` training vectors
+//! span at most `m − 1` dimensions once centred, and the principal
+//! directions lie in that span:
+//!
+//! 1. **Centre**: `μ = mean(x_i)` (summed in `f64`, in sample order),
+//!    `x̄_i = x_i − μ`.
+//! 2. **Gram**: `G_ij = x̄_i · x̄_j` (`m × m`, each entry a fixed-order dot
+//!    product accumulated in `f64`; rows computed in parallel, each entry by
+//!    one task, so the matrix is the same on any thread count).
+//! 3. **Eigen**: `G a_k = λ_k a_k` by cyclic Jacobi rotations in `f64`
+//!    (sequential, a fixed sweep order), eigenvalues sorted decreasing
+//!    (ties: lower index).
+//! 4. **Components**: `u_k = Σ_i a_ik x̄_i / √λ_k`, unit vectors of `ℝᴰ`,
+//!    for the `dims` largest `λ_k` above [`RANK_EPS`]`·λ_1` (the numerical
+//!    rank).
+//! 5. **Project** a vector: `y_k = s_k · u_k·(x − μ)`, `s_k = 1`, or
+//!    `s_k = 1/√(λ_k/m)` when whitening (Jégou & Chum, *Negative evidences
+//!    and co-occurrences in image retrieval: the benefit of PCA and
+//!    whitening*, ECCV 2012), after which `y` is L2-normalised again as they
+//!    do.
+//!
+//! Cost: `m²·D/2` for the Gram matrix, `~10·4m³` for Jacobi, `dims·m·D` for
+//! the components; a query costs `dims·D`. The matrix is `dims × D` `f32`
+//! values: 256 components of a SIFT VLAD take 268 MB, which is how the
+//! projection stays affordable (the `D × D` matrix would take 275 GB).
+//!
+//! Without whitening and with every component kept (`dims ≥ m − 1`), the
+//! projection is an isometry on the span of the training vectors: distances
+//! between training vectors, and the ranking of any query against them, are
+//! those of the full VLADs up to rounding (the part of a query outside the
+//! span adds the same amount to every distance).
+
+use crate::error::{Error, Result};
+use rayon::prelude::*;
+
+/// Eigenvalues below this fraction of the largest are numerically zero.
+pub const RANK_EPS: f64 = 1e-9;
+/// Jacobi stops after this many sweeps even if not converged.
+const MAX_SWEEPS: usize = 60;
+
+/// Dot product in `f64` of two `f32` rows, in index order, 8 partial sums
+/// (element `i` into partial `i mod 8`), added pairwise: a fixed order.
+pub(crate) fn dot64(a: &[f32], b: &[f32]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let mut ca = a.chunks_exact(8);
+    let mut cb = b.chunks_exact(8);
+    for (pa, pb) in ca.by_ref().zip(cb.by_ref()) {
+        for l in 0..8 {
+            acc[l] += f64::from(pa[l]) * f64::from(pb[l]);
+        }
+    }
+    for (l, (x, y)) in ca.remainder().iter().zip(cb.remainder()).enumerate() {
+        acc[l] += f64::from(*x) * f64::from(*y);
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+}
+
+/// A trained projection (see the module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Projection {
+    /// Input dimensions `D`.
+    pub(crate) in_dim: usize,
+    /// `μ`, `D` values.
+    pub(crate) mean: Vec<f32>,
+    /// `u_k`, `out_dim × D`, row-major.
+    pub(crate) components: Vec<f32>,
+    /// `s_k`, `out_dim` values.
+    pub(crate) scale: Vec<f32>,
+    /// L2-normalise the projection (with whitening).
+    pub(crate) renormalize: bool,
+}
+
+impl Projection {
+    /// Trains on the rows of `sample` (`dim` columns): at most `dims`
+    /// components (`0` = every component of the numerical rank).
+    pub fn train(sample: &[f32], dim: usize, dims: usize, whiten: bool) -> Result<Projection> {
+        if dim == 0 || !sample.len().is_multiple_of(dim) || sample.len() < 2 * dim {
+            return Err(Error::invalid(format!(
+                "PCA needs at least two training vectors of {dim} dimensions (got {} values)",
+                sample.len()
+            )));
+        }
+        let m = sample.len() / dim;
+        let mut mean = vec![0.0f64; dim];
+        for row in sample.chunks_exact(dim) {
+            for (s, &v) in mean.iter_mut().zip(row) {
+                *s += f64::from(v);
+            }
+        }
+        let mean: Vec<f32> = mean.iter().map(|s| (s / m as f64) as f32).collect();
+        let centred: Vec<f32> = sample
+            .chunks_exact(dim)
+            .flat_map(|row| row.iter().zip(&mean).map(|(v, u)| v - u))
+            .collect();
+        let rows: Vec<&[f32]> = centred.chunks_exact(dim).collect();
+        let upper: Vec<Vec<f64>> = (0..m)
+            .into_par_iter()
+            .map(|i| (i..m).map(|j| dot64(rows[i], rows[j])).collect())
+            .collect();
+        let mut gram = vec![0.0f64; m * m];
+        for (i, r) in upper.iter().enumerate() {
+            for (o, &g) in r.iter().enumerate() {
+                gram[i * m + i + o] = g;
+                gram[(i + o) * m + i] = g;
+            }
+        }
+        let (values, vectors) = jacobi(gram, m);
+        let top = values.first().copied().unwrap_or(0.0);
+        let keep: Vec<usize> = (0..m)
+            .filter(|&k| values[k] > RANK_EPS * top && values[k] > 0.0)
+            .take(if dims == 0 { m } else { dims })
+            .collect();
+        if keep.is_empty() {
+            return Err(Error::invalid(
+                "PCA: the training vectors are all equal (no principal direction)",
+            ));
+        }
+        let components: Vec<f32> = keep
+            .par_iter()
+            .flat_map_iter(|&k| {
+                let mut u = vec![0.0f64; dim];
+                for (i, row) in rows.iter().enumerate() {
+                    let a = vectors[i * m + k];
+                    for (s, &x) in u.iter_mut().zip(*row) {
+                        *s += a * f64::from(x);
+                    }
+                }
+                let inv = 1.0 / values[k].sqrt();
+                u.into_iter().map(move |s| (s * inv) as f32)
+            })
+            .collect();
+        let scale = keep
+            .iter()
+            .map(|&k| {
+                if whiten {
+                    (1.0 / (values[k] / m as f64).sqrt()) as f32
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        Ok(Projection {
+            in_dim: dim,
+            mean,
+            components,
+            scale,
+            renormalize: whiten,
+        })
+    }
+
+    /// Output dimensions.
+    pub fn out_dim(&self) -> usize {
+        self.scale.len()
+    }
+
+    /// Input dimensions.
+    pub fn in_dim(&self) -> usize {
+        self.in_dim
+    }
+
+    /// Heap bytes of the projection.
+    pub fn heap_bytes(&self) -> usize {
+        4 * (self.mean.len() + self.components.len() + self.scale.len())
+    }
+
+    /// Projects `x` (`in_dim` values) into `out` (step 5).
+    ///
+    /// # Panics
+    /// If `x.len() != self.in_dim()`.
+    pub fn apply(&self, x: &[f32]) -> Vec<f32> {
+        assert_eq!(x.len(), self.in_dim, "vector width differs from the PCA's");
+        let centred: Vec<f32> = x.iter().zip(&self.mean).map(|(v, u)| v - u).collect();
+        let mut y: Vec<f64> = self
+            .components
+            .chunks_exact(self.in_dim)
+            .zip(&self.scale)
+            .map(|(u, &s)| dot64(u, &centred) * f64::from(s))
+            .collect();
+        if self.renormalize {
+            let n = y.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if n > 0.0 {
+                y.iter_mut().for_each(|v| *v /= n);
+            }
+        }
+        y.into_iter().map(|v| v as f32).collect()
+    }
+
+    /// Checks a projection read from a file.
+    pub(crate) fn check(&self) -> std::result::Result<(), String> {
+        let d = self.out_dim();
+        if self.in_dim == 0
+            || d == 0
+            || self.mean.len() != self.in_dim
+            || self.components.len() != d * self.in_dim
+        {
+            return Err(format!(
+                "PCA of {} × {} holds {} mean and {} matrix values",
+                d,
+                self.in_dim,
+                self.mean.len(),
+                self.components.len()
+            ));
+        }
+        let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
+        if !(finite(&self.mean) && finite(&self.components) && finite(&self.scale)) {
+            return Err("the PCA holds a non-finite value".into());
+        }
+        Ok(())
+    }
+}
+
+/// Eigen-decomposition of the symmetric `n × n` row-major `a` by cyclic
+/// Jacobi rotations: eigenvalues decreasing (ties: lower index) and the
+/// eigenvectors as the columns of the returned `n × n` matrix, in the same
+/// order.
+pub(crate) fn jacobi(mut a: Vec<f64>, n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut v = vec![0.0f64; n * n];
+    for i in 0..n {
+        v[i * n + i] = 1.0;
+    }
+    for _ in 0..MAX_SWEEPS {
+        let off: f64 = (0..n)
+            .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+            .map(|(i, j)| a[i * n + j] * a[i * n + j])
+            .sum();
+        let diag: f64 = (0..n).map(|i| a[i * n + i] * a[i * n + i]).sum();
+        if off <= 1e-30 * diag || off == 0.0 {
+            break;
+        }
+        for p in 0..n {
+            for q in p + 1..n {
+                let apq = a[p * n + q];
+                if apq == 0.0 {
+                    continue;
+                }
+                let (app, aqq) = (a[p * n + p], a[q * n + q]);
+                if apq.abs() <= 1e-18 * (app.abs() * aqq.abs()).sqrt() {
+                    a[p * n + q] = 0.0;
+                    a[q * n + p] = 0.0;
+                    continue;
+                }
+                let theta = (aqq - app) / (2.0 * apq);
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for k in 0..n {
+                    let (akp, akq) = (a[k * n + p], a[k * n + q]);
+                    a[k * n + p] = c * akp - s * akq;
+                    a[k * n + q] = s * akp + c * akq;
+                }
+                for k in 0..n {
+                    let (apk, aqk) = (a[p * n + k], a[q * n + k]);
+                    a[p * n + k] = c * apk - s * aqk;
+                    a[q * n + k] = s * apk + c * aqk;
+                }
+                a[p * n + q] = 0.0;
+                a[q * n + p] = 0.0;
+                for k in 0..n {
+                    let (vkp, vkq) = (v[k * n + p], v[k * n + q]);
+                    v[k * n + p] = c * vkp - s * vkq;
+                    v[k * n + q] = s * vkp + c * vkq;
+                }
+            }
+        }
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&i, &j| a[j * n + j].total_cmp(&a[i * n + i]).then(i.cmp(&j)));
+    let values = order.iter().map(|&i| a[i * n + i]).collect();
+    let mut vectors = vec![0.0f64; n * n];
+    for (new, &old) in order.iter().enumerate() {
+        for k in 0..n {
+            vectors[k * n + new] = v[k * n + old];
+        }
+    }
+    (values, vectors)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::distance::sq_dist;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn jacobi_diagonalises(raw in proptest::collection::vec(-5i8..=5, 1..=64)) {
+            // A random symmetric integer matrix: A v = λ v and VᵀV = I.
+            let n = (raw.len() as f64).sqrt() as usize;
+            let mut a = vec![0.0; n * n];
+            for i in 0..n {
+                for j in i..n {
+                    let x = f64::from(raw[i * n + j]);
+                    a[i * n + j] = x;
+                    a[j * n + i] = x;
+                }
+            }
+            let (values, vectors) = jacobi(a.clone(), n);
+            for k in 0..n {
+                for i in 0..n {
+                    let av: f64 = (0..n).map(|j| a[i * n + j] * vectors[j * n + k]).sum();
+                    prop_assert!((av - values[k] * vectors[i * n + k]).abs() < 1e-9);
+                }
+                for l in 0..n {
+                    let d: f64 = (0..n).map(|i| vectors[i * n + k] * vectors[i * n + l]).sum();
+                    prop_assert!((d - f64::from(u8::from(k == l))).abs() < 1e-9);
+                }
+            }
+            prop_assert!(values.windows(2).all(|w| w[0] >= w[1]));
+        }
+
+        /// Every component kept, no whitening: the projection preserves the
+        /// distances between training vectors. Measured error below 1e-5 on
+        /// squared distances of order 1 (f32 storage of components and output).
+        #[test]
+        fn full_rank_pca_is_an_isometry_on_the_training_vectors(
+            raw in proptest::collection::vec(-1f32..1f32, 40 * 12..=40 * 12),
+        ) {
+            let p = Projection::train(&raw, 40, 0, false).unwrap();
+            prop_assert!(p.out_dim() <= 11);
+            let y: Vec<Vec<f32>> = raw.chunks_exact(40).map(|r| p.apply(r)).collect();
+            for i in 0..12 {
+                for j in 0..12 {
+                    let full = sq_dist(&raw[i * 40..(i + 1) * 40], &raw[j * 40..(j + 1) * 40]);
+                    let small = sq_dist(&y[i], &y[j]);
+                    prop_assert!((full - small).abs() < 1e-4 * full.max(1.0), "{full} vs {small}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn whitened_projection_is_unit_and_degenerate_input_is_an_error() {
+        let raw: Vec<f32> = (0..60).map(|i| ((i * 7) % 11) as f32).collect();
+        let p = Projection::train(&raw, 6, 3, true).unwrap();
+        assert_eq!(p.out_dim(), 3);
+        let y = p.apply(&raw[..6]);
+        let n: f32 = y.iter().map(|v| v * v).sum();
+        assert!((n - 1.0).abs() < 1e-5, "{n}");
+        assert!(Projection::train(&[1.0; 12], 6, 0, false).is_err());
+        assert!(Projection::train(&[1.0; 6], 6, 0, false).is_err());
+        assert!(p.check().is_ok());
+    }
+}
