@@ -3,7 +3,8 @@
 //! 1. A long synthetic flight of `--references N` map frames
 //!    ([`SyntheticParams::long_flight`]: the embedded generator, strip
 //!    variants laid end to end, the default 26 px spacing) and one query pass
-//!    yawed by 15° and offset by half a step (the offset pass).
+//!    yawed by 15° and offset by half a step (the offset pass), rendered
+//!    with `--supersample` (default 1) sub-samples per pixel and axis.
 //! 2. The dictionary is trained on the embedded training photographs, and
 //!    the map built from the N frames with `--compact`, on every core
 //!    (`build_s`: extraction, encoding, PCA and coding of the references).
@@ -53,6 +54,11 @@ pub struct BenchMapArgs {
     /// Render at half size, 376×240.
     #[arg(long)]
     pub half_size: bool,
+    /// Sub-samples per pixel and axis of the renderer (the embedded
+    /// default's is 2; 1, plain bilinear, renders thousands of frames 4×
+    /// faster).
+    #[arg(long, default_value_t = 1)]
+    pub supersample: usize,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -100,7 +106,10 @@ pub fn run(args: BenchMapArgs) -> Result<()> {
     params.intra_normalize = args.intra_normalize;
     params.compact = CompactParams::parse(&args.compact)?;
     let detector = features::detector(&params.detector)?;
-    let flight = SyntheticParams::long_flight(args.references, args.half_size)?;
+    let flight = SyntheticParams {
+        supersample: args.supersample,
+        ..SyntheticParams::long_flight(args.references, args.half_size)?
+    };
     let data = synthetic::dataset("flight", &flight)?;
     let say = |m: String| {
         if !args.json {

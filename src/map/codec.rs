@@ -140,7 +140,7 @@ pub fn load_vocabulary(path: impl AsRef<Path>) -> Result<(MapParams, Vocabulary)
     Ok((params, vocab))
 }
 
-fn write_params(w: &mut Writer, params: &MapParams) -> Result<()> {
+pub(super) fn write_params(w: &mut Writer, params: &MapParams) -> Result<()> {
     let json = serde_json::to_string(params)
         .map_err(|e| Error::invalid(format!("cannot serialise map parameters: {e}")))?;
     w.str(&json);
@@ -162,7 +162,7 @@ fn read_params(r: &mut Reader) -> Result<MapParams> {
     Ok(params)
 }
 
-fn write_vocab(w: &mut Writer, vocab: &Vocabulary) {
+pub(super) fn write_vocab(w: &mut Writer, vocab: &Vocabulary) {
     w.usize(vocab.dim());
     w.f32s(vocab.centroids());
 }
@@ -181,7 +181,7 @@ fn read_vocab(r: &mut Reader, params: &MapParams) -> Result<Vocabulary> {
     Ok(vocab)
 }
 
-fn write_tree(w: &mut Writer, tree: &BallTree) {
+pub(super) fn write_tree(w: &mut Writer, tree: &BallTree) {
     w.usize(tree.leaf_size());
     w.usizes(tree.ids());
     let nodes = tree.nodes();

@@ -128,3 +128,114 @@ pub(super) fn read(r: &mut Reader) -> Result<(Option<Projection>, Option<Codes>)
 pub(super) fn storage(codes: Option<&Codes>) -> Storage {
     codes.map_or(Storage::F32, Codes::storage)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::{codec, file, index_of, Map, MapParams};
+    use super::*;
+    use crate::vocab::Vocabulary;
+    use std::path::Path;
+
+    /// A 3-reference map of 2 words × 2 dims, without going through images.
+    fn tiny(compact: &str) -> Map {
+        let mut params = MapParams::defaults_for("test", 2);
+        params.compact = crate::compact::CompactParams::parse(compact).unwrap();
+        let vocab = Vocabulary::from_centroids(vec![0.0, 0.0, 1.0, 1.0], 2).unwrap();
+        let raw = vec![0.5, 0.5, 0.5, 0.5, 1.0, 0.0, 0.0, 0.0, 0.0, 0.6, 0.8, 0.0];
+        let empty = vec![false; 3];
+        let projection = params
+            .compact
+            .pca_dims
+            .map(|d| Projection::train(&raw, 4, d, params.compact.whiten).unwrap());
+        let rows: Vec<f32> = match &projection {
+            Some(p) => raw.chunks_exact(4).flat_map(|r| p.apply(r)).collect(),
+            None => raw,
+        };
+        let dim = rows.len() / 3;
+        let codes = (params.compact.storage != Storage::F32).then(|| {
+            let mut c = Codes::new(params.compact.storage, dim);
+            rows.chunks_exact(dim).for_each(|r| c.push(r));
+            c
+        });
+        let vlads = if codes.is_some() { Vec::new() } else { rows };
+        let (tree, searchable) = index_of(&vlads, &empty, dim, 40).unwrap();
+        Map {
+            params,
+            vocab,
+            names: vec!["a".into(), "b".into(), "c".into()],
+            vlads,
+            empty,
+            tree,
+            searchable,
+            projection,
+            codes,
+        }
+    }
+
+    /// Writes a container of format `version` around `payload`.
+    fn container(path: &Path, version: u32, payload: &[u8]) {
+        let mut b = file::MAP_MAGIC.to_vec();
+        b.extend_from_slice(&version.to_le_bytes());
+        b.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        b.extend_from_slice(payload);
+        let crc = crc32fast::hash(&b);
+        b.extend_from_slice(&crc.to_le_bytes());
+        std::fs::write(path, b).unwrap();
+    }
+
+    #[test]
+    fn format_2_files_load_as_full_maps() {
+        let map = tiny("none");
+        let mut json = serde_json::to_value(&map.params).unwrap();
+        json.as_object_mut().unwrap().remove("compact");
+        let mut w = Writer::default();
+        w.str(&json.to_string());
+        codec::write_vocab(&mut w, &map.vocab);
+        w.usize(3);
+        map.names.iter().for_each(|n| w.str(n));
+        w.f32s(&map.vlads);
+        w.bools(&map.empty);
+        codec::write_tree(&mut w, &map.tree);
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("v2.vprmap");
+        container(&p, 2, &w.bytes);
+        assert_eq!(Map::load(&p).unwrap(), map);
+    }
+
+    #[test]
+    fn every_option_round_trips_and_a_damaged_part_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        for spec in ["none", "f16", "int8", "flight", "whiten", "pca:dims=1,store=int8"] {
+            let map = tiny(spec);
+            let p = dir.path().join("m.vprmap");
+            map.save(&p).unwrap();
+            assert_eq!(Map::load(&p).unwrap(), map, "{spec}");
+            // Damage one byte of the compact part (after its version and
+            // length), then re-seal the file so only the part's own
+            // checksum can notice.
+            let bytes = std::fs::read(&p).unwrap();
+            let payload = &bytes[20..bytes.len() - 4];
+            let mut head = Writer::default();
+            codec::write_params(&mut head, &map.params).unwrap();
+            codec::write_vocab(&mut head, &map.vocab);
+            head.usize(3);
+            map.names.iter().for_each(|n| head.str(n));
+            let mut bad = payload.to_vec();
+            bad[head.bytes.len() + 16] ^= 0x01;
+            container(&p, 3, &bad);
+            let e = Map::load(&p).unwrap_err().to_string();
+            assert!(e.contains("compact part is corrupt") && e.contains("m.vprmap"), "{spec}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_part_that_disagrees_with_the_parameters_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("m.vprmap");
+        let mut map = tiny("f16");
+        map.params.compact = crate::compact::CompactParams::parse("int8").unwrap();
+        map.save(&p).unwrap();
+        let e = Map::load(&p).unwrap_err().to_string();
+        assert!(e.contains("does not match"), "{e}");
+    }
+}
