@@ -158,6 +158,18 @@ impl CompactParams {
         Ok(c)
     }
 
+    /// [`CompactParams::parse`], then with `whiten` set: whitening of the
+    /// spec's PCA, or of a PCA of every component when the spec has none
+    /// (the `--whiten` flag of `vpr eval` and `vpr map`).
+    pub fn parse_with_whiten(spec: &str, whiten: bool) -> Result<CompactParams> {
+        let mut c = CompactParams::parse(spec)?;
+        if whiten {
+            c.whiten = true;
+            c.pca_dims = c.pca_dims.or(Some(0));
+        }
+        Ok(c)
+    }
+
     /// The canonical spec: a preset's name when it is one, else every key.
     pub fn spec(&self) -> String {
         if self.is_none() {
@@ -212,12 +224,27 @@ mod tests {
 
     #[test]
     fn specs_round_trip_and_bad_ones_are_errors() {
-        for s in ["none", "f16", "int8", "flight", "pca:dims=64,sample=300,store=f16", "whiten:dims=0,sample=1024,store=f32"] {
+        for s in [
+            "none",
+            "f16",
+            "int8",
+            "flight",
+            "pca:dims=64,sample=300,store=f16",
+            "whiten:dims=0,sample=1024,store=f32",
+        ] {
             let c = CompactParams::parse(s).unwrap();
             assert_eq!(c.spec(), s);
             assert_eq!(CompactParams::parse(&c.spec()).unwrap(), c);
         }
-        for s in ["", "pq", "f16:dims=3", "pca:dims=-1", "pca:sample=1", "pca:store=f8", "pca:dims"] {
+        for s in [
+            "",
+            "pq",
+            "f16:dims=3",
+            "pca:dims=-1",
+            "pca:sample=1",
+            "pca:store=f8",
+            "pca:dims",
+        ] {
             assert!(CompactParams::parse(s).is_err(), "{s}");
         }
     }

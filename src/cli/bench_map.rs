@@ -194,8 +194,19 @@ pub fn run(args: BenchMapArgs) -> Result<()> {
         let opt = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
         println!(
             "{:<8} {:>6} {:>7} {:>6} {:<24} {:>10} {:>8} {:>8} {:>8} {:>8} {:>9} {:>6} {:>6}",
-            "detector", "refs", "dim", "index", "compact", "map MB", "build s", "extr ms", "vlad ms",
-            "srch ms", "query ms", "R@1", "AUC"
+            "detector",
+            "refs",
+            "dim",
+            "index",
+            "compact",
+            "map MB",
+            "build s",
+            "extr ms",
+            "vlad ms",
+            "srch ms",
+            "query ms",
+            "R@1",
+            "AUC"
         );
         println!(
             "{:<8} {:>6} {:>7} {:>6} {:<24} {:>10.1} {:>8.1} {:>8.2} {:>8.2} {:>8.2} {:>9.2} {:>6} {:>6}",

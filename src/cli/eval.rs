@@ -35,6 +35,17 @@ pub struct EvalArgs {
     /// k-means seed (default: the map's default seed).
     #[arg(long)]
     seed: Option<u64>,
+    /// L2-normalise each VLAD word block before the global L2
+    /// (intra-normalisation, Arandjelović & Zisserman 2013).
+    #[arg(long)]
+    intra_normalize: bool,
+    /// Compact-map option: `none`, `f16`, `int8`, `pca[:dims=N,…]`, `whiten`, `flight`.
+    #[arg(long, default_value = "none")]
+    compact: String,
+    /// PCA-whiten the VLADs (Jégou & Chum 2012); with `--compact pca:…`
+    /// whitens that PCA, else keeps every component.
+    #[arg(long)]
+    whiten: bool,
     /// Folder the reports are written to.
     #[arg(long, value_name = "DIR", default_value = DEFAULT_OUT)]
     out: PathBuf,
@@ -128,6 +139,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if args.words == Some(0) {
         return Err(Error::invalid("--words must be at least 1"));
     }
+    let compact = vpr::compact::CompactParams::parse_with_whiten(&args.compact, args.whiten)?;
     let dataset = open_dataset(&args.data)?;
     let detectors = detectors(&args)?;
     let mut report = Report {
@@ -145,12 +157,20 @@ pub fn run(args: EvalArgs) -> Result<()> {
         if let Some(seed) = args.seed {
             params.seed = seed;
         }
+        params.intra_normalize = args.intra_normalize;
+        params.compact = compact.clone();
         if !args.json {
             eprintln!(
-                "vpr eval: {} on `{}` ({} words, {} references, {} query sequences)",
+                "vpr eval: {} on `{}` ({} words{}, compact {}, {} references, {} query sequences)",
                 detector,
                 dataset.name,
                 params.words,
+                if params.intra_normalize {
+                    ", intra-normalised"
+                } else {
+                    ""
+                },
+                params.compact.spec(),
                 dataset.reference.len(),
                 dataset.queries.len()
             );

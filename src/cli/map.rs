@@ -30,6 +30,14 @@ pub struct MapArgs {
     /// L2-normalise each VLAD word block before the global L2.
     #[arg(long)]
     pub intra_normalize: bool,
+    /// Compact-map option: `none`, `f16`, `int8`, `pca[:dims=N,sample=M,store=…]`,
+    /// `whiten`, `flight` (see the `compact` module).
+    #[arg(long, default_value = "none")]
+    pub compact: String,
+    /// PCA-whiten the VLADs (Jégou & Chum 2012); with `--compact pca:…`
+    /// whitens that PCA, else keeps every component.
+    #[arg(long)]
+    pub whiten: bool,
     /// Ball-tree leaf size.
     #[arg(long, default_value_t = vpr::index::LEAF_SIZE)]
     pub leaf_size: usize,
@@ -67,18 +75,23 @@ pub fn run(args: MapArgs) -> vpr::Result<()> {
     };
     params.intra_normalize = args.intra_normalize;
     params.leaf_size = args.leaf_size;
+    params.compact = vpr::compact::CompactParams::parse_with_whiten(&args.compact, args.whiten)?;
     let detector = features::detector(&params.detector)?;
     let images = FolderSource::open(&args.images)?;
     let map = Map::build(&params, vocab, detector.as_ref(), &images)?;
     map.save(&args.out)?;
     let empty = map.empty_flags().iter().filter(|&&e| e).count();
     println!(
-        "{}: {} reference images ({} without descriptors), {} words, VLAD of {} dims",
+        "{}: {} reference images ({} without descriptors), {} words, VLAD of {} dims, \
+         compact {} ({} dims searched, {:.1} MB in memory)",
         args.out.display(),
         map.len(),
         empty,
         params.words,
-        map.vlad_dim()
+        map.vlad_dim(),
+        params.compact.spec(),
+        map.index_dim(),
+        map.heap_bytes() as f64 / 1e6
     );
     Ok(())
 }

@@ -34,7 +34,12 @@ pub(super) fn write(w: &mut Writer, projection: Option<&Projection>, codes: Opti
         Some((dim, CodeData::F16(bits))) => {
             p.usize(1);
             p.usize(dim);
-            p.u8s(&bits.iter().flat_map(|b| b.to_le_bytes()).collect::<Vec<_>>());
+            p.u8s(
+                &bits
+                    .iter()
+                    .flat_map(|b| b.to_le_bytes())
+                    .collect::<Vec<_>>(),
+            );
         }
         Some((dim, CodeData::Int8 { codes, scales })) => {
             p.usize(2);
@@ -205,7 +210,14 @@ mod tests {
     #[test]
     fn every_option_round_trips_and_a_damaged_part_is_named() {
         let dir = tempfile::tempdir().unwrap();
-        for spec in ["none", "f16", "int8", "flight", "whiten", "pca:dims=1,store=int8"] {
+        for spec in [
+            "none",
+            "f16",
+            "int8",
+            "flight",
+            "whiten",
+            "pca:dims=1,store=int8",
+        ] {
             let map = tiny(spec);
             let p = dir.path().join("m.vprmap");
             map.save(&p).unwrap();
@@ -224,7 +236,10 @@ mod tests {
             bad[head.bytes.len() + 16] ^= 0x01;
             container(&p, 3, &bad);
             let e = Map::load(&p).unwrap_err().to_string();
-            assert!(e.contains("compact part is corrupt") && e.contains("m.vprmap"), "{spec}: {e}");
+            assert!(
+                e.contains("compact part is corrupt") && e.contains("m.vprmap"),
+                "{spec}: {e}"
+            );
         }
     }
 
