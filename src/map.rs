@@ -518,7 +518,7 @@ impl Map {
     pub fn heap_bytes(&self) -> usize {
         let tree = 4 * (self.tree.len() * self.tree.dim() + self.tree.centres().len())
             + 8 * self.tree.ids().len()
-            + std::mem::size_of::<crate::index::Node>() * self.tree.nodes().len();
+            + std::mem::size_of_val(self.tree.nodes());
         4 * (self.vocab.centroids().len() + self.vlads.len())
             + tree
             + self.projection.as_ref().map_or(0, Projection::heap_bytes)
