@@ -67,7 +67,7 @@ use serde::{Deserialize, Serialize};
 /// Default PCA components of `pca` and `flight`.
 pub const DEFAULT_PCA_DIMS: usize = 256;
 /// Default number of references the PCA is trained on.
-pub const DEFAULT_PCA_SAMPLE: usize = 1024;
+pub const DEFAULT_PCA_SAMPLE: usize = 512;
 
 /// Compact-map options (see the module docs). `Default` is `none`.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -230,7 +230,7 @@ mod tests {
             "int8",
             "flight",
             "pca:dims=64,sample=300,store=f16",
-            "whiten:dims=0,sample=1024,store=f32",
+            "whiten:dims=0,sample=512,store=f32",
         ] {
             let c = CompactParams::parse(s).unwrap();
             assert_eq!(c.spec(), s);

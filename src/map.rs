@@ -410,15 +410,7 @@ impl Map {
         let mut vlads = Vec::new();
         let mut empty = Vec::with_capacity(n);
         let mut keep = |v: Vlad| {
-            let row = match &projection {
-                Some(p) if !v.empty => p.apply(&v.values),
-                Some(_) => vec![0.0; out_dim],
-                None => v.values,
-            };
-            match codes.as_mut() {
-                Some(codes) => codes.push(&row),
-                None => vlads.extend_from_slice(&row),
-            }
+            keep_row(projection.as_ref(), codes.as_mut(), &mut vlads, &v.values, v.empty);
             empty.push(v.empty);
         };
         match kept {
@@ -446,6 +438,59 @@ impl Map {
             names,
             vlads,
             empty,
+            tree,
+            searchable,
+            projection,
+            codes,
+        })
+    }
+
+    /// The compact map `compact` of this full map, from its stored VLADs:
+    /// the same map as [`Map::build`] with `compact` would give (the PCA is
+    /// trained on the same references), without extracting the images
+    /// again. Fails if this map is already compact.
+    pub fn compacted(&self, compact: &CompactParams) -> Result<Map> {
+        if !self.params.compact.is_none() {
+            return Err(Error::invalid(format!(
+                "the map is already compact (`{}`)",
+                self.params.compact.spec()
+            )));
+        }
+        let mut params = self.params.clone();
+        params.compact = compact.clone();
+        params.check()?;
+        let dim = self.vlad_dim();
+        let projection = match compact.pca_dims {
+            None => None,
+            Some(dims) => {
+                let rows: Vec<f32> = compact::sample_positions(self.len(), compact.pca_sample)
+                    .into_iter()
+                    .filter(|&i| !self.empty[i])
+                    .flat_map(|i| self.vlad(i).iter().copied())
+                    .collect();
+                Some(Projection::train(&rows, dim, dims, compact.whiten)?)
+            }
+        };
+        let out_dim = projection.as_ref().map_or(dim, Projection::out_dim);
+        let mut codes =
+            (compact.storage != Storage::F32).then(|| Codes::new(compact.storage, out_dim));
+        let mut vlads = Vec::new();
+        for i in 0..self.len() {
+            keep_row(
+                projection.as_ref(),
+                codes.as_mut(),
+                &mut vlads,
+                self.vlad(i),
+                self.empty[i],
+            );
+        }
+        let (tree, searchable) = index_of(&vlads, &self.empty, out_dim, params.leaf_size)?;
+        Ok(Map {
+            params,
+            vocab: self.vocab.clone(),
+            names: self.names.clone(),
+            vlads,
+            empty: self.empty.clone(),
             tree,
             searchable,
             projection,
@@ -623,6 +668,33 @@ impl Map {
     /// wrong-version or inconsistent file is an [`Error::Format`] naming it.
     pub fn load(path: impl AsRef<Path>) -> Result<Map> {
         codec::load_map(path.as_ref())
+    }
+}
+
+/// Appends the stored form of one reference VLAD: projected (zeros for an
+/// empty reference, which is never searched), then coded or kept in `f32`.
+fn keep_row(
+    projection: Option<&Projection>,
+    codes: Option<&mut Codes>,
+    vlads: &mut Vec<f32>,
+    values: &[f32],
+    empty: bool,
+) {
+    let projected;
+    let row = match projection {
+        Some(p) if !empty => {
+            projected = p.apply(values);
+            &projected[..]
+        }
+        Some(p) => {
+            projected = vec![0.0; p.out_dim()];
+            &projected[..]
+        }
+        None => values,
+    };
+    match codes {
+        Some(codes) => codes.push(row),
+        None => vlads.extend_from_slice(row),
     }
 }
 

@@ -73,6 +73,10 @@ fn compact_maps_are_deterministic_round_trip_and_rank_as_brute_force() {
     ] {
         let map = build(spec, 1);
         assert_eq!(map, build(spec, 2), "{spec}: differs on 2 threads");
+        let derived = build("none", 1)
+            .compacted(&CompactParams::parse(spec).unwrap())
+            .unwrap();
+        assert_eq!(derived, map, "{spec}: compacted() differs from build()");
         let path = dir.path().join("c.vprmap");
         map.save(&path).unwrap();
         assert_eq!(Map::load(&path).unwrap(), map, "{spec}");

@@ -14,7 +14,7 @@
 //!    `search_ms_median`: the search alone).
 //! 4. Recall@1 and AUC-PR of those queries (the metrics of `vpr eval`).
 //!
-//! `--json` prints `{"detector", "references", "dim", "compact",
+//! `--json` prints, per compact option, a line `{"detector", "references", "dim", "compact",
 //! "map_bytes", "build_s", "query_ms_median", "search_ms_median",
 //! "recall_at_1", "auc_pr"}` followed by `index_dim`, `words`, `queries`,
 //! `half_size`, `train_s`, `extract_ms_median`, `vlad_ms_median` and
@@ -39,7 +39,11 @@ pub struct BenchMapArgs {
     /// Map frames (≥ 2; at most about 7,700).
     #[arg(long)]
     pub references: usize,
-    /// Compact-map option: `none`, `f16`, `int8`, `pca[:dims=N]`, `whiten`, `flight`.
+    /// Compact-map options, `;`-separated: `none`, `f16`, `int8`,
+    /// `pca[:dims=N,…]`, `whiten[:…]`, `flight`. One option builds that map
+    /// directly; several derive each from one full map
+    /// ([`Map::compacted`]; `build_s` then adds the compaction to the full
+    /// build) and print one row each.
     #[arg(long, default_value = "none")]
     pub compact: String,
     /// Query frames, evenly spaced along the offset pass (≥ 1).
@@ -104,7 +108,17 @@ pub fn run(args: BenchMapArgs) -> Result<()> {
         params.words = w;
     }
     params.intra_normalize = args.intra_normalize;
-    params.compact = CompactParams::parse(&args.compact)?;
+    let specs = args
+        .compact
+        .split(';')
+        .map(CompactParams::parse)
+        .collect::<Result<Vec<_>>>()?;
+    // One option is built directly (a compact map never holds the full
+    // VLADs); several are derived from one full map.
+    params.compact = match specs.as_slice() {
+        [one] => one.clone(),
+        _ => CompactParams::default(),
+    };
     let detector = features::detector(&params.detector)?;
     let flight = SyntheticParams {
         supersample: args.supersample,
@@ -117,18 +131,14 @@ pub fn run(args: BenchMapArgs) -> Result<()> {
         }
     };
     say(format!(
-        "{} · {} references ({} strip variants) · compact {} · {} words",
-        params.detector,
-        args.references,
-        flight.strip_variants,
-        params.compact.spec(),
-        params.words
+        "{} · {} references ({} strip variants) · {} words",
+        params.detector, args.references, flight.strip_variants, params.words
     ));
     let t = Instant::now();
     let vocab = map::train_vocabulary(&params, detector.as_ref(), data.training.as_ref())?;
     let train_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let map = Map::build(&params, vocab, detector.as_ref(), data.reference.as_ref())?;
+    let built = Map::build(&params, vocab, detector.as_ref(), data.reference.as_ref())?;
     let build_s = t.elapsed().as_secs_f64();
     say(format!("map built in {build_s:.1} s"));
     let seq = &data.queries[0];
@@ -144,70 +154,79 @@ pub fn run(args: BenchMapArgs) -> Result<()> {
         .num_threads(1)
         .build()
         .map_err(|e| Error::invalid(format!("cannot start a query thread: {e}")))?;
-    let records = one.install(|| {
-        picks
-            .iter()
-            .zip(&images)
-            .map(|(&i, image)| {
-                let loc = map.query(detector.as_ref(), image, TOP)?;
-                Ok(QueryRecord {
-                    query: seq.images.name(i),
-                    ranked: loc.ranked.iter().map(|r| (r.index, r.distance)).collect(),
-                    truth: seq.ground_truth.matches[i].clone(),
-                    empty: loc.empty,
-                    keypoints: loc.keypoints,
-                    extract_ms: loc.timing.extract_ms,
-                    vlad_ms: loc.timing.vlad_ms,
-                    search_ms: loc.timing.search_ms,
+    let measure = |map: &Map, build_s: f64| -> Result<Report> {
+        let records = one.install(|| {
+            picks
+                .iter()
+                .zip(&images)
+                .map(|(&i, image)| {
+                    let loc = map.query(detector.as_ref(), image, TOP)?;
+                    Ok(QueryRecord {
+                        query: seq.images.name(i),
+                        ranked: loc.ranked.iter().map(|r| (r.index, r.distance)).collect(),
+                        truth: seq.ground_truth.matches[i].clone(),
+                        empty: loc.empty,
+                        keypoints: loc.keypoints,
+                        extract_ms: loc.timing.extract_ms,
+                        vlad_ms: loc.timing.vlad_ms,
+                        search_ms: loc.timing.search_ms,
+                    })
                 })
-            })
-            .collect::<Result<Vec<_>>>()
-    })?;
-    let m = metrics::evaluate(&records);
-    let report = Report {
-        detector: features::registry::short(&params.detector),
-        references: map.len(),
-        dim: map.vlad_dim(),
-        compact: params.compact.spec(),
-        map_bytes: map.heap_bytes(),
-        build_s,
-        query_ms_median: m.timing.query.median,
-        search_ms_median: m.timing.search.median,
-        recall_at_1: m.recall(1),
-        auc_pr: m.auc_pr,
-        index_dim: map.index_dim(),
-        words: params.words,
-        queries: records.len(),
-        half_size: args.half_size,
-        train_s,
-        extract_ms_median: m.timing.extract.median,
-        vlad_ms_median: m.timing.vlad.median,
-        peak_rss_bytes: peak_rss(),
+                .collect::<Result<Vec<_>>>()
+        })?;
+        let m = metrics::evaluate(&records);
+        Ok(Report {
+            detector: features::registry::short(&map.params().detector),
+            references: map.len(),
+            dim: map.vlad_dim(),
+            compact: map.params().compact.spec(),
+            map_bytes: map.heap_bytes(),
+            build_s,
+            query_ms_median: m.timing.query.median,
+            search_ms_median: m.timing.search.median,
+            recall_at_1: m.recall(1),
+            auc_pr: m.auc_pr,
+            index_dim: map.index_dim(),
+            words: map.params().words,
+            queries: records.len(),
+            half_size: args.half_size,
+            train_s,
+            extract_ms_median: m.timing.extract.median,
+            vlad_ms_median: m.timing.vlad.median,
+            peak_rss_bytes: peak_rss(),
+        })
     };
-    if args.json {
-        println!(
-            "{}",
-            serde_json::to_string(&report)
-                .map_err(|e| Error::invalid(format!("JSON output: {e}")))?
-        );
+    let mut reports = Vec::with_capacity(specs.len());
+    if specs.len() == 1 {
+        reports.push(measure(&built, build_s)?);
     } else {
-        let opt = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
-        println!(
-            "{:<8} {:>6} {:>7} {:>6} {:<24} {:>10} {:>8} {:>8} {:>8} {:>8} {:>9} {:>6} {:>6}",
-            "detector",
-            "refs",
-            "dim",
-            "index",
-            "compact",
-            "map MB",
-            "build s",
-            "extr ms",
-            "vlad ms",
-            "srch ms",
-            "query ms",
-            "R@1",
-            "AUC"
-        );
+        for spec in &specs {
+            if spec.is_none() {
+                reports.push(measure(&built, build_s)?);
+                continue;
+            }
+            let t = Instant::now();
+            let map = built.compacted(spec)?;
+            reports.push(measure(&map, build_s + t.elapsed().as_secs_f64())?);
+        }
+    }
+    if args.json {
+        for report in &reports {
+            println!(
+                "{}",
+                serde_json::to_string(report)
+                    .map_err(|e| Error::invalid(format!("JSON output: {e}")))?
+            );
+        }
+        return Ok(());
+    }
+    let opt = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
+    println!(
+        "{:<8} {:>6} {:>7} {:>6} {:<24} {:>10} {:>8} {:>8} {:>8} {:>8} {:>9} {:>6} {:>6}",
+        "detector", "refs", "dim", "index", "compact", "map MB", "build s", "extr ms", "vlad ms",
+        "srch ms", "query ms", "R@1", "AUC"
+    );
+    for report in &reports {
         println!(
             "{:<8} {:>6} {:>7} {:>6} {:<24} {:>10.1} {:>8.1} {:>8.2} {:>8.2} {:>8.2} {:>9.2} {:>6} {:>6}",
             report.detector,
@@ -224,9 +243,9 @@ pub fn run(args: BenchMapArgs) -> Result<()> {
             opt(report.recall_at_1),
             opt(report.auc_pr)
         );
-        if let Some(rss) = report.peak_rss_bytes {
-            println!("peak resident memory {:.1} MB", rss as f64 / 1e6);
-        }
+    }
+    if let Some(rss) = reports.last().and_then(|r| r.peak_rss_bytes) {
+        println!("peak resident memory {:.1} MB", rss as f64 / 1e6);
     }
     Ok(())
 }

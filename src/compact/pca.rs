@@ -216,15 +216,21 @@ impl Projection {
 /// Jacobi rotations: eigenvalues decreasing (ties: lower index) and the
 /// eigenvectors as the columns of the returned `n × n` matrix, in the same
 /// order.
+///
+/// A rotation in the plane `(p, q)` makes `a'_pq = 0`; by symmetry only rows
+/// `p` and `q` are computed (contiguous), and mirrored into columns `p` and
+/// `q`. The eigenvectors are accumulated as the rows of `Vᵀ`, also
+/// contiguous.
 pub(crate) fn jacobi(mut a: Vec<f64>, n: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut v = vec![0.0f64; n * n];
+    let mut vt = vec![0.0f64; n * n];
     for i in 0..n {
-        v[i * n + i] = 1.0;
+        vt[i * n + i] = 1.0;
     }
+    let mut rp = vec![0.0f64; n];
+    let mut rq = vec![0.0f64; n];
     for _ in 0..MAX_SWEEPS {
         let off: f64 = (0..n)
-            .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
-            .map(|(i, j)| a[i * n + j] * a[i * n + j])
+            .map(|i| a[i * n + i + 1..(i + 1) * n].iter().map(|x| x * x).sum::<f64>())
             .sum();
         let diag: f64 = (0..n).map(|i| a[i * n + i] * a[i * n + i]).sum();
         if off <= 1e-30 * diag || off == 0.0 {
@@ -243,26 +249,32 @@ pub(crate) fn jacobi(mut a: Vec<f64>, n: usize) -> (Vec<f64>, Vec<f64>) {
                     continue;
                 }
                 let theta = (aqq - app) / (2.0 * apq);
-                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-                let t = if theta == 0.0 { 1.0 } else { t };
+                let t = if theta == 0.0 {
+                    1.0
+                } else {
+                    theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
+                };
                 let c = 1.0 / (t * t + 1.0).sqrt();
                 let s = t * c;
                 for k in 0..n {
-                    let (akp, akq) = (a[k * n + p], a[k * n + q]);
-                    a[k * n + p] = c * akp - s * akq;
-                    a[k * n + q] = s * akp + c * akq;
+                    let (x, y) = (a[p * n + k], a[q * n + k]);
+                    rp[k] = c * x - s * y;
+                    rq[k] = s * x + c * y;
+                }
+                rp[p] = app - t * apq;
+                rq[q] = aqq + t * apq;
+                rp[q] = 0.0;
+                rq[p] = 0.0;
+                a[p * n..(p + 1) * n].copy_from_slice(&rp);
+                a[q * n..(q + 1) * n].copy_from_slice(&rq);
+                for k in 0..n {
+                    a[k * n + p] = rp[k];
+                    a[k * n + q] = rq[k];
                 }
                 for k in 0..n {
-                    let (apk, aqk) = (a[p * n + k], a[q * n + k]);
-                    a[p * n + k] = c * apk - s * aqk;
-                    a[q * n + k] = s * apk + c * aqk;
-                }
-                a[p * n + q] = 0.0;
-                a[q * n + p] = 0.0;
-                for k in 0..n {
-                    let (vkp, vkq) = (v[k * n + p], v[k * n + q]);
-                    v[k * n + p] = c * vkp - s * vkq;
-                    v[k * n + q] = s * vkp + c * vkq;
+                    let (x, y) = (vt[p * n + k], vt[q * n + k]);
+                    vt[p * n + k] = c * x - s * y;
+                    vt[q * n + k] = s * x + c * y;
                 }
             }
         }
@@ -273,7 +285,7 @@ pub(crate) fn jacobi(mut a: Vec<f64>, n: usize) -> (Vec<f64>, Vec<f64>) {
     let mut vectors = vec![0.0f64; n * n];
     for (new, &old) in order.iter().enumerate() {
         for k in 0..n {
-            vectors[k * n + new] = v[k * n + old];
+            vectors[k * n + new] = vt[old * n + k];
         }
     }
     (values, vectors)
