@@ -223,8 +223,19 @@ pub fn run(args: BenchMapArgs) -> Result<()> {
     let opt = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
     println!(
         "{:<8} {:>6} {:>7} {:>6} {:<24} {:>10} {:>8} {:>8} {:>8} {:>8} {:>9} {:>6} {:>6}",
-        "detector", "refs", "dim", "index", "compact", "map MB", "build s", "extr ms", "vlad ms",
-        "srch ms", "query ms", "R@1", "AUC"
+        "detector",
+        "refs",
+        "dim",
+        "index",
+        "compact",
+        "map MB",
+        "build s",
+        "extr ms",
+        "vlad ms",
+        "srch ms",
+        "query ms",
+        "R@1",
+        "AUC"
     );
     for report in &reports {
         println!(

@@ -230,7 +230,12 @@ pub(crate) fn jacobi(mut a: Vec<f64>, n: usize) -> (Vec<f64>, Vec<f64>) {
     let mut rq = vec![0.0f64; n];
     for _ in 0..MAX_SWEEPS {
         let off: f64 = (0..n)
-            .map(|i| a[i * n + i + 1..(i + 1) * n].iter().map(|x| x * x).sum::<f64>())
+            .map(|i| {
+                a[i * n + i + 1..(i + 1) * n]
+                    .iter()
+                    .map(|x| x * x)
+                    .sum::<f64>()
+            })
             .sum();
         let diag: f64 = (0..n).map(|i| a[i * n + i] * a[i * n + i]).sum();
         if off <= 1e-30 * diag || off == 0.0 {

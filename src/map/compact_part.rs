@@ -1,4 +1,4 @@
-//! The compact part of a map file (format ≥ 3): the trained PCA projection
+//! The compact part of a map file (format ≥ 4): the trained PCA projection
 //! and the f16/int8 codes of a compact map ([`crate::compact`]).
 //!
 //! Written after the reference names as: its version `u64`
@@ -9,11 +9,14 @@
 //! scales and its re-normalisation flag; then the storage tag (0 `f32`,
 //! 1 `f16`, 2 `int8`) and, for the codes: their dimensions, then the
 //! binary16 bits as `u16` pairs, or the codes as bytes and the scales.
-//! Format 1 and 2 files have no compact part and load as full maps.
+//! Files of formats 1 to 3 have no compact part and load as full maps.
 
 use super::file::{Reader, Writer};
 use crate::compact::{CodeData, Codes, Projection, Storage};
 use crate::error::Result;
+
+/// First map format version with a compact part.
+pub(super) const FIRST_FILE_VERSION: u32 = 4;
 
 /// Version of the compact part written by this build.
 pub const COMPACT_PART_VERSION: u64 = 1;
@@ -163,14 +166,21 @@ mod tests {
             c
         });
         let vlads = if codes.is_some() { Vec::new() } else { rows };
-        let (tree, searchable) = index_of(&vlads, &empty, dim, 40).unwrap();
+        let (search, searchable) = index_of(
+            &vlads,
+            &empty,
+            dim,
+            40,
+            Some(crate::index::SearchKind::Tree),
+        )
+        .unwrap();
         Map {
             params,
             vocab,
             names: vec!["a".into(), "b".into(), "c".into()],
             vlads,
             empty,
-            tree,
+            search,
             searchable,
             projection,
             codes,
@@ -200,7 +210,10 @@ mod tests {
         map.names.iter().for_each(|n| w.str(n));
         w.f32s(&map.vlads);
         w.bools(&map.empty);
-        codec::write_tree(&mut w, &map.tree);
+        match &map.search {
+            crate::index::Search::Tree(t) => codec::write_tree(&mut w, t),
+            crate::index::Search::Flat(_) => panic!("format 2 holds a ball tree"),
+        }
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("v2.vprmap");
         container(&p, 2, &w.bytes);
@@ -234,7 +247,7 @@ mod tests {
             map.names.iter().for_each(|n| head.str(n));
             let mut bad = payload.to_vec();
             bad[head.bytes.len() + 16] ^= 0x01;
-            container(&p, 3, &bad);
+            container(&p, file::FORMAT_VERSION, &bad);
             let e = Map::load(&p).unwrap_err().to_string();
             assert!(
                 e.contains("compact part is corrupt") && e.contains("m.vprmap"),

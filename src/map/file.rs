@@ -34,14 +34,16 @@ pub const MAP_MAGIC: [u8; 8] = *b"VPRMAP\r\n";
 pub const VOCAB_MAGIC: [u8; 8] = *b"VPRVOC\r\n";
 /// Format version written by this build.
 ///
-/// - 3: a compact part (PCA projection, f16/int8 codes) follows the
+/// - 4: a compact part (PCA projection, f16/int8 codes) follows the
 ///   reference names (`compact_part` submodule); the parameters' JSON has
 ///   a `compact` field (absent in older files: a full map).
+/// - 3: a map names its search (ball tree or flat scan) before the tree;
+///   vocabulary files are as in 2.
 /// - 2: the parameters' `detector` is the canonical detector spec, every
 ///   parameter given (`orb:nfeatures=500,…`).
 /// - 1: `detector` is a bare registry name, meaning OpenCV's defaults; read
 ///   as the canonical spec of those defaults.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 /// Oldest format version this build reads.
 pub const OLDEST_VERSION: u32 = 1;
 
@@ -125,10 +127,10 @@ pub(crate) fn read(path: &Path, magic: [u8; 8]) -> Result<Reader> {
     }
     Ok(Reader {
         path: path.to_path_buf(),
+        version,
         bytes,
         pos: HEADER_LEN,
         end,
-        version,
     })
 }
 
@@ -185,10 +187,10 @@ impl Writer {
 /// Bounds-checked reader of payload fields; errors name the file.
 pub(crate) struct Reader {
     path: PathBuf,
+    version: u32,
     bytes: Vec<u8>,
     pos: usize,
     end: usize,
-    version: u32,
 }
 
 impl Reader {
