@@ -71,7 +71,13 @@ pub struct Projection {
     pub(crate) scale: Vec<f32>,
     /// L2-normalise the projection (with whitening).
     pub(crate) renormalize: bool,
+    /// `u_k·μ`, derived from `mean` and `components` (not stored).
+    offset: Vec<f64>,
 }
+
+/// Query values are projected in chunks of this many; an all-zero chunk
+/// (a VLAD word block of a word no descriptor chose) is skipped.
+const CHUNK: usize = 32;
 
 impl Projection {
     /// Trains on the rows of `sample` (`dim` columns): at most `dims`
@@ -142,13 +148,33 @@ impl Projection {
                 }
             })
             .collect();
-        Ok(Projection {
-            in_dim: dim,
+        Ok(Projection::new(dim, mean, components, scale, whiten))
+    }
+
+    /// A projection from its parts (the offsets `u_k·μ` are derived).
+    pub(crate) fn new(
+        in_dim: usize,
+        mean: Vec<f32>,
+        components: Vec<f32>,
+        scale: Vec<f32>,
+        renormalize: bool,
+    ) -> Projection {
+        let offset = if in_dim == 0 || mean.len() != in_dim {
+            Vec::new()
+        } else {
+            components
+                .chunks_exact(in_dim)
+                .map(|u| dot64(u, &mean))
+                .collect()
+        };
+        Projection {
+            in_dim,
             mean,
             components,
             scale,
-            renormalize: whiten,
-        })
+            renormalize,
+            offset,
+        }
     }
 
     /// Output dimensions.
@@ -166,18 +192,36 @@ impl Projection {
         4 * (self.mean.len() + self.components.len() + self.scale.len())
     }
 
-    /// Projects `x` (`in_dim` values) into `out` (step 5).
+    /// Projects `x` (`in_dim` values), step 5, as
+    /// `y_k = s_k·(Σ_c u_k[c]·x[c] − u_k·μ)` over the chunks `c` of
+    /// [`CHUNK`] values of `x` that are not all zero, in order: a VLAD is
+    /// mostly zero blocks (a SIFT image uses a few hundred of 2048 words),
+    /// so this costs a fraction of `dims·D`. Each term is a fixed-order
+    /// `f64` dot product and the chunks are summed in order: deterministic.
     ///
     /// # Panics
     /// If `x.len() != self.in_dim()`.
     pub fn apply(&self, x: &[f32]) -> Vec<f32> {
         assert_eq!(x.len(), self.in_dim, "vector width differs from the PCA's");
-        let centred: Vec<f32> = x.iter().zip(&self.mean).map(|(v, u)| v - u).collect();
+        let live: Vec<usize> = x
+            .chunks(CHUNK)
+            .enumerate()
+            .filter(|(_, c)| c.iter().any(|&v| v != 0.0))
+            .map(|(i, _)| i * CHUNK)
+            .collect();
         let mut y: Vec<f64> = self
             .components
             .chunks_exact(self.in_dim)
             .zip(&self.scale)
-            .map(|(u, &s)| dot64(u, &centred) * f64::from(s))
+            .zip(&self.offset)
+            .map(|((u, &s), &o)| {
+                let mut sum = 0.0f64;
+                for &at in &live {
+                    let end = (at + CHUNK).min(self.in_dim);
+                    sum += dot64(&u[at..end], &x[at..end]);
+                }
+                (sum - o) * f64::from(s)
+            })
             .collect();
         if self.renormalize {
             let n = y.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -345,6 +389,44 @@ mod tests {
                     let small = sq_dist(&y[i], &y[j]);
                     prop_assert!((full - small).abs() < 1e-4 * full.max(1.0), "{full} vs {small}");
                 }
+            }
+        }
+    }
+
+    proptest! {
+        /// Naive twin of [`Projection::apply`]: `s_k·u_k·(x − μ)` over every
+        /// value. Chunk skipping only reorders exact-zero terms and moves
+        /// `u_k·μ` out of the sum, so the two agree to the `f32` rounding of
+        /// the output; the tolerance, 1e-5 relative, is far above it.
+        #[test]
+        fn apply_equals_the_centred_product(
+            raw in proptest::collection::vec(-1f32..1f32, 70 * 6..=70 * 6),
+            x in proptest::collection::vec(-1f32..1f32, 70),
+            zero in proptest::collection::vec(any::<bool>(), 3),
+            whiten in any::<bool>(),
+        ) {
+            let p = Projection::train(&raw, 70, 0, whiten).unwrap();
+            let mut x = x;
+            for (c, z) in zero.iter().enumerate() {
+                if *z {
+                    x[c * CHUNK..((c + 1) * CHUNK).min(70)].iter_mut().for_each(|v| *v = 0.0);
+                }
+            }
+            let mut naive: Vec<f64> = (0..p.out_dim())
+                .map(|k| {
+                    let u = &p.components[k * 70..(k + 1) * 70];
+                    let d: f64 = (0..70)
+                        .map(|i| f64::from(u[i]) * (f64::from(x[i]) - f64::from(p.mean[i])))
+                        .sum();
+                    d * f64::from(p.scale[k])
+                })
+                .collect();
+            if whiten {
+                let n = naive.iter().map(|v| v * v).sum::<f64>().sqrt();
+                naive.iter_mut().for_each(|v| *v /= n);
+            }
+            for (a, b) in p.apply(&x).iter().zip(&naive) {
+                prop_assert!((f64::from(*a) - b).abs() < 1e-5 * b.abs().max(1.0), "{a} vs {b}");
             }
         }
     }

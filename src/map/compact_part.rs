@@ -85,13 +85,7 @@ pub(super) fn read(r: &mut Reader) -> Result<(Option<Projection>, Option<Codes>)
                 [b] => *b,
                 _ => return Err(p.error("the PCA re-normalisation flag is not one value")),
             };
-            let pr = Projection {
-                in_dim,
-                mean,
-                components,
-                scale,
-                renormalize,
-            };
+            let pr = Projection::new(in_dim, mean, components, scale, renormalize);
             pr.check().map_err(|m| p.error(m))?;
             Some(pr)
         }
