@@ -68,12 +68,13 @@
 //!   module), with no fused multiply-add.
 //!
 //! # Cost
-//! One Lloyd iteration costs `n · k · D` multiply-adds; the squared distance
-//! is computed directly (`Σ (x − c)²`) rather than as `‖x‖² − 2x·c + ‖c‖²`,
-//! which would be no cheaper for the small `D` of binary descriptors and
-//! suffers cancellation for near-equal vectors. Measured (`benches/pipeline.rs`,
-//! shared 2-core Xeon): 10 000 ORB-shaped rows, 256 words, ≈ 0.7 s to
-//! convergence; 100 000 rows ≈ 9 s.
+//! One Lloyd iteration costs `n · k · D` multiply-adds. The nearest word is
+//! found by a blocked kernel (`‖c‖² − 2x·c` as a small matrix product), and
+//! every word within a rigorous rounding bound of the best is re-checked
+//! with the direct `Σ (x − c)²`, so the labels and distances are exactly
+//! those of the one-pair scan and the centres those of plain Lloyd's (the
+//! crate's `distance` module proves the bound). Measured figures are in
+//! `benches/BENCHMARKS.md` ("Pipeline at flight scale: kernel").
 //!
 //! # Parameters
 //! | field of [`KMeansParams`] | default | turning it up |
@@ -362,7 +363,7 @@ pub(crate) fn det_sum(values: &[f32]) -> f64 {
 }
 
 /// k-means++ seeding: `k` centres drawn from the rows of `x`.
-fn kmeans_pp(x: &[f32], dim: usize, k: usize, rng: &mut ChaCha8Rng) -> Result<Vec<f32>> {
+pub(crate) fn kmeans_pp(x: &[f32], dim: usize, k: usize, rng: &mut ChaCha8Rng) -> Result<Vec<f32>> {
     let n = x.len() / dim;
     let mut centroids = Vec::with_capacity(k * dim);
     let first = rng.gen_range(0..n);

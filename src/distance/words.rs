@@ -53,7 +53,8 @@
 //! # Determinism and speed
 //! Every `e_j` is one sequence of IEEE operations fixed by the source,
 //! whatever the tile shape and vector width; the AVX2 and AVX-512 builds of
-//! the dot-product kernel (chosen at run time, as in [`crate::image::simd`])
+//! the dot-product kernel (chosen at run time by [`crate::image::simd`],
+//! so `VPR_FORCE_SCALAR=1` and `VPR_FORCE_AVX2=1` select the narrower ones)
 //! perform the same operations, so they give the same bits, and the result
 //! of [`Words::assign`] is [`nearest`](super::nearest)'s in any case.
 
@@ -185,7 +186,9 @@ impl Words {
         let xx: f64 = x.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
         let both = 2.0 * (xx + self.max_norm);
         let m = e.iter().copied().fold(f32::INFINITY, f32::min);
-        if !(both < f64::from(f32::MAX) / 2.0) || !m.is_finite() || e.iter().any(|v| v.is_nan()) {
+        // `false` for NaN as well as for values that could overflow.
+        let fits = both < f64::from(f32::MAX) / 2.0;
+        if !fits || !m.is_finite() || e.iter().any(|v| v.is_nan()) {
             return nearest(&self.centroids, self.dim, x);
         }
         let slack = 16.0 * gamma(self.dim + 6) * (xx + self.max_norm)
@@ -217,10 +220,9 @@ enum Kernel {
 impl Kernel {
     fn pick() -> Kernel {
         #[cfg(target_arch = "x86_64")]
-        if crate::image::simd::avx2() {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Kernel::Avx512;
-            }
+        if crate::image::simd::avx512() {
+            return Kernel::Avx512;
+        } else if crate::image::simd::avx2() {
             return Kernel::Avx2;
         }
         Kernel::Portable
@@ -326,7 +328,7 @@ mod tests {
     /// descriptors near midpoints of pairs of centres (adversarial near-ties).
     fn near_ties(seed: u64, k: usize, dim: usize, n: usize, bytes: bool) -> (Vec<f32>, Vec<f32>) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut val = |rng: &mut ChaCha8Rng| {
+        let val = |rng: &mut ChaCha8Rng| {
             if bytes {
                 f32::from(rng.gen::<u8>())
             } else {
