@@ -194,7 +194,7 @@ impl Projection {
 
     /// Projects `x` (`in_dim` values), step 5, as
     /// `y_k = s_k·(Σ_c u_k[c]·x[c] − u_k·μ)` over the chunks `c` of
-    /// [`CHUNK`] values of `x` that are not all zero, in order: a VLAD is
+    /// `CHUNK` = 32 values of `x` that are not all zero, in order: a VLAD is
     /// mostly zero blocks (a SIFT image uses a few hundred of 2048 words),
     /// so this costs a fraction of `dims·D`. Each term is a fixed-order
     /// `f64` dot product and the chunks are summed in order: deterministic.
