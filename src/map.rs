@@ -72,11 +72,13 @@
 //! submodule.
 
 mod codec;
+mod compact_part;
 mod file;
 
 pub use codec::{load_vocabulary, save_vocabulary};
 pub use file::{FORMAT_VERSION, MAP_MAGIC, VOCAB_MAGIC};
 
+use crate::compact::{self, Codes, CompactParams, Projection, Storage};
 use crate::dataset::ImageSource;
 use crate::error::{Error, Result};
 use crate::features::{self, Descriptors, Detector, Features};
@@ -123,6 +125,11 @@ pub struct MapParams {
     pub max_training: Option<usize>,
     /// Ball-tree leaf size (≥ 1). Default [`LEAF_SIZE`] = 40.
     pub leaf_size: usize,
+    /// Compact-map options ([`crate::compact`]): PCA (optionally whitened)
+    /// and f16/int8 storage. Default none (full `f32` VLADs); absent in
+    /// files of format ≤ 2.
+    #[serde(default)]
+    pub compact: CompactParams,
 }
 
 impl MapParams {
@@ -155,6 +162,7 @@ impl MapParams {
             tol: k.tol,
             max_training: Some(DEFAULT_MAX_TRAINING),
             leaf_size: LEAF_SIZE,
+            compact: CompactParams::default(),
         }
     }
 
@@ -190,7 +198,7 @@ impl MapParams {
                 self.tol
             )));
         }
-        Ok(())
+        self.compact.check()
     }
 }
 
@@ -272,7 +280,8 @@ pub fn train_vocabulary(
 pub struct StageTimes {
     /// Feature extraction (`detect_and_compute`; decoding excluded).
     pub extract_ms: f64,
-    /// Descriptor conversion and VLAD encoding.
+    /// Descriptor conversion and VLAD encoding (and the PCA projection of
+    /// a compact map).
     pub vlad_ms: f64,
     /// k-NN search and ranking.
     pub search_ms: f64,
@@ -322,7 +331,16 @@ pub struct Map {
     search: Search,
     /// `searchable[t]` = reference index of search point `t`.
     searchable: Vec<usize>,
+    /// The PCA of a compact map: `vlads` and `codes` hold projected rows.
+    projection: Option<Projection>,
+    /// The f16/int8 rows of a compact map (then `vlads` is empty and the
+    /// tree has no point).
+    codes: Option<Codes>,
 }
+
+/// References encoded per parallel batch while building: bounds the
+/// full-size VLADs in memory when the map keeps compact ones.
+const BUILD_BATCH: usize = 256;
 
 fn millis(since: Instant) -> f64 {
     since.elapsed().as_secs_f64() * 1e3
@@ -353,24 +371,69 @@ impl Map {
             return Err(Error::invalid("the reference set holds no image"));
         }
         let vp = params.vlad();
-        let bar = crate::util::progress(reference.len() as u64, "reference");
-        let encoded: Vec<Result<Vlad>> = (0..reference.len())
-            .into_par_iter()
-            .map(|i| {
-                let image = reference.load(i)?;
-                let f = detector.detect_and_compute(&image)?;
-                let v = vlad::encode(&vocab, &f.descriptors, &vp);
-                bar.inc(1);
-                v.map_err(|e| Error::invalid(format!("{}: {e}", reference.name(i))))
-            })
-            .collect();
-        bar.finish_and_clear();
-        let mut vlads = Vec::with_capacity(reference.len() * vocab.words() * vocab.dim());
-        let mut empty = Vec::with_capacity(reference.len());
-        for v in encoded {
-            let v = v?;
-            vlads.extend_from_slice(&v.values);
+        let n = reference.len();
+        let encode_all = |indices: &[usize], what: &str| -> Result<Vec<Vlad>> {
+            let bar = crate::util::progress(indices.len() as u64, what);
+            let encoded: Vec<Result<Vlad>> = indices
+                .par_iter()
+                .map(|&i| {
+                    let image = reference.load(i)?;
+                    let f = detector.detect_and_compute(&image)?;
+                    let v = vlad::encode(&vocab, &f.descriptors, &vp);
+                    bar.inc(1);
+                    v.map_err(|e| Error::invalid(format!("{}: {e}", reference.name(i))))
+                })
+                .collect();
+            bar.finish_and_clear();
+            encoded.into_iter().collect()
+        };
+        let c = &params.compact;
+        // The PCA sample is encoded first; when it is the whole map its
+        // VLADs are kept rather than encoded twice.
+        let mut kept = None;
+        let projection = match c.pca_dims {
+            None => None,
+            Some(dims) => {
+                let picks = compact::sample_positions(n, c.pca_sample);
+                let sample = encode_all(&picks, "PCA sample")?;
+                let rows: Vec<f32> = sample
+                    .iter()
+                    .filter(|v| !v.empty)
+                    .flat_map(|v| v.values.iter().copied())
+                    .collect();
+                let p = Projection::train(&rows, vocab.words() * vocab.dim(), dims, c.whiten)?;
+                if picks.len() == n {
+                    kept = Some(sample);
+                }
+                Some(p)
+            }
+        };
+        let out_dim = projection
+            .as_ref()
+            .map_or(vocab.words() * vocab.dim(), Projection::out_dim);
+        let mut codes = (c.storage != Storage::F32).then(|| Codes::new(c.storage, out_dim));
+        let mut vlads = Vec::new();
+        let mut empty = Vec::with_capacity(n);
+        let mut keep = |v: Vlad| {
+            keep_row(
+                projection.as_ref(),
+                codes.as_mut(),
+                &mut vlads,
+                &v.values,
+                v.empty,
+            );
             empty.push(v.empty);
+        };
+        match kept {
+            Some(sample) => sample.into_iter().for_each(&mut keep),
+            None => {
+                let all: Vec<usize> = (0..n).collect();
+                for batch in all.chunks(BUILD_BATCH) {
+                    encode_all(batch, "reference")?
+                        .into_iter()
+                        .for_each(&mut keep);
+                }
+            }
         }
         if empty.iter().all(|&e| e) {
             return Err(Error::invalid(format!(
@@ -379,8 +442,7 @@ impl Map {
             )));
         }
         let names = (0..reference.len()).map(|i| reference.name(i)).collect();
-        let dim = vocab.words() * vocab.dim();
-        let (search, searchable) = index_of(&vlads, &empty, dim, params.leaf_size, None)?;
+        let (search, searchable) = index_of(&vlads, &empty, out_dim, params.leaf_size, None)?;
         Ok(Map {
             params: params.clone(),
             vocab,
@@ -389,6 +451,61 @@ impl Map {
             empty,
             search,
             searchable,
+            projection,
+            codes,
+        })
+    }
+
+    /// The compact map `compact` of this full map, from its stored VLADs:
+    /// the same map as [`Map::build`] with `compact` would give (the PCA is
+    /// trained on the same references), without extracting the images
+    /// again. Fails if this map is already compact.
+    pub fn compacted(&self, compact: &CompactParams) -> Result<Map> {
+        if !self.params.compact.is_none() {
+            return Err(Error::invalid(format!(
+                "the map is already compact (`{}`)",
+                self.params.compact.spec()
+            )));
+        }
+        let mut params = self.params.clone();
+        params.compact = compact.clone();
+        params.check()?;
+        let dim = self.vlad_dim();
+        let projection = match compact.pca_dims {
+            None => None,
+            Some(dims) => {
+                let rows: Vec<f32> = compact::sample_positions(self.len(), compact.pca_sample)
+                    .into_iter()
+                    .filter(|&i| !self.empty[i])
+                    .flat_map(|i| self.vlad(i).iter().copied())
+                    .collect();
+                Some(Projection::train(&rows, dim, dims, compact.whiten)?)
+            }
+        };
+        let out_dim = projection.as_ref().map_or(dim, Projection::out_dim);
+        let mut codes =
+            (compact.storage != Storage::F32).then(|| Codes::new(compact.storage, out_dim));
+        let mut vlads = Vec::new();
+        for i in 0..self.len() {
+            keep_row(
+                projection.as_ref(),
+                codes.as_mut(),
+                &mut vlads,
+                self.vlad(i),
+                self.empty[i],
+            );
+        }
+        let (search, searchable) = index_of(&vlads, &self.empty, out_dim, params.leaf_size, None)?;
+        Ok(Map {
+            params,
+            vocab: self.vocab.clone(),
+            names: self.names.clone(),
+            vlads,
+            empty: self.empty.clone(),
+            search,
+            searchable,
+            projection,
+            codes,
         })
     }
 
@@ -422,10 +539,55 @@ impl Map {
         self.vocab.words() * self.vocab.dim()
     }
 
-    /// The VLAD of reference image `i`.
+    /// Dimensions of the searched vectors: [`Map::vlad_dim`], or the PCA's
+    /// output of a compact map.
+    pub fn index_dim(&self) -> usize {
+        self.projection
+            .as_ref()
+            .map_or(self.vlad_dim(), Projection::out_dim)
+    }
+
+    /// The stored `f32` vector of reference image `i`: its VLAD, or its PCA
+    /// projection in a compact map ([`Map::index_dim`] values); empty when
+    /// the map keeps f16/int8 codes instead ([`Map::codes`]).
     pub fn vlad(&self, i: usize) -> &[f32] {
-        let d = self.vlad_dim();
+        if self.codes.is_some() {
+            return &[];
+        }
+        let d = self.index_dim();
         &self.vlads[i * d..(i + 1) * d]
+    }
+
+    /// The PCA projection of a compact map.
+    pub fn projection(&self) -> Option<&Projection> {
+        self.projection.as_ref()
+    }
+
+    /// The f16/int8 vectors of a compact map.
+    pub fn codes(&self) -> Option<&Codes> {
+        self.codes.as_ref()
+    }
+
+    /// Heap bytes of what the map keeps in memory to answer queries:
+    /// vocabulary, reference vectors (or codes), the search (a ball tree or
+    /// a flat scan, each holding its own copy of the points), PCA
+    /// projection, names and flags.
+    pub fn heap_bytes(&self) -> usize {
+        let tree = match &self.search {
+            Search::Tree(t) => {
+                4 * (t.len() * t.dim() + t.centres().len())
+                    + 8 * t.ids().len()
+                    + std::mem::size_of_val(t.nodes())
+            }
+            Search::Flat(f) => 4 * f.len() * self.index_dim(),
+        };
+        4 * (self.vocab.centroids().len() + self.vlads.len())
+            + tree
+            + self.projection.as_ref().map_or(0, Projection::heap_bytes)
+            + self.codes.as_ref().map_or(0, Codes::heap_bytes)
+            + self.names.iter().map(String::len).sum::<usize>()
+            + 8 * self.searchable.len()
+            + self.empty.len()
     }
 
     /// Whether each reference image had no descriptor (all-zero VLAD).
@@ -481,11 +643,17 @@ impl Map {
     pub fn query_descriptors(&self, descriptors: &Descriptors, top: usize) -> Result<Localisation> {
         let t = Instant::now();
         let v = vlad::encode(&self.vocab, descriptors, &self.params.vlad())?;
+        let query = match &self.projection {
+            Some(p) => p.apply(&v.values),
+            None => v.values,
+        };
         let vlad_ms = millis(t);
         let t = Instant::now();
-        let ranked = self
-            .search
-            .knn(&v.values, top)
+        let neighbours = match &self.codes {
+            Some(codes) => codes.knn(&self.searchable, &query, top),
+            None => self.search.knn(&query, top),
+        };
+        let ranked = neighbours
             .into_iter()
             .map(|n| {
                 let index = self.searchable[n.index];
@@ -521,9 +689,38 @@ impl Map {
     }
 }
 
+/// Appends the stored form of one reference VLAD: projected (zeros for an
+/// empty reference, which is never searched), then coded or kept in `f32`.
+fn keep_row(
+    projection: Option<&Projection>,
+    codes: Option<&mut Codes>,
+    vlads: &mut Vec<f32>,
+    values: &[f32],
+    empty: bool,
+) {
+    let projected;
+    let row = match projection {
+        Some(p) if !empty => {
+            projected = p.apply(values);
+            &projected[..]
+        }
+        Some(p) => {
+            projected = vec![0.0; p.out_dim()];
+            &projected[..]
+        }
+        None => values,
+    };
+    match codes {
+        Some(codes) => codes.push(row),
+        None => vlads.extend_from_slice(row),
+    }
+}
+
 /// The search of `kind` (chosen by [`Search::auto`] if `None`) over the
 /// non-empty rows of `vlads`, and their indices. Compacting keeps index order, so the search's tie-break by lower
-/// point index is a tie-break by lower reference index.
+/// point index is a tie-break by lower reference index. Without `vlads` (a
+/// map of f16/int8 codes, searched by [`Codes::knn`]) the search has no
+/// point.
 fn index_of(
     vlads: &[f32],
     empty: &[bool],
@@ -532,6 +729,12 @@ fn index_of(
     kind: Option<SearchKind>,
 ) -> Result<(Search, Vec<usize>)> {
     let searchable: Vec<usize> = (0..empty.len()).filter(|&i| !empty[i]).collect();
+    if vlads.is_empty() {
+        return Ok((
+            Search::build(&[], dim, leaf_size, SearchKind::Tree)?,
+            searchable,
+        ));
+    }
     let rows: Vec<f32> = searchable
         .iter()
         .flat_map(|&i| vlads[i * dim..(i + 1) * dim].iter().copied())

@@ -41,6 +41,7 @@ pub(super) fn save_map(path: &Path, map: &Map) -> Result<()> {
     for n in &map.names {
         w.str(n);
     }
+    super::compact_part::write(&mut w, map.projection.as_ref(), map.codes.as_ref());
     w.f32s(&map.vlads);
     w.bools(&map.empty);
     match &map.search {
@@ -70,10 +71,33 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
     let names = (0..n)
         .map(|_| r.str("reference name"))
         .collect::<Result<Vec<_>>>()?;
+    let (projection, codes) = if r.version() >= super::compact_part::FIRST_FILE_VERSION {
+        super::compact_part::read(&mut r)?
+    } else {
+        (None, None)
+    };
     let vlads = r.f32s("reference VLADs")?;
     let empty = r.bools("empty flags")?;
-    let dim = vocab.words() * vocab.dim();
-    if n == 0 || vlads.len() != n * dim || empty.len() != n {
+    let vlad_dim = vocab.words() * vocab.dim();
+    let dim = projection.as_ref().map_or(vlad_dim, |p| p.out_dim());
+    let c = &params.compact;
+    if projection.as_ref().is_some_and(|p| p.in_dim() != vlad_dim)
+        || projection.is_some() != c.pca_dims.is_some()
+        || super::compact_part::storage(codes.as_ref()) != c.storage
+    {
+        return Err(r.error(format!(
+            "the compact part does not match the parameters' compact option `{}`",
+            c.spec()
+        )));
+    }
+    if let Some(codes) = &codes {
+        if codes.dim() != dim {
+            return Err(r.error("the codes' dimensions differ from the map's"));
+        }
+        codes.check(n).map_err(|m| r.error(m))?;
+    }
+    let stored_values = if codes.is_some() { 0 } else { n * dim };
+    if n == 0 || vlads.len() != stored_values || empty.len() != n {
         return Err(r.error(format!(
             "{n} reference names, {} VLAD values ({dim} per image) and {} empty flags disagree",
             vlads.len(),
@@ -109,6 +133,8 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
         empty,
         search,
         searchable,
+        projection,
+        codes,
     })
 }
 
@@ -142,7 +168,7 @@ pub fn load_vocabulary(path: impl AsRef<Path>) -> Result<(MapParams, Vocabulary)
     Ok((params, vocab))
 }
 
-fn write_params(w: &mut Writer, params: &MapParams) -> Result<()> {
+pub(super) fn write_params(w: &mut Writer, params: &MapParams) -> Result<()> {
     let json = serde_json::to_string(params)
         .map_err(|e| Error::invalid(format!("cannot serialise map parameters: {e}")))?;
     w.str(&json);
@@ -164,7 +190,7 @@ fn read_params(r: &mut Reader) -> Result<MapParams> {
     Ok(params)
 }
 
-fn write_vocab(w: &mut Writer, vocab: &Vocabulary) {
+pub(super) fn write_vocab(w: &mut Writer, vocab: &Vocabulary) {
     w.usize(vocab.dim());
     w.f32s(vocab.centroids());
 }
@@ -183,7 +209,7 @@ fn read_vocab(r: &mut Reader, params: &MapParams) -> Result<Vocabulary> {
     Ok(vocab)
 }
 
-fn write_tree(w: &mut Writer, tree: &BallTree) {
+pub(super) fn write_tree(w: &mut Writer, tree: &BallTree) {
     w.usize(tree.leaf_size());
     w.usizes(tree.ids());
     let nodes = tree.nodes();
@@ -244,6 +270,8 @@ mod tests {
             empty,
             search,
             searchable,
+            projection: None,
+            codes: None,
         }
     }
 

@@ -34,13 +34,16 @@ pub const MAP_MAGIC: [u8; 8] = *b"VPRMAP\r\n";
 pub const VOCAB_MAGIC: [u8; 8] = *b"VPRVOC\r\n";
 /// Format version written by this build.
 ///
+/// - 4: a compact part (PCA projection, f16/int8 codes) follows the
+///   reference names (`compact_part` submodule); the parameters' JSON has
+///   a `compact` field (absent in older files: a full map).
 /// - 3: a map names its search (ball tree or flat scan) before the tree;
 ///   vocabulary files are as in 2.
 /// - 2: the parameters' `detector` is the canonical detector spec, every
 ///   parameter given (`orb:nfeatures=500,…`).
 /// - 1: `detector` is a bare registry name, meaning OpenCV's defaults; read
 ///   as the canonical spec of those defaults.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 /// Oldest format version this build reads.
 pub const OLDEST_VERSION: u32 = 1;
 
@@ -169,6 +172,16 @@ impl Writer {
         self.usize(v.len());
         self.bytes.extend(v.iter().map(|&b| u8::from(b)));
     }
+
+    pub(crate) fn u8s(&mut self, v: &[u8]) {
+        self.usize(v.len());
+        self.bytes.extend_from_slice(v);
+    }
+
+    /// Bytes without a length prefix (the caller writes the length).
+    pub(crate) fn raw(&mut self, v: &[u8]) {
+        self.bytes.extend_from_slice(v);
+    }
 }
 
 /// Bounds-checked reader of payload fields; errors name the file.
@@ -184,6 +197,18 @@ impl Reader {
     /// The file's format version.
     pub(crate) fn version(&self) -> u32 {
         self.version
+    }
+
+    /// A reader over `bytes`, a part of this file (errors name the file).
+    pub(crate) fn sub(&self, bytes: Vec<u8>) -> Reader {
+        let end = bytes.len();
+        Reader {
+            path: self.path.clone(),
+            bytes,
+            pos: 0,
+            end,
+            version: self.version,
+        }
     }
 
     /// An [`Error::Format`] about this file.
@@ -236,6 +261,16 @@ impl Reader {
     pub(crate) fn usizes(&mut self, what: &str) -> Result<Vec<usize>> {
         let n = self.count(8, what)?;
         (0..n).map(|_| self.usize(what)).collect()
+    }
+
+    pub(crate) fn u8s(&mut self, what: &str) -> Result<Vec<u8>> {
+        let n = self.count(1, what)?;
+        Ok(self.take(n, what)?.to_vec())
+    }
+
+    /// `n` bytes without a length prefix.
+    pub(crate) fn raw(&mut self, n: usize, what: &str) -> Result<Vec<u8>> {
+        Ok(self.take(n, what)?.to_vec())
     }
 
     pub(crate) fn bools(&mut self, what: &str) -> Result<Vec<bool>> {
