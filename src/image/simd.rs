@@ -46,18 +46,11 @@ pub fn avx2() -> bool {
 }
 
 /// Whether to run the AVX-512 builds: the CPU has AVX-512F (and AVX2), and
-/// neither `VPR_FORCE_SCALAR=1` nor `VPR_FORCE_AVX2=1` is set.
+/// neither `VPR_FORCE_SCALAR=1` nor `VPR_FORCE_AVX2=1` is set. Only x86_64
+/// has AVX-512 builds, so only x86_64 asks.
+#[cfg(target_arch = "x86_64")]
 #[inline]
 pub fn avx512() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        static CAPPED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-        avx2()
-            && !env_flag("VPR_FORCE_AVX2", &CAPPED)
-            && std::arch::is_x86_feature_detected!("avx512f")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    static CAPPED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    avx2() && !env_flag("VPR_FORCE_AVX2", &CAPPED) && std::arch::is_x86_feature_detected!("avx512f")
 }
