@@ -8,8 +8,9 @@
 //! `VPR_REDUCED=1` (the emulated ARM run of scripts/cross-test.sh) only ORB
 //! runs, which keeps the test to a few minutes under qemu.
 
+mod common;
+
 use std::path::Path;
-use std::process::Command;
 use vpr::study::results::COLUMNS;
 
 fn reduced() -> bool {
@@ -17,7 +18,7 @@ fn reduced() -> bool {
 }
 
 fn study(out: &Path, detectors: &str) -> String {
-    let output = Command::new(env!("CARGO_BIN_EXE_vpr"))
+    let output = common::vpr_command()
         .args(["study", "--quick", "--detector", detectors, "--out"])
         .arg(out)
         .env_remove("VPR_DATA_ROOT")
@@ -228,7 +229,7 @@ fn features_draw_writes_a_png_of_the_image_size() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("orb.png");
     let image = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/images/graf1.png");
-    let status = Command::new(env!("CARGO_BIN_EXE_vpr"))
+    let status = common::vpr_command()
         .args(["features", "--detector", "orb", "--draw"])
         .arg(&out)
         .arg(&image)
