@@ -377,36 +377,25 @@ mod tests {
 
     #[cfg(target_arch = "x86_64")]
     proptest::proptest! {
-        /// The AVX2 build and the portable build give the same bits.
+        /// The AVX2 and AVX-512 builds (where the CPU has them) give the
+        /// portable build's bits.
         #[test]
-        fn avx2_build_equals_portable_build(
+        fn wide_builds_equal_portable_build(
             x in 14f32..50.0, y in 14f32..50.0, ori in 0f32..360.0, scl in 0.8f32..4.0,
         ) {
-            if !std::arch::is_x86_feature_detected!("avx2") {
-                return Ok(());
-            }
             let img = textured(64, 64);
-            let (mut s1, mut s2) = (DescScratch::default(), DescScratch::default());
-            let portable = sift_descriptor_body(&img, (x, y), ori, scl, &mut s1);
-            // SAFETY: AVX2 is available (checked above).
-            let wide = unsafe { sift_descriptor_avx2(&img, (x, y), ori, scl, &mut s2) };
-            proptest::prop_assert!(portable.iter().zip(&wide).all(|(a, b)| a.to_bits() == b.to_bits()));
-        }
-
-        /// The AVX-512 build and the portable build give the same bits.
-        #[test]
-        fn avx512_build_equals_portable_build(
-            x in 14f32..50.0, y in 14f32..50.0, ori in 0f32..360.0, scl in 0.8f32..4.0,
-        ) {
-            if !std::arch::is_x86_feature_detected!("avx512f") {
-                return Ok(());
+            let mut scratch = DescScratch::default();
+            let portable = sift_descriptor_body(&img, (x, y), ori, scl, &mut scratch);
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: AVX2 is available (checked above).
+                let wide = unsafe { sift_descriptor_avx2(&img, (x, y), ori, scl, &mut scratch) };
+                proptest::prop_assert!(portable.iter().zip(&wide).all(|(a, b)| a.to_bits() == b.to_bits()));
             }
-            let img = textured(64, 64);
-            let (mut s1, mut s2) = (DescScratch::default(), DescScratch::default());
-            let portable = sift_descriptor_body(&img, (x, y), ori, scl, &mut s1);
-            // SAFETY: AVX-512F is available (checked above).
-            let wide = unsafe { sift_descriptor_avx512(&img, (x, y), ori, scl, &mut s2) };
-            proptest::prop_assert!(portable.iter().zip(&wide).all(|(a, b)| a.to_bits() == b.to_bits()));
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: AVX-512F is available (checked above).
+                let wide = unsafe { sift_descriptor_avx512(&img, (x, y), ori, scl, &mut scratch) };
+                proptest::prop_assert!(portable.iter().zip(&wide).all(|(a, b)| a.to_bits() == b.to_bits()));
+            }
         }
     }
 

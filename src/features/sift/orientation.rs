@@ -201,46 +201,31 @@ mod tests {
 
     #[cfg(target_arch = "x86_64")]
     proptest::proptest! {
-        /// The AVX2 build and the portable build give the same bits.
+        /// The AVX2 and AVX-512 builds (where the CPU has them) give the
+        /// portable build's bits.
         #[test]
-        fn avx2_build_equals_portable_build(
+        fn wide_builds_equal_portable_build(
             seed in 0u32..1000, c in 10usize..30, r in 10usize..30, radius in 1i32..10,
             sigma in 0.8f32..6.0,
         ) {
-            if !std::arch::is_x86_feature_detected!("avx2") {
-                return Ok(());
-            }
             let data = (0..41 * 41u32)
                 .map(|i| ((i.wrapping_mul(2654435761) ^ seed) % 997) as f32 * 0.25)
                 .collect();
             let img = FloatImage::from_vec(41, 41, data).unwrap();
-            let (mut s1, mut s2) = (OriScratch::default(), OriScratch::default());
-            let portable = orientation_histogram_body(&img, c, r, radius, sigma, &mut s1);
-            // SAFETY: AVX2 is available (checked above).
-            let wide = unsafe { orientation_histogram_avx2(&img, c, r, radius, sigma, &mut s2) };
-            proptest::prop_assert_eq!(portable.1.to_bits(), wide.1.to_bits());
-            proptest::prop_assert!(portable.0.iter().zip(&wide.0).all(|(a, b)| a.to_bits() == b.to_bits()));
-        }
-
-        /// The AVX-512 build and the portable build give the same bits.
-        #[test]
-        fn avx512_build_equals_portable_build(
-            seed in 0u32..1000, c in 10usize..30, r in 10usize..30, radius in 1i32..10,
-            sigma in 0.8f32..6.0,
-        ) {
-            if !std::arch::is_x86_feature_detected!("avx512f") {
-                return Ok(());
+            let mut scratch = OriScratch::default();
+            let portable = orientation_histogram_body(&img, c, r, radius, sigma, &mut scratch);
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: AVX2 is available (checked above).
+                let wide = unsafe { orientation_histogram_avx2(&img, c, r, radius, sigma, &mut scratch) };
+                proptest::prop_assert_eq!(portable.1.to_bits(), wide.1.to_bits());
+                proptest::prop_assert!(portable.0.iter().zip(&wide.0).all(|(a, b)| a.to_bits() == b.to_bits()));
             }
-            let data = (0..41 * 41u32)
-                .map(|i| ((i.wrapping_mul(2654435761) ^ seed) % 997) as f32 * 0.25)
-                .collect();
-            let img = FloatImage::from_vec(41, 41, data).unwrap();
-            let (mut s1, mut s2) = (OriScratch::default(), OriScratch::default());
-            let portable = orientation_histogram_body(&img, c, r, radius, sigma, &mut s1);
-            // SAFETY: AVX-512F is available (checked above).
-            let wide = unsafe { orientation_histogram_avx512(&img, c, r, radius, sigma, &mut s2) };
-            proptest::prop_assert_eq!(portable.1.to_bits(), wide.1.to_bits());
-            proptest::prop_assert!(portable.0.iter().zip(&wide.0).all(|(a, b)| a.to_bits() == b.to_bits()));
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: AVX-512F is available (checked above).
+                let wide = unsafe { orientation_histogram_avx512(&img, c, r, radius, sigma, &mut scratch) };
+                proptest::prop_assert_eq!(portable.1.to_bits(), wide.1.to_bits());
+                proptest::prop_assert!(portable.0.iter().zip(&wide.0).all(|(a, b)| a.to_bits() == b.to_bits()));
+            }
         }
     }
 
