@@ -493,6 +493,65 @@ fn eval_run_rejects_inconsistent_ground_truth() {
     assert!(e.to_string().contains("names reference 10"), "{e}");
 }
 
+/// Queries run several at a time (one per thread of the calling pool), each
+/// stored at its place: the rankings, distances and counts do not depend on
+/// the thread count, only the times do.
+#[test]
+fn eval_run_gives_the_same_records_on_any_thread_count() {
+    let ds = dataset();
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let runs = pool
+            .install(|| vpr::eval::run::run_with(&ds, &params(32), &PatchDetector))
+            .unwrap();
+        runs[0]
+            .records
+            .iter()
+            .map(|r| (r.query.clone(), r.ranked.clone(), r.keypoints, r.empty))
+            .collect::<Vec<_>>()
+    };
+    let one = on(1);
+    assert_eq!(one.len(), 8);
+    assert_eq!(on(3), one);
+}
+
+/// Of several failing query images the first in sequence order is named,
+/// whichever thread met it first.
+#[test]
+fn eval_run_names_the_first_failing_query() {
+    struct Flaky(MemorySource);
+    impl ImageSource for Flaky {
+        fn len(&self) -> usize {
+            self.0.len()
+        }
+        fn name(&self, i: usize) -> String {
+            self.0.name(i)
+        }
+        fn load(&self, i: usize) -> Result<GrayImage> {
+            if i >= 5 {
+                Err(vpr::Error::format(format!("q{i}.png"), "cannot decode"))
+            } else {
+                self.0.load(i)
+            }
+        }
+    }
+    let mut ds = dataset();
+    let aero = fixture("aero1");
+    ds.queries[0].images = Box::new(Flaky(strip(&aero, 4, 45, 8, "q")));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap();
+    let e = pool
+        .install(|| vpr::eval::run::run_with(&ds, &params(32), &PatchDetector))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("q5.png"), "{e}");
+}
+
 #[test]
 fn a_failing_reference_image_is_reported_by_name() {
     struct Broken;

@@ -8,11 +8,20 @@
 //!    references, and record the ranking, the ground truth, the empty flag,
 //!    the keypoint count and the time of each stage.
 //!
-//! Steps 1 and 2 extract features in parallel (one image per task). Queries
-//! run one at a time on the calling thread, so their times are those of a
-//! single query on an otherwise idle pipeline, as on the drone.
+//! Steps 1 and 2 extract features in parallel (one image per task). In
+//! step 3 each query runs alone inside a one-thread pool, so a detector's
+//! intra-image parallelism is off and its times are those of one query on
+//! one core, as on a drone that localises one image at a time. As many
+//! queries run at once as the calling pool has threads (`--threads`), one
+//! per core: the results do not depend on it (each query's answer is
+//! computed by itself and stored at its place in the sequence), only the
+//! wall time does. Concurrent queries share the memory bus and the last
+//! cache level, so on a loaded host their times can read a little above
+//! those of a lone query.
 
-use crate::dataset::Dataset;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use crate::dataset::{Dataset, QuerySequence};
 use crate::error::{Error, Result};
 use crate::eval::QueryRecord;
 use crate::features::{self, Detector};
@@ -76,33 +85,92 @@ pub fn run_with(
     }
     let vocab = map::train_vocabulary(params, detector, dataset.training.as_ref())?;
     let map = Map::build(params, vocab, detector, dataset.reference.as_ref())?;
-    let mut runs = Vec::with_capacity(dataset.queries.len());
-    for seq in &dataset.queries {
-        let bar = crate::util::progress(seq.images.len() as u64, &seq.name);
-        let mut records = Vec::with_capacity(seq.images.len());
-        for (i, truth) in seq.ground_truth.matches.iter().enumerate() {
-            let image = seq.images.load(i)?;
-            let loc = map.query(detector, &image, TOP)?;
-            records.push(QueryRecord {
-                query: seq.images.name(i),
-                ranked: loc.ranked.iter().map(|r| (r.index, r.distance)).collect(),
-                truth: truth.clone(),
-                empty: loc.empty,
-                keypoints: loc.keypoints,
-                extract_ms: loc.timing.extract_ms,
-                vlad_ms: loc.timing.vlad_ms,
-                search_ms: loc.timing.search_ms,
-            });
-            bar.inc(1);
-        }
-        bar.finish_and_clear();
-        runs.push(SequenceRun {
+    let records = query_all(&dataset.queries, &map, detector)?;
+    Ok(dataset
+        .queries
+        .iter()
+        .zip(records)
+        .map(|(seq, records)| SequenceRun {
             detector: features::registry::short(&params.detector),
             query: seq.name.clone(),
             words: params.words,
             references: map.len(),
             records,
-        });
+        })
+        .collect())
+}
+
+/// Localises every image of every sequence, [`rayon::current_num_threads`]
+/// queries at a time, each in its own one-thread pool (see the module
+/// docs). Returns the records per sequence, in sequence order; on failure,
+/// the error of the first failing query in that order.
+fn query_all(
+    sequences: &[QuerySequence],
+    map: &Map,
+    detector: &dyn Detector,
+) -> Result<Vec<Vec<QueryRecord>>> {
+    let jobs: Vec<(usize, usize)> = sequences
+        .iter()
+        .enumerate()
+        .flat_map(|(s, seq)| (0..seq.images.len()).map(move |i| (s, i)))
+        .collect();
+    let bar = crate::util::progress(jobs.len() as u64, "queries");
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let one = |job: usize| -> Result<QueryRecord> {
+        let (s, i) = jobs[job];
+        let seq = &sequences[s];
+        let image = seq.images.load(i)?;
+        let loc = map.query(detector, &image, TOP)?;
+        bar.inc(1);
+        Ok(QueryRecord {
+            query: seq.images.name(i),
+            ranked: loc.ranked.iter().map(|r| (r.index, r.distance)).collect(),
+            truth: seq.ground_truth.matches[i].clone(),
+            empty: loc.empty,
+            keypoints: loc.keypoints,
+            extract_ms: loc.timing.extract_ms,
+            vlad_ms: loc.timing.vlad_ms,
+            search_ms: loc.timing.search_ms,
+        })
+    };
+    let worker = || -> Result<Vec<(usize, Result<QueryRecord>)>> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .map_err(|e| Error::invalid(format!("cannot start a query thread: {e}")))?;
+        let mut done = Vec::new();
+        while !failed.load(Ordering::Relaxed) {
+            let job = next.fetch_add(1, Ordering::Relaxed);
+            if job >= jobs.len() {
+                break;
+            }
+            let record = pool.install(|| one(job));
+            failed.fetch_or(record.is_err(), Ordering::Relaxed);
+            done.push((job, record));
+        }
+        Ok(done)
+    };
+    let workers = rayon::current_num_threads().clamp(1, jobs.len().max(1));
+    let mut results: Vec<(usize, Result<QueryRecord>)> = Vec::with_capacity(jobs.len());
+    std::thread::scope(|scope| -> Result<()> {
+        let handles: Vec<_> = (0..workers).map(|_| scope.spawn(worker)).collect();
+        for h in handles {
+            let done = h
+                .join()
+                .map_err(|_| Error::invalid("a query thread panicked"))??;
+            results.extend(done);
+        }
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    results.sort_by_key(|r| r.0);
+    let mut per_seq: Vec<Vec<QueryRecord>> = sequences
+        .iter()
+        .map(|seq| Vec::with_capacity(seq.images.len()))
+        .collect();
+    for (job, record) in results {
+        per_seq[jobs[job].0].push(record?);
     }
-    Ok(runs)
+    Ok(per_seq)
 }
