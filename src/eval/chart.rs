@@ -29,7 +29,7 @@
 //! assert!(svg.starts_with("<svg") && svg.contains(detector_colour("orb")));
 //! ```
 
-use super::plot::escape;
+use super::plot::{escape, frame};
 use std::fmt::Write as _;
 
 /// The colour of each study detector (Okabe-Ito, distinguishable with
@@ -176,22 +176,11 @@ pub fn panels_svg(fig: &Panels) -> String {
                 y + 4.0
             );
         }
-        let _ = writeln!(
-            s,
-            r#"<rect x="{left:.2}" y="{top:.2}" width="{SIDE:.2}" height="{SIDE:.2}" fill="none" stroke="black"/>"#
-        );
-        let _ = writeln!(
-            s,
-            r#"<text x="{:.2}" y="{:.2}" text-anchor="middle">{}</text>"#,
-            left + SIDE / 2.0,
-            top + SIDE + 32.0,
-            escape(&fig.x_label)
-        );
-        let (lx, ly) = (left - 42.0, top + SIDE / 2.0);
-        let _ = writeln!(
-            s,
-            r#"<text x="{lx:.2}" y="{ly:.2}" text-anchor="middle" transform="rotate(-90 {lx:.2} {ly:.2})">{}</text>"#,
-            escape(&fig.y_label)
+        frame(
+            &mut s,
+            (left, top, SIDE),
+            (&fig.x_label, 32.0),
+            (&fig.y_label, 42.0),
         );
         for (j, c) in panel.series.iter().enumerate() {
             let points: Vec<String> = c

@@ -100,6 +100,34 @@ fn index_of(seen: &mut Vec<String>, item: &str) -> usize {
 }
 
 /// The SVG text of `plot`.
+/// Writes the square frame of a plot (`left`, `top`, `side` in px) and its
+/// two axis labels: the x label `x_gap` px below the frame, the y label
+/// rotated, `y_gap` px left of it.
+pub(crate) fn frame(
+    s: &mut String,
+    (left, top, side): (f64, f64, f64),
+    (x_label, x_gap): (&str, f64),
+    (y_label, y_gap): (&str, f64),
+) {
+    let _ = writeln!(
+        s,
+        r#"<rect x="{left:.2}" y="{top:.2}" width="{side:.2}" height="{side:.2}" fill="none" stroke="black"/>"#
+    );
+    let _ = writeln!(
+        s,
+        r#"<text x="{:.2}" y="{:.2}" text-anchor="middle">{}</text>"#,
+        left + side / 2.0,
+        top + side + x_gap,
+        escape(x_label)
+    );
+    let (lx, ly) = (left - y_gap, top + side / 2.0);
+    let _ = writeln!(
+        s,
+        r#"<text x="{lx:.2}" y="{ly:.2}" text-anchor="middle" transform="rotate(-90 {lx:.2} {ly:.2})">{}</text>"#,
+        escape(y_label)
+    );
+}
+
 pub(crate) fn svg(plot: &Plot) -> String {
     let legend_bottom = TOP + LEGEND_STEP * (plot.curves.len() as f64 + 1.0);
     let height = HEIGHT.max(legend_bottom + 20.0);
@@ -140,22 +168,11 @@ pub(crate) fn svg(plot: &Plot) -> String {
             y + 4.0
         );
     }
-    let _ = writeln!(
-        s,
-        r#"<rect x="{LEFT:.2}" y="{TOP:.2}" width="{SIDE:.2}" height="{SIDE:.2}" fill="none" stroke="black"/>"#
-    );
-    let _ = writeln!(
-        s,
-        r#"<text x="{:.2}" y="{:.2}" text-anchor="middle">{}</text>"#,
-        LEFT + SIDE / 2.0,
-        TOP + SIDE + 42.0,
-        escape(&plot.x_label)
-    );
-    let (ly_x, ly_y) = (LEFT - 48.0, TOP + SIDE / 2.0);
-    let _ = writeln!(
-        s,
-        r#"<text x="{ly_x:.2}" y="{ly_y:.2}" text-anchor="middle" transform="rotate(-90 {ly_x:.2} {ly_y:.2})">{}</text>"#,
-        escape(&plot.y_label)
+    frame(
+        &mut s,
+        (LEFT, TOP, SIDE),
+        (&plot.x_label, 42.0),
+        (&plot.y_label, 48.0),
     );
     let mut colour_keys = Vec::new();
     let mut dash_keys = Vec::new();
