@@ -476,128 +476,8 @@ proptest::proptest! {
     }
 }
 
-/// A minimal bag writer for the eval test only: one uncompressed chunk of
-/// mono8 frames on `/cam0/image_raw`, its index data, the connection and
-/// chunk info index. (The reader's fixtures come from rosbags; this writer
-/// only gives the eval test frames large enough to carry features.)
-mod mini_writer {
-    use vpr::image::GrayImage;
-
-    fn field(name: &str, value: &[u8]) -> Vec<u8> {
-        let mut f = ((name.len() + 1 + value.len()) as u32)
-            .to_le_bytes()
-            .to_vec();
-        f.extend_from_slice(name.as_bytes());
-        f.push(b'=');
-        f.extend_from_slice(value);
-        f
-    }
-
-    fn record(header: &[Vec<u8>], data: &[u8]) -> Vec<u8> {
-        let h = header.concat();
-        let mut r = (h.len() as u32).to_le_bytes().to_vec();
-        r.extend(h);
-        r.extend((data.len() as u32).to_le_bytes());
-        r.extend_from_slice(data);
-        r
-    }
-
-    fn time(ns: u64) -> Vec<u8> {
-        let mut t = ((ns / 1_000_000_000) as u32).to_le_bytes().to_vec();
-        t.extend(((ns % 1_000_000_000) as u32).to_le_bytes());
-        t
-    }
-
-    fn image(seq: u32, ns: u64, img: &GrayImage) -> Vec<u8> {
-        let mut m = seq.to_le_bytes().to_vec();
-        m.extend(time(ns));
-        m.extend(0u32.to_le_bytes());
-        m.extend((img.height() as u32).to_le_bytes());
-        m.extend((img.width() as u32).to_le_bytes());
-        m.extend(5u32.to_le_bytes());
-        m.extend(b"mono8");
-        m.push(0);
-        m.extend((img.width() as u32).to_le_bytes());
-        m.extend((img.data().len() as u32).to_le_bytes());
-        m.extend_from_slice(img.data());
-        m
-    }
-
-    fn bag_header(index_pos: u64) -> Vec<u8> {
-        let fields = [
-            field("op", &[3]),
-            field("index_pos", &index_pos.to_le_bytes()),
-            field("conn_count", &1u32.to_le_bytes()),
-            field("chunk_count", &1u32.to_le_bytes()),
-        ];
-        let pad = 4096 - 8 - fields.iter().map(Vec::len).sum::<usize>();
-        record(&fields, &vec![b' '; pad])
-    }
-
-    /// The bag's bytes: `frames` 50 ms apart.
-    pub fn bag(frames: &[GrayImage]) -> Vec<u8> {
-        let topic = b"/cam0/image_raw";
-        let conn = [
-            field("op", &[7]),
-            field("conn", &0u32.to_le_bytes()),
-            field("topic", topic),
-        ];
-        let conn_data = [
-            field("topic", topic),
-            field("type", b"sensor_msgs/Image"),
-            field("md5sum", b"060021388200f6f0f447d0fcd9c64743"),
-            field("message_definition", b""),
-        ]
-        .concat();
-        let mut chunk = record(&conn, &conn_data);
-        let mut entries = Vec::new();
-        let t0 = 1_700_000_000_000_000_000u64;
-        for (i, f) in frames.iter().enumerate() {
-            let t = t0 + i as u64 * 50_000_000;
-            entries.extend(time(t));
-            entries.extend((chunk.len() as u32).to_le_bytes());
-            let h = [
-                field("op", &[2]),
-                field("conn", &0u32.to_le_bytes()),
-                field("time", &time(t)),
-            ];
-            chunk.extend(record(&h, &image(i as u32, t, f)));
-        }
-        let mut bag = b"#ROSBAG V2.0\n".to_vec();
-        bag.extend(bag_header(0));
-        let chunk_pos = bag.len() as u64;
-        let h = [
-            field("op", &[5]),
-            field("compression", b"none"),
-            field("size", &(chunk.len() as u32).to_le_bytes()),
-        ];
-        bag.extend(record(&h, &chunk));
-        let n = frames.len() as u32;
-        let h = [
-            field("op", &[4]),
-            field("ver", &1u32.to_le_bytes()),
-            field("conn", &0u32.to_le_bytes()),
-            field("count", &n.to_le_bytes()),
-        ];
-        bag.extend(record(&h, &entries));
-        let index_pos = bag.len() as u64;
-        bag.extend(record(&conn, &conn_data));
-        let end = t0 + (n.max(1) as u64 - 1) * 50_000_000;
-        let h = [
-            field("op", &[6]),
-            field("ver", &1u32.to_le_bytes()),
-            field("chunk_pos", &chunk_pos.to_le_bytes()),
-            field("start_time", &time(t0)),
-            field("end_time", &time(end)),
-            field("count", &1u32.to_le_bytes()),
-        ];
-        let counts = [0u32.to_le_bytes(), n.to_le_bytes()].concat();
-        bag.extend(record(&h, &counts));
-        let header = bag_header(index_pos);
-        bag[13..13 + header.len()].copy_from_slice(&header);
-        bag
-    }
-}
+#[path = "common/mini_bag.rs"]
+mod mini_bag;
 
 /// Crops of a fixture photograph: a lateral flight, `step` px per frame.
 fn flight(name: &str, frames: usize, step: usize, shift: usize, darken: bool) -> Vec<GrayImage> {
@@ -626,7 +506,11 @@ fn flight(name: &str, frames: usize, step: usize, shift: usize, darken: bool) ->
 fn mini_writer_bags_read_back() {
     let frames = flight("graf1", 3, 60, 0, false);
     let dir = tempfile::tempdir().unwrap();
-    let p = write_temp(dir.path(), "w.bag", &mini_writer::bag(&frames));
+    let p = write_temp(
+        dir.path(),
+        "w.bag",
+        &mini_bag::bag(&frames, "none", true, false),
+    );
     let (got, warnings) = self::frames(&p, "/cam0/image_raw", &FrameOptions::default());
     assert!(warnings.is_empty(), "{warnings:?}");
     assert_eq!(
@@ -645,8 +529,16 @@ fn eval_runs_from_a_bag_based_dataset() {
     std::fs::create_dir_all(data.join("bags")).unwrap();
     let reference = flight("graf1", 8, 60, 0, false);
     let query = flight("graf1", 8, 60, 30, true);
-    std::fs::write(data.join("bags/ref.bag"), mini_writer::bag(&reference)).unwrap();
-    std::fs::write(data.join("bags/query.bag"), mini_writer::bag(&query)).unwrap();
+    std::fs::write(
+        data.join("bags/ref.bag"),
+        mini_bag::bag(&reference, "none", true, false),
+    )
+    .unwrap();
+    std::fs::write(
+        data.join("bags/query.bag"),
+        mini_bag::bag(&query, "none", true, false),
+    )
+    .unwrap();
     let toml = r#"
 [[dataset]]
 name = "bagged"
