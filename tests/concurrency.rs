@@ -14,37 +14,8 @@
 mod common;
 
 use std::io::{BufRead, BufReader, Read};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Stdio;
-use vpr::image::GrayImage;
-
-/// Writes `n` textured 320×240 PNGs (random gray rectangles) to `dir`.
-fn texture_pngs(dir: &Path, prefix: &str, n: usize, seed: u64) -> Vec<PathBuf> {
-    std::fs::create_dir_all(dir).unwrap();
-    let mut s = seed;
-    let mut next = move || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (s >> 33) as usize
-    };
-    (0..n)
-        .map(|i| {
-            let (w, h) = (320, 240);
-            let mut data = vec![(next() % 256) as u8; w * h];
-            for _ in 0..400 {
-                let (x0, y0) = (next() % w, next() % h);
-                let (rw, rh, v) = (3 + next() % 30, 3 + next() % 30, next() % 256);
-                for y in y0..(y0 + rh).min(h) {
-                    data[y * w + x0..y * w + (x0 + rw).min(w)].fill(v as u8);
-                }
-            }
-            let p = dir.join(format!("{prefix}{i:02}.png"));
-            vpr::image::save_png(&GrayImage::from_vec(w, h, data).unwrap(), &p).unwrap();
-            p
-        })
-        .collect()
-}
 
 fn build_map(images: &Path, out: &Path) {
     let o = common::vpr_command()
@@ -82,8 +53,8 @@ fn rankings(stdout: &str) -> Vec<String> {
 fn simultaneous_queries_of_one_map_agree() {
     let dir = tempfile::tempdir().unwrap();
     let refs = dir.path().join("refs");
-    texture_pngs(&refs, "r", 4, 3);
-    let queries = texture_pngs(&dir.path().join("q"), "q", 3, 4);
+    common::texture_pngs(&refs, "r", 4, 3);
+    let queries = common::texture_pngs(&dir.path().join("q"), "q", 3, 4);
     let map = dir.path().join("m.vprmap");
     build_map(&refs, &map);
     let children: Vec<_> = (0..6)
@@ -116,9 +87,9 @@ fn simultaneous_queries_of_one_map_agree() {
 fn a_query_running_while_its_map_is_replaced_completes_on_the_old_map() {
     let dir = tempfile::tempdir().unwrap();
     let (old_refs, new_refs) = (dir.path().join("old"), dir.path().join("new"));
-    texture_pngs(&old_refs, "old", 3, 5);
-    texture_pngs(&new_refs, "new", 3, 6);
-    let query = texture_pngs(&dir.path().join("q"), "q", 1, 7).remove(0);
+    common::texture_pngs(&old_refs, "old", 3, 5);
+    common::texture_pngs(&new_refs, "new", 3, 6);
+    let query = common::texture_pngs(&dir.path().join("q"), "q", 1, 7).remove(0);
     let map = dir.path().join("m.vprmap");
     let new_map = dir.path().join("new.vprmap");
     build_map(&old_refs, &map);

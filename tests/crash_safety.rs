@@ -16,38 +16,7 @@ mod common;
 use std::os::unix::process::ExitStatusExt;
 use std::path::Path;
 use std::process::Command;
-use vpr::image::GrayImage;
 use vpr::map::Map;
-
-/// Writes `n` textured 320×240 PNGs (random gray rectangles) to `dir`.
-pub fn texture_pngs(dir: &Path, prefix: &str, n: usize, seed: u64) {
-    std::fs::create_dir_all(dir).unwrap();
-    let mut s = seed;
-    let mut next = move || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (s >> 33) as usize
-    };
-    for i in 0..n {
-        let (w, h) = (320, 240);
-        let mut data = vec![(next() % 256) as u8; w * h];
-        for _ in 0..400 {
-            let (x0, y0, rw, rh, v) = (
-                next() % w,
-                next() % h,
-                3 + next() % 30,
-                3 + next() % 30,
-                next() % 256,
-            );
-            for y in y0..(y0 + rh).min(h) {
-                data[y * w + x0..y * w + (x0 + rw).min(w)].fill(v as u8);
-            }
-        }
-        let img = GrayImage::from_vec(w, h, data).unwrap();
-        vpr::image::save_png(&img, dir.join(format!("{prefix}{i:02}.png"))).unwrap();
-    }
-}
 
 /// `vpr map` of the images in `images` (ORB, 64 words) to `out`, run with
 /// files limited to `limit_kib` KiB when given.
@@ -104,8 +73,8 @@ fn temporaries(dir: &Path) -> Vec<(String, u64)> {
 fn a_map_save_killed_mid_write_leaves_the_previous_map_and_no_temporary_after_the_next_save() {
     let dir = tempfile::tempdir().unwrap();
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
-    texture_pngs(&a, "a", 3, 1);
-    texture_pngs(&b, "b", 4, 2);
+    common::texture_pngs(&a, "a", 3, 1);
+    common::texture_pngs(&b, "b", 4, 2);
     let out_dir = dir.path().join("maps");
     std::fs::create_dir(&out_dir).unwrap();
     let out = out_dir.join("m.vprmap");

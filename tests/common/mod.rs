@@ -3,7 +3,7 @@
 
 pub mod parity;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Every fixture image (`fixtures/images/<name>.png`); listed, not globbed,
@@ -83,4 +83,35 @@ pub fn vpr_command() -> Command {
         }
         None => Command::new(exe),
     }
+}
+
+/// Writes `n` textured 320×240 PNGs (random gray rectangles, from a seeded
+/// LCG) to `dir` as `{prefix}{i:02}.png`, and returns their paths.
+#[allow(dead_code)]
+pub fn texture_pngs(dir: &Path, prefix: &str, n: usize, seed: u64) -> Vec<PathBuf> {
+    std::fs::create_dir_all(dir).unwrap();
+    let mut s = seed;
+    let mut next = move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 33) as usize
+    };
+    (0..n)
+        .map(|i| {
+            let (w, h) = (320, 240);
+            let mut data = vec![(next() % 256) as u8; w * h];
+            for _ in 0..400 {
+                let (x0, y0) = (next() % w, next() % h);
+                let (rw, rh, v) = (3 + next() % 30, 3 + next() % 30, next() % 256);
+                for y in y0..(y0 + rh).min(h) {
+                    data[y * w + x0..y * w + (x0 + rw).min(w)].fill(v as u8);
+                }
+            }
+            let p = dir.join(format!("{prefix}{i:02}.png"));
+            vpr::image::save_png(&vpr::image::GrayImage::from_vec(w, h, data).unwrap(), &p)
+                .unwrap();
+            p
+        })
+        .collect()
 }
