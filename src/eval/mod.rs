@@ -31,6 +31,23 @@ pub struct QueryRecord {
     pub extract_ms: f64,
     /// VLAD encoding time, ms.
     pub vlad_ms: f64,
-    /// Ball-tree search time, ms.
+    /// Search time (ball tree or flat scan), ms.
     pub search_ms: f64,
+}
+
+impl QueryRecord {
+    /// The record of the query image `query` whose answer was `loc`, with
+    /// its ground truth `truth`.
+    pub fn new(query: String, truth: Vec<usize>, loc: &crate::map::Localisation) -> QueryRecord {
+        QueryRecord {
+            query,
+            ranked: loc.ranked.iter().map(|r| (r.index, r.distance)).collect(),
+            truth,
+            empty: loc.empty,
+            keypoints: loc.keypoints,
+            extract_ms: loc.timing.extract_ms,
+            vlad_ms: loc.timing.vlad_ms,
+            search_ms: loc.timing.search_ms,
+        }
+    }
 }

@@ -123,16 +123,11 @@ fn query_all(
         let image = seq.images.load(i)?;
         let loc = map.query(detector, &image, TOP)?;
         bar.inc(1);
-        Ok(QueryRecord {
-            query: seq.images.name(i),
-            ranked: loc.ranked.iter().map(|r| (r.index, r.distance)).collect(),
-            truth: seq.ground_truth.matches[i].clone(),
-            empty: loc.empty,
-            keypoints: loc.keypoints,
-            extract_ms: loc.timing.extract_ms,
-            vlad_ms: loc.timing.vlad_ms,
-            search_ms: loc.timing.search_ms,
-        })
+        Ok(QueryRecord::new(
+            seq.images.name(i),
+            seq.ground_truth.matches[i].clone(),
+            &loc,
+        ))
     };
     let worker = || -> Result<Vec<(usize, Result<QueryRecord>)>> {
         let pool = rayon::ThreadPoolBuilder::new()

@@ -347,18 +347,9 @@ pub fn run_dataset(
                                 let loc = map.query_descriptors(&f.descriptors, TOP)?;
                                 bar.inc(1);
                                 Ok(QueryRecord {
-                                    query: seq.images.name(i),
-                                    ranked: loc
-                                        .ranked
-                                        .iter()
-                                        .map(|r| (r.index, r.distance))
-                                        .collect(),
-                                    truth: truth.clone(),
-                                    empty: loc.empty,
                                     keypoints: f.keypoints.len(),
                                     extract_ms: *extract_ms,
-                                    vlad_ms: loc.timing.vlad_ms,
-                                    search_ms: loc.timing.search_ms,
+                                    ..QueryRecord::new(seq.images.name(i), truth.clone(), &loc)
                                 })
                             })
                             .collect()
