@@ -36,9 +36,12 @@
 //! only: the corners and scores are exact (`tests/agast_parity.rs`).
 //!
 //! # Speed
-//! The score of every pixel of a row is computed 16 or 32 lanes at a time
-//! (`u8` saturating arithmetic, which compiles to SSE2 / NEON / AVX2), with
-//! the arc extremes built from windows of 1, 2, 4 and 8 ring pixels.
+//! Scores are computed in chunks of 32 pixels of a row, 16 or 32 lanes at a
+//! time (`u8` saturating arithmetic, which compiles to SSE2 / NEON / AVX2),
+//! with the arc extremes built from windows of 1, 2, 4 and 8 ring pixels,
+//! and only where they are needed: a chunk whose four compass pixels already
+//! rule out a corner at the threshold is skipped (`LazyScores`), so an image
+//! with few corners costs little more than reading it.
 //!
 //! Mair, Hager, Burschka, Suppa, Hirzinger, "Adaptive and Generic Corner
 //! Detection Based on the Accelerated Segment Test", ECCV 2010.
@@ -229,17 +232,12 @@ impl AgastParams {
 /// Detects AGAST corners like `cv::AgastFeatureDetector::detect`.
 pub fn detect_agast(img: &GrayImage, params: &AgastParams) -> Result<Vec<KeyPoint>> {
     params.validate()?;
-    let (w, h) = (img.width(), img.height());
-    let raw = raw_score_map(img, params.kind);
-    let t = params.threshold as u8;
-    let mut corners: Vec<(usize, usize, u8)> = Vec::new();
-    for y in 0..h {
-        for (x, &s) in raw[y * w..(y + 1) * w].iter().enumerate() {
-            if s > t {
-                corners.push((x, y, s - 1));
-            }
-        }
-    }
+    let mut map = LazyScores::new(img, params.kind);
+    let mut corners: Vec<(usize, usize, u8)> = map
+        .corners(img, params.threshold)
+        .into_iter()
+        .map(|(x, y)| (x, y, map.get(img, x, y) - 1))
+        .collect();
     if params.nonmax_suppression {
         corners = suppress(&corners);
     }
@@ -391,34 +389,172 @@ fn suppress(kpts: &[(usize, usize, u8)]) -> Vec<(usize, usize, u8)> {
         .collect()
 }
 
-/// `M` of the module docs, saturated to `0..=255`, for every pixel of
-/// `img` (0 within the ring's radius of the edge), row-major.
+/// `M` of the module docs, saturated to `0..=255`, computed a chunk of
+/// [`CHUNK`] pixels of a row at a time, when first needed (OpenCV scores
+/// lazily too: `agast_cornerScore` runs only where BRISK asks).
 ///
 /// A pixel is a corner at threshold `t ≥ 0` iff its value exceeds `t`, and
 /// then `value − 1` is `agast_cornerScore`. `value.saturating_sub(1)` is the
 /// score searched from 0 (`agast_cornerScore(…, 0)`), which BRISK uses.
-pub(crate) fn raw_score_map(img: &GrayImage, kind: AgastType) -> Vec<u8> {
-    let (w, h) = (img.width(), img.height());
-    let mut out = vec![0u8; w * h];
-    let r = kind.radius();
-    if w < 2 * r + 1 || h < 2 * r + 1 {
-        return out;
+/// Pixels within the ring's radius of the edge have `M = 0`.
+///
+/// [`corners`](LazyScores::corners) skips a chunk without computing it
+/// when a cheap bound shows no pixel of it can be a corner: every arc of
+/// `K` contiguous ring pixels contains two *compass* pixels a quarter of
+/// the ring apart (`K ≥ N/2 + 1`), so
+/// `M ≤ max over those four pairs (a, b) of max(min(a, b) − v, v − max(a, b))`.
+pub(crate) struct LazyScores {
+    kind: AgastType,
+    w: usize,
+    h: usize,
+    raw: Vec<u8>,
+    /// Per row and chunk: whether `raw` holds its values.
+    done: Vec<bool>,
+    /// Chunks per row (0 when the image is smaller than the ring).
+    chunks: usize,
+    wide: bool,
+}
+
+/// Pixels per chunk of a [`LazyScores`] row (one AVX2 register, two SSE2 /
+/// NEON ones).
+const CHUNK: usize = 32;
+
+impl LazyScores {
+    /// An empty map of `img`'s size: nothing computed yet.
+    pub(crate) fn new(img: &GrayImage, kind: AgastType) -> LazyScores {
+        let (w, h) = (img.width(), img.height());
+        let r = kind.radius();
+        let chunks = if w > 2 * r && h > 2 * r {
+            (w - 2 * r).div_ceil(CHUNK)
+        } else {
+            0
+        };
+        LazyScores {
+            kind,
+            w,
+            h,
+            raw: vec![0; w * h],
+            done: vec![false; h * chunks],
+            chunks,
+            wide: wide_lanes_available(),
+        }
     }
-    let wide = wide_lanes_available();
-    let ring = kind.ring();
-    for y in r..h - r {
-        let row = &mut out[y * w..(y + 1) * w];
-        let base = y * w;
-        match kind {
+
+    /// `M` at `(x, y)` of `img` (the image the map was made for).
+    #[inline]
+    pub(crate) fn get(&mut self, img: &GrayImage, x: usize, y: usize) -> u8 {
+        let r = self.kind.radius();
+        if x < r || y < r || x + r >= self.w || y + r >= self.h {
+            return 0;
+        }
+        let c = ((x - r) / CHUNK).min(self.chunks - 1);
+        if !self.done[y * self.chunks + c] {
+            self.fill(img, y, c);
+        }
+        self.raw[y * self.w + x]
+    }
+
+    /// Every pixel with `M > t` (`t ≥ 0`), in raster order, as `(x, y)`.
+    pub(crate) fn corners(&mut self, img: &GrayImage, t: i32) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        let r = self.kind.radius();
+        if self.chunks == 0 {
+            return out;
+        }
+        let narrow = self.w - 2 * r < CHUNK;
+        for y in r..self.h - r {
+            for c in 0..self.chunks {
+                let own0 = r + c * CHUNK;
+                let own1 = (own0 + CHUNK).min(self.w - r);
+                if !self.done[y * self.chunks + c] {
+                    if !narrow && i32::from(self.bound(img, y, c)) <= t {
+                        continue;
+                    }
+                    self.fill(img, y, c);
+                }
+                let row = &self.raw[y * self.w..(y + 1) * self.w];
+                for (x, &m) in row.iter().enumerate().take(own1).skip(own0) {
+                    if i32::from(m) > t {
+                        out.push((x, y));
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// First column of chunk `c` (the last chunk is shifted left to end at
+    /// `w − r`, overlapping its neighbour).
+    fn start(&self, c: usize) -> usize {
+        let r = self.kind.radius();
+        (r + c * CHUNK).min(self.w - r - CHUNK)
+    }
+
+    /// The compass bound of the module docs, maximised over chunk `c` of
+    /// row `y` (a full chunk: the row is at least [`CHUNK`] wide).
+    fn bound(&self, img: &GrayImage, y: usize, c: usize) -> u8 {
+        let centre = y * self.w + self.start(c);
+        let (data, w, wide) = (img.data(), self.w, self.wide);
+        match self.kind {
             AgastType::Oast9_16 => {
-                score_row::<16, 9>(img.data(), base, r, row, &offsets(ring, w), wide)
+                chunk_bound::<16>(data, centre, &offsets(self.kind.ring(), w), wide)
             }
             AgastType::Agast7_12d | AgastType::Agast7_12s => {
-                score_row::<12, 7>(img.data(), base, r, row, &offsets(ring, w), wide)
+                chunk_bound::<12>(data, centre, &offsets(self.kind.ring(), w), wide)
             }
             AgastType::Agast5_8 => {
-                score_row::<8, 5>(img.data(), base, r, row, &offsets(ring, w), wide)
+                chunk_bound::<8>(data, centre, &offsets(self.kind.ring(), w), wide)
             }
+        }
+    }
+
+    /// Computes chunk `c` of row `y` into `raw`.
+    fn fill(&mut self, img: &GrayImage, y: usize, c: usize) {
+        let r = self.kind.radius();
+        let (data, w, wide) = (img.data(), self.w, self.wide);
+        self.done[y * self.chunks + c] = true;
+        if w - 2 * r < CHUNK {
+            // Narrower than one chunk: pixel by pixel.
+            for x in r..w - r {
+                let centre = y * w + x;
+                self.raw[centre] = match self.kind {
+                    AgastType::Oast9_16 => {
+                        pixel_score::<16, 9>(data, centre, &offsets(self.kind.ring(), w))
+                    }
+                    AgastType::Agast7_12d | AgastType::Agast7_12s => {
+                        pixel_score::<12, 7>(data, centre, &offsets(self.kind.ring(), w))
+                    }
+                    AgastType::Agast5_8 => {
+                        pixel_score::<8, 5>(data, centre, &offsets(self.kind.ring(), w))
+                    }
+                };
+            }
+            return;
+        }
+        let centre = y * w + self.start(c);
+        let out = &mut self.raw[centre..centre + CHUNK];
+        match self.kind {
+            AgastType::Oast9_16 => {
+                chunk_fill::<16, 9>(data, centre, &offsets(self.kind.ring(), w), out, wide)
+            }
+            AgastType::Agast7_12d | AgastType::Agast7_12s => {
+                chunk_fill::<12, 7>(data, centre, &offsets(self.kind.ring(), w), out, wide)
+            }
+            AgastType::Agast5_8 => {
+                chunk_fill::<8, 5>(data, centre, &offsets(self.kind.ring(), w), out, wide)
+            }
+        }
+    }
+}
+
+/// `M` of every pixel of `img`, row-major: the whole [`LazyScores`] map.
+#[cfg(test)]
+pub(crate) fn raw_score_map(img: &GrayImage, kind: AgastType) -> Vec<u8> {
+    let mut map = LazyScores::new(img, kind);
+    let mut out = vec![0u8; img.width() * img.height()];
+    for y in 0..img.height() {
+        for x in 0..img.width() {
+            out[y * img.width() + x] = map.get(img, x, y);
         }
     }
     out
@@ -452,13 +588,12 @@ fn wide_lanes_available() -> bool {
     }
 }
 
-/// Scores columns `r..w−r` of the row starting at `base` into `row`.
-fn score_row<const N: usize, const K: usize>(
+/// `M` of the [`CHUNK`] pixels from index `centre` into `out`.
+fn chunk_fill<const N: usize, const K: usize>(
     data: &[u8],
-    base: usize,
-    r: usize,
-    row: &mut [u8],
+    centre: usize,
     offsets: &[isize; N],
+    out: &mut [u8],
     wide: bool,
 ) {
     #[cfg(target_arch = "x86_64")]
@@ -466,51 +601,93 @@ fn score_row<const N: usize, const K: usize>(
         #[target_feature(enable = "avx2")]
         fn avx2<const N: usize, const K: usize>(
             data: &[u8],
-            base: usize,
-            r: usize,
-            row: &mut [u8],
+            centre: usize,
             offsets: &[isize; N],
+            out: &mut [u8],
         ) {
-            score_row_lanes::<N, K, WIDE_LANES>(data, base, r, row, offsets);
+            chunk_fill_lanes::<N, K, WIDE_LANES>(data, centre, offsets, out);
         }
         if wide {
             assert!(wide_lanes_available(), "AVX2 path called without AVX2");
             // SAFETY: the CPU supports AVX2 (checked just above); `avx2` is
             // safe code otherwise.
-            unsafe { avx2::<N, K>(data, base, r, row, offsets) };
+            unsafe { avx2::<N, K>(data, centre, offsets, out) };
             return;
         }
     }
     let _ = wide;
-    score_row_lanes::<N, K, LANES>(data, base, r, row, offsets);
+    chunk_fill_lanes::<N, K, LANES>(data, centre, offsets, out);
 }
 
 #[inline(always)]
-fn score_row_lanes<const N: usize, const K: usize, const L: usize>(
+fn chunk_fill_lanes<const N: usize, const K: usize, const L: usize>(
     data: &[u8],
-    base: usize,
-    r: usize,
-    row: &mut [u8],
+    centre: usize,
     offsets: &[isize; N],
+    out: &mut [u8],
 ) {
-    let w = row.len();
-    let (x0, x1) = (r, w - r);
-    if x1 - x0 < L {
-        for (x, out) in row.iter_mut().enumerate().take(x1).skip(x0) {
-            let centre = base + x;
-            let p: [u8; N] = std::array::from_fn(|k| data[(centre as isize + offsets[k]) as usize]);
-            *out = arc_score::<N, K>(data[centre], &p);
+    for s in (0..CHUNK).step_by(L) {
+        out[s..s + L].copy_from_slice(&chunk_scores::<N, K, L>(data, centre + s, offsets));
+    }
+}
+
+/// The compass bound of [`LazyScores`], maximised over the [`CHUNK`]
+/// pixels from index `centre`.
+fn chunk_bound<const N: usize>(data: &[u8], centre: usize, offsets: &[isize; N], wide: bool) -> u8 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn avx2<const N: usize>(data: &[u8], centre: usize, offsets: &[isize; N]) -> u8 {
+            chunk_bound_lanes::<N, WIDE_LANES>(data, centre, offsets)
         }
-        return;
+        if wide {
+            assert!(wide_lanes_available(), "AVX2 path called without AVX2");
+            // SAFETY: the CPU supports AVX2 (checked just above); `avx2` is
+            // safe code otherwise.
+            return unsafe { avx2::<N>(data, centre, offsets) };
+        }
     }
-    // Chunks of L pixels; the last one is shifted left to end at x1.
-    let mut x = x0;
-    while x < x1 {
-        let start = x.min(x1 - L);
-        let s = chunk_scores::<N, K, L>(data, base + start, offsets);
-        row[start..start + L].copy_from_slice(&s);
-        x = start + L;
+    let _ = wide;
+    chunk_bound_lanes::<N, LANES>(data, centre, offsets)
+}
+
+#[inline(always)]
+fn chunk_bound_lanes<const N: usize, const L: usize>(
+    data: &[u8],
+    centre: usize,
+    offsets: &[isize; N],
+) -> u8 {
+    let q = N / 4;
+    let mut acc = [0u8; L];
+    for s in (0..CHUNK).step_by(L) {
+        let v = load::<L>(data, centre + s);
+        let p: [[u8; L]; 4] = std::array::from_fn(|j| {
+            load::<L>(
+                data,
+                (centre as isize + s as isize + offsets[j * q]) as usize,
+            )
+        });
+        for j in 0..4 {
+            let (a, b) = (&p[j], &p[(j + 1) % 4]);
+            for i in 0..L {
+                let m = v[i]
+                    .saturating_sub(a[i].max(b[i]))
+                    .max(a[i].min(b[i]).saturating_sub(v[i]));
+                acc[i] = acc[i].max(m);
+            }
+        }
     }
+    acc.into_iter().max().unwrap_or(0)
+}
+
+/// Scalar `M` of the pixel at index `centre`.
+fn pixel_score<const N: usize, const K: usize>(
+    data: &[u8],
+    centre: usize,
+    offsets: &[isize; N],
+) -> u8 {
+    let p: [u8; N] = std::array::from_fn(|k| data[(centre as isize + offsets[k]) as usize]);
+    arc_score::<N, K>(data[centre], &p)
 }
 
 /// Scalar `M` (saturated) from the centre and its ring.
@@ -718,6 +895,28 @@ mod tests {
                     let want = naive_score(&img, x, y, kind, b);
                     let got = if corner { i32::from(s) - 1 } else { b };
                     prop_assert_eq!(got, want);
+                }
+            }
+        }
+
+        /// The chunk skipping of `corners` loses no corner, and the lazily
+        /// filled map is the same whichever lanes fill it.
+        #[test]
+        fn corners_are_the_pixels_above_the_threshold(w in 3usize..110, h in 3usize..14, seed in any::<u64>(),
+                                                      levels in 2u8..7, kind in kind_strategy(), t in 0i32..80,
+                                                      wide in any::<bool>()) {
+            let img = random_image(w, h, seed, levels);
+            let full = raw_score_map(&img, kind);
+            let mut map = LazyScores::new(&img, kind);
+            map.wide = wide && wide_lanes_available();
+            let want: Vec<(usize, usize)> = (0..w * h)
+                .filter(|&i| i32::from(full[i]) > t)
+                .map(|i| (i % w, i / w))
+                .collect();
+            prop_assert_eq!(map.corners(&img, t), want);
+            for y in 0..h {
+                for x in 0..w {
+                    prop_assert_eq!(map.get(&img, x, y), full[y * w + x]);
                 }
             }
         }

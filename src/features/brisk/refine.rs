@@ -145,7 +145,7 @@ fn refine_3d(pyr: &mut [Layer], layer: usize, x: i32, y: i32) -> Option<(f32, f3
     if layer.is_multiple_of(2) {
         let (max_below, dx_below, dy_below);
         if layer == 0 {
-            let l = &pyr[0];
+            let l = &mut pyr[0];
             let mut p = [[0; 3]; 3];
             let mut m = 0;
             for (a, col) in p.iter_mut().enumerate() {

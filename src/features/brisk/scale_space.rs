@@ -23,10 +23,13 @@
 //! or 0 when below `t`). `isMax2D` reads this image directly, so which
 //! pixels have been filled when it runs changes its tie-breaks: this module
 //! reproduces the cache and its fill order exactly. The scores themselves
-//! are computed once per layer for every pixel by
-//! [`agast::raw_score_map`](crate::features::agast), in lanes.
+//! come from [`agast::LazyScores`](crate::features::agast), which computes
+//! them in lanes, a chunk of a row at a time, only where they are asked
+//! for (most of an image with few corners is never scored).
 
-use crate::features::agast::{self, AgastType};
+use std::borrow::Cow;
+
+use crate::features::agast::{AgastType, LazyScores};
 use crate::image::resize_area::resize_area;
 use crate::image::GrayImage;
 
@@ -36,13 +39,14 @@ const OAST_BORDER: i32 = 3;
 const AGAST58_BORDER: i32 = 2;
 
 /// One layer: its image, OpenCV's score cache and its place in the image.
-pub(crate) struct Layer {
-    pub img: GrayImage,
-    /// `M` of every pixel (see `agast::raw_score_map`): corner at `t` iff `raw > t`.
-    raw: Vec<u8>,
+/// Layer 0 borrows the input image; the others own their reduction.
+pub(crate) struct Layer<'a> {
+    pub img: Cow<'a, GrayImage>,
+    /// `M` of every pixel (see `agast::LazyScores`): corner at `t` iff `raw > t`.
+    raw: LazyScores,
     /// `M` of the AGAST-5/8 mask, for layer 0 of a multi-layer pyramid
-    /// (which stands in for the layer below it); empty otherwise.
-    raw_5_8: Vec<u8>,
+    /// (which stands in for the layer below it).
+    raw_5_8: Option<LazyScores>,
     /// OpenCV's `scores_`.
     pub scores: Vec<u8>,
     /// `scale_`.
@@ -53,14 +57,14 @@ pub(crate) struct Layer {
     pub h: i32,
 }
 
-impl Layer {
-    fn new(img: GrayImage, scale: f32, offset: f32) -> Layer {
-        let raw = agast::raw_score_map(&img, AgastType::Oast9_16);
+impl<'a> Layer<'a> {
+    fn new(img: Cow<'a, GrayImage>, scale: f32, offset: f32) -> Layer<'a> {
+        let raw = LazyScores::new(&img, AgastType::Oast9_16);
         let (w, h) = (img.width() as i32, img.height() as i32);
         Layer {
-            scores: vec![0; raw.len()],
+            scores: vec![0; img.width() * img.height()],
             raw,
-            raw_5_8: Vec::new(),
+            raw_5_8: None,
             img,
             scale,
             offset,
@@ -72,15 +76,14 @@ impl Layer {
     /// `getAgastPoints`: the OAST-9/16 corners at `threshold` in raster
     /// order, their scores written into the cache.
     pub(crate) fn agast_points(&mut self, threshold: i32) -> Vec<(i32, i32)> {
-        let mut out = Vec::new();
         let w = self.w as usize;
-        for (i, &m) in self.raw.iter().enumerate() {
-            if m as i32 > threshold {
-                // The keypoint's response is the score searched from the
-                // threshold, `M − 1`; `saturate_cast<uchar>` keeps it.
-                self.scores[i] = m - 1;
-                out.push(((i % w) as i32, (i / w) as i32));
-            }
+        let corners = self.raw.corners(&self.img, threshold);
+        let mut out = Vec::with_capacity(corners.len());
+        for (x, y) in corners {
+            // The keypoint's response is the score searched from the
+            // threshold, `M − 1`; `saturate_cast<uchar>` keeps it.
+            self.scores[y * w + x] = self.raw.get(&self.img, x, y) - 1;
+            out.push((x as i32, y as i32));
         }
         out
     }
@@ -103,7 +106,7 @@ impl Layer {
         // agast_cornerScore(…, threshold − 1): M − 1 if the pixel passes at
         // the search's lower bound, else that bound; then cast to uchar.
         let b = threshold - 1;
-        let m = self.raw[i] as i32;
+        let m = self.raw.get(&self.img, x as usize, y as usize) as i32;
         let searched = if m > b { m - 1 } else { b };
         let mut s = searched as u8;
         if (s as i32) < threshold {
@@ -115,7 +118,7 @@ impl Layer {
 
     /// `getAgastScore_5_8(x, y, threshold)`: the AGAST-5/8 score, uncached
     /// (layer 0 of a multi-layer pyramid only).
-    pub(crate) fn score_5_8(&self, x: i32, y: i32, threshold: i32) -> i32 {
+    pub(crate) fn score_5_8(&mut self, x: i32, y: i32, threshold: i32) -> i32 {
         if x < AGAST58_BORDER
             || y < AGAST58_BORDER
             || x >= self.w - AGAST58_BORDER
@@ -123,7 +126,11 @@ impl Layer {
         {
             return 0;
         }
-        let m = self.raw_5_8[(y * self.w + x) as usize] as i32;
+        let raw_5_8 = self
+            .raw_5_8
+            .as_mut()
+            .expect("AGAST-5/8 scores asked of a layer other than 0 of a pyramid");
+        let m = raw_5_8.get(&self.img, x as usize, y as usize) as i32;
         let b = threshold - 1;
         let searched = if m > b { m - 1 } else { b };
         let s = searched as u8 as i32;
@@ -164,13 +171,17 @@ impl Layer {
 ///
 /// `reduce(src, w, h)` is `cv::resize(…, INTER_AREA)`; a layer that would be
 /// empty is an empty image (OpenCV would throw; here it has no corners).
-pub(crate) fn build_pyramid(img: &GrayImage, layers: usize) -> Vec<Layer> {
-    let mut pyr = vec![Layer::new(img.clone(), 1.0, 0.0)];
+pub(crate) fn build_pyramid(img: &GrayImage, layers: usize) -> Vec<Layer<'_>> {
+    let mut pyr = vec![Layer::new(Cow::Borrowed(img), 1.0, 0.0)];
     if layers > 1 {
-        pyr[0].raw_5_8 = agast::raw_score_map(img, AgastType::Agast5_8);
+        pyr[0].raw_5_8 = Some(LazyScores::new(img, AgastType::Agast5_8));
         let (w, h) = (2 * (img.width() / 3), 2 * (img.height() / 3));
         let scale = 1.5f32;
-        pyr.push(Layer::new(reduce(img, w, h), scale, 0.5 * scale - 0.5));
+        pyr.push(Layer::new(
+            Cow::Owned(reduce(img, w, h)),
+            scale,
+            0.5 * scale - 0.5,
+        ));
     }
     let mut i = 2;
     while i < layers {
@@ -178,7 +189,7 @@ pub(crate) fn build_pyramid(img: &GrayImage, layers: usize) -> Vec<Layer> {
             let src = &pyr[k];
             let (w, h) = (src.img.width() / 2, src.img.height() / 2);
             let scale = src.scale * 2.0;
-            let next = Layer::new(reduce(&src.img, w, h), scale, 0.5 * scale - 0.5);
+            let next = Layer::new(Cow::Owned(reduce(&src.img, w, h)), scale, 0.5 * scale - 0.5);
             pyr.push(next);
         }
         i += 2;
@@ -255,7 +266,7 @@ mod tests {
         fn cached_scores_equal_the_searched_scores(w in 1usize..40, h in 1usize..30, seed in any::<u64>(),
                                                     queries in proptest::collection::vec((-2i32..42, -2i32..32, 1i32..40), 1..60)) {
             let img = random_image(w, h, seed);
-            let mut layer = Layer::new(img.clone(), 1.0, 0.0);
+            let mut layer = Layer::new(Cow::Borrowed(&img), 1.0, 0.0);
             layer.agast_points(30);
             for (x, y, t) in queries {
                 prop_assert_eq!(layer.score(x, y, t), naive_score(&img, x, y, t), "({}, {}) t={}", x, y, t);
