@@ -65,33 +65,66 @@ fn same_level(level: &Level, threshold: f32) -> Mask {
     }
     let ldet = level.ldet.data();
     let r = level.sigma_size as i64;
+    let x1 = w.saturating_sub(border);
     for y in border..h.saturating_sub(border) {
         let (prev, curr, next) = ((y - 1) * w, y * w, (y + 1) * w);
-        for x in border..w.saturating_sub(border) {
-            let v = ldet[curr + x];
-            if v <= threshold
-                || v <= ldet[curr + x - 1]
-                || v <= ldet[curr + x + 1]
-                || v <= ldet[prev + x - 1]
-                || v <= ldet[prev + x]
-                || v <= ldet[prev + x + 1]
-                || v <= ldet[next + x - 1]
-                || v <= ldet[next + x]
-                || v <= ldet[next + x + 1]
-            {
+        let mut x = border;
+        while x < x1 {
+            // Most responses are at or below the threshold: skip a run of
+            // them with one branch-free (vectorised) test.
+            let run = (x1 - x).min(SKIP_RUN);
+            let any = ldet[curr + x..curr + x + run]
+                .iter()
+                .map(|&v| u32::from(!(v <= threshold)))
+                .sum::<u32>();
+            if any == 0 {
+                x += run;
                 continue;
             }
-            if let Some(idx) = find_neighbor_point(x as i64, y as i64, &mask, w, h, r) {
-                if v > ldet[idx] {
-                    mask[idx] = 0;
-                } else {
+            let (xs, xe) = (x, x + run);
+            x = xe;
+            for x in xs..xe {
+                if !candidate(ldet, prev, curr, next, x, threshold) {
                     continue;
                 }
+                let v = ldet[curr + x];
+                if let Some(idx) = find_neighbor_point(x as i64, y as i64, &mask, w, h, r) {
+                    if v > ldet[idx] {
+                        mask[idx] = 0;
+                    } else {
+                        continue;
+                    }
+                }
+                mask[curr + x] = 1;
             }
-            mask[curr + x] = 1;
         }
     }
     mask
+}
+
+/// Responses tested together before the per-pixel test of [`same_level`].
+const SKIP_RUN: usize = 16;
+
+/// Above `threshold` and strictly above all 8 neighbours.
+#[inline]
+fn candidate(
+    ldet: &[f32],
+    prev: usize,
+    curr: usize,
+    next: usize,
+    x: usize,
+    threshold: f32,
+) -> bool {
+    let v = ldet[curr + x];
+    !(v <= threshold
+        || v <= ldet[curr + x - 1]
+        || v <= ldet[curr + x + 1]
+        || v <= ldet[prev + x - 1]
+        || v <= ldet[prev + x]
+        || v <= ldet[prev + x + 1]
+        || v <= ldet[next + x - 1]
+        || v <= ldet[next + x]
+        || v <= ldet[next + x + 1])
 }
 
 /// Steps 1–3: the surviving keypoint mask of every level.

@@ -65,11 +65,20 @@ pub(crate) fn hessian_response(
         sep_filter2d_sparse(src, kx, ky, BorderMode::Reflect101)
             .expect("a non-empty level and kernels")
     };
-    let lx = f(lsmooth, &dxx, &dxy);
-    let lxx = f(&lx, &dxx, &dxy);
-    let lxy = f(&lx, &dyx, &dyy);
-    let ly = f(lsmooth, &dyx, &dyy);
-    let lyy = f(&ly, &dyx, &dyy);
+    // Two independent chains (each filter is deterministic, so running
+    // them on two threads changes nothing).
+    let ((lx, lxx, lxy), (ly, lyy)) = rayon::join(
+        || {
+            let lx = f(lsmooth, &dxx, &dxy);
+            let (lxx, lxy) = rayon::join(|| f(&lx, &dxx, &dxy), || f(&lx, &dyx, &dyy));
+            (lx, lxx, lxy)
+        },
+        || {
+            let ly = f(lsmooth, &dyx, &dyy);
+            let lyy = f(&ly, &dyx, &dyy);
+            (ly, lyy)
+        },
+    );
     let s2 = sigma_size * sigma_size;
     let quat = (s2 * s2) as f32;
     let det: Vec<f32> = lxx

@@ -163,7 +163,7 @@ fn scharr_xy(src: &FloatImage) -> (FloatImage, FloatImage) {
     let f = |kx: &[f32], ky: &[f32]| {
         sep_filter2d_sparse(src, kx, ky, BorderMode::Reflect101).expect("a non-empty image")
     };
-    (f(&d, &s), f(&s, &d))
+    rayon::join(|| f(&d, &s), || f(&s, &d))
 }
 
 /// `getGaussianKernelSize(soffset)`: `ceil(2(1 + (σ − 0.8)/0.3)) | 1`.
@@ -208,7 +208,6 @@ pub fn build(
         let (lx, ly) = scharr_xy(&ls);
         let mut k = compute_kcontrast(&lx, &ly, KCONTRAST_PERCENTILE, KCONTRAST_NBINS);
         trace.kcontrast = k;
-        let mut scratch = Vec::new();
         for i in 1..specs.len() {
             let prev = &lts[i - 1];
             let mut lt = if specs[i].octave > specs[i - 1].octave {
@@ -221,7 +220,7 @@ pub fn build(
             let (lx, ly) = scharr_xy(&lsmooth);
             let lflow = conductivity(&lx, &ly, k, diffusivity);
             for &tau in &tsteps[i - 1] {
-                diffusion_step(&mut lt, &lflow, tau * 0.5f32, &mut scratch);
+                diffusion_step(&mut lt, &lflow, tau * 0.5f32);
             }
             lts.push(lt);
             smooths.push(lsmooth);
