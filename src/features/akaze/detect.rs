@@ -71,11 +71,12 @@ fn same_level(level: &Level, threshold: f32) -> Mask {
         let mut x = border;
         while x < x1 {
             // Most responses are at or below the threshold: skip a run of
-            // them with one branch-free (vectorised) test.
+            // them with one branch-free (vectorised) test (a NaN is not
+            // skipped, as the per-pixel test would not reject it).
             let run = (x1 - x).min(SKIP_RUN);
             let any = ldet[curr + x..curr + x + run]
                 .iter()
-                .map(|&v| u32::from(!(v <= threshold)))
+                .map(|&v| u32::from(v > threshold || v.is_nan()))
                 .sum::<u32>();
             if any == 0 {
                 x += run;

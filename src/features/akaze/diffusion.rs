@@ -67,6 +67,9 @@ pub(crate) fn conductivity(
 /// Rows per band of the diffusion step (bands run in parallel).
 const BAND_ROWS: usize = 32;
 
+/// The original rows above and below a band (`None` at the image's edge).
+type BandEdges = (Option<Vec<f32>>, Option<Vec<f32>>);
+
 /// One explicit step in place: `Lt += step(Lt, Lf)·step_size`, where
 /// `step_size` is `τ/2` (`non_linear_diffusion_step` then `add`).
 ///
@@ -87,7 +90,7 @@ pub(crate) fn diffusion_step(lt: &mut FloatImage, lf: &FloatImage, step_size: f3
     let f = lf.data();
     let bands = h.div_ceil(BAND_ROWS);
     // The original rows just outside each band: above its first row, below its last.
-    let edges: Vec<(Option<Vec<f32>>, Option<Vec<f32>>)> = (0..bands)
+    let edges: Vec<BandEdges> = (0..bands)
         .map(|b| {
             let (y0, y1) = (b * BAND_ROWS, ((b + 1) * BAND_ROWS).min(h));
             let above = (y0 > 0).then(|| lt.row(y0 - 1).to_vec());
