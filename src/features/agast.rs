@@ -407,8 +407,10 @@ pub(crate) struct LazyScores {
     kind: AgastType,
     w: usize,
     h: usize,
-    raw: Vec<u8>,
-    /// Per row and chunk: whether `raw` holds its values.
+    /// `M` by row; a row is allocated when its first chunk is computed
+    /// (most rows of an image with few corners never are).
+    rows: Vec<Vec<u8>>,
+    /// Per row and chunk: whether `rows` holds its values.
     done: Vec<bool>,
     /// Chunks per row (0 when the image is smaller than the ring).
     chunks: usize,
@@ -433,7 +435,7 @@ impl LazyScores {
             kind,
             w,
             h,
-            raw: vec![0; w * h],
+            rows: vec![Vec::new(); h],
             done: vec![false; h * chunks],
             chunks,
             wide: wide_lanes_available(),
@@ -451,7 +453,7 @@ impl LazyScores {
         if !self.done[y * self.chunks + c] {
             self.fill(img, y, c);
         }
-        self.raw[y * self.w + x]
+        self.rows[y][x]
     }
 
     /// Every pixel with `M > t` (`t ≥ 0`), in raster order, as `(x, y)`.
@@ -472,7 +474,7 @@ impl LazyScores {
                     }
                     self.fill(img, y, c);
                 }
-                let row = &self.raw[y * self.w..(y + 1) * self.w];
+                let row = &self.rows[y];
                 for (x, &m) in row.iter().enumerate().take(own1).skip(own0) {
                     if i32::from(m) > t {
                         out.push((x, y));
@@ -508,16 +510,20 @@ impl LazyScores {
         }
     }
 
-    /// Computes chunk `c` of row `y` into `raw`.
+    /// Computes chunk `c` of row `y` into `rows`.
     fn fill(&mut self, img: &GrayImage, y: usize, c: usize) {
         let r = self.kind.radius();
         let (data, w, wide) = (img.data(), self.w, self.wide);
         self.done[y * self.chunks + c] = true;
+        if self.rows[y].is_empty() {
+            self.rows[y] = vec![0; w];
+        }
+        let row = &mut self.rows[y];
         if w - 2 * r < CHUNK {
             // Narrower than one chunk: pixel by pixel.
             for x in r..w - r {
                 let centre = y * w + x;
-                self.raw[centre] = match self.kind {
+                row[x] = match self.kind {
                     AgastType::Oast9_16 => {
                         pixel_score::<16, 9>(data, centre, &offsets(self.kind.ring(), w))
                     }
@@ -531,8 +537,9 @@ impl LazyScores {
             }
             return;
         }
-        let centre = y * w + self.start(c);
-        let out = &mut self.raw[centre..centre + CHUNK];
+        let x0 = self.start(c);
+        let centre = y * w + x0;
+        let out = &mut self.rows[y][x0..x0 + CHUNK];
         match self.kind {
             AgastType::Oast9_16 => {
                 chunk_fill::<16, 9>(data, centre, &offsets(self.kind.ring(), w), out, wide)
