@@ -521,9 +521,9 @@ impl LazyScores {
         let row = &mut self.rows[y];
         if w - 2 * r < CHUNK {
             // Narrower than one chunk: pixel by pixel.
-            for x in r..w - r {
+            for (x, out) in row.iter_mut().enumerate().take(w - r).skip(r) {
                 let centre = y * w + x;
-                row[x] = match self.kind {
+                *out = match self.kind {
                     AgastType::Oast9_16 => {
                         pixel_score::<16, 9>(data, centre, &offsets(self.kind.ring(), w))
                     }
