@@ -13,8 +13,13 @@
 //!    `scl = size/2/2ᵒ`, radius `cvRound(4.5·scl)`, `σ = 1.5·scl`.
 //!
 //! Keypoints come out in OpenCV's single-thread order: octave, layer, row,
-//! column, peak. Rows are scanned in parallel and concatenated in row order,
-//! so the order does not depend on the thread count.
+//! column, peak. Bands of rows are scanned in parallel and concatenated in
+//! that order, so the order does not depend on the thread count.
+//!
+//! The DoG images (`buildDoGPyramid`) are not built: a band computes its
+//! DoG rows from the Gaussian rows into a three-row ring per layer as the
+//! scan reaches them, which saves writing and re-reading five images per
+//! octave; every DoG value is the same single subtraction.
 
 use super::orientation::{
     orientation_histogram, peak_angles, OriScratch, SIFT_ORI_RADIUS, SIFT_ORI_SIG_FCTR,
@@ -109,66 +114,123 @@ fn prefilter(cur: [&[f32]; 3], threshold: f32, c0: usize, flags: &mut [bool]) {
     }
 }
 
-/// Rows `r − 1`, `r`, `r + 1` of `m`.
-fn rows3(m: &FloatImage, r: usize) -> [&[f32]; 3] {
-    [m.row(r - 1), m.row(r), m.row(r + 1)]
+/// Rows of one octave scanned by one parallel task.
+const SCAN_BAND: usize = 32;
+
+/// DoG row `y` of every layer, `gauss[l + 1] − gauss[l]` (`buildDoGPyramid`'s
+/// `subtract`), into ring slot `y mod 3` of `ring` (`3 · layers · w` values,
+/// slot-major then layer-major).
+fn fill_dog_row(gauss: &[FloatImage], y: usize, ring: &mut [f32]) {
+    let (layers, w) = (gauss.len() - 1, gauss[0].width());
+    let slot = &mut ring[(y % 3) * layers * w..(y % 3 + 1) * layers * w];
+    for (l, dst) in slot.chunks_exact_mut(w).enumerate() {
+        for ((d, &a), &b) in dst.iter_mut().zip(gauss[l + 1].row(y)).zip(gauss[l].row(y)) {
+            *d = a - b;
+        }
+    }
 }
 
 /// All keypoints of the pyramid, unsorted, in OpenCV's single-thread order.
 ///
-/// `gpyr` has `n_layers + 3` images per octave, `dog` `n_layers + 2`.
+/// `gpyr` has `n_layers + 3` images per octave. The DoG layers are never
+/// stored whole: each task scans a band of rows of one octave with a ring
+/// of three DoG rows per layer, computed from the Gaussian rows as the scan
+/// reaches them (the same subtraction, so the same values), and refinement
+/// reads DoG samples as differences of Gaussian samples.
 pub(crate) fn find_scale_space_extrema(
     gpyr: &[FloatImage],
-    dog: &[FloatImage],
     p: &RefineParams,
     contrast_threshold: f64,
 ) -> Vec<KeyPoint> {
     let n = p.n_layers;
-    let n_octaves = dog.len() / (n + 2);
+    let per = n + 3;
     let threshold = dog_threshold(contrast_threshold, n);
+    let b = SIFT_IMG_BORDER;
     let mut tasks = Vec::new();
-    for o in 0..n_octaves {
-        for i in 1..=n {
-            let img = &dog[o * (n + 2) + i];
-            let rows = img.height();
-            if rows > 2 * SIFT_IMG_BORDER {
-                tasks.extend((SIFT_IMG_BORDER..rows - SIFT_IMG_BORDER).map(|r| (o, i, r)));
-            }
+    for (o, gauss) in gpyr.chunks_exact(per).enumerate() {
+        let (w, h) = (gauss[0].width(), gauss[0].height());
+        if w > 2 * b && h > 2 * b {
+            let end = h - b;
+            tasks.extend(
+                (b..end)
+                    .step_by(SCAN_BAND)
+                    .map(|r0| (o, r0, (r0 + SCAN_BAND).min(end))),
+            );
         }
     }
-    let per_row: Vec<Vec<KeyPoint>> = tasks
+    let found: Vec<Vec<Vec<KeyPoint>>> = tasks
         .par_iter()
-        .map_init(OriScratch::default, |scratch, &(o, i, r)| {
-            let oct = &dog[o * (n + 2)..(o + 1) * (n + 2)];
-            let (img, prev, next) = (&oct[i], &oct[i - 1], &oct[i + 1]);
-            let (cur, pv, nx) = (rows3(img, r), rows3(prev, r), rows3(next, r));
-            let cols = img.width();
-            let mut out = Vec::new();
-            if cols <= 2 * SIFT_IMG_BORDER {
-                return out;
+        .map_init(
+            || (OriScratch::default(), Vec::new()),
+            |(scratch, ring), &(o, r0, r1)| {
+                let gauss = &gpyr[o * per..(o + 1) * per];
+                scan_band(gauss, o, r0..r1, threshold, p, ring, scratch)
+            },
+        )
+        .collect();
+    // Octave, then layer, then row: bands of an octave are consecutive.
+    let mut out = Vec::new();
+    let mut t = 0;
+    while t < tasks.len() {
+        let end = t + tasks[t..].iter().take_while(|x| x.0 == tasks[t].0).count();
+        for layer in 0..n {
+            for f in &found[t..end] {
+                out.extend_from_slice(&f[layer]);
             }
-            let mut flags = [false; SCAN_BLOCK];
-            let mut candidates = Vec::new();
-            let end = cols - SIFT_IMG_BORDER;
+        }
+        t = end;
+    }
+    out
+}
+
+/// Keypoints of DoG layers 1..=n in rows `rows` of one octave, one list
+/// per layer, each in row and column order.
+fn scan_band(
+    gauss: &[FloatImage],
+    o: usize,
+    rows: std::ops::Range<usize>,
+    threshold: f32,
+    p: &RefineParams,
+    ring: &mut Vec<f32>,
+    scratch: &mut OriScratch,
+) -> Vec<Vec<KeyPoint>> {
+    let n = p.n_layers;
+    let (w, layers) = (gauss[0].width(), gauss.len() - 1);
+    ring.resize(3 * layers * w, 0.0);
+    fill_dog_row(gauss, rows.start - 1, ring);
+    fill_dog_row(gauss, rows.start, ring);
+    let mut out = vec![Vec::new(); n];
+    let mut flags = [false; SCAN_BLOCK];
+    let mut candidates = Vec::new();
+    let end = w - SIFT_IMG_BORDER;
+    for r in rows {
+        fill_dog_row(gauss, r + 1, ring);
+        let ring: &[f32] = ring;
+        let rows3 = |l: usize| {
+            let row = |y: usize| &ring[((y % 3) * layers + l) * w..((y % 3) * layers + l + 1) * w];
+            [row(r - 1), row(r), row(r + 1)]
+        };
+        for (i, out) in (1..=n).zip(out.iter_mut()) {
+            let (cur, pv, nx) = (rows3(i), rows3(i - 1), rows3(i + 1));
+            candidates.clear();
             for c0 in (SIFT_IMG_BORDER..end).step_by(SCAN_BLOCK) {
-                let n = SCAN_BLOCK.min(end - c0);
-                prefilter(cur, threshold, c0, &mut flags[..n]);
-                candidates.extend((0..n).filter(|&k| flags[k]).map(|k| c0 + k));
+                let m = SCAN_BLOCK.min(end - c0);
+                prefilter(cur, threshold, c0, &mut flags[..m]);
+                candidates.extend((0..m).filter(|&k| flags[k]).map(|k| c0 + k));
             }
-            for c in candidates {
+            for &c in &candidates {
                 let v = cur[1][c];
                 if !is_extremum(v, c, cur, pv, nx) {
                     continue;
                 }
-                let Some(refined) = adjust_local_extremum(oct, o, i, r, c, p) else {
+                let Some(refined) = adjust_local_extremum(gauss, o, i, r, c, p) else {
                     continue;
                 };
                 let scl_octv = refined.kpt.size * 0.5 / (1u32 << o) as f32;
-                let gimg = &gpyr[o * (n + 3) + refined.layer];
                 #[cfg(feature = "profile")]
                 let t = std::time::Instant::now();
                 let (hist, omax) = orientation_histogram(
-                    gimg,
+                    &gauss[refined.layer],
                     refined.c,
                     refined.r,
                     cv_round(SIFT_ORI_RADIUS * scl_octv),
@@ -188,10 +250,9 @@ pub(crate) fn find_scale_space_extrema(
                     });
                 }
             }
-            out
-        })
-        .collect();
-    per_row.into_iter().flatten().collect()
+        }
+    }
+    out
 }
 
 #[cfg(test)]

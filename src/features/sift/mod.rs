@@ -18,7 +18,8 @@
 //!    blurred to σ = 1.6 (`σ_diff = 1.249`);
 //! 2. `pyramid`: `s + 3` Gaussian images per octave, blurred incrementally
 //!    (`BORDER_REFLECT_101`), octaves linked by `INTER_NEAREST` halving;
-//!    `s + 2` DoG images per octave;
+//!    `s + 2` DoG images per octave (their rows computed inside the extrema
+//!    scan, never stored whole);
 //! 3. `extrema`: 26-neighbour extrema of DoG layers 1..s above
 //!    `⌊0.5·0.04/s·255⌋`;
 //! 4. `refine`: quadratic sub-pixel refinement, contrast and edge tests,
@@ -201,13 +202,8 @@ impl Sift {
         let base = base::initial_image(image, true, p.sigma as f32);
         let n_octaves = pyramid::octave_count(base.width(), base.height(), first_octave);
         let gpyr = pyramid::gaussian_pyramid(base, n_octaves, p.n_octave_layers, p.sigma)?;
-        let dog = pyramid::dog_pyramid(&gpyr, p.n_octave_layers);
-        let mut kpts = extrema::find_scale_space_extrema(
-            &gpyr,
-            &dog,
-            &self.refine_params(),
-            p.contrast_threshold,
-        );
+        let mut kpts =
+            extrema::find_scale_space_extrema(&gpyr, &self.refine_params(), p.contrast_threshold);
         keypoints::remove_duplicated_sorted(&mut kpts);
         if p.n_features > 0 {
             crate::features::keypoint_filter::retain_best(&mut kpts, p.n_features);

@@ -25,8 +25,8 @@ fn ms(t: Instant) -> f64 {
 
 impl Sift {
     /// Stage names and milliseconds of one `detect_and_compute` on `image`:
-    /// base image, Gaussian pyramid, DoG, extrema and refinement,
-    /// orientation, sort and de-duplication, descriptor.
+    /// base image, Gaussian pyramid, DoG with extrema and refinement (the
+    /// DoG rows are computed inside the scan), orientation, sort and de-duplication, descriptor.
     pub fn profile_stages(&self, image: &GrayImage) -> Result<Vec<(&'static str, f64)>> {
         let p = self.params();
         let mut out = Vec::new();
@@ -37,20 +37,13 @@ impl Sift {
         let n_octaves = pyramid::octave_count(base.width(), base.height(), -1);
         let gpyr = pyramid::gaussian_pyramid(base, n_octaves, p.n_octave_layers, p.sigma)?;
         out.push(("Gaussian pyramid", ms(t)));
-        let t = Instant::now();
-        let dog = pyramid::dog_pyramid(&gpyr, p.n_octave_layers);
-        out.push(("DoG", ms(t)));
         ORIENTATION_NS.store(0, Ordering::Relaxed);
         let t = Instant::now();
-        let mut kpts = extrema::find_scale_space_extrema(
-            &gpyr,
-            &dog,
-            &self.refine_params(),
-            p.contrast_threshold,
-        );
+        let mut kpts =
+            extrema::find_scale_space_extrema(&gpyr, &self.refine_params(), p.contrast_threshold);
         let scan = ms(t);
         let ori = ORIENTATION_NS.load(Ordering::Relaxed) as f64 * 1e-6;
-        out.push(("extrema + refinement", scan - ori));
+        out.push(("DoG + extrema + refinement", scan - ori));
         out.push(("orientation", ori));
         let t = Instant::now();
         keypoints::remove_duplicated_sorted(&mut kpts);

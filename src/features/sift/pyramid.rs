@@ -10,7 +10,9 @@
 //! 3. image `i > 0` is image `i − 1` blurred incrementally with
 //!    `σᵢ = sqrt((kⁱ·σ)² − (kⁱ⁻¹·σ)²)`, in double (σ₁…σ₅ = 1.2263, 1.5450,
 //!    1.9466, 2.4525, 3.0900 for σ = 1.6; kernel lengths 11, 13, 17, 21, 27);
-//! 4. DoG image `i` of octave `o` is `G[o][i + 1] − G[o][i]`, `s + 2` per octave.
+//! 4. DoG image `i` of octave `o` is `G[o][i + 1] − G[o][i]`, `s + 2` per
+//!    octave: computed row by row inside the extrema scan
+//!    ([`extrema`](super::extrema)), never stored whole.
 //!
 //! `kⁱ` is `std::pow(k, i)` as OpenCV writes it (libm `pow`, which is exact
 //! to well under a float ulp of the resulting kernel taps).
@@ -20,7 +22,6 @@ use crate::image::fastmath::cv_round_f64;
 use crate::image::filter_f32::gaussian_blur_f32;
 use crate::image::float::FloatImage;
 use crate::image::resize_f32::resize_nearest_f32;
-use rayon::prelude::*;
 
 /// The incremental blur of each image of an octave (`sig[]`); entry 0 is σ.
 pub(crate) fn layer_sigmas(n_layers: usize, sigma: f64) -> Vec<f64> {
@@ -78,19 +79,6 @@ pub(crate) fn gaussian_pyramid(
     Ok(pyr)
 }
 
-/// The DoG pyramid: `n_octaves · (n_layers + 2)` images, octave-major.
-pub(crate) fn dog_pyramid(gpyr: &[FloatImage], n_layers: usize) -> Vec<FloatImage> {
-    let per = n_layers + 3;
-    let n_octaves = gpyr.len() / per;
-    (0..n_octaves * (n_layers + 2))
-        .into_par_iter()
-        .map(|a| {
-            let (o, i) = (a / (n_layers + 2), a % (n_layers + 2));
-            FloatImage::sub(&gpyr[o * per + i + 1], &gpyr[o * per + i])
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -122,8 +110,11 @@ mod tests {
         assert_eq!(pyr.len(), 18);
         assert_eq!((pyr[6].width(), pyr[6].height()), (20, 15));
         assert_eq!((pyr[12].width(), pyr[12].height()), (10, 7));
-        let dog = dog_pyramid(&pyr, 3);
-        assert_eq!(dog.len(), 15);
-        assert!(dog.iter().all(|d| d.data().iter().all(|v| v.abs() < 1e-4)));
+        assert!(pyr.windows(2).all(|g| g[0].width() != g[1].width()
+            || g[0]
+                .data()
+                .iter()
+                .zip(g[1].data())
+                .all(|(a, b)| (a - b).abs() < 1e-4)));
     }
 }

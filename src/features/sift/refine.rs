@@ -63,9 +63,12 @@ pub(crate) struct Refined {
 /// `adjustLocalExtrema`: refines the extremum at (`c`, `r`) of DoG layer
 /// `layer` of octave `octave`, or `None` if it is rejected.
 ///
-/// `dog` holds the `n_layers + 2` DoG images of that octave.
+/// `gauss` holds the `n_layers + 3` Gaussian images of that octave; DoG
+/// sample `l` at (x, y) is read as `gauss[l + 1] − gauss[l]` there, the one
+/// IEEE subtraction OpenCV's `buildDoGPyramid` stores, so the values are
+/// those of its DoG images without the images being built.
 pub(crate) fn adjust_local_extremum(
-    dog: &[FloatImage],
+    gauss: &[FloatImage],
     octave: usize,
     layer: usize,
     r: usize,
@@ -77,38 +80,37 @@ pub(crate) fn adjust_local_extremum(
     let cross_deriv_scale = IMG_SCALE * 0.25;
     let (mut layer, mut r, mut c) = (layer as i64, r as i64, c as i64);
     let (mut xi, mut xr, mut xc) = (0.0f32, 0.0f32, 0.0f32);
-    let (w, h) = (dog[0].width() as i64, dog[0].height() as i64);
+    let (w, h) = (gauss[0].width() as i64, gauss[0].height() as i64);
     let border = SIFT_IMG_BORDER as i64;
-    let at = |img: &FloatImage, y: i64, x: i64| img.get(x as usize, y as usize);
+    let at = |l: i64, y: i64, x: i64| {
+        let (l, x, y) = (l as usize, x as usize, y as usize);
+        gauss[l + 1].get(x, y) - gauss[l].get(x, y)
+    };
     // First derivatives (x, y, σ) by central differences, as OpenCV's `dD`.
-    let gradient = |img: &FloatImage, prev: &FloatImage, next: &FloatImage, r: i64, c: i64| {
+    let gradient = |l: i64, r: i64, c: i64| {
         [
-            (at(img, r, c + 1) - at(img, r, c - 1)) * deriv_scale,
-            (at(img, r + 1, c) - at(img, r - 1, c)) * deriv_scale,
-            (at(next, r, c) - at(prev, r, c)) * deriv_scale,
+            (at(l, r, c + 1) - at(l, r, c - 1)) * deriv_scale,
+            (at(l, r + 1, c) - at(l, r - 1, c)) * deriv_scale,
+            (at(l + 1, r, c) - at(l - 1, r, c)) * deriv_scale,
         ]
     };
     // The in-layer second derivatives (dxx, dyy, dxy) of the Hessian.
-    let hessian_xy = |img: &FloatImage, r: i64, c: i64| {
-        let v2 = at(img, r, c) * 2.0;
-        let dxx = (at(img, r, c + 1) + at(img, r, c - 1) - v2) * second_deriv_scale;
-        let dyy = (at(img, r + 1, c) + at(img, r - 1, c) - v2) * second_deriv_scale;
-        let dxy = (at(img, r + 1, c + 1) - at(img, r + 1, c - 1) - at(img, r - 1, c + 1)
-            + at(img, r - 1, c - 1))
+    let hessian_xy = |l: i64, r: i64, c: i64| {
+        let v2 = at(l, r, c) * 2.0;
+        let dxx = (at(l, r, c + 1) + at(l, r, c - 1) - v2) * second_deriv_scale;
+        let dyy = (at(l, r + 1, c) + at(l, r - 1, c) - v2) * second_deriv_scale;
+        let dxy = (at(l, r + 1, c + 1) - at(l, r + 1, c - 1) - at(l, r - 1, c + 1)
+            + at(l, r - 1, c - 1))
             * cross_deriv_scale;
         (dxx, dyy, dxy)
     };
 
     let mut converged = false;
     for _ in 0..SIFT_MAX_INTERP_STEPS {
-        let (img, prev, next) = (
-            &dog[layer as usize],
-            &dog[layer as usize - 1],
-            &dog[layer as usize + 1],
-        );
-        let g = gradient(img, prev, next, r, c);
-        let (dxx, dyy, dxy) = hessian_xy(img, r, c);
-        let v2 = at(img, r, c) * 2.0;
+        let (l, prev, next) = (layer, layer - 1, layer + 1);
+        let g = gradient(l, r, c);
+        let (dxx, dyy, dxy) = hessian_xy(l, r, c);
+        let v2 = at(l, r, c) * 2.0;
         let dss = (at(next, r, c) + at(prev, r, c) - v2) * second_deriv_scale;
         let dxs = (at(next, r, c + 1) - at(next, r, c - 1) - at(prev, r, c + 1)
             + at(prev, r, c - 1))
@@ -145,19 +147,14 @@ pub(crate) fn adjust_local_extremum(
         return None;
     }
 
-    let (img, prev, next) = (
-        &dog[layer as usize],
-        &dog[layer as usize - 1],
-        &dog[layer as usize + 1],
-    );
-    let g = gradient(img, prev, next, r, c);
+    let g = gradient(layer, r, c);
     // Matx::dot starts from 0 and adds in index order.
     let t = g[0] * xc + g[1] * xr + g[2] * xi;
-    let contr = at(img, r, c) * IMG_SCALE + t * 0.5;
+    let contr = at(layer, r, c) * IMG_SCALE + t * 0.5;
     if contr.abs() * (p.n_layers as f32) < p.contrast_threshold {
         return None;
     }
-    let (dxx, dyy, dxy) = hessian_xy(img, r, c);
+    let (dxx, dyy, dxy) = hessian_xy(layer, r, c);
     let tr = dxx + dyy;
     let det = dxx * dyy - dxy * dxy;
     let e = p.edge_threshold;
@@ -191,9 +188,10 @@ pub(crate) fn adjust_local_extremum(
 mod tests {
     use super::*;
 
-    /// A DoG stack with a single isotropic blob at (cx, cy) in layer 2.
+    /// Gaussian images whose DoG stack has a single isotropic blob at
+    /// (cx, cy) in layer 2 (each image the previous plus its DoG layer).
     fn blob_stack(cx: f32, cy: f32) -> Vec<FloatImage> {
-        (0..5)
+        let dog: Vec<FloatImage> = (0..5)
             .map(|l| {
                 let amp = [2.0f32, 6.0, 10.0, 6.0, 2.0][l];
                 let data = (0..32 * 32)
@@ -205,19 +203,31 @@ mod tests {
                     .collect();
                 FloatImage::from_vec(32, 32, data).unwrap()
             })
-            .collect()
+            .collect();
+        let mut gauss = vec![FloatImage::filled(32, 32, 0.0)];
+        for d in &dog {
+            let last = gauss.last().unwrap();
+            let data = last
+                .data()
+                .iter()
+                .zip(d.data())
+                .map(|(a, b)| a + b)
+                .collect();
+            gauss.push(FloatImage::from_vec(32, 32, data).unwrap());
+        }
+        gauss
     }
 
     #[test]
     fn blob_refines_to_its_centre() {
-        let dog = blob_stack(15.3, 16.2);
+        let gauss = blob_stack(15.3, 16.2);
         let p = RefineParams {
             n_layers: 3,
             contrast_threshold: 0.04,
             edge_threshold: 10.0,
             sigma: 1.6,
         };
-        let k = adjust_local_extremum(&dog, 0, 2, 16, 15, &p).unwrap();
+        let k = adjust_local_extremum(&gauss, 0, 2, 16, 15, &p).unwrap();
         assert!((k.kpt.x - 15.3).abs() < 0.05 && (k.kpt.y - 16.2).abs() < 0.05);
         assert_eq!(k.kpt.octave & 0xffff, 2 << 8);
         assert!((k.kpt.response - 10.0 / 255.0).abs() < 1e-3);
@@ -226,6 +236,6 @@ mod tests {
             contrast_threshold: 0.2,
             ..p
         };
-        assert!(adjust_local_extremum(&dog, 0, 2, 16, 15, &strict).is_none());
+        assert!(adjust_local_extremum(&gauss, 0, 2, 16, 15, &strict).is_none());
     }
 }
