@@ -79,54 +79,104 @@ pub fn sep_filter_symm_f32(src: &FloatImage, kx: &[f32], ky: &[f32]) -> FloatIma
     if w == 0 || h == 0 {
         return src.clone();
     }
-    ROW_BUFFER.with(|cell| match cell.try_borrow_mut() {
-        Ok(mut buf) => {
-            if buf.len() < w * h {
-                buf.resize(w * h, 0.0);
-            }
-            filter_rows(src, kx, &mut buf[..w * h]);
-            filter_columns(&buf[..w * h], w, h, ky)
-        }
-        // A nested call on this thread (a rayon worker that stole another
-        // filter while waiting) gets a buffer of its own.
-        Err(_) => {
-            let mut buf = vec![0.0f32; w * h];
-            filter_rows(src, kx, &mut buf);
-            filter_columns(&buf, w, h, ky)
-        }
-    })
+    let r = ky.len() / 2;
+    let threads = rayon::current_num_threads();
+    if threads == 1 || h < 16 * r.max(1) {
+        // One band, written row by row into fresh capacity: no zero-fill
+        // of the output first.
+        let mut data = Vec::with_capacity(w * h);
+        filter_band(src, kx, ky, 0..h, |row| data.extend_from_slice(row));
+        return FloatImage::from_vec(w, h, data).expect("every row was written");
+    }
+    // One band per task; bands only split the work (every output is
+    // computed the same way in any band), so their number, which follows
+    // the pool size, changes no bit. Each band re-filters the 2r rows of
+    // its halo, so bands are kept much taller than the kernel.
+    let band_rows = h.div_ceil((threads * 4).min(h / (8 * r).max(1)));
+    let mut out = FloatImage::filled(w, h, 0.0);
+    out.data_mut()
+        .par_chunks_mut(w * band_rows)
+        .enumerate()
+        .for_each(|(band, out)| {
+            let (y0, n) = (band * band_rows, out.len() / w);
+            let mut rows = out.chunks_exact_mut(w);
+            filter_band(src, kx, ky, y0..y0 + n, |row| {
+                rows.next().expect("one slot per row").copy_from_slice(row)
+            });
+        });
+    out
 }
 
-thread_local! {
-    /// The row-pass buffer, kept per thread so that the pyramid's repeated
-    /// blurs do not allocate (and page-fault) a full image each time. Every
-    /// element is overwritten before it is read.
-    static ROW_BUFFER: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
-}
-
-/// Row pass: every source row filtered with `kx` into `out` (`w × h`).
-fn filter_rows(src: &FloatImage, kx: &[f32], out: &mut [f32]) {
-    let w = src.width();
-    let r = kx.len() / 2;
-    // Source column of every column of the extended row [−r, w + r).
-    let xtab: Vec<usize> = (0..w + 2 * r)
-        .map(|i| border_interpolate(i as isize - r as isize, w, BorderMode::Reflect101).unwrap())
+/// Output rows `rows` of the separable filter, passed to `emit` in order:
+/// each source row (reflected at the top and bottom) is row-filtered once
+/// into a ring of the `2r + 1` rows the column kernel spans, and every
+/// output row is the column pass over the ring. The row-filtered image is
+/// never stored whole, so it stays in the cache between the two passes.
+fn filter_band(
+    src: &FloatImage,
+    kx: &[f32],
+    ky: &[f32],
+    rows: std::ops::Range<usize>,
+    mut emit: impl FnMut(&[f32]),
+) {
+    let y0 = rows.start;
+    let (w, h) = (src.width(), src.height());
+    let (rx, ry) = (kx.len() / 2, ky.len() / 2);
+    let kc = &ky[ry..];
+    let span = 2 * ry + 1;
+    let mut ring = vec![0.0f32; span * w];
+    let mut ext = vec![0.0f32; w + 2 * rx];
+    // Source column of every column of the extended row [−rx, w + rx).
+    let xtab: Vec<usize> = (0..w + 2 * rx)
+        .map(|i| border_interpolate(i as isize - rx as isize, w, BorderMode::Reflect101).unwrap())
         .collect();
-    out.par_chunks_mut(w).enumerate().for_each_init(
-        || vec![0.0f32; w + 2 * r],
-        |ext, (y, dst)| {
-            let srow = src.row(y);
-            ext[r..r + w].copy_from_slice(srow);
-            for i in (0..r).chain(r + w..w + 2 * r) {
-                ext[i] = srow[xtab[i]];
-            }
-            if kx.len() <= SMALL_ROW_KSIZE {
-                row_small(ext, kx, dst);
-            } else {
-                row_general(ext, kx, dst);
-            }
-        },
-    );
+    // Row-filtered virtual row `y` (any integer) into its ring slot.
+    let slot = |y: isize| (y - y0 as isize + ry as isize) as usize % span;
+    let mut filter_row = |y: isize, ring: &mut [f32]| {
+        let sy = border_interpolate(y, h, BorderMode::Reflect101).unwrap();
+        let srow = src.row(sy);
+        ext[rx..rx + w].copy_from_slice(srow);
+        for i in (0..rx).chain(rx + w..w + 2 * rx) {
+            ext[i] = srow[xtab[i]];
+        }
+        let dst = &mut ring[slot(y) * w..(slot(y) + 1) * w];
+        if kx.len() <= SMALL_ROW_KSIZE {
+            row_small(&ext, kx, dst);
+        } else {
+            row_general(&ext, kx, dst);
+        }
+    };
+    let top = y0 as isize - ry as isize;
+    for y in top..y0 as isize + ry as isize {
+        filter_row(y, &mut ring);
+    }
+    #[cfg(target_arch = "x86_64")]
+    let (avx512, avx2) = (super::simd::avx512(), super::simd::avx2());
+    let mut dst = vec![0.0f32; w];
+    for y in rows {
+        let y = y as isize;
+        filter_row(y + ry as isize, &mut ring);
+        let ring: &[f32] = &ring;
+        let row = |y: isize| &ring[slot(y) * w..(slot(y) + 1) * w];
+        let below: Vec<&[f32]> = (1..=ry as isize).map(|j| row(y + j)).collect();
+        let above: Vec<&[f32]> = (1..=ry as isize).map(|j| row(y - j)).collect();
+        #[cfg(target_arch = "x86_64")]
+        if avx512 {
+            // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
+            unsafe { column_row_avx512(row(y), &below, &above, kc, &mut dst, 0) };
+            emit(&dst);
+            continue;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: `avx2()` checked that the CPU supports AVX2.
+            unsafe { column_row_avx2(row(y), &below, &above, kc, &mut dst, 0) };
+            emit(&dst);
+            continue;
+        }
+        column_row_body::<BLOCK>(row(y), &below, &above, kc, &mut dst, 0);
+        emit(&dst);
+    }
 }
 
 /// Pixels accumulated together in registers by the blocked loops: every
@@ -312,60 +362,6 @@ fn column_row_avx512(
     x0: usize,
 ) {
     column_row_body::<BLOCK_AVX512>(centre, below, above, kc, dst, x0)
-}
-
-/// Output rows per parallel task of the column pass.
-const COLUMN_BAND: usize = 32;
-/// Columns per strip of the column pass: a band is swept strip by strip so
-/// that the `2r + 1` source rows of a strip stay in the L1 cache (27 taps of
-/// 256 floats: 27 KiB) instead of streaming whole rows from L2.
-const COLUMN_STRIP: usize = 256;
-
-/// Column pass over the row-filtered buffer (`SymmColumnVec_32f`). Bands of
-/// rows run in parallel; every output's operations are the same whatever
-/// the band, strip or thread, so the bits are too.
-fn filter_columns(rows: &[f32], w: usize, h: usize, ky: &[f32]) -> FloatImage {
-    let r = ky.len() / 2;
-    let kc = &ky[r..];
-    let mut out = FloatImage::filled(w, h, 0.0);
-    let row = |y: isize| {
-        let sy = border_interpolate(y, h, BorderMode::Reflect101).unwrap();
-        &rows[sy * w..(sy + 1) * w]
-    };
-    #[cfg(target_arch = "x86_64")]
-    let (avx512, avx2) = (super::simd::avx512(), super::simd::avx2());
-    out.data_mut()
-        .par_chunks_mut(w * COLUMN_BAND)
-        .enumerate()
-        .for_each(|(band, out)| {
-            let mut below: Vec<&[f32]> = Vec::with_capacity(r);
-            let mut above: Vec<&[f32]> = Vec::with_capacity(r);
-            for x0 in (0..w).step_by(COLUMN_STRIP) {
-                let x1 = (x0 + COLUMN_STRIP).min(w);
-                for (i, dst) in out.chunks_exact_mut(w).enumerate() {
-                    let y = (band * COLUMN_BAND + i) as isize;
-                    below.clear();
-                    above.clear();
-                    below.extend((1..=r as isize).map(|j| row(y + j)));
-                    above.extend((1..=r as isize).map(|j| row(y - j)));
-                    let dst = &mut dst[x0..x1];
-                    #[cfg(target_arch = "x86_64")]
-                    if avx512 {
-                        // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
-                        unsafe { column_row_avx512(row(y), &below, &above, kc, dst, x0) };
-                        continue;
-                    }
-                    #[cfg(target_arch = "x86_64")]
-                    if avx2 {
-                        // SAFETY: `avx2()` checked that the CPU supports AVX2.
-                        unsafe { column_row_avx2(row(y), &below, &above, kc, dst, x0) };
-                        continue;
-                    }
-                    column_row_body::<BLOCK>(row(y), &below, &above, kc, dst, x0);
-                }
-            }
-        });
-    out
 }
 
 #[cfg(test)]
