@@ -154,29 +154,35 @@ fn sift_descriptor_body(
         let (ru, fi) = (r as usize, i as f32);
         let (up, row, down) = (img.row(ru - 1), img.row(ru), img.row(ru + 1));
         let (jlo, jhi) = bin_window(fi, cos_t, sin_t, jmin_img, jmax_img);
-        if jlo > jhi {
+        let Some((ja, jb)) = inside_run(fi, cos_t, sin_t, jlo, jhi) else {
             continue;
-        }
-        let need = len + (jhi - jlo + 1) as usize;
+        };
+        // Every column of ja..=jb is inside the bins: no per-sample test
+        // or compaction, so the loop below vectorises.
+        let n = (jb - ja + 1) as usize;
         for v in [&mut s.x, &mut s.y, &mut s.rbin, &mut s.cbin, &mut s.w] {
-            if v.len() < need {
-                v.resize(need, 0.0);
+            if v.len() < len + n {
+                v.resize(len + n, 0.0);
             }
         }
-        for j in jlo..=jhi {
-            let c_rot = j as f32 * cos_t - fi * sin_t;
-            let r_rot = j as f32 * sin_t + fi * cos_t;
-            let rbin = r_rot + half - 0.5;
-            let cbin = c_rot + half - 0.5;
-            let inside = rbin > -1.0 && rbin < D as f32 && cbin > -1.0 && cbin < D as f32;
-            let cu = (px + j) as usize;
-            s.x[len] = row[cu + 1] - row[cu - 1];
-            s.y[len] = up[cu] - down[cu];
-            s.rbin[len] = rbin;
-            s.cbin[len] = cbin;
-            s.w[len] = (c_rot * c_rot + r_rot * r_rot) * exp_scale;
-            len += usize::from(inside);
+        let c0 = (px + ja) as usize;
+        let (right, left) = (&row[c0 + 1..c0 + 1 + n], &row[c0 - 1..c0 - 1 + n]);
+        let (up, down) = (&up[c0..c0 + n], &down[c0..c0 + n]);
+        let (xs, ys) = (&mut s.x[len..len + n], &mut s.y[len..len + n]);
+        let (rbs, cbs) = (&mut s.rbin[len..len + n], &mut s.cbin[len..len + n]);
+        let ws = &mut s.w[len..len + n];
+        let j0 = ja as i32;
+        for k in 0..n {
+            let j = (j0 + k as i32) as f32;
+            let c_rot = j * cos_t - fi * sin_t;
+            let r_rot = j * sin_t + fi * cos_t;
+            xs[k] = right[k] - left[k];
+            ys[k] = up[k] - down[k];
+            rbs[k] = r_rot + half - 0.5;
+            cbs[k] = c_rot + half - 0.5;
+            ws[k] = (c_rot * c_rot + r_rot * r_rot) * exp_scale;
         }
+        len += n;
     }
     s.ori.resize(len, 0.0);
     s.mag.resize(len, 0.0);
@@ -301,6 +307,35 @@ fn bin_window(i: f32, cos_t: f32, sin_t: f32, lo: i64, hi: i64) -> (i64, i64) {
     (jlo as i64, jhi as i64)
 }
 
+/// Whether window offset (`j`, `i`) falls inside the bins: OpenCV's exact
+/// `f32` test `−1 < rbin < d ∧ −1 < cbin < d`.
+#[inline]
+fn in_bins(j: i64, i: f32, cos_t: f32, sin_t: f32) -> bool {
+    let d = SIFT_DESCR_WIDTH as f32;
+    let half = d / 2.0;
+    let c_rot = j as f32 * cos_t - i * sin_t;
+    let r_rot = j as f32 * sin_t + i * cos_t;
+    let (rbin, cbin) = (r_rot + half - 0.5, c_rot + half - 0.5);
+    rbin > -1.0 && rbin < d && cbin > -1.0 && cbin < d
+}
+
+/// The columns of `lo..=hi` in row `i` that pass [`in_bins`], as one run
+/// `(first, last)`, or `None`. They are a run: `rbin` and `cbin` are each
+/// monotonic in `j` (a product by a constant, then additions of constants,
+/// each rounded, and rounding is monotonic), so each test holds on an
+/// interval of `j`, and so does their conjunction. Only the ends are tested.
+fn inside_run(i: f32, cos_t: f32, sin_t: f32, lo: i64, hi: i64) -> Option<(i64, i64)> {
+    let mut a = lo;
+    while a <= hi && !in_bins(a, i, cos_t, sin_t) {
+        a += 1;
+    }
+    let mut b = hi;
+    while b > a && !in_bins(b, i, cos_t, sin_t) {
+        b -= 1;
+    }
+    (a <= b).then_some((a, b))
+}
+
 /// Clamp, renormalise and scale to 0..255 (step 4), in place.
 fn finalize(raw: &mut [f32; SIFT_DESCR_LEN]) {
     let mut lanes = [0.0f32; 4];
@@ -409,6 +444,28 @@ mod tests {
             for (i, j) in naive_samples(r, c, s) {
                 let (lo, hi) = bin_window(i as f32, c, s, -(r as i64), r as i64);
                 proptest::prop_assert!(lo <= j as i64 && j as i64 <= hi, "i {} j {} not in {}..{}", i, j, lo, hi);
+            }
+        }
+    }
+
+    proptest::proptest! {
+        /// The run of [`inside_run`] is exactly the set of columns that
+        /// pass the per-sample test, on every row of the window.
+        #[test]
+        fn inside_run_is_the_per_sample_test(angle in 0f32..360.0, scl in 0.5f32..12.0) {
+            let hw = 3.0 * scl;
+            let r = cv_round(hw * std::f32::consts::SQRT_2 * 5.0 * 0.5) as i64;
+            let a = angle * (std::f64::consts::PI / 180.0) as f32;
+            let (c, s) = (libm::cosf(a) / hw, libm::sinf(a) / hw);
+            for i in -r..=r {
+                let fi = i as f32;
+                let naive: Vec<i64> = (-r..=r).filter(|&j| in_bins(j, fi, c, s)).collect();
+                let (lo, hi) = bin_window(fi, c, s, -r, r);
+                let run: Vec<i64> = match inside_run(fi, c, s, lo, hi) {
+                    Some((p, q)) => (p..=q).collect(),
+                    None => Vec::new(),
+                };
+                proptest::prop_assert_eq!(run, naive);
             }
         }
     }
