@@ -88,12 +88,13 @@ fn mn(a: f32, b: f32) -> f32 {
     }
 }
 
-/// Branch-free first stage of the extremum test for columns `c0..c0 + n`:
+/// Branch-free first stage of the extremum test for columns `c0..c0 + n`
+/// (flag 1 or 0):
 /// `|v| > threshold` and `v` ≥ (or ≤) its 8 neighbours in its own layer,
 /// the first condition OpenCV's loop checks. Only flagged columns go on to
 /// the full 26-neighbour test, so the outcome is that of [`is_extremum`].
 #[inline]
-fn prefilter(cur: [&[f32]; 3], threshold: f32, c0: usize, flags: &mut [bool]) {
+fn prefilter(cur: [&[f32]; 3], threshold: f32, c0: usize, flags: &mut [u8]) {
     let n = flags.len();
     let (a, b, c) = (
         &cur[0][c0 - 1..c0 + n + 1],
@@ -110,8 +111,63 @@ fn prefilter(cur: [&[f32]; 3], threshold: f32, c0: usize, flags: &mut [bool]) {
             mn(mn(a[k], a[k + 1]), mn(a[k + 2], b[k])),
             mn(mn(b[k + 2], c[k]), mn(c[k + 1], c[k + 2])),
         );
-        *f = (v > threshold && v >= hi) | (v < -threshold && v <= lo);
+        *f = u8::from((v > threshold && v >= hi) | (v < -threshold && v <= lo));
     }
+}
+
+/// The columns of `[SIFT_IMG_BORDER, end)` of the middle row of `cur` that
+/// pass [`prefilter`], appended to `candidates` in column order; blocks of
+/// eight columns without a candidate are skipped with one test.
+#[inline(always)]
+fn row_candidates_body(cur: [&[f32]; 3], threshold: f32, end: usize, candidates: &mut Vec<usize>) {
+    let mut flags = [0u8; SCAN_BLOCK];
+    for c0 in (SIFT_IMG_BORDER..end).step_by(SCAN_BLOCK) {
+        let m = SCAN_BLOCK.min(end - c0);
+        prefilter(cur, threshold, c0, &mut flags[..m]);
+        for (q, word) in flags[..m].chunks(8).enumerate() {
+            if word.iter().all(|&f| f == 0) {
+                continue;
+            }
+            let base = c0 + q * 8;
+            candidates.extend((0..word.len()).filter(|&k| word[k] != 0).map(|k| base + k));
+        }
+    }
+}
+
+/// [`row_candidates_body`] compiled for AVX2 (8 lanes).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn row_candidates_avx2(cur: [&[f32]; 3], threshold: f32, end: usize, candidates: &mut Vec<usize>) {
+    row_candidates_body(cur, threshold, end, candidates)
+}
+
+/// [`row_candidates_body`] compiled for AVX-512 (16 lanes).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn row_candidates_avx512(
+    cur: [&[f32]; 3],
+    threshold: f32,
+    end: usize,
+    candidates: &mut Vec<usize>,
+) {
+    row_candidates_body(cur, threshold, end, candidates)
+}
+
+/// [`row_candidates_body`] on the widest vector unit available (only
+/// comparisons and max/min of the same values: every build gives the same
+/// candidates).
+fn row_candidates(cur: [&[f32]; 3], threshold: f32, end: usize, candidates: &mut Vec<usize>) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx512() {
+        // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
+        return unsafe { row_candidates_avx512(cur, threshold, end, candidates) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx2() {
+        // SAFETY: `avx2()` checked that the CPU supports AVX2.
+        return unsafe { row_candidates_avx2(cur, threshold, end, candidates) };
+    }
+    row_candidates_body(cur, threshold, end, candidates)
 }
 
 /// Rows of one octave scanned by one parallel task.
@@ -120,7 +176,8 @@ const SCAN_BAND: usize = 32;
 /// DoG row `y` of every layer, `gauss[l + 1] − gauss[l]` (`buildDoGPyramid`'s
 /// `subtract`), into ring slot `y mod 3` of `ring` (`3 · layers · w` values,
 /// slot-major then layer-major).
-fn fill_dog_row(gauss: &[FloatImage], y: usize, ring: &mut [f32]) {
+#[inline(always)]
+fn fill_dog_row_body(gauss: &[FloatImage], y: usize, ring: &mut [f32]) {
     let (layers, w) = (gauss.len() - 1, gauss[0].width());
     let slot = &mut ring[(y % 3) * layers * w..(y % 3 + 1) * layers * w];
     for (l, dst) in slot.chunks_exact_mut(w).enumerate() {
@@ -128,6 +185,36 @@ fn fill_dog_row(gauss: &[FloatImage], y: usize, ring: &mut [f32]) {
             *d = a - b;
         }
     }
+}
+
+/// [`fill_dog_row_body`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn fill_dog_row_avx2(gauss: &[FloatImage], y: usize, ring: &mut [f32]) {
+    fill_dog_row_body(gauss, y, ring)
+}
+
+/// [`fill_dog_row_body`] compiled for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn fill_dog_row_avx512(gauss: &[FloatImage], y: usize, ring: &mut [f32]) {
+    fill_dog_row_body(gauss, y, ring)
+}
+
+/// [`fill_dog_row_body`] on the widest vector unit available (one exact
+/// subtraction per value: every build gives the same bits).
+fn fill_dog_row(gauss: &[FloatImage], y: usize, ring: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx512() {
+        // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
+        return unsafe { fill_dog_row_avx512(gauss, y, ring) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx2() {
+        // SAFETY: `avx2()` checked that the CPU supports AVX2.
+        return unsafe { fill_dog_row_avx2(gauss, y, ring) };
+    }
+    fill_dog_row_body(gauss, y, ring)
 }
 
 /// All keypoints of the pyramid, unsorted, in OpenCV's single-thread order.
@@ -200,7 +287,6 @@ fn scan_band(
     fill_dog_row(gauss, rows.start - 1, ring);
     fill_dog_row(gauss, rows.start, ring);
     let mut out = vec![Vec::new(); n];
-    let mut flags = [false; SCAN_BLOCK];
     let mut candidates = Vec::new();
     let end = w - SIFT_IMG_BORDER;
     for r in rows {
@@ -213,11 +299,7 @@ fn scan_band(
         for (i, out) in (1..=n).zip(out.iter_mut()) {
             let (cur, pv, nx) = (rows3(i), rows3(i - 1), rows3(i + 1));
             candidates.clear();
-            for c0 in (SIFT_IMG_BORDER..end).step_by(SCAN_BLOCK) {
-                let m = SCAN_BLOCK.min(end - c0);
-                prefilter(cur, threshold, c0, &mut flags[..m]);
-                candidates.extend((0..m).filter(|&k| flags[k]).map(|k| c0 + k));
-            }
+            row_candidates(cur, threshold, end, &mut candidates);
             for &c in &candidates {
                 let v = cur[1][c];
                 if !is_extremum(v, c, cur, pv, nx) {
@@ -286,13 +368,50 @@ mod tests {
         fn prefilter_keeps_every_extremum(vals in proptest::collection::vec(-3i32..4, 3 * 12)) {
             let f: Vec<f32> = vals.iter().map(|&v| v as f32).collect();
             let cur = [&f[0..12], &f[12..24], &f[24..36]];
-            let mut flags = [false; 10];
+            let mut flags = [0u8; 10];
             prefilter(cur, 1.0, 1, &mut flags);
             for (k, &flag) in flags.iter().enumerate() {
                 let c = k + 1;
                 let v = cur[1][c];
                 let own = naive(v, c, cur, cur, cur) && v.abs() > 1.0;
-                proptest::prop_assert_eq!(flag, own);
+                proptest::prop_assert_eq!(flag == 1, own);
+            }
+        }
+
+        /// Every build of the row scan finds exactly the columns the
+        /// per-column test accepts (rows long enough for full and partial
+        /// blocks).
+        #[test]
+        fn row_candidates_builds_match_naive(w in 12usize..200, seed in 0u64..1000) {
+            let mut st = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            let f: Vec<f32> = (0..3 * w)
+                .map(|_| {
+                    st = st.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    ((st >> 33) % 9) as f32 - 4.0
+                })
+                .collect();
+            let cur = [&f[..w], &f[w..2 * w], &f[2 * w..]];
+            let end = w - SIFT_IMG_BORDER;
+            let expect: Vec<usize> = (SIFT_IMG_BORDER..end)
+                .filter(|&c| naive(cur[1][c], c, cur, cur, cur) && cur[1][c].abs() > 1.0)
+                .collect();
+            let mut got = Vec::new();
+            row_candidates_body(cur, 1.0, end, &mut got);
+            proptest::prop_assert_eq!(&got, &expect);
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    got.clear();
+                    // SAFETY: AVX2 was detected just above.
+                    unsafe { row_candidates_avx2(cur, 1.0, end, &mut got) };
+                    proptest::prop_assert_eq!(&got, &expect);
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    got.clear();
+                    // SAFETY: AVX-512F was detected just above.
+                    unsafe { row_candidates_avx512(cur, 1.0, end, &mut got) };
+                    proptest::prop_assert_eq!(&got, &expect);
+                }
             }
         }
 

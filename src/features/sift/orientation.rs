@@ -121,16 +121,27 @@ fn orientation_histogram_body(
             img.row(y as usize),
             img.row(y as usize + 1),
         );
-        for j in -radius..=radius {
-            let x = c as i64 + j as i64;
-            if x <= 0 || x >= cols - 1 {
-                continue;
-            }
-            let x = x as usize;
-            s.x.push(row[x + 1] - row[x - 1]);
-            s.y.push(up[x] - down[x]);
-            s.w.push((i * i + j * j) as f32 * expf_scale);
+        // Columns j with x = c + j inside (0, cols − 1), as one run, so
+        // that the three pushes vectorise.
+        let jlo = i64::from(-radius).max(1 - c as i64) as i32;
+        let jhi = i64::from(radius).min(cols - 2 - c as i64) as i32;
+        if jlo > jhi {
+            continue;
         }
+        let (x0, n) = (
+            (c as i64 + i64::from(jlo)) as usize,
+            (jhi - jlo + 1) as usize,
+        );
+        let (right, left) = (&row[x0 + 1..x0 + 1 + n], &row[x0 - 1..x0 - 1 + n]);
+        s.x.extend(right.iter().zip(left).map(|(a, b)| a - b));
+        s.y.extend(
+            up[x0..x0 + n]
+                .iter()
+                .zip(&down[x0..x0 + n])
+                .map(|(a, b)| a - b),
+        );
+        let ii = i * i;
+        s.w.extend((jlo..jhi + 1).map(|j| (ii + j * j) as f32 * expf_scale));
     }
     let len = s.x.len();
     s.ori.resize(len, 0.0);
