@@ -64,9 +64,6 @@ fn is_extremum(v: f32, c: usize, cur: [&[f32]; 3], prev: [&[f32]; 3], next: [&[f
     }
 }
 
-/// Columns examined together by the branch-free pre-test.
-const SCAN_BLOCK: usize = 64;
-
 /// `max` as `std::max` and SSE `maxps` compute it for non-NaN values
 /// (cheaper than `f32::max`, whose NaN rule costs extra instructions).
 #[inline(always)]
@@ -93,7 +90,7 @@ fn mn(a: f32, b: f32) -> f32 {
 /// `|v| > threshold` and `v` ≥ (or ≤) its 8 neighbours in its own layer,
 /// the first condition OpenCV's loop checks. Only flagged columns go on to
 /// the full 26-neighbour test, so the outcome is that of [`is_extremum`].
-#[inline]
+#[inline(always)]
 fn prefilter(cur: [&[f32]; 3], threshold: f32, c0: usize, flags: &mut [u8]) {
     let n = flags.len();
     let (a, b, c) = (
@@ -116,29 +113,43 @@ fn prefilter(cur: [&[f32]; 3], threshold: f32, c0: usize, flags: &mut [u8]) {
 }
 
 /// The columns of `[SIFT_IMG_BORDER, end)` of the middle row of `cur` that
-/// pass [`prefilter`], appended to `candidates` in column order; blocks of
-/// eight columns without a candidate are skipped with one test.
+/// pass [`prefilter`], appended to `candidates` in column order. The whole
+/// row is pre-tested in one loop (long enough to vectorise with a short
+/// tail), then runs of eight columns without a candidate are skipped with
+/// one test. `flags` is scratch space.
 #[inline(always)]
-fn row_candidates_body(cur: [&[f32]; 3], threshold: f32, end: usize, candidates: &mut Vec<usize>) {
-    let mut flags = [0u8; SCAN_BLOCK];
-    for c0 in (SIFT_IMG_BORDER..end).step_by(SCAN_BLOCK) {
-        let m = SCAN_BLOCK.min(end - c0);
-        prefilter(cur, threshold, c0, &mut flags[..m]);
-        for (q, word) in flags[..m].chunks(8).enumerate() {
-            if word.iter().all(|&f| f == 0) {
+fn row_candidates_body(
+    cur: [&[f32]; 3],
+    threshold: f32,
+    end: usize,
+    flags: &mut Vec<u8>,
+    candidates: &mut Vec<usize>,
+) {
+    let n = end - SIFT_IMG_BORDER;
+    flags.resize(n, 0);
+    prefilter(cur, threshold, SIFT_IMG_BORDER, &mut flags[..n]);
+    for (q, word) in flags[..n].chunks(8).enumerate() {
+        if let Ok(bytes) = <[u8; 8]>::try_from(word) {
+            if u64::from_ne_bytes(bytes) == 0 {
                 continue;
             }
-            let base = c0 + q * 8;
-            candidates.extend((0..word.len()).filter(|&k| word[k] != 0).map(|k| base + k));
         }
+        let base = SIFT_IMG_BORDER + q * 8;
+        candidates.extend((0..word.len()).filter(|&k| word[k] != 0).map(|k| base + k));
     }
 }
 
 /// [`row_candidates_body`] compiled for AVX2 (8 lanes).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn row_candidates_avx2(cur: [&[f32]; 3], threshold: f32, end: usize, candidates: &mut Vec<usize>) {
-    row_candidates_body(cur, threshold, end, candidates)
+fn row_candidates_avx2(
+    cur: [&[f32]; 3],
+    threshold: f32,
+    end: usize,
+    flags: &mut Vec<u8>,
+    candidates: &mut Vec<usize>,
+) {
+    row_candidates_body(cur, threshold, end, flags, candidates)
 }
 
 /// [`row_candidates_body`] compiled for AVX-512 (16 lanes).
@@ -148,26 +159,33 @@ fn row_candidates_avx512(
     cur: [&[f32]; 3],
     threshold: f32,
     end: usize,
+    flags: &mut Vec<u8>,
     candidates: &mut Vec<usize>,
 ) {
-    row_candidates_body(cur, threshold, end, candidates)
+    row_candidates_body(cur, threshold, end, flags, candidates)
 }
 
 /// [`row_candidates_body`] on the widest vector unit available (only
 /// comparisons and max/min of the same values: every build gives the same
 /// candidates).
-fn row_candidates(cur: [&[f32]; 3], threshold: f32, end: usize, candidates: &mut Vec<usize>) {
+fn row_candidates(
+    cur: [&[f32]; 3],
+    threshold: f32,
+    end: usize,
+    flags: &mut Vec<u8>,
+    candidates: &mut Vec<usize>,
+) {
     #[cfg(target_arch = "x86_64")]
     if crate::image::simd::avx512() {
         // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
-        return unsafe { row_candidates_avx512(cur, threshold, end, candidates) };
+        return unsafe { row_candidates_avx512(cur, threshold, end, flags, candidates) };
     }
     #[cfg(target_arch = "x86_64")]
     if crate::image::simd::avx2() {
         // SAFETY: `avx2()` checked that the CPU supports AVX2.
-        return unsafe { row_candidates_avx2(cur, threshold, end, candidates) };
+        return unsafe { row_candidates_avx2(cur, threshold, end, flags, candidates) };
     }
-    row_candidates_body(cur, threshold, end, candidates)
+    row_candidates_body(cur, threshold, end, flags, candidates)
 }
 
 /// Rows of one octave scanned by one parallel task.
@@ -287,7 +305,7 @@ fn scan_band(
     fill_dog_row(gauss, rows.start - 1, ring);
     fill_dog_row(gauss, rows.start, ring);
     let mut out = vec![Vec::new(); n];
-    let mut candidates = Vec::new();
+    let (mut flags, mut candidates) = (Vec::new(), Vec::new());
     let end = w - SIFT_IMG_BORDER;
     for r in rows {
         fill_dog_row(gauss, r + 1, ring);
@@ -299,7 +317,7 @@ fn scan_band(
         for (i, out) in (1..=n).zip(out.iter_mut()) {
             let (cur, pv, nx) = (rows3(i), rows3(i - 1), rows3(i + 1));
             candidates.clear();
-            row_candidates(cur, threshold, end, &mut candidates);
+            row_candidates(cur, threshold, end, &mut flags, &mut candidates);
             for &c in &candidates {
                 let v = cur[1][c];
                 if !is_extremum(v, c, cur, pv, nx) {
@@ -396,20 +414,20 @@ mod tests {
                 .filter(|&c| naive(cur[1][c], c, cur, cur, cur) && cur[1][c].abs() > 1.0)
                 .collect();
             let mut got = Vec::new();
-            row_candidates_body(cur, 1.0, end, &mut got);
+            row_candidates_body(cur, 1.0, end, &mut Vec::new(), &mut got);
             proptest::prop_assert_eq!(&got, &expect);
             #[cfg(target_arch = "x86_64")]
             {
                 if std::arch::is_x86_feature_detected!("avx2") {
                     got.clear();
                     // SAFETY: AVX2 was detected just above.
-                    unsafe { row_candidates_avx2(cur, 1.0, end, &mut got) };
+                    unsafe { row_candidates_avx2(cur, 1.0, end, &mut Vec::new(), &mut got) };
                     proptest::prop_assert_eq!(&got, &expect);
                 }
                 if std::arch::is_x86_feature_detected!("avx512f") {
                     got.clear();
                     // SAFETY: AVX-512F was detected just above.
-                    unsafe { row_candidates_avx512(cur, 1.0, end, &mut got) };
+                    unsafe { row_candidates_avx512(cur, 1.0, end, &mut Vec::new(), &mut got) };
                     proptest::prop_assert_eq!(&got, &expect);
                 }
             }
