@@ -13,6 +13,8 @@ SIFT (sift.dispatch.cpp):
   Gaussian pyramid  timed: per octave resize INTER_NEAREST + GaussianBlur(sig[i]) chain
   DoG               timed: cv2.subtract of adjacent layers
   extrema + refinement + orientation   estimated: detect() - (base + pyramid + DoG)
+                    (ours computes the DoG rows inside its extrema scan, so the
+                    table compares it with OpenCV's DoG + extrema together)
                     (OpenCV computes orientations inside findScaleSpaceExtrema)
   descriptor        estimated: detectAndCompute() - detect()
 ORB (orb.cpp):
@@ -170,8 +172,12 @@ def main():
             ours_sum[name] = ours_sum.get(name, 0.0) + v
     # OpenCV groups some of our stages; compare like with like.
     if args.detector == "sift":
-        groups = [("base image", ["base image"]), ("Gaussian pyramid", ["Gaussian pyramid"]), ("DoG", ["DoG"]),
-                  ("extrema + refinement + orientation", ["extrema + refinement", "orientation", "sort + dedupe"]),
+        # Ours computes the DoG rows inside the extrema scan: that stage
+        # is compared with OpenCV's DoG plus its extrema estimate.
+        groups = [("base image", ["base image"]), ("Gaussian pyramid", ["Gaussian pyramid"]),
+                  ("DoG + extrema + refinement + orientation",
+                   ["DoG + extrema + refinement", "orientation", "sort + dedupe"],
+                   ["DoG", "extrema + refinement + orientation"]),
                   ("descriptor", ["descriptor"])]
     else:
         groups = [("pyramid", ["pyramid"]), ("FAST", ["FAST"]), ("Harris + orientation", ["Harris", "orientation"]),
@@ -181,9 +187,10 @@ def main():
           f"minimum of {args.repeat} runs per stage and image, summed over images")
     detail = ", ".join(f"{k} {v:.1f}" for k, v in ours_sum.items())
     rows = []
-    for name, parts in groups:
+    for name, parts, *cv_parts in groups:
         o = sum(ours_sum.get(x, 0.0) for x in parts)
-        rows.append((name, o, cv_sum[name], o / cv_sum[name] if cv_sum[name] > 0 else float("nan")))
+        c = sum(cv_sum[x] for x in (cv_parts[0] if cv_parts else [name]))
+        rows.append((name, o, c, o / c if c > 0 else float("nan")))
     to, tc = sum(r[1] for r in rows), sum(r[2] for r in rows)
     if args.markdown:
         print()
