@@ -116,22 +116,46 @@ pub(crate) fn linear_f32_with(
         }
     };
     let mut dst = FloatImage::filled(width, height, 0.0);
+    if width == 0 || height == 0 {
+        return dst;
+    }
+    // Bands of output rows, each swept in order so that a horizontally
+    // interpolated source row is computed once and reused by the next
+    // output row (with 2× upsampling every source row serves two); the
+    // band count follows the pool size and changes no value.
+    let bands = if rayon::current_num_threads() == 1 {
+        1
+    } else {
+        rayon::current_num_threads() * 4
+    };
+    let band_rows = height.div_ceil(bands);
     dst.data_mut()
-        .par_chunks_mut(width)
+        .par_chunks_mut(width * band_rows)
         .enumerate()
-        .for_each_init(
-            || (vec![0.0f32; width], vec![0.0f32; width]),
-            |(t0, t1), (dy, out)| {
-                let (sy, fy) = ytaps[dy];
-                let clip = |v: i32| v.clamp(0, sh as i32 - 1) as usize;
+        .for_each(|(band, out)| {
+            let clip = |v: i32| v.clamp(0, sh as i32 - 1) as usize;
+            // (source row, its horizontal interpolation), two most recent.
+            let mut rows: [(usize, Vec<f32>); 2] =
+                [(usize::MAX, vec![0.0; width]), (usize::MAX, vec![0.0; width])];
+            for (i, out) in out.chunks_exact_mut(width).enumerate() {
+                let (sy, fy) = ytaps[band * band_rows + i];
+                let (y0, y1) = (clip(sy), clip(sy + 1));
+                for y in [y0, y1] {
+                    if rows[0].0 != y && rows[1].0 != y {
+                        // Replace the row this output does not need.
+                        let k = usize::from(rows[0].0 == y0 || rows[0].0 == y1);
+                        horizontal(y, &mut rows[k].1);
+                        rows[k].0 = y;
+                    }
+                }
+                let pick = |y: usize| if rows[0].0 == y { &rows[0].1 } else { &rows[1].1 };
+                let (t0, t1) = (pick(y0), pick(y1));
                 let (b0, b1) = (1.0 - fy, fy);
-                horizontal(clip(sy), t0);
-                horizontal(clip(sy + 1), t1);
                 for ((d, &p), &q) in out.iter_mut().zip(t0.iter()).zip(t1.iter()) {
                     *d = p * b0 + q * b1;
                 }
-            },
-        );
+            }
+        });
     dst
 }
 
