@@ -23,15 +23,19 @@
 //! CV_32F)` taps, and a length-1 kernel along an axis of length 1.
 //!
 //! # Performance
-//! The row pass works on one reflected row at a time into a per-thread
-//! buffer (no allocation per call); the column pass on bands of 32 rows,
-//! swept in 256-column strips so that the source rows of a strip stay in
-//! L1. Both accumulate blocks of 64 outputs (128 in the AVX-512 build) in
-//! registers over all taps: independent adds, which the compiler vectorises
-//! (SSE, AVX2, AVX-512, NEON). On x86_64 AVX2 and AVX-512 builds of the same
-//! loops are chosen at run time (no FMA: the same operations, so the same
-//! bits). Rows and bands run in parallel with rayon; the result does not
-//! depend on the number of threads.
+//! The two passes are fused per band of output rows: every source row of
+//! the band (and of its `2r`-row halo) is row-filtered once into a ring of
+//! the `2r + 1` rows the column kernel spans, and each output row is the
+//! column pass over that ring, so the row-filtered image is never stored
+//! whole and stays in the cache between the passes. On one thread the
+//! image is one band, written row by row into fresh capacity (no zero-fill
+//! first); with more threads, bands (4 per thread) run in parallel with
+//! rayon. Both passes accumulate blocks of 64 outputs (128 in the AVX-512
+//! build) in registers over all taps: independent adds, which the compiler
+//! vectorises (SSE, AVX2, AVX-512, NEON). On x86_64 AVX2 and AVX-512 builds
+//! of the same loops are chosen at run time (no FMA: the same operations,
+//! so the same bits). The result does not depend on the number of threads
+//! or bands.
 
 use super::border::{border_interpolate, BorderMode};
 use super::float::FloatImage;

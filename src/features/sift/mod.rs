@@ -49,10 +49,12 @@
 //! [`Detector::compute`].
 //!
 //! # Performance
-//! Blurs run row-parallel with register-blocked loops; extrema are scanned
-//! row by row in parallel (a branch-free 8-neighbour pre-test first);
+//! Blurs run in parallel bands with register-blocked loops, their two
+//! passes fused through a ring of rows; extrema are scanned in parallel
+//! bands of rows, the DoG rows computed on the fly into a three-row ring
+//! (no DoG image is stored) and a vectorised 8-neighbour pre-test first;
 //! descriptors run in parallel over keypoints, visited in memory order and
-//! written back in keypoint order. Hot loops (blurs, orientation histogram,
+//! written back in keypoint order. Hot loops (blurs, extrema pre-test, orientation histogram,
 //! descriptor) have AVX2 and AVX-512 builds chosen at run time (no FMA,
 //! identical bits; `VPR_FORCE_SCALAR=1` / `VPR_FORCE_AVX2=1` cap the choice).
 //! Nothing depends on the thread count (`tests/thread_invariance.rs`).
