@@ -135,8 +135,10 @@ pub(crate) fn linear_f32_with(
         .for_each(|(band, out)| {
             let clip = |v: i32| v.clamp(0, sh as i32 - 1) as usize;
             // (source row, its horizontal interpolation), two most recent.
-            let mut rows: [(usize, Vec<f32>); 2] =
-                [(usize::MAX, vec![0.0; width]), (usize::MAX, vec![0.0; width])];
+            let mut rows: [(usize, Vec<f32>); 2] = [
+                (usize::MAX, vec![0.0; width]),
+                (usize::MAX, vec![0.0; width]),
+            ];
             for (i, out) in out.chunks_exact_mut(width).enumerate() {
                 let (sy, fy) = ytaps[band * band_rows + i];
                 let (y0, y1) = (clip(sy), clip(sy + 1));
@@ -148,7 +150,13 @@ pub(crate) fn linear_f32_with(
                         rows[k].0 = y;
                     }
                 }
-                let pick = |y: usize| if rows[0].0 == y { &rows[0].1 } else { &rows[1].1 };
+                let pick = |y: usize| {
+                    if rows[0].0 == y {
+                        &rows[0].1
+                    } else {
+                        &rows[1].1
+                    }
+                };
                 let (t0, t1) = (pick(y0), pick(y1));
                 let (b0, b1) = (1.0 - fy, fy);
                 for ((d, &p), &q) in out.iter_mut().zip(t0.iter()).zip(t1.iter()) {
