@@ -13,8 +13,13 @@
 //!    `scl = size/2/2ᵒ`, radius `cvRound(4.5·scl)`, `σ = 1.5·scl`.
 //!
 //! Keypoints come out in OpenCV's single-thread order: octave, layer, row,
-//! column, peak. Rows are scanned in parallel and concatenated in row order,
-//! so the order does not depend on the thread count.
+//! column, peak. Bands of rows are scanned in parallel and concatenated in
+//! that order, so the order does not depend on the thread count.
+//!
+//! The DoG images (`buildDoGPyramid`) are not built: a band computes its
+//! DoG rows from the Gaussian rows into a three-row ring per layer as the
+//! scan reaches them, which saves writing and re-reading five images per
+//! octave; every DoG value is the same single subtraction.
 
 use super::orientation::{
     orientation_histogram, peak_angles, OriScratch, SIFT_ORI_RADIUS, SIFT_ORI_SIG_FCTR,
@@ -59,9 +64,6 @@ fn is_extremum(v: f32, c: usize, cur: [&[f32]; 3], prev: [&[f32]; 3], next: [&[f
     }
 }
 
-/// Columns examined together by the branch-free pre-test.
-const SCAN_BLOCK: usize = 64;
-
 /// `max` as `std::max` and SSE `maxps` compute it for non-NaN values
 /// (cheaper than `f32::max`, whose NaN rule costs extra instructions).
 #[inline(always)]
@@ -83,12 +85,13 @@ fn mn(a: f32, b: f32) -> f32 {
     }
 }
 
-/// Branch-free first stage of the extremum test for columns `c0..c0 + n`:
+/// Branch-free first stage of the extremum test for columns `c0..c0 + n`
+/// (flag 1 or 0):
 /// `|v| > threshold` and `v` ≥ (or ≤) its 8 neighbours in its own layer,
 /// the first condition OpenCV's loop checks. Only flagged columns go on to
 /// the full 26-neighbour test, so the outcome is that of [`is_extremum`].
-#[inline]
-fn prefilter(cur: [&[f32]; 3], threshold: f32, c0: usize, flags: &mut [bool]) {
+#[inline(always)]
+fn prefilter(cur: [&[f32]; 3], threshold: f32, c0: usize, flags: &mut [u8]) {
     let n = flags.len();
     let (a, b, c) = (
         &cur[0][c0 - 1..c0 + n + 1],
@@ -105,70 +108,229 @@ fn prefilter(cur: [&[f32]; 3], threshold: f32, c0: usize, flags: &mut [bool]) {
             mn(mn(a[k], a[k + 1]), mn(a[k + 2], b[k])),
             mn(mn(b[k + 2], c[k]), mn(c[k + 1], c[k + 2])),
         );
-        *f = (v > threshold && v >= hi) | (v < -threshold && v <= lo);
+        *f = u8::from((v > threshold && v >= hi) | (v < -threshold && v <= lo));
     }
 }
 
-/// Rows `r − 1`, `r`, `r + 1` of `m`.
-fn rows3(m: &FloatImage, r: usize) -> [&[f32]; 3] {
-    [m.row(r - 1), m.row(r), m.row(r + 1)]
+/// The columns of `[SIFT_IMG_BORDER, end)` of the middle row of `cur` that
+/// pass [`prefilter`], appended to `candidates` in column order. The whole
+/// row is pre-tested in one loop (long enough to vectorise with a short
+/// tail), then runs of eight columns without a candidate are skipped with
+/// one test. `flags` is scratch space.
+#[inline(always)]
+fn row_candidates_body(
+    cur: [&[f32]; 3],
+    threshold: f32,
+    end: usize,
+    flags: &mut Vec<u8>,
+    candidates: &mut Vec<usize>,
+) {
+    let n = end - SIFT_IMG_BORDER;
+    flags.resize(n, 0);
+    prefilter(cur, threshold, SIFT_IMG_BORDER, &mut flags[..n]);
+    for (q, word) in flags[..n].chunks(8).enumerate() {
+        if let Ok(bytes) = <[u8; 8]>::try_from(word) {
+            if u64::from_ne_bytes(bytes) == 0 {
+                continue;
+            }
+        }
+        let base = SIFT_IMG_BORDER + q * 8;
+        candidates.extend((0..word.len()).filter(|&k| word[k] != 0).map(|k| base + k));
+    }
+}
+
+/// [`row_candidates_body`] compiled for AVX2 (8 lanes).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn row_candidates_avx2(
+    cur: [&[f32]; 3],
+    threshold: f32,
+    end: usize,
+    flags: &mut Vec<u8>,
+    candidates: &mut Vec<usize>,
+) {
+    row_candidates_body(cur, threshold, end, flags, candidates)
+}
+
+/// [`row_candidates_body`] compiled for AVX-512 (16 lanes).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn row_candidates_avx512(
+    cur: [&[f32]; 3],
+    threshold: f32,
+    end: usize,
+    flags: &mut Vec<u8>,
+    candidates: &mut Vec<usize>,
+) {
+    row_candidates_body(cur, threshold, end, flags, candidates)
+}
+
+/// [`row_candidates_body`] on the widest vector unit available (only
+/// comparisons and max/min of the same values: every build gives the same
+/// candidates).
+fn row_candidates(
+    cur: [&[f32]; 3],
+    threshold: f32,
+    end: usize,
+    flags: &mut Vec<u8>,
+    candidates: &mut Vec<usize>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx512() {
+        // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
+        return unsafe { row_candidates_avx512(cur, threshold, end, flags, candidates) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx2() {
+        // SAFETY: `avx2()` checked that the CPU supports AVX2.
+        return unsafe { row_candidates_avx2(cur, threshold, end, flags, candidates) };
+    }
+    row_candidates_body(cur, threshold, end, flags, candidates)
+}
+
+/// Rows of one octave scanned by one parallel task.
+const SCAN_BAND: usize = 32;
+
+/// DoG row `y` of every layer, `gauss[l + 1] − gauss[l]` (`buildDoGPyramid`'s
+/// `subtract`), into ring slot `y mod 3` of `ring` (`3 · layers · w` values,
+/// slot-major then layer-major).
+#[inline(always)]
+fn fill_dog_row_body(gauss: &[FloatImage], y: usize, ring: &mut [f32]) {
+    let (layers, w) = (gauss.len() - 1, gauss[0].width());
+    let slot = &mut ring[(y % 3) * layers * w..(y % 3 + 1) * layers * w];
+    for (l, dst) in slot.chunks_exact_mut(w).enumerate() {
+        for ((d, &a), &b) in dst.iter_mut().zip(gauss[l + 1].row(y)).zip(gauss[l].row(y)) {
+            *d = a - b;
+        }
+    }
+}
+
+/// [`fill_dog_row_body`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn fill_dog_row_avx2(gauss: &[FloatImage], y: usize, ring: &mut [f32]) {
+    fill_dog_row_body(gauss, y, ring)
+}
+
+/// [`fill_dog_row_body`] compiled for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn fill_dog_row_avx512(gauss: &[FloatImage], y: usize, ring: &mut [f32]) {
+    fill_dog_row_body(gauss, y, ring)
+}
+
+/// [`fill_dog_row_body`] on the widest vector unit available (one exact
+/// subtraction per value: every build gives the same bits).
+fn fill_dog_row(gauss: &[FloatImage], y: usize, ring: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx512() {
+        // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
+        return unsafe { fill_dog_row_avx512(gauss, y, ring) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx2() {
+        // SAFETY: `avx2()` checked that the CPU supports AVX2.
+        return unsafe { fill_dog_row_avx2(gauss, y, ring) };
+    }
+    fill_dog_row_body(gauss, y, ring)
 }
 
 /// All keypoints of the pyramid, unsorted, in OpenCV's single-thread order.
 ///
-/// `gpyr` has `n_layers + 3` images per octave, `dog` `n_layers + 2`.
+/// `gpyr` has `n_layers + 3` images per octave. The DoG layers are never
+/// stored whole: each task scans a band of rows of one octave with a ring
+/// of three DoG rows per layer, computed from the Gaussian rows as the scan
+/// reaches them (the same subtraction, so the same values), and refinement
+/// reads DoG samples as differences of Gaussian samples.
 pub(crate) fn find_scale_space_extrema(
     gpyr: &[FloatImage],
-    dog: &[FloatImage],
     p: &RefineParams,
     contrast_threshold: f64,
 ) -> Vec<KeyPoint> {
     let n = p.n_layers;
-    let n_octaves = dog.len() / (n + 2);
+    let per = n + 3;
     let threshold = dog_threshold(contrast_threshold, n);
+    let b = SIFT_IMG_BORDER;
     let mut tasks = Vec::new();
-    for o in 0..n_octaves {
-        for i in 1..=n {
-            let img = &dog[o * (n + 2) + i];
-            let rows = img.height();
-            if rows > 2 * SIFT_IMG_BORDER {
-                tasks.extend((SIFT_IMG_BORDER..rows - SIFT_IMG_BORDER).map(|r| (o, i, r)));
-            }
+    for (o, gauss) in gpyr.chunks_exact(per).enumerate() {
+        let (w, h) = (gauss[0].width(), gauss[0].height());
+        if w > 2 * b && h > 2 * b {
+            let end = h - b;
+            tasks.extend(
+                (b..end)
+                    .step_by(SCAN_BAND)
+                    .map(|r0| (o, r0, (r0 + SCAN_BAND).min(end))),
+            );
         }
     }
-    let per_row: Vec<Vec<KeyPoint>> = tasks
+    let found: Vec<Vec<Vec<KeyPoint>>> = tasks
         .par_iter()
-        .map_init(OriScratch::default, |scratch, &(o, i, r)| {
-            let oct = &dog[o * (n + 2)..(o + 1) * (n + 2)];
-            let (img, prev, next) = (&oct[i], &oct[i - 1], &oct[i + 1]);
-            let (cur, pv, nx) = (rows3(img, r), rows3(prev, r), rows3(next, r));
-            let cols = img.width();
-            let mut out = Vec::new();
-            if cols <= 2 * SIFT_IMG_BORDER {
-                return out;
+        .map_init(
+            || (OriScratch::default(), Vec::new()),
+            |(scratch, ring), &(o, r0, r1)| {
+                let gauss = &gpyr[o * per..(o + 1) * per];
+                scan_band(gauss, o, r0..r1, threshold, p, ring, scratch)
+            },
+        )
+        .collect();
+    // Octave, then layer, then row: bands of an octave are consecutive.
+    let mut out = Vec::new();
+    let mut t = 0;
+    while t < tasks.len() {
+        let end = t + tasks[t..].iter().take_while(|x| x.0 == tasks[t].0).count();
+        for layer in 0..n {
+            for f in &found[t..end] {
+                out.extend_from_slice(&f[layer]);
             }
-            let mut flags = [false; SCAN_BLOCK];
-            let mut candidates = Vec::new();
-            let end = cols - SIFT_IMG_BORDER;
-            for c0 in (SIFT_IMG_BORDER..end).step_by(SCAN_BLOCK) {
-                let n = SCAN_BLOCK.min(end - c0);
-                prefilter(cur, threshold, c0, &mut flags[..n]);
-                candidates.extend((0..n).filter(|&k| flags[k]).map(|k| c0 + k));
-            }
-            for c in candidates {
+        }
+        t = end;
+    }
+    out
+}
+
+/// Keypoints of DoG layers 1..=n in rows `rows` of one octave, one list
+/// per layer, each in row and column order.
+fn scan_band(
+    gauss: &[FloatImage],
+    o: usize,
+    rows: std::ops::Range<usize>,
+    threshold: f32,
+    p: &RefineParams,
+    ring: &mut Vec<f32>,
+    scratch: &mut OriScratch,
+) -> Vec<Vec<KeyPoint>> {
+    let n = p.n_layers;
+    let (w, layers) = (gauss[0].width(), gauss.len() - 1);
+    ring.resize(3 * layers * w, 0.0);
+    fill_dog_row(gauss, rows.start - 1, ring);
+    fill_dog_row(gauss, rows.start, ring);
+    let mut out = vec![Vec::new(); n];
+    let (mut flags, mut candidates) = (Vec::new(), Vec::new());
+    let end = w - SIFT_IMG_BORDER;
+    for r in rows {
+        fill_dog_row(gauss, r + 1, ring);
+        let ring: &[f32] = ring;
+        let rows3 = |l: usize| {
+            let row = |y: usize| &ring[((y % 3) * layers + l) * w..((y % 3) * layers + l + 1) * w];
+            [row(r - 1), row(r), row(r + 1)]
+        };
+        for (i, out) in (1..=n).zip(out.iter_mut()) {
+            let (cur, pv, nx) = (rows3(i), rows3(i - 1), rows3(i + 1));
+            candidates.clear();
+            row_candidates(cur, threshold, end, &mut flags, &mut candidates);
+            for &c in &candidates {
                 let v = cur[1][c];
                 if !is_extremum(v, c, cur, pv, nx) {
                     continue;
                 }
-                let Some(refined) = adjust_local_extremum(oct, o, i, r, c, p) else {
+                let Some(refined) = adjust_local_extremum(gauss, o, i, r, c, p) else {
                     continue;
                 };
                 let scl_octv = refined.kpt.size * 0.5 / (1u32 << o) as f32;
-                let gimg = &gpyr[o * (n + 3) + refined.layer];
                 #[cfg(feature = "profile")]
                 let t = std::time::Instant::now();
                 let (hist, omax) = orientation_histogram(
-                    gimg,
+                    &gauss[refined.layer],
                     refined.c,
                     refined.r,
                     cv_round(SIFT_ORI_RADIUS * scl_octv),
@@ -188,10 +350,9 @@ pub(crate) fn find_scale_space_extrema(
                     });
                 }
             }
-            out
-        })
-        .collect();
-    per_row.into_iter().flatten().collect()
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -225,13 +386,50 @@ mod tests {
         fn prefilter_keeps_every_extremum(vals in proptest::collection::vec(-3i32..4, 3 * 12)) {
             let f: Vec<f32> = vals.iter().map(|&v| v as f32).collect();
             let cur = [&f[0..12], &f[12..24], &f[24..36]];
-            let mut flags = [false; 10];
+            let mut flags = [0u8; 10];
             prefilter(cur, 1.0, 1, &mut flags);
             for (k, &flag) in flags.iter().enumerate() {
                 let c = k + 1;
                 let v = cur[1][c];
                 let own = naive(v, c, cur, cur, cur) && v.abs() > 1.0;
-                proptest::prop_assert_eq!(flag, own);
+                proptest::prop_assert_eq!(flag == 1, own);
+            }
+        }
+
+        /// Every build of the row scan finds exactly the columns the
+        /// per-column test accepts (rows long enough for full and partial
+        /// blocks).
+        #[test]
+        fn row_candidates_builds_match_naive(w in 12usize..200, seed in 0u64..1000) {
+            let mut st = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            let f: Vec<f32> = (0..3 * w)
+                .map(|_| {
+                    st = st.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    ((st >> 33) % 9) as f32 - 4.0
+                })
+                .collect();
+            let cur = [&f[..w], &f[w..2 * w], &f[2 * w..]];
+            let end = w - SIFT_IMG_BORDER;
+            let expect: Vec<usize> = (SIFT_IMG_BORDER..end)
+                .filter(|&c| naive(cur[1][c], c, cur, cur, cur) && cur[1][c].abs() > 1.0)
+                .collect();
+            let mut got = Vec::new();
+            row_candidates_body(cur, 1.0, end, &mut Vec::new(), &mut got);
+            proptest::prop_assert_eq!(&got, &expect);
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    got.clear();
+                    // SAFETY: AVX2 was detected just above.
+                    unsafe { row_candidates_avx2(cur, 1.0, end, &mut Vec::new(), &mut got) };
+                    proptest::prop_assert_eq!(&got, &expect);
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    got.clear();
+                    // SAFETY: AVX-512F was detected just above.
+                    unsafe { row_candidates_avx512(cur, 1.0, end, &mut Vec::new(), &mut got) };
+                    proptest::prop_assert_eq!(&got, &expect);
+                }
             }
         }
 

@@ -18,7 +18,8 @@
 //!    blurred to σ = 1.6 (`σ_diff = 1.249`);
 //! 2. `pyramid`: `s + 3` Gaussian images per octave, blurred incrementally
 //!    (`BORDER_REFLECT_101`), octaves linked by `INTER_NEAREST` halving;
-//!    `s + 2` DoG images per octave;
+//!    `s + 2` DoG images per octave (their rows computed inside the extrema
+//!    scan, never stored whole);
 //! 3. `extrema`: 26-neighbour extrema of DoG layers 1..s above
 //!    `⌊0.5·0.04/s·255⌋`;
 //! 4. `refine`: quadratic sub-pixel refinement, contrast and edge tests,
@@ -48,10 +49,12 @@
 //! [`Detector::compute`].
 //!
 //! # Performance
-//! Blurs run row-parallel with register-blocked loops; extrema are scanned
-//! row by row in parallel (a branch-free 8-neighbour pre-test first);
+//! Blurs run in parallel bands with register-blocked loops, their two
+//! passes fused through a ring of rows; extrema are scanned in parallel
+//! bands of rows, the DoG rows computed on the fly into a three-row ring
+//! (no DoG image is stored) and a vectorised 8-neighbour pre-test first;
 //! descriptors run in parallel over keypoints, visited in memory order and
-//! written back in keypoint order. Hot loops (blurs, orientation histogram,
+//! written back in keypoint order. Hot loops (blurs, extrema pre-test, orientation histogram,
 //! descriptor) have AVX2 and AVX-512 builds chosen at run time (no FMA,
 //! identical bits; `VPR_FORCE_SCALAR=1` / `VPR_FORCE_AVX2=1` cap the choice).
 //! Nothing depends on the thread count (`tests/thread_invariance.rs`).
@@ -201,13 +204,8 @@ impl Sift {
         let base = base::initial_image(image, true, p.sigma as f32);
         let n_octaves = pyramid::octave_count(base.width(), base.height(), first_octave);
         let gpyr = pyramid::gaussian_pyramid(base, n_octaves, p.n_octave_layers, p.sigma)?;
-        let dog = pyramid::dog_pyramid(&gpyr, p.n_octave_layers);
-        let mut kpts = extrema::find_scale_space_extrema(
-            &gpyr,
-            &dog,
-            &self.refine_params(),
-            p.contrast_threshold,
-        );
+        let mut kpts =
+            extrema::find_scale_space_extrema(&gpyr, &self.refine_params(), p.contrast_threshold);
         keypoints::remove_duplicated_sorted(&mut kpts);
         if p.n_features > 0 {
             crate::features::keypoint_filter::retain_best(&mut kpts, p.n_features);
