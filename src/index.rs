@@ -63,6 +63,10 @@
 //! (`n · D`) in high dimensions — VLADs of a few hundred images are in the
 //! latter regime, where the tree costs little more than a scan.
 
+mod sparse;
+
+pub use sparse::SparseScan;
+
 use crate::distance::{sq_dist, sq_dist_wide};
 use crate::error::{Error, Result};
 
@@ -110,6 +114,8 @@ pub struct BallTree {
     points: Vec<f32>,
     /// `ids[p]` = original index of the point at position `p`.
     ids: Vec<usize>,
+    /// `positions[i]` = position of original point `i` (inverse of `ids`).
+    positions: Vec<usize>,
     nodes: Vec<Node>,
     /// Node centres, `nodes.len() × dim`.
     centres: Vec<f32>,
@@ -138,11 +144,15 @@ impl BallTree {
             leaf_size,
             points: Vec::new(),
             ids: (0..n).collect(),
+            positions: vec![0; n],
             nodes: Vec::new(),
             centres: Vec::new(),
         };
         if n > 0 {
             tree.build_node(points, 0, n);
+        }
+        for (p, &i) in tree.ids.iter().enumerate() {
+            tree.positions[i] = p;
         }
         tree.points = tree
             .ids
@@ -227,6 +237,22 @@ impl BallTree {
     /// The leaf size the tree was built with.
     pub fn leaf_size(&self) -> usize {
         self.leaf_size
+    }
+
+    /// Original point `i` (in the order given to the build).
+    ///
+    /// # Panics
+    /// If `i ≥ self.len()`.
+    pub fn point(&self, i: usize) -> &[f32] {
+        let p = self.positions[i];
+        &self.points[p * self.dim..(p + 1) * self.dim]
+    }
+
+    /// Heap bytes held: points, centres, permutation and its inverse, nodes.
+    pub fn heap_bytes(&self) -> usize {
+        4 * (self.points.len() + self.centres.len())
+            + 8 * (self.ids.len() + self.positions.len())
+            + std::mem::size_of_val(&self.nodes[..])
     }
 
     /// The point permutation (position → original index).
@@ -365,6 +391,11 @@ impl FlatScan {
     /// Keeps the row-major `points` of `dim` columns. Fails as
     /// [`BallTree::build`] does on bad input.
     pub fn build(points: &[f32], dim: usize) -> Result<FlatScan> {
+        FlatScan::from_vec(points.to_vec(), dim)
+    }
+
+    /// [`FlatScan::build`], keeping `points` itself rather than a copy.
+    pub fn from_vec(points: Vec<f32>, dim: usize) -> Result<FlatScan> {
         if dim == 0 || !points.len().is_multiple_of(dim) {
             return Err(Error::invalid(format!(
                 "flat scan needs dim ≥ 1 and a full matrix (got {} values, dim {dim})",
@@ -374,10 +405,15 @@ impl FlatScan {
         if points.iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid("flat scan points hold a non-finite value"));
         }
-        Ok(FlatScan {
-            dim,
-            points: points.to_vec(),
-        })
+        Ok(FlatScan { dim, points })
+    }
+
+    /// Point `i`.
+    ///
+    /// # Panics
+    /// If `i ≥ self.len()`.
+    pub fn point(&self, i: usize) -> &[f32] {
+        &self.points[i * self.dim..(i + 1) * self.dim]
     }
 
     /// Number of points.
@@ -418,6 +454,8 @@ pub enum SearchKind {
     Tree,
     /// [`FlatScan`].
     Flat,
+    /// [`SparseScan`].
+    Sparse,
 }
 
 /// Probe queries [`Search::auto`] runs through the tree: points spread
@@ -428,28 +466,36 @@ pub const PROBES: usize = 16;
 /// fraction of the `n` distances a flat scan evaluates (see there).
 pub const TREE_MAX_COST: f64 = 0.8;
 
+/// [`Search::auto_sparse`] keeps the block-sparse scan when at most this
+/// fraction of all blocks is stored (see there).
+pub const SPARSE_MAX_DENSITY: f64 = 0.5;
+
 /// Neighbours per probe query (the evaluation's ten).
 const PROBE_K: usize = 10;
 
-/// An exact k-NN search over fixed points: a ball tree or a flat scan, the
-/// same answers either way.
+/// An exact k-NN search over fixed points: a ball tree, a flat scan or a
+/// block-sparse scan, the same answers (bit for bit) any way. The search
+/// owns the one copy of the points; [`Search::row_into`] reads them back.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Search {
     /// A ball tree.
     Tree(BallTree),
     /// A flat scan.
     Flat(FlatScan),
+    /// A block-sparse scan.
+    Sparse(SparseScan),
 }
 
 impl Search {
-    /// The faster search over the row-major `points` of `dim` columns, by
+    /// The faster dense search over the row-major `points` of `dim` columns, by
     /// a deterministic cost model rather than a clock.
     ///
     /// A ball tree of `leaf_size` is built and [`PROBES`] of the points
     /// (evenly spaced) are searched in it for their ten nearest neighbours,
     /// counting the distances evaluated (to node centres and to points).
     /// The tree is kept when the mean count is at most [`TREE_MAX_COST`]
-    /// times `n`, the count of a flat scan; otherwise the flat scan is.
+    /// times `n`, the count of a flat scan; otherwise the flat scan is
+    /// (taking `points` itself, so the points are held once).
     ///
     /// Why a count: a tree's evaluation and a flat scan's cost the same
     /// (one pass of the same kernel over `dim` values, memory-bound for
@@ -463,8 +509,8 @@ impl Search {
     /// dimension decides: the data's structure does, and the probes see it.
     /// The count depends on the points only, so the choice is the same on
     /// every machine and thread count.
-    pub fn auto(points: &[f32], dim: usize, leaf_size: usize) -> Result<Search> {
-        let tree = BallTree::build(points, dim, leaf_size)?;
+    pub fn auto(points: Vec<f32>, dim: usize, leaf_size: usize) -> Result<Search> {
+        let tree = BallTree::build(&points, dim, leaf_size)?;
         let n = tree.len();
         if n == 0 {
             return Ok(Search::Tree(tree));
@@ -480,16 +526,54 @@ impl Search {
         if evaluations as f64 <= TREE_MAX_COST * (probes * n) as f64 {
             Ok(Search::Tree(tree))
         } else {
-            Ok(Search::Flat(FlatScan::build(points, dim)?))
+            drop(tree);
+            Ok(Search::Flat(FlatScan::from_vec(points, dim)?))
         }
     }
 
+    /// The search over the vectors of `store`: the block-sparse scan itself
+    /// when it stores at most [`SPARSE_MAX_DENSITY`] of all blocks, else
+    /// [`Search::auto`] over the vectors made dense.
+    ///
+    /// Why density: a dense scan reads `D` values a reference, the sparse
+    /// one the reference's `ρ·D` (plus index bookkeeping, one block index a
+    /// block), and computes over the union of its blocks and the query's,
+    /// `< 2ρ·D` values; both are memory-bound on VLADs, so below half
+    /// density the sparse scan reads and computes less. The density depends
+    /// on the vectors only, so the choice is the same on every machine.
+    pub fn auto_sparse(store: SparseScan, leaf_size: usize) -> Result<Search> {
+        if store.density() <= SPARSE_MAX_DENSITY {
+            return Ok(Search::Sparse(store));
+        }
+        let dim = store.dim();
+        let mut points = vec![0.0f32; store.len() * dim];
+        for (t, row) in points.chunks_exact_mut(dim).enumerate() {
+            store.row_into(t, row);
+        }
+        drop(store);
+        Search::auto(points, dim, leaf_size)
+    }
+
     /// Builds a search of `kind` over the row-major `points` of `dim`
-    /// columns (`leaf_size` is the tree's).
-    pub fn build(points: &[f32], dim: usize, leaf_size: usize, kind: SearchKind) -> Result<Search> {
+    /// columns (`leaf_size` is the tree's; `block` the sparse scan's).
+    pub fn build(
+        points: Vec<f32>,
+        dim: usize,
+        leaf_size: usize,
+        kind: SearchKind,
+        block: usize,
+    ) -> Result<Search> {
         Ok(match kind {
-            SearchKind::Tree => Search::Tree(BallTree::build(points, dim, leaf_size)?),
-            SearchKind::Flat => Search::Flat(FlatScan::build(points, dim)?),
+            SearchKind::Tree => Search::Tree(BallTree::build(&points, dim, leaf_size)?),
+            SearchKind::Flat => Search::Flat(FlatScan::from_vec(points, dim)?),
+            SearchKind::Sparse => {
+                if points.iter().any(|v| !v.is_finite()) {
+                    return Err(Error::invalid("sparse scan points hold a non-finite value"));
+                }
+                let mut s = SparseScan::new(dim, block)?;
+                points.chunks_exact(dim).for_each(|r| s.push(r));
+                Search::Sparse(s)
+            }
         })
     }
 
@@ -498,6 +582,7 @@ impl Search {
         match self {
             Search::Tree(_) => SearchKind::Tree,
             Search::Flat(_) => SearchKind::Flat,
+            Search::Sparse(_) => SearchKind::Sparse,
         }
     }
 
@@ -506,12 +591,53 @@ impl Search {
         match self {
             Search::Tree(t) => t.len(),
             Search::Flat(f) => f.len(),
+            Search::Sparse(s) => s.len(),
         }
     }
 
     /// `true` when the search holds no point.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// Dimensions of a point.
+    pub fn dim(&self) -> usize {
+        match self {
+            Search::Tree(t) => t.dim(),
+            Search::Flat(f) => f.dim(),
+            Search::Sparse(s) => s.dim(),
+        }
+    }
+
+    /// Writes point `t` (in the order given to the build) into `out`.
+    ///
+    /// # Panics
+    /// If `t ≥ self.len()` or `out.len() != self.dim()`.
+    pub fn row_into(&self, t: usize, out: &mut [f32]) {
+        match self {
+            Search::Tree(tree) => out.copy_from_slice(tree.point(t)),
+            Search::Flat(f) => out.copy_from_slice(f.point(t)),
+            Search::Sparse(s) => s.row_into(t, out),
+        }
+    }
+
+    /// Point `t` without a copy, for the dense searches; `None` for the
+    /// sparse scan (use [`Search::row_into`]).
+    pub fn dense_row(&self, t: usize) -> Option<&[f32]> {
+        match self {
+            Search::Tree(tree) => Some(tree.point(t)),
+            Search::Flat(f) => Some(f.point(t)),
+            Search::Sparse(_) => None,
+        }
+    }
+
+    /// Heap bytes held (the points once, and the search's own structures).
+    pub fn heap_bytes(&self) -> usize {
+        match self {
+            Search::Tree(t) => t.heap_bytes(),
+            Search::Flat(f) => 4 * f.points.len(),
+            Search::Sparse(s) => s.heap_bytes(),
+        }
     }
 
     /// The `k` nearest points to `query`, nearest first (ties: lower index
@@ -523,6 +649,7 @@ impl Search {
         match self {
             Search::Tree(t) => t.knn(query, k),
             Search::Flat(f) => f.knn(query, k),
+            Search::Sparse(s) => s.knn(query, k),
         }
     }
 }
@@ -590,10 +717,13 @@ mod tests {
             }
             let q = points[qi * 64..(qi + 1) * 64].to_vec();
             let want = brute(&points, 64, &q, 10);
-            for kind in [SearchKind::Tree, SearchKind::Flat] {
-                let s = Search::build(&points, 64, 10, kind).unwrap();
+            for kind in [SearchKind::Tree, SearchKind::Flat, SearchKind::Sparse] {
+                let s = Search::build(points.clone(), 64, 10, kind, 16).unwrap();
                 prop_assert_eq!(s.kind(), kind);
                 prop_assert_eq!(s.knn(&q, 10), want.clone());
+                let mut row = vec![0.0; 64];
+                s.row_into(qi, &mut row);
+                prop_assert_eq!(&row, &q);
             }
         }
     }
@@ -602,7 +732,7 @@ mod tests {
     fn auto_keeps_the_tree_where_it_prunes_and_scans_where_it_cannot() {
         // Points along a line: the tree visits a few leaves.
         let line: Vec<f32> = (0..2000).flat_map(|i| [i as f32, 0.0]).collect();
-        assert_eq!(Search::auto(&line, 2, 40).unwrap().kind(), SearchKind::Tree);
+        assert_eq!(Search::auto(line, 2, 40).unwrap().kind(), SearchKind::Tree);
         // Nearly orthogonal unit vectors: every ball reaches every query.
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let dim = 512;
@@ -611,10 +741,33 @@ mod tests {
             let n = r.iter().map(|v| v * v).sum::<f32>().sqrt();
             r.iter_mut().for_each(|v| *v /= n);
         }
-        let s = Search::auto(&ortho, dim, 40).unwrap();
+        let mut sparse = SparseScan::new(dim, 64).unwrap();
+        ortho.chunks_exact(dim).for_each(|r| sparse.push(r));
+        let s = Search::auto(ortho.clone(), dim, 40).unwrap();
         assert_eq!(s.kind(), SearchKind::Flat);
         assert_eq!(s.len(), 200);
-        assert!(Search::auto(&[], 3, 40).unwrap().is_empty());
+        // Dense vectors stay dense; the same vectors with 7 of 8 blocks
+        // zeroed are searched sparse.
+        assert_eq!(
+            Search::auto_sparse(sparse, 40).unwrap().kind(),
+            SearchKind::Flat
+        );
+        let mut thin = SparseScan::new(dim, 64).unwrap();
+        for (i, r) in ortho.chunks_exact_mut(dim).enumerate() {
+            r.iter_mut()
+                .enumerate()
+                .filter(|(j, _)| j / 64 != i % 8)
+                .for_each(|(_, v)| *v = 0.0);
+            thin.push(r);
+        }
+        let s = Search::auto_sparse(thin, 40).unwrap();
+        assert_eq!(s.kind(), SearchKind::Sparse);
+        let q = &ortho[5 * dim..6 * dim];
+        assert_eq!(
+            s.knn(q, 10),
+            FlatScan::build(&ortho, dim).unwrap().knn(q, 10)
+        );
+        assert!(Search::auto(Vec::new(), 3, 40).unwrap().is_empty());
     }
 
     #[test]

@@ -83,11 +83,12 @@ use crate::dataset::ImageSource;
 use crate::error::{Error, Result};
 use crate::features::{self, Descriptors, Detector, Features};
 use crate::image::GrayImage;
-use crate::index::{Search, SearchKind, LEAF_SIZE};
+use crate::index::{Search, SearchKind, SparseScan, LEAF_SIZE};
 use crate::vlad::{self, Vlad, VladParams};
 use crate::vocab::{self, BinaryMode, KMeansParams, Vocabulary};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::path::Path;
 use std::time::Instant;
 
@@ -324,18 +325,53 @@ pub struct Map {
     params: MapParams,
     vocab: Vocabulary,
     names: Vec<String>,
-    /// `names.len() × vlad_dim`, row-major.
-    vlads: Vec<f32>,
     empty: Vec<bool>,
-    /// Search over the rows of the non-empty references, in index order.
+    /// Search over the rows of the non-empty references, in index order:
+    /// the one copy of the reference vectors ([`Map::vlad`] reads them
+    /// back from it).
     search: Search,
     /// `searchable[t]` = reference index of search point `t`.
     searchable: Vec<usize>,
-    /// The PCA of a compact map: `vlads` and `codes` hold projected rows.
+    /// The PCA of a compact map: the search and `codes` hold projected rows.
     projection: Option<Projection>,
-    /// The f16/int8 rows of a compact map (then `vlads` is empty and the
-    /// tree has no point).
+    /// The f16/int8 rows of a compact map, every reference's (then the
+    /// search has no point).
     codes: Option<Codes>,
+}
+
+/// The searched rows of a map while it is built: block-sparse where the
+/// rows can be (full `f32` VLADs whose word blocks align with the distance's
+/// lanes), dense otherwise.
+enum Rows {
+    Dense(Vec<f32>),
+    Sparse(SparseScan),
+}
+
+impl Rows {
+    /// Rows of `dim` values; sparse in blocks of `block` when given and
+    /// valid for [`SparseScan::new`].
+    fn new(dim: usize, block: Option<usize>) -> Rows {
+        match block.and_then(|b| SparseScan::new(dim, b).ok()) {
+            Some(s) => Rows::Sparse(s),
+            None => Rows::Dense(Vec::new()),
+        }
+    }
+
+    fn push(&mut self, row: &[f32]) {
+        match self {
+            Rows::Dense(v) => v.extend_from_slice(row),
+            Rows::Sparse(s) => s.push(row),
+        }
+    }
+
+    /// The search over the rows: [`Search::auto_sparse`] or
+    /// [`Search::auto`].
+    fn into_search(self, dim: usize, leaf_size: usize) -> Result<Search> {
+        match self {
+            Rows::Dense(v) => Search::auto(v, dim, leaf_size),
+            Rows::Sparse(s) => Search::auto_sparse(s, leaf_size),
+        }
+    }
 }
 
 /// References encoded per parallel batch while building: bounds the
@@ -412,13 +448,14 @@ impl Map {
             .as_ref()
             .map_or(vocab.words() * vocab.dim(), Projection::out_dim);
         let mut codes = (c.storage != Storage::F32).then(|| Codes::new(c.storage, out_dim));
-        let mut vlads = Vec::new();
+        let sparse_block = (projection.is_none() && codes.is_none()).then(|| vocab.dim());
+        let mut rows = Rows::new(out_dim, sparse_block);
         let mut empty = Vec::with_capacity(n);
         let mut keep = |v: Vlad| {
             keep_row(
                 projection.as_ref(),
                 codes.as_mut(),
-                &mut vlads,
+                &mut rows,
                 &v.values,
                 v.empty,
             );
@@ -442,12 +479,12 @@ impl Map {
             )));
         }
         let names = (0..reference.len()).map(|i| reference.name(i)).collect();
-        let (search, searchable) = index_of(&vlads, &empty, out_dim, params.leaf_size, None)?;
+        let searchable = (0..n).filter(|&i| !empty[i]).collect();
+        let search = rows.into_search(out_dim, params.leaf_size)?;
         Ok(Map {
             params: params.clone(),
             vocab,
             names,
-            vlads,
             empty,
             search,
             searchable,
@@ -477,7 +514,7 @@ impl Map {
                 let rows: Vec<f32> = compact::sample_positions(self.len(), compact.pca_sample)
                     .into_iter()
                     .filter(|&i| !self.empty[i])
-                    .flat_map(|i| self.vlad(i).iter().copied())
+                    .flat_map(|i| self.vlad(i).into_owned())
                     .collect();
                 Some(Projection::train(&rows, dim, dims, compact.whiten)?)
             }
@@ -485,25 +522,24 @@ impl Map {
         let out_dim = projection.as_ref().map_or(dim, Projection::out_dim);
         let mut codes =
             (compact.storage != Storage::F32).then(|| Codes::new(compact.storage, out_dim));
-        let mut vlads = Vec::new();
+        let mut rows = Rows::new(out_dim, None);
         for i in 0..self.len() {
             keep_row(
                 projection.as_ref(),
                 codes.as_mut(),
-                &mut vlads,
-                self.vlad(i),
+                &mut rows,
+                &self.vlad(i),
                 self.empty[i],
             );
         }
-        let (search, searchable) = index_of(&vlads, &self.empty, out_dim, params.leaf_size, None)?;
+        let search = rows.into_search(out_dim, params.leaf_size)?;
         Ok(Map {
             params,
             vocab: self.vocab.clone(),
             names: self.names.clone(),
-            vlads,
             empty: self.empty.clone(),
             search,
-            searchable,
+            searchable: self.searchable.clone(),
             projection,
             codes,
         })
@@ -548,14 +584,29 @@ impl Map {
     }
 
     /// The stored `f32` vector of reference image `i`: its VLAD, or its PCA
-    /// projection in a compact map ([`Map::index_dim`] values); empty when
-    /// the map keeps f16/int8 codes instead ([`Map::codes`]).
-    pub fn vlad(&self, i: usize) -> &[f32] {
+    /// projection in a compact map ([`Map::index_dim`] values), read from
+    /// the search that holds it (borrowed from a dense search, made dense
+    /// from a sparse one; zeros for an empty image); empty when the map
+    /// keeps f16/int8 codes instead ([`Map::codes`]).
+    ///
+    /// # Panics
+    /// If `i ≥ self.len()`.
+    pub fn vlad(&self, i: usize) -> Cow<'_, [f32]> {
         if self.codes.is_some() {
-            return &[];
+            return Cow::Borrowed(&[]);
         }
-        let d = self.index_dim();
-        &self.vlads[i * d..(i + 1) * d]
+        let Ok(t) = self.searchable.binary_search(&i) else {
+            assert!(i < self.len(), "reference {i} of {}", self.len());
+            return Cow::Owned(vec![0.0; self.index_dim()]);
+        };
+        match self.search.dense_row(t) {
+            Some(row) => Cow::Borrowed(row),
+            None => {
+                let mut row = vec![0.0; self.index_dim()];
+                self.search.row_into(t, &mut row);
+                Cow::Owned(row)
+            }
+        }
     }
 
     /// The PCA projection of a compact map.
@@ -569,20 +620,12 @@ impl Map {
     }
 
     /// Heap bytes of what the map keeps in memory to answer queries:
-    /// vocabulary, reference vectors (or codes), the search (a ball tree or
-    /// a flat scan, each holding its own copy of the points), PCA
-    /// projection, names and flags.
+    /// vocabulary, the search (which holds the one copy of the reference
+    /// vectors: dense in a ball tree or a flat scan, block-sparse in a
+    /// sparse scan) or the codes, PCA projection, names and flags.
     pub fn heap_bytes(&self) -> usize {
-        let tree = match &self.search {
-            Search::Tree(t) => {
-                4 * (t.len() * t.dim() + t.centres().len())
-                    + 8 * t.ids().len()
-                    + std::mem::size_of_val(t.nodes())
-            }
-            Search::Flat(f) => 4 * f.len() * self.index_dim(),
-        };
-        4 * (self.vocab.centroids().len() + self.vlads.len())
-            + tree
+        4 * self.vocab.centroids().len()
+            + self.search.heap_bytes()
             + self.projection.as_ref().map_or(0, Projection::heap_bytes)
             + self.codes.as_ref().map_or(0, Codes::heap_bytes)
             + self.names.iter().map(String::len).sum::<usize>()
@@ -690,11 +733,13 @@ impl Map {
 }
 
 /// Appends the stored form of one reference VLAD: projected (zeros for an
-/// empty reference, which is never searched), then coded or kept in `f32`.
+/// empty reference), then coded (every reference) or kept in `f32` among
+/// the searched rows (non-empty references only: an empty one is never
+/// searched).
 fn keep_row(
     projection: Option<&Projection>,
     codes: Option<&mut Codes>,
-    vlads: &mut Vec<f32>,
+    rows: &mut Rows,
     values: &[f32],
     empty: bool,
 ) {
@@ -712,26 +757,27 @@ fn keep_row(
     };
     match codes {
         Some(codes) => codes.push(row),
-        None => vlads.extend_from_slice(row),
+        None if !empty => rows.push(row),
+        None => {}
     }
 }
 
-/// The search of `kind` (chosen by [`Search::auto`] if `None`) over the
-/// non-empty rows of `vlads`, and their indices. Compacting keeps index order, so the search's tie-break by lower
-/// point index is a tie-break by lower reference index. Without `vlads` (a
-/// map of f16/int8 codes, searched by [`Codes::knn`]) the search has no
-/// point.
+/// The dense search of `kind` over the non-empty rows of `vlads` (every
+/// reference's row, as map files hold them), and their indices. Compacting
+/// keeps index order, so the search's tie-break by lower point index is a
+/// tie-break by lower reference index. Without `vlads` (a map of f16/int8
+/// codes, searched by [`Codes::knn`]) the search has no point.
 fn index_of(
     vlads: &[f32],
     empty: &[bool],
     dim: usize,
     leaf_size: usize,
-    kind: Option<SearchKind>,
+    kind: SearchKind,
 ) -> Result<(Search, Vec<usize>)> {
     let searchable: Vec<usize> = (0..empty.len()).filter(|&i| !empty[i]).collect();
     if vlads.is_empty() {
         return Ok((
-            Search::build(&[], dim, leaf_size, SearchKind::Tree)?,
+            Search::build(Vec::new(), dim, leaf_size, SearchKind::Tree, 0)?,
             searchable,
         ));
     }
@@ -739,9 +785,5 @@ fn index_of(
         .iter()
         .flat_map(|&i| vlads[i * dim..(i + 1) * dim].iter().copied())
         .collect();
-    let search = match kind {
-        Some(kind) => Search::build(&rows, dim, leaf_size, kind)?,
-        None => Search::auto(&rows, dim, leaf_size)?,
-    };
-    Ok((search, searchable))
+    Ok((Search::build(rows, dim, leaf_size, kind, 0)?, searchable))
 }

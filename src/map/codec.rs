@@ -28,7 +28,7 @@ use super::file::{self, Reader, Writer, MAP_MAGIC, VOCAB_MAGIC};
 use super::{Map, MapParams};
 use crate::error::{Error, Result};
 use crate::features;
-use crate::index::{BallTree, Search, SearchKind};
+use crate::index::{BallTree, Search, SearchKind, SparseScan};
 use crate::vocab::Vocabulary;
 use std::path::Path;
 
@@ -42,7 +42,13 @@ pub(super) fn save_map(path: &Path, map: &Map) -> Result<()> {
         w.str(n);
     }
     super::compact_part::write(&mut w, map.projection.as_ref(), map.codes.as_ref());
-    w.f32s(&map.vlads);
+    match &map.search {
+        Search::Sparse(s) => write_sparse(&mut w, map, s),
+        _ => {
+            w.u64(ROWS_DENSE);
+            w.f32s(&dense_rows(map));
+        }
+    }
     w.bools(&map.empty);
     match &map.search {
         Search::Tree(tree) => {
@@ -50,16 +56,129 @@ pub(super) fn save_map(path: &Path, map: &Map) -> Result<()> {
             write_tree(&mut w, tree);
         }
         Search::Flat(_) => w.u64(SEARCH_FLAT),
+        Search::Sparse(_) => w.u64(SEARCH_SPARSE),
     }
     file::write(path, MAP_MAGIC, &w.bytes)
+}
+
+/// Every reference's stored `f32` row, row-major (zeros for an empty
+/// reference; nothing for a map of codes): the dense layout of the file.
+pub(super) fn dense_rows(map: &Map) -> Vec<f32> {
+    if map.codes.is_some() {
+        return Vec::new();
+    }
+    (0..map.len())
+        .flat_map(|i| map.vlad(i).into_owned())
+        .collect()
+}
+
+/// The block-sparse layout: block size, blocks per reference (every
+/// reference, 0 for an empty one), block indices, values.
+fn write_sparse(w: &mut Writer, map: &Map, s: &SparseScan) {
+    w.u64(ROWS_SPARSE);
+    w.usize(s.block());
+    let (offsets, blocks, values) = s.parts();
+    let mut counts = vec![0usize; map.len()];
+    for (t, &i) in map.searchable.iter().enumerate() {
+        counts[i] = offsets[t + 1] - offsets[t];
+    }
+    w.usizes(&counts);
+    w.usizes(&blocks.iter().map(|&b| b as usize).collect::<Vec<_>>());
+    w.f32s(values);
 }
 
 /// Tag of a ball tree in the payload (format 3 on).
 const SEARCH_TREE: u64 = 0;
 /// Tag of a flat scan in the payload.
 const SEARCH_FLAT: u64 = 1;
+/// Tag of a block-sparse scan in the payload (format 5 on).
+const SEARCH_SPARSE: u64 = 2;
 /// First format version whose map payload names the search kind.
 const SEARCH_TAG_VERSION: u32 = 3;
+/// First format version whose rows carry a layout tag.
+const ROWS_TAG_VERSION: u32 = 5;
+/// Layout tag of dense rows (format 5 on).
+const ROWS_DENSE: u64 = 0;
+/// Layout tag of block-sparse rows.
+const ROWS_SPARSE: u64 = 1;
+
+/// The rows of a map file as read: dense (every reference's), or the
+/// parts of a block-sparse store (blocks per reference, indices, values).
+enum StoredRows {
+    Dense(Vec<f32>),
+    Sparse {
+        block: usize,
+        counts: Vec<usize>,
+        blocks: Vec<usize>,
+        values: Vec<f32>,
+    },
+}
+
+fn read_rows(r: &mut Reader) -> Result<StoredRows> {
+    if r.version() < ROWS_TAG_VERSION {
+        return Ok(StoredRows::Dense(r.f32s("reference VLADs")?));
+    }
+    match r.u64("rows layout")? {
+        ROWS_DENSE => Ok(StoredRows::Dense(r.f32s("reference VLADs")?)),
+        ROWS_SPARSE => Ok(StoredRows::Sparse {
+            block: r.usize("sparse block size")?,
+            counts: r.usizes("sparse blocks per reference")?,
+            blocks: r.usizes("sparse block indices")?,
+            values: r.f32s("sparse values")?,
+        }),
+        other => Err(r.error(format!("unknown rows layout {other}"))),
+    }
+}
+
+/// The sparse scan of a file's sparse rows, checked against the map: one
+/// count per reference, none for an empty one, block size the vocabulary's
+/// descriptor width, and the store's own checks
+/// ([`SparseScan::from_parts`]).
+fn sparse_search(
+    r: &Reader,
+    parts: StoredRows,
+    empty: &[bool],
+    dim: usize,
+    word_dim: usize,
+) -> Result<Search> {
+    let StoredRows::Sparse {
+        block,
+        counts,
+        blocks,
+        values,
+    } = parts
+    else {
+        return Err(r.error("dense rows with a sparse search"));
+    };
+    if block != word_dim || counts.len() != empty.len() {
+        return Err(r.error(format!(
+            "sparse rows of block {block} for {} references; the map has {} references \
+             of {word_dim}-value words",
+            counts.len(),
+            empty.len()
+        )));
+    }
+    let mut offsets = vec![0usize];
+    for (&c, &e) in counts.iter().zip(empty) {
+        if e && c != 0 {
+            return Err(r.error("an empty reference holds sparse blocks"));
+        }
+        if !e {
+            let next = offsets[offsets.len() - 1]
+                .checked_add(c)
+                .ok_or_else(|| r.error("sparse block counts overflow"))?;
+            offsets.push(next);
+        }
+    }
+    let blocks = blocks
+        .into_iter()
+        .map(u32::try_from)
+        .collect::<std::result::Result<Vec<u32>, _>>()
+        .map_err(|_| r.error("a sparse block index is out of range"))?;
+    SparseScan::from_parts(dim, block, offsets, blocks, values)
+        .map(Search::Sparse)
+        .map_err(|m| r.error(m))
+}
 
 /// Reads the map file at `path` ([`Map::load`]), rebuilding a ball tree
 /// from the VLADs and refusing the file unless it equals the stored one.
@@ -76,7 +195,7 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
     } else {
         (None, None)
     };
-    let vlads = r.f32s("reference VLADs")?;
+    let rows = read_rows(&mut r)?;
     let empty = r.bools("empty flags")?;
     let vlad_dim = vocab.words() * vocab.dim();
     let dim = projection.as_ref().map_or(vlad_dim, |p| p.out_dim());
@@ -96,13 +215,20 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
         }
         codes.check(n).map_err(|m| r.error(m))?;
     }
-    let stored_values = if codes.is_some() { 0 } else { n * dim };
-    if n == 0 || vlads.len() != stored_values || empty.len() != n {
+    if n == 0 || empty.len() != n {
         return Err(r.error(format!(
-            "{n} reference names, {} VLAD values ({dim} per image) and {} empty flags disagree",
-            vlads.len(),
+            "{n} reference names and {} empty flags disagree",
             empty.len()
         )));
+    }
+    if let StoredRows::Dense(vlads) = &rows {
+        let stored_values = if codes.is_some() { 0 } else { n * dim };
+        if vlads.len() != stored_values {
+            return Err(r.error(format!(
+                "{n} reference names and {} VLAD values ({dim} per image) disagree",
+                vlads.len()
+            )));
+        }
     }
     let kind = if r.version() < SEARCH_TAG_VERSION {
         SearchKind::Tree
@@ -110,11 +236,26 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
         match r.u64("search kind")? {
             SEARCH_TREE => SearchKind::Tree,
             SEARCH_FLAT => SearchKind::Flat,
+            SEARCH_SPARSE if r.version() >= ROWS_TAG_VERSION => SearchKind::Sparse,
             other => return Err(r.error(format!("unknown search kind {other}"))),
         }
     };
-    let (search, searchable) = super::index_of(&vlads, &empty, dim, params.leaf_size, Some(kind))
-        .map_err(|e| r.error(e.to_string()))?;
+    let (search, searchable) = match (rows, kind) {
+        (rows, SearchKind::Sparse) => {
+            if projection.is_some() || codes.is_some() {
+                return Err(r.error("a compact map with sparse rows"));
+            }
+            let search = sparse_search(&r, rows, &empty, dim, vocab.dim())?;
+            (search, (0..n).filter(|&i| !empty[i]).collect())
+        }
+        (StoredRows::Dense(vlads), kind) => {
+            super::index_of(&vlads, &empty, dim, params.leaf_size, kind)
+                .map_err(|e| r.error(e.to_string()))?
+        }
+        (StoredRows::Sparse { .. }, _) => {
+            return Err(r.error("sparse rows with a dense search"));
+        }
+    };
     if let Search::Tree(tree) = &search {
         let mut stored = Writer::default();
         write_tree(&mut stored, tree);
@@ -129,7 +270,6 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
         params,
         vocab,
         names,
-        vlads,
         empty,
         search,
         searchable,
@@ -256,8 +396,7 @@ mod tests {
         let vocab = Vocabulary::from_centroids(vec![0.0, 0.0, 1.0, 1.0], 2).unwrap();
         let vlads: Vec<f32> = (0..6 * 4).map(|i| ((i * 7) % 5) as f32 * 0.1).collect();
         let empty = vec![false, true, false, false, false, false];
-        let (search, searchable) =
-            super::super::index_of(&vlads, &empty, 4, 2, Some(kind)).unwrap();
+        let (search, searchable) = super::super::index_of(&vlads, &empty, 4, 2, kind).unwrap();
         Map {
             params: MapParams {
                 leaf_size: 2,
@@ -266,7 +405,6 @@ mod tests {
             },
             vocab,
             names: (0..6).map(|i| format!("r{i}")).collect(),
-            vlads,
             empty,
             search,
             searchable,
@@ -304,7 +442,7 @@ mod tests {
         write_vocab(&mut w, &m.vocab);
         w.usize(m.names.len());
         m.names.iter().for_each(|n| w.str(n));
-        w.f32s(&m.vlads);
+        w.f32s(&dense_rows(&m));
         w.bools(&m.empty);
         let Search::Tree(tree) = &m.search else {
             unreachable!()
@@ -318,11 +456,199 @@ mod tests {
         write_vocab(&mut w, &m.vocab);
         w.usize(m.names.len());
         m.names.iter().for_each(|n| w.str(n));
-        w.f32s(&m.vlads);
+        w.f32s(&dense_rows(&m));
         w.bools(&m.empty);
         w.u64(7);
         std::fs::write(&p, container(3, &w.bytes)).unwrap();
         let e = Map::load(&p).unwrap_err().to_string();
         assert!(e.contains("unknown search kind 7"), "{e}");
+    }
+
+    /// A map of five references (one empty) of 4 words × 8 dimensions,
+    /// most blocks zero: searched by the sparse scan.
+    fn sparse_map() -> Map {
+        let vocab = Vocabulary::from_centroids((0..32).map(|i| i as f32).collect(), 8).unwrap();
+        let mut rows = vec![0.0f32; 5 * 32];
+        for (i, r) in rows.chunks_exact_mut(32).enumerate() {
+            if i != 1 {
+                r[(i % 4) * 8..(i % 4) * 8 + 8]
+                    .iter_mut()
+                    .enumerate()
+                    .for_each(|(j, v)| *v = 0.1 * (i + j) as f32);
+            }
+        }
+        let empty = vec![false, true, false, false, false];
+        let mut store = SparseScan::new(32, 8).unwrap();
+        rows.chunks_exact(32)
+            .zip(&empty)
+            .filter(|(_, &e)| !e)
+            .for_each(|(r, _)| store.push(r));
+        let search = Search::auto_sparse(store, 2).unwrap();
+        assert_eq!(search.kind(), SearchKind::Sparse);
+        Map {
+            params: MapParams {
+                leaf_size: 2,
+                words: 4,
+                ..MapParams::for_detector("orb").unwrap()
+            },
+            vocab,
+            names: (0..5).map(|i| format!("r{i}")).collect(),
+            empty,
+            search,
+            searchable: vec![0, 2, 3, 4],
+            projection: None,
+            codes: None,
+        }
+    }
+
+    /// The payload of `m` with its sparse rows replaced by the given parts.
+    fn sparse_payload(
+        m: &Map,
+        block: u64,
+        counts: &[u64],
+        blocks: &[u64],
+        values: &[f32],
+    ) -> Vec<u8> {
+        let mut w = Writer::default();
+        write_params(&mut w, &m.params).unwrap();
+        write_vocab(&mut w, &m.vocab);
+        w.usize(m.names.len());
+        m.names.iter().for_each(|n| w.str(n));
+        super::super::compact_part::write(&mut w, None, None);
+        w.u64(ROWS_SPARSE);
+        w.u64(block);
+        w.usize(counts.len());
+        counts.iter().for_each(|&c| w.u64(c));
+        w.usize(blocks.len());
+        blocks.iter().for_each(|&b| w.u64(b));
+        w.f32s(values);
+        w.bools(&m.empty);
+        w.u64(SEARCH_SPARSE);
+        w.bytes
+    }
+
+    #[test]
+    fn a_sparse_map_round_trips_and_hostile_sparse_rows_are_format_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("s.vprmap");
+        let m = sparse_map();
+        m.save(&p).unwrap();
+        let back = Map::load(&p).unwrap();
+        assert_eq!(back.search().kind(), SearchKind::Sparse);
+        assert_eq!(back, m);
+        assert!(back.vlad(1).iter().all(|&v| v == 0.0));
+        assert_eq!(back.vlad(3)[24..32], m.vlad(3)[24..32]);
+        // The valid parts, then one fault at a time.
+        let v = |n: usize| (0..n).map(|i| 0.5 + i as f32).collect::<Vec<f32>>();
+        let good = sparse_payload(&m, 8, &[1, 0, 1, 1, 1], &[0, 2, 3, 0], &v(32));
+        std::fs::write(&p, container(5, &good)).unwrap();
+        Map::load(&p).unwrap();
+        let n = u64::MAX;
+        for (what, payload) in [
+            (
+                "block index beyond",
+                sparse_payload(&m, 8, &[1, 0, 1, 1, 1], &[0, 2, 4, 0], &v(32)),
+            ),
+            (
+                "huge block index",
+                sparse_payload(&m, 8, &[1, 0, 1, 1, 1], &[0, 2, n, 0], &v(32)),
+            ),
+            (
+                "unsorted",
+                sparse_payload(&m, 8, &[2, 0, 1, 1, 0], &[2, 0, 3, 0], &v(32)),
+            ),
+            (
+                "duplicate",
+                sparse_payload(&m, 8, &[2, 0, 1, 1, 0], &[2, 2, 3, 0], &v(32)),
+            ),
+            (
+                "empty with blocks",
+                sparse_payload(&m, 8, &[1, 1, 1, 1, 0], &[0, 2, 3, 0], &v(32)),
+            ),
+            (
+                "count overflow",
+                sparse_payload(&m, 8, &[n, 0, n, 1, 1], &[0, 2, 3, 0], &v(32)),
+            ),
+            (
+                "counts short",
+                sparse_payload(&m, 8, &[1, 0, 1, 1], &[0, 2, 3, 0], &v(32)),
+            ),
+            (
+                "counts disagree",
+                sparse_payload(&m, 8, &[1, 0, 1, 1, 2], &[0, 2, 3, 0], &v(32)),
+            ),
+            (
+                "values short",
+                sparse_payload(&m, 8, &[1, 0, 1, 1, 1], &[0, 2, 3, 0], &v(31)),
+            ),
+            (
+                "block size",
+                sparse_payload(&m, 16, &[1, 0, 1, 1, 1], &[0, 1, 1, 0], &v(64)),
+            ),
+            (
+                "block size 0",
+                sparse_payload(&m, 0, &[0, 0, 0, 0, 0], &[], &[]),
+            ),
+            (
+                "zero block",
+                sparse_payload(
+                    &m,
+                    8,
+                    &[1, 0, 1, 1, 1],
+                    &[0, 2, 3, 0],
+                    &[v(24), vec![0.0; 8]].concat(),
+                ),
+            ),
+            (
+                "NaN",
+                sparse_payload(
+                    &m,
+                    8,
+                    &[1, 0, 1, 1, 1],
+                    &[0, 2, 3, 0],
+                    &[v(24), vec![f32::NAN; 8]].concat(),
+                ),
+            ),
+        ] {
+            std::fs::write(&p, container(5, &payload)).unwrap();
+            let e = Map::load(&p).expect_err(what);
+            assert!(
+                matches!(e, Error::Format { .. }) && e.to_string().contains("s.vprmap"),
+                "{what}: {e}"
+            );
+        }
+        // Sparse rows with a dense search tag, and an unknown layout.
+        let mut bad = good.clone();
+        let at = bad.len() - 8;
+        bad[at..].copy_from_slice(&SEARCH_FLAT.to_le_bytes());
+        std::fs::write(&p, container(5, &bad)).unwrap();
+        assert!(Map::load(&p)
+            .unwrap_err()
+            .to_string()
+            .contains("sparse rows with a dense search"));
+        // A format-4 file cannot name the sparse search.
+        let mut w = Writer::default();
+        write_params(&mut w, &m.params).unwrap();
+        write_vocab(&mut w, &m.vocab);
+        w.usize(m.names.len());
+        m.names.iter().for_each(|n| w.str(n));
+        super::super::compact_part::write(&mut w, None, None);
+        w.f32s(&dense_rows(&m));
+        w.bools(&m.empty);
+        w.u64(SEARCH_SPARSE);
+        std::fs::write(&p, container(4, &w.bytes)).unwrap();
+        assert!(Map::load(&p)
+            .unwrap_err()
+            .to_string()
+            .contains("unknown search kind 2"));
+        // The same file with a flat scan loads, the rows equal.
+        let at = w.bytes.len() - 8;
+        w.bytes[at..].copy_from_slice(&SEARCH_FLAT.to_le_bytes());
+        std::fs::write(&p, container(4, &w.bytes)).unwrap();
+        let flat = Map::load(&p).unwrap();
+        assert_eq!(flat.search().kind(), SearchKind::Flat);
+        for i in 0..5 {
+            assert_eq!(flat.vlad(i), m.vlad(i));
+        }
     }
 }

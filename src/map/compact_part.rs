@@ -160,19 +160,12 @@ mod tests {
             c
         });
         let vlads = if codes.is_some() { Vec::new() } else { rows };
-        let (search, searchable) = index_of(
-            &vlads,
-            &empty,
-            dim,
-            40,
-            Some(crate::index::SearchKind::Tree),
-        )
-        .unwrap();
+        let (search, searchable) =
+            index_of(&vlads, &empty, dim, 40, crate::index::SearchKind::Tree).unwrap();
         Map {
             params,
             vocab,
             names: vec!["a".into(), "b".into(), "c".into()],
-            vlads,
             empty,
             search,
             searchable,
@@ -202,11 +195,11 @@ mod tests {
         codec::write_vocab(&mut w, &map.vocab);
         w.usize(3);
         map.names.iter().for_each(|n| w.str(n));
-        w.f32s(&map.vlads);
+        w.f32s(&codec::dense_rows(&map));
         w.bools(&map.empty);
         match &map.search {
             crate::index::Search::Tree(t) => codec::write_tree(&mut w, t),
-            crate::index::Search::Flat(_) => panic!("format 2 holds a ball tree"),
+            _ => panic!("format 2 holds a ball tree"),
         }
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("v2.vprmap");
