@@ -29,7 +29,7 @@
 
 mod words;
 
-pub(crate) use words::Words;
+pub(crate) use words::{gamma, Words, UNDERFLOW_SLACK};
 
 /// Number of partial sums (see the module docs).
 pub(crate) const LANES: usize = 8;

@@ -65,7 +65,7 @@
 
 mod sparse;
 
-pub use sparse::SparseScan;
+pub use sparse::{SparseRows, SparseScan};
 
 use crate::distance::{sq_dist, sq_dist_wide};
 use crate::error::{Error, Result};
@@ -570,9 +570,9 @@ impl Search {
                 if points.iter().any(|v| !v.is_finite()) {
                     return Err(Error::invalid("sparse scan points hold a non-finite value"));
                 }
-                let mut s = SparseScan::new(dim, block)?;
+                let mut s = SparseRows::new(dim, block)?;
                 points.chunks_exact(dim).for_each(|r| s.push(r));
-                Search::Sparse(s)
+                Search::Sparse(s.finish())
             }
         })
     }
@@ -741,8 +741,9 @@ mod tests {
             let n = r.iter().map(|v| v * v).sum::<f32>().sqrt();
             r.iter_mut().for_each(|v| *v /= n);
         }
-        let mut sparse = SparseScan::new(dim, 64).unwrap();
+        let mut sparse = SparseRows::new(dim, 64).unwrap();
         ortho.chunks_exact(dim).for_each(|r| sparse.push(r));
+        let sparse = sparse.finish();
         let s = Search::auto(ortho.clone(), dim, 40).unwrap();
         assert_eq!(s.kind(), SearchKind::Flat);
         assert_eq!(s.len(), 200);
@@ -752,7 +753,7 @@ mod tests {
             Search::auto_sparse(sparse, 40).unwrap().kind(),
             SearchKind::Flat
         );
-        let mut thin = SparseScan::new(dim, 64).unwrap();
+        let mut thin = SparseRows::new(dim, 64).unwrap();
         for (i, r) in ortho.chunks_exact_mut(dim).enumerate() {
             r.iter_mut()
                 .enumerate()
@@ -760,7 +761,7 @@ mod tests {
                 .for_each(|(_, v)| *v = 0.0);
             thin.push(r);
         }
-        let s = Search::auto_sparse(thin, 40).unwrap();
+        let s = Search::auto_sparse(thin.finish(), 40).unwrap();
         assert_eq!(s.kind(), SearchKind::Sparse);
         let q = &ortho[5 * dim..6 * dim];
         assert_eq!(

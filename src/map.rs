@@ -83,7 +83,7 @@ use crate::dataset::ImageSource;
 use crate::error::{Error, Result};
 use crate::features::{self, Descriptors, Detector, Features};
 use crate::image::GrayImage;
-use crate::index::{Search, SearchKind, SparseScan, LEAF_SIZE};
+use crate::index::{Search, SearchKind, SparseRows, LEAF_SIZE};
 use crate::vlad::{self, Vlad, VladParams};
 use crate::vocab::{self, BinaryMode, KMeansParams, Vocabulary};
 use rayon::prelude::*;
@@ -344,14 +344,14 @@ pub struct Map {
 /// lanes), dense otherwise.
 enum Rows {
     Dense(Vec<f32>),
-    Sparse(SparseScan),
+    Sparse(SparseRows),
 }
 
 impl Rows {
     /// Rows of `dim` values; sparse in blocks of `block` when given and
-    /// valid for [`SparseScan::new`].
+    /// valid for [`SparseRows::new`].
     fn new(dim: usize, block: Option<usize>) -> Rows {
-        match block.and_then(|b| SparseScan::new(dim, b).ok()) {
+        match block.and_then(|b| SparseRows::new(dim, b).ok()) {
             Some(s) => Rows::Sparse(s),
             None => Rows::Dense(Vec::new()),
         }
@@ -369,7 +369,7 @@ impl Rows {
     fn into_search(self, dim: usize, leaf_size: usize) -> Result<Search> {
         match self {
             Rows::Dense(v) => Search::auto(v, dim, leaf_size),
-            Rows::Sparse(s) => Search::auto_sparse(s, leaf_size),
+            Rows::Sparse(s) => Search::auto_sparse(s.finish(), leaf_size),
         }
     }
 }

@@ -84,7 +84,7 @@ fn write_sparse(w: &mut Writer, map: &Map, s: &SparseScan) {
     }
     w.usizes(&counts);
     w.usizes(&blocks.iter().map(|&b| b as usize).collect::<Vec<_>>());
-    w.f32s(values);
+    w.f32s(&values);
 }
 
 /// Tag of a ball tree in the payload (format 3 on).
@@ -478,12 +478,12 @@ mod tests {
             }
         }
         let empty = vec![false, true, false, false, false];
-        let mut store = SparseScan::new(32, 8).unwrap();
+        let mut store = crate::index::SparseRows::new(32, 8).unwrap();
         rows.chunks_exact(32)
             .zip(&empty)
             .filter(|(_, &e)| !e)
             .for_each(|(r, _)| store.push(r));
-        let search = Search::auto_sparse(store, 2).unwrap();
+        let search = Search::auto_sparse(store.finish(), 2).unwrap();
         assert_eq!(search.kind(), SearchKind::Sparse);
         Map {
             params: MapParams {
