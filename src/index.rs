@@ -57,6 +57,17 @@
 //! one or the other; [`Search::auto`] is the measured rule that picks the
 //! faster for given points.
 //!
+//! # Block-sparse vectors
+//! A VLAD's word blocks are zero where the image has no descriptor of that
+//! word; at 2048 SIFT words and a few hundred descriptors most are.
+//! [`SparseScan`] (the `sparse` submodule) stores only the non-zero blocks
+//! and computes the same distances bit for bit over them, pruned by an
+//! exact bound from the blocks query and reference share;
+//! [`Search::auto_sparse`] keeps it when at most [`SPARSE_MAX_DENSITY`] of
+//! the blocks are stored. Every [`Search`] owns the one copy of its points
+//! ([`Search::row_into`] reads them back), so a map holds its reference
+//! vectors once.
+//!
 //! # Cost
 //! Building costs `O(n log n · D)`; a query visits about `log n` nodes when
 //! the data are clustered, and degrades gracefully towards brute force

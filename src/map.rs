@@ -13,10 +13,16 @@
 //!    extracted and VLAD-encoded ([`crate::vlad`]).
 //! 3. **Index**: an exact k-NN search ([`crate::index::Search`]) over the
 //!    reference VLADs of the images that have descriptors (see *Empty
-//!    images*): the ball tree, or the flat scan where that is faster, as
-//!    [`Search::auto`](crate::index::Search::auto) rules from the VLADs.
-//!    Both return the same neighbours in the same order, so the choice
-//!    changes the time only; it is stored in the map file.
+//!    images*): the block-sparse scan when most word blocks of the VLADs
+//!    are zero ([`Search::auto_sparse`](crate::index::Search::auto_sparse):
+//!    full `f32` maps whose descriptor width is a multiple of 8, the VLADs
+//!    collected block-sparse while they are encoded, so the dense rows are
+//!    never all held), else the ball tree, or the flat scan where that is
+//!    faster, as [`Search::auto`](crate::index::Search::auto) rules from
+//!    the VLADs. All return the same neighbours in the same order with the
+//!    same distances, so the choice changes the time and memory only; it is
+//!    stored in the map file. The search holds the map's one copy of the
+//!    reference vectors ([`Map::vlad`] reads them back from it).
 //! 4. **Query** ([`Map::query`]): extract → VLAD → k-NN search; the result
 //!    lists reference images nearest first with their VLAD distances, and
 //!    the time spent in each stage.
@@ -64,10 +70,12 @@
 //! Maps (`.vprmap`) and vocabularies share one binary container (magic,
 //! version, payload, CRC-32; see the `file` submodule), written atomically.
 //! A map file holds, in order: the [`MapParams`] as JSON, the vocabulary,
-//! the reference names, the reference VLADs, their empty flags, the kind of
-//! search and, for a ball tree, the tree. On loading, the tree is rebuilt
-//! from the VLADs and must equal the stored one, so a map can never answer
-//! from an inconsistent index; files of formats 1 and 2 hold a tree. The
+//! the reference names, the compact part, the reference VLADs (dense, or
+//! block-sparse from format 5), their empty flags, the kind of search and,
+//! for a ball tree, the tree. On loading, the tree is rebuilt from the
+//! VLADs and must equal the stored one, so a map can never answer from an
+//! inconsistent index; files of formats 1 and 2 hold a tree, and files of
+//! formats 1–4 load as they did. The
 //! pipeline lives here; the payloads are encoded and decoded by the `codec`
 //! submodule.
 

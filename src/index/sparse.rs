@@ -116,7 +116,7 @@ pub struct SparseRows {
 impl SparseRows {
     /// No vector yet, of `dim` values cut into blocks of `block`.
     ///
-    /// Fails unless `block` is a positive multiple of [`LANES`] that divides
+    /// Fails unless `block` is a positive multiple of 8 (the distance's lanes) that divides
     /// `dim`, with fewer than 2³² blocks a vector (see the module docs for
     /// why the lanes must align).
     pub fn new(dim: usize, block: usize) -> Result<SparseRows> {
@@ -189,14 +189,17 @@ impl SparseRows {
         let mut values = vec![0.0f32; self.values.len()];
         let mut norms = Vec::with_capacity(n as usize);
         for (t, r) in self.offsets.windows(2).enumerate() {
-            for j in r[0]..r[1] {
-                let w = self.blocks[j] as usize;
-                let k = next[w];
-                next[w] += 1;
+            let own = self.values[r[0] * block..r[1] * block].chunks_exact(block);
+            for ((&w, slot), v) in self.blocks[r[0]..r[1]]
+                .iter()
+                .zip(&mut slots[r[0]..r[1]])
+                .zip(own)
+            {
+                let k = next[w as usize];
+                next[w as usize] += 1;
                 word_vectors[k] = t as u32;
-                slots[j] = k;
-                values[k * block..(k + 1) * block]
-                    .copy_from_slice(&self.values[j * block..(j + 1) * block]);
+                *slot = k;
+                values[k * block..(k + 1) * block].copy_from_slice(v);
             }
             norms.push(norm64(&self.values[r[0] * block..r[1] * block]));
         }

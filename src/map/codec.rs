@@ -8,20 +8,32 @@
 //! - **vocabulary file**: the [`MapParams`] as JSON, then the vocabulary
 //!   (its dimensions and its centres, row-major);
 //! - **map file**: the [`MapParams`] as JSON, the vocabulary, the number of
-//!   reference images and their names, the reference VLADs (row-major),
-//!   their empty flags, the search kind (format 3 on: `u64` 0 = ball tree,
-//!   1 = flat scan; formats 1 and 2 always hold a tree, without the field)
-//!   and, for a ball tree, the tree (leaf size, point permutation, nodes as
-//!   start, end, left, right and radius, then the node centres). A flat
-//!   scan stores nothing more: it is the VLADs.
+//!   reference images and their names, the compact part (format 4 on), the
+//!   reference VLADs, their empty flags, the search kind (format 3 on: `u64`
+//!   0 = ball tree, 1 = flat scan, 2 = block-sparse scan from format 5;
+//!   formats 1 and 2 always hold a tree, without the field) and, for a ball
+//!   tree, the tree (leaf size, point permutation, nodes as start, end,
+//!   left, right and radius, then the node centres). A flat scan stores
+//!   nothing more: it is the VLADs. The VLADs are every reference's row,
+//!   row-major (zeros for an empty one), up to format 4; from format 5 they
+//!   open with a layout tag: 0 = those dense rows, 1 = block-sparse (only
+//!   with the sparse scan): the block size, the number of non-zero blocks
+//!   of every reference (0 for an empty one), their block indices
+//!   (increasing within a reference) and their values, reference by
+//!   reference.
 //!
 //! # Checks on reading
 //! The parameters' detector spec is canonicalised through the registry
 //! (format 1 stored a bare name, meaning OpenCV's defaults) and the
 //! parameters checked; the vocabulary's size must match the parameters';
 //! the counts of names, VLAD values and flags must agree; the search kind
-//! must be known; and a ball tree is rebuilt from the VLADs and must equal
-//! the stored one byte for byte.
+//! must be known; a ball tree is rebuilt from the VLADs and must equal
+//! the stored one byte for byte; block-sparse rows must have the
+//! vocabulary's descriptor width as block size, one count per reference
+//! and none for an empty one, counts that do not overflow, block indices
+//! strictly increasing and in range, as many values as blocks, all finite,
+//! no block all zero, and go with the sparse scan only (never with a
+//! compact map).
 //! Any failure is an [`Error::Format`] naming the file.
 
 use super::file::{self, Reader, Writer, MAP_MAGIC, VOCAB_MAGIC};
