@@ -161,16 +161,11 @@ pub fn run(args: BenchMapArgs) -> Result<()> {
                 .zip(&images)
                 .map(|(&i, image)| {
                     let loc = map.query(detector.as_ref(), image, TOP)?;
-                    Ok(QueryRecord {
-                        query: seq.images.name(i),
-                        ranked: loc.ranked.iter().map(|r| (r.index, r.distance)).collect(),
-                        truth: seq.ground_truth.matches[i].clone(),
-                        empty: loc.empty,
-                        keypoints: loc.keypoints,
-                        extract_ms: loc.timing.extract_ms,
-                        vlad_ms: loc.timing.vlad_ms,
-                        search_ms: loc.timing.search_ms,
-                    })
+                    Ok(QueryRecord::new(
+                        seq.images.name(i),
+                        seq.ground_truth.matches[i].clone(),
+                        &loc,
+                    ))
                 })
                 .collect::<Result<Vec<_>>>()
         })?;
