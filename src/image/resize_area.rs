@@ -195,6 +195,15 @@ impl AreaPixel for f32 {
 }
 
 /// `ResizeArea_Invoker` over the whole image (`src` is `sw` wide, row-major).
+///
+/// OpenCV scatters each source row into the output columns,
+/// `buf[x.di] += S[x.si]·x.alpha` over the table, from `buf = 0`. The table
+/// lists the taps of one output column together (it is built column by
+/// column), so each column's sum is accumulated here in a register in the
+/// same order, `((0 + S·α₀) + S·α₁) + …`: the same operations, without the
+/// read-modify-write through memory. A source row used by two output rows
+/// (consecutive in the row table) gives the same `buf` both times, so it is
+/// reduced once.
 fn area_table<T: AreaPixel>(
     src: &[T],
     sw: usize,
@@ -206,15 +215,37 @@ fn area_table<T: AreaPixel>(
 ) -> Vec<T> {
     let xtab = area_tab(sw, w, sx);
     let ytab = area_tab(sh, h, sy);
+    let mut starts = vec![0usize; w + 1];
+    for x in &xtab {
+        starts[x.di + 1] += 1;
+    }
+    let uniform = starts[1..].windows(2).all(|c| c[0] == c[1]);
+    for d in 0..w {
+        starts[d + 1] += starts[d];
+    }
+    let taps: Vec<(usize, f32)> = xtab.iter().map(|x| (x.si, x.alpha)).collect();
+    let hpass = |row: &[T], buf: &mut [f32]| match (uniform, starts[1]) {
+        (true, 2) => reduce_fixed::<T, 2>(row, &taps, buf),
+        (true, 3) => reduce_fixed::<T, 3>(row, &taps, buf),
+        _ => {
+            for (d, b) in buf.iter_mut().enumerate() {
+                let mut acc = 0f32;
+                for &(si, alpha) in &taps[starts[d]..starts[d + 1]] {
+                    acc += row[si].to_f32() * alpha;
+                }
+                *b = acc;
+            }
+        }
+    };
     let mut out = vec![T::default(); w * h];
     let mut buf = vec![0f32; w];
     let mut sum = vec![0f32; w];
     let mut prev_dy = ytab[0].di;
+    let mut reduced = None;
     for t in &ytab {
-        let row = &src[t.si * sw..(t.si + 1) * sw];
-        buf.iter_mut().for_each(|b| *b = 0.0);
-        for x in &xtab {
-            buf[x.di] += row[x.si].to_f32() * x.alpha;
+        if reduced != Some(t.si) {
+            hpass(&src[t.si * sw..(t.si + 1) * sw], &mut buf);
+            reduced = Some(t.si);
         }
         let beta = t.alpha;
         if t.di != prev_dy {
@@ -231,6 +262,19 @@ fn area_table<T: AreaPixel>(
     }
     store(&sum, &mut out[prev_dy * w..(prev_dy + 1) * w]);
     out
+}
+
+/// The horizontal pass of [`area_table`] when every output column has `K`
+/// taps (`K` consecutive table entries): `K` fixed at compile time so the
+/// sum is unrolled.
+fn reduce_fixed<T: AreaPixel, const K: usize>(row: &[T], taps: &[(usize, f32)], buf: &mut [f32]) {
+    for (b, col) in buf.iter_mut().zip(taps.chunks_exact(K)) {
+        let mut acc = 0f32;
+        for &(si, alpha) in col {
+            acc += row[si].to_f32() * alpha;
+        }
+        *b = acc;
+    }
 }
 
 /// `inter_area::saturate_store`.
