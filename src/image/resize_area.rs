@@ -64,7 +64,7 @@
 //! # Ok::<(), vpr::error::Error>(())
 //! ```
 
-use super::fastmath::{cv_ceil, cv_floor, cv_round, cv_round_f64};
+use super::fastmath::{cv_ceil, cv_floor, cv_round, cv_round_f64, round_small_to_i32};
 use super::float::FloatImage;
 use super::resize::resize_area_half;
 use super::resize_f32::{linear_f32_with, LinearTap};
@@ -167,23 +167,33 @@ fn area_tab(ssize: usize, dsize: usize, scale: f64) -> Vec<AreaTap> {
 
 /// A pixel type of the area resize: 8-bit or `f32`.
 trait AreaPixel: Copy + Default {
+    /// Whether a zero-weight tap, `acc + S·0`, leaves every sum unchanged:
+    /// true for 8-bit sources (finite, ≥ 0, so `S·0 = +0` and the sums are
+    /// ≥ +0), not for `f32` ones (`−0`, infinities, NaN).
+    const PAD_EXACT: bool;
     fn to_f32(self) -> f32;
     /// `saturate_cast<T>(float)`.
     fn from_f32(v: f32) -> Self;
 }
 
 impl AreaPixel for u8 {
+    const PAD_EXACT: bool = true;
     #[inline]
     fn to_f32(self) -> f32 {
         f32::from(self)
     }
+    /// The area paths' sums of 8-bit pixels are weighted means, within
+    /// `[0, 256)`: far inside `round_small_to_i32`'s `|v| < 2²²`, where it
+    /// equals `cvRound`, and branch-free so the store loop vectorises.
     #[inline]
     fn from_f32(v: f32) -> u8 {
-        cv_round(v).clamp(0, 255) as u8
+        debug_assert!(v.abs() < 4_194_304.0);
+        round_small_to_i32(v).clamp(0, 255) as u8
     }
 }
 
 impl AreaPixel for f32 {
+    const PAD_EXACT: bool = false;
     #[inline]
     fn to_f32(self) -> f32 {
         self
@@ -219,14 +229,32 @@ fn area_table<T: AreaPixel>(
     for x in &xtab {
         starts[x.di + 1] += 1;
     }
-    let uniform = starts[1..].windows(2).all(|c| c[0] == c[1]);
+    let most = starts.iter().copied().max().unwrap_or(0);
+    let uniform = starts[1..].iter().all(|&c| c == most);
     for d in 0..w {
         starts[d + 1] += starts[d];
     }
-    let taps: Vec<(usize, f32)> = xtab.iter().map(|x| (x.si, x.alpha)).collect();
-    let hpass = |row: &[T], buf: &mut [f32]| match (uniform, starts[1]) {
+    // Every column padded to `most` taps with zero weights, when that is
+    // exact (see `AreaPixel::PAD_EXACT`), so the fixed-tap loop serves.
+    let padded = (uniform || T::PAD_EXACT) && (2..=4).contains(&most);
+    let taps: Vec<(usize, f32)> = if padded {
+        (0..w)
+            .flat_map(|d| {
+                let col = &xtab[starts[d]..starts[d + 1]];
+                let last = col.last().map_or(0, |x| x.si);
+                col.iter()
+                    .map(|x| (x.si, x.alpha))
+                    .chain(std::iter::repeat((last, 0.0)))
+                    .take(most)
+            })
+            .collect()
+    } else {
+        xtab.iter().map(|x| (x.si, x.alpha)).collect()
+    };
+    let hpass = |row: &[T], buf: &mut [f32]| match (padded, most) {
         (true, 2) => reduce_fixed::<T, 2>(row, &taps, buf),
         (true, 3) => reduce_fixed::<T, 3>(row, &taps, buf),
+        (true, 4) => reduce_fixed::<T, 4>(row, &taps, buf),
         _ => {
             for (d, b) in buf.iter_mut().enumerate() {
                 let mut acc = 0f32;
@@ -265,8 +293,8 @@ fn area_table<T: AreaPixel>(
 }
 
 /// The horizontal pass of [`area_table`] when every output column has `K`
-/// taps (`K` consecutive table entries): `K` fixed at compile time so the
-/// sum is unrolled.
+/// taps (`K` consecutive entries of `taps`, zero-weight padding included):
+/// `K` fixed at compile time so the sum is unrolled.
 fn reduce_fixed<T: AreaPixel, const K: usize>(row: &[T], taps: &[(usize, f32)], buf: &mut [f32]) {
     for (b, col) in buf.iter_mut().zip(taps.chunks_exact(K)) {
         let mut acc = 0f32;
