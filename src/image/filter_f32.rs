@@ -111,74 +111,112 @@ pub fn sep_filter_symm_f32(src: &FloatImage, kx: &[f32], ky: &[f32]) -> FloatIma
     out
 }
 
-/// Output rows `rows` of the separable filter, passed to `emit` in order:
-/// each source row (reflected at the top and bottom) is row-filtered once
-/// into a ring of the `2r + 1` rows the column kernel spans, and every
-/// output row is the column pass over the ring. The row-filtered image is
-/// never stored whole, so it stays in the cache between the two passes.
+/// Output rows `rows` of the separable symmetric filter, passed to `emit`
+/// in order (the ring is kept by [`fused_rows`]).
 fn filter_band(
     src: &FloatImage,
     kx: &[f32],
     ky: &[f32],
     rows: std::ops::Range<usize>,
+    emit: impl FnMut(&[f32]),
+) {
+    let (rx, ry) = (kx.len() / 2, ky.len() / 2);
+    let kc = &ky[ry..];
+    #[cfg(target_arch = "x86_64")]
+    let (avx512, avx2) = (super::simd::avx512(), super::simd::avx2());
+    let row_pass = |ext: &[f32], dst: &mut [f32]| {
+        if kx.len() <= SMALL_ROW_KSIZE {
+            row_small(ext, kx, dst);
+        } else {
+            row_general(ext, kx, dst);
+        }
+    };
+    let column_pass = |window: &[&[f32]], dst: &mut [f32]| {
+        let below: Vec<&[f32]> = window[ry + 1..].to_vec();
+        let above: Vec<&[f32]> = window[..ry].iter().rev().copied().collect();
+        let centre = window[ry];
+        #[cfg(target_arch = "x86_64")]
+        if avx512 {
+            // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
+            return unsafe { column_row_avx512(centre, &below, &above, kc, dst, 0) };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: `avx2()` checked that the CPU supports AVX2.
+            return unsafe { column_row_avx2(centre, &below, &above, kc, dst, 0) };
+        }
+        column_row_body::<BLOCK>(centre, &below, &above, kc, dst, 0);
+    };
+    fused_rows(
+        src,
+        (rx, ry),
+        BorderMode::Reflect101,
+        rows,
+        row_pass,
+        column_pass,
+        emit,
+    );
+}
+
+/// The ring of a fused separable filter, shared by every separable filter
+/// of `image`: output rows `rows` are passed to `emit` in order.
+///
+/// Each source row (rows outside the image taken from `border`) is
+/// extended by `rx` columns either side (also from `border`) and
+/// row-filtered once, by `row_pass(ext, dst)`, into a ring of the
+/// `2ry + 1` rows the column kernel spans; `column_pass(window, dst)` then
+/// computes each output row `y` from `window`, the row-filtered rows
+/// `y − ry ..= y + ry` in order (a reflected row is filtered again, to the
+/// same bits). The row-filtered image is never stored whole, so it stays in
+/// the cache between the two passes, and nothing is zero-filled per call
+/// beyond the ring.
+///
+/// # Panics
+/// With [`BorderMode::Constant`] (it has no source row to take), or an
+/// empty `src`.
+pub(crate) fn fused_rows(
+    src: &FloatImage,
+    (rx, ry): (usize, usize),
+    border: BorderMode,
+    rows: std::ops::Range<usize>,
+    mut row_pass: impl FnMut(&[f32], &mut [f32]),
+    mut column_pass: impl FnMut(&[&[f32]], &mut [f32]),
     mut emit: impl FnMut(&[f32]),
 ) {
     let y0 = rows.start;
     let (w, h) = (src.width(), src.height());
-    let (rx, ry) = (kx.len() / 2, ky.len() / 2);
-    let kc = &ky[ry..];
     let span = 2 * ry + 1;
     let mut ring = vec![0.0f32; span * w];
     let mut ext = vec![0.0f32; w + 2 * rx];
+    let interp = |p: isize, len: usize| {
+        border_interpolate(p, len, border).expect("a border with a source pixel")
+    };
     // Source column of every column of the extended row [−rx, w + rx).
     let xtab: Vec<usize> = (0..w + 2 * rx)
-        .map(|i| border_interpolate(i as isize - rx as isize, w, BorderMode::Reflect101).unwrap())
+        .map(|i| interp(i as isize - rx as isize, w))
         .collect();
-    // Row-filtered virtual row `y` (any integer) into its ring slot.
+    // Row-filtered virtual row `y` (any integer ≥ y0 − ry) into its slot.
     let slot = |y: isize| (y - y0 as isize + ry as isize) as usize % span;
     let mut filter_row = |y: isize, ring: &mut [f32]| {
-        let sy = border_interpolate(y, h, BorderMode::Reflect101).unwrap();
-        let srow = src.row(sy);
+        let srow = src.row(interp(y, h));
         ext[rx..rx + w].copy_from_slice(srow);
         for i in (0..rx).chain(rx + w..w + 2 * rx) {
             ext[i] = srow[xtab[i]];
         }
-        let dst = &mut ring[slot(y) * w..(slot(y) + 1) * w];
-        if kx.len() <= SMALL_ROW_KSIZE {
-            row_small(&ext, kx, dst);
-        } else {
-            row_general(&ext, kx, dst);
-        }
+        row_pass(&ext, &mut ring[slot(y) * w..(slot(y) + 1) * w]);
     };
     let top = y0 as isize - ry as isize;
     for y in top..y0 as isize + ry as isize {
         filter_row(y, &mut ring);
     }
-    #[cfg(target_arch = "x86_64")]
-    let (avx512, avx2) = (super::simd::avx512(), super::simd::avx2());
     let mut dst = vec![0.0f32; w];
     for y in rows {
         let y = y as isize;
         filter_row(y + ry as isize, &mut ring);
-        let ring: &[f32] = &ring;
-        let row = |y: isize| &ring[slot(y) * w..(slot(y) + 1) * w];
-        let below: Vec<&[f32]> = (1..=ry as isize).map(|j| row(y + j)).collect();
-        let above: Vec<&[f32]> = (1..=ry as isize).map(|j| row(y - j)).collect();
-        #[cfg(target_arch = "x86_64")]
-        if avx512 {
-            // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
-            unsafe { column_row_avx512(row(y), &below, &above, kc, &mut dst, 0) };
-            emit(&dst);
-            continue;
-        }
-        #[cfg(target_arch = "x86_64")]
-        if avx2 {
-            // SAFETY: `avx2()` checked that the CPU supports AVX2.
-            unsafe { column_row_avx2(row(y), &below, &above, kc, &mut dst, 0) };
-            emit(&dst);
-            continue;
-        }
-        column_row_body::<BLOCK>(row(y), &below, &above, kc, &mut dst, 0);
+        let window: Vec<&[f32]> = (y - ry as isize..=y + ry as isize)
+            .map(|v| &ring[slot(v) * w..(slot(v) + 1) * w])
+            .collect();
+        column_pass(&window, &mut dst);
         emit(&dst);
     }
 }

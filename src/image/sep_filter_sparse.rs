@@ -23,8 +23,19 @@
 //! output is never `−0`; adding `+0` last does the same here. The kernels
 //! OpenCV special-cases (`[1, ±2, 1]`, `[1, 0, −2, 0, 1]`, length 1) and
 //! other borders are passed to `sep_filter2d`.
+//!
+//! # Performance
+//! The two passes are fused through the ring of
+//! [`filter_f32`](super::filter_f32)'s separable filter: each source row is
+//! row-filtered once into a ring of the `2r + 1` rows the column kernel
+//! spans, and each output row is the column pass over the ring, written
+//! straight into the output's fresh capacity (no zero-fill first). The
+//! row-filtered image is never stored whole, so it stays in the cache
+//! between the passes. Each output sample is the same sum, in the same
+//! order, as with a whole intermediate image.
 
-use super::border::{border_interpolate, BorderMode};
+use super::border::BorderMode;
+use super::filter_f32::fused_rows;
 use super::float::FloatImage;
 use super::sep_filter::sep_filter2d;
 use crate::error::Result;
@@ -196,38 +207,28 @@ pub fn sep_filter2d_sparse(
     if !plain || w == 0 || h == 0 {
         return sep_filter2d(src, kx, ky, 0.0, border);
     }
-    let rx = kx.len() / 2;
-    let xtab: Vec<usize> = (0..w + kx.len() - 1)
-        .map(|i| border_interpolate(i as isize - rx as isize, w, border).expect("not constant"))
-        .collect();
-    let mut rows = vec![0f32; w * h];
-    let mut ext = vec![0f32; w + kx.len() - 1];
-    for y in 0..h {
-        let s = src.row(y);
-        ext[rx..rx + w].copy_from_slice(s);
-        for i in (0..rx).chain(rx + w..ext.len()) {
-            ext[i] = s[xtab[i]];
-        }
-        let dst = &mut rows[y * w..(y + 1) * w];
+    let mut data = Vec::with_capacity(w * h);
+    let row_pass = |ext: &[f32], dst: &mut [f32]| {
         for (i, &t) in rt.iter().enumerate() {
             apply(i == 0, t, |o| &ext[o..], dst);
         }
-    }
-    let ry = ky.len() / 2;
-    let mut out = FloatImage::filled(w, h, 0.0);
-    for y in 0..h {
-        let row = |o: usize| {
-            let sy = border_interpolate(y as isize + o as isize - ry as isize, h, border)
-                .expect("not constant");
-            &rows[sy * w..(sy + 1) * w]
-        };
-        let dst = out.row_mut(y);
+    };
+    let column_pass = |window: &[&[f32]], dst: &mut [f32]| {
         for (i, &t) in ct.iter().enumerate() {
-            apply(i == 0, t, row, dst);
+            apply(i == 0, t, |o| window[o], dst);
         }
         dst.iter_mut().for_each(|v| *v += 0.0);
-    }
-    Ok(out)
+    };
+    fused_rows(
+        src,
+        (kx.len() / 2, ky.len() / 2),
+        border,
+        0..h,
+        row_pass,
+        column_pass,
+        |row| data.extend_from_slice(row),
+    );
+    Ok(FloatImage::from_vec(w, h, data).expect("every row was written"))
 }
 
 #[cfg(test)]
@@ -290,6 +291,20 @@ mod tests {
                                     seed in 0u64..1000, dx in any::<bool>(), replicate in any::<bool>()) {
             let img = image(w, h, seed);
             let (d, sm) = kernels(s);
+            let (kx, ky) = if dx { (d, sm) } else { (sm, d) };
+            let b = if replicate { BorderMode::Replicate } else { BorderMode::Reflect101 };
+            let fast = sep_filter2d_sparse(&img, &kx, &ky, b).unwrap();
+            let dense = sep_filter2d(&img, &kx, &ky, 0.0, b).unwrap();
+            prop_assert_eq!(bits(&fast), bits(&dense));
+        }
+
+        /// Rows wide and tall enough that the ring wraps many times, at
+        /// AKAZE's largest scales too.
+        #[test]
+        fn wide_images_match_dense_sep_filter(w in 60usize..300, h in 1usize..50, s in 1usize..10,
+                                    seed in 0u64..1000, dx in any::<bool>(), replicate in any::<bool>()) {
+            let img = image(w, h, seed);
+            let (d, sm) = if s == 1 { dense_kernels(0) } else { kernels(s) };
             let (kx, ky) = if dx { (d, sm) } else { (sm, d) };
             let b = if replicate { BorderMode::Replicate } else { BorderMode::Reflect101 };
             let fast = sep_filter2d_sparse(&img, &kx, &ky, b).unwrap();
