@@ -118,9 +118,10 @@ fn filter_band(
     kx: &[f32],
     ky: &[f32],
     rows: std::ops::Range<usize>,
-    emit: impl FnMut(&[f32]),
+    mut emit: impl FnMut(&[f32]),
 ) {
     let (rx, ry) = (kx.len() / 2, ky.len() / 2);
+    let mut dst = vec![0.0f32; src.width()];
     let kc = &ky[ry..];
     #[cfg(target_arch = "x86_64")]
     let (avx512, avx2) = (super::simd::avx512(), super::simd::avx2());
@@ -131,21 +132,25 @@ fn filter_band(
             row_general(ext, kx, dst);
         }
     };
-    let column_pass = |window: &[&[f32]], dst: &mut [f32]| {
+    let column_pass = |window: &[&[f32]]| {
+        let dst = &mut dst[..];
         let below: Vec<&[f32]> = window[ry + 1..].to_vec();
         let above: Vec<&[f32]> = window[..ry].iter().rev().copied().collect();
         let centre = window[ry];
         #[cfg(target_arch = "x86_64")]
         if avx512 {
             // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
-            return unsafe { column_row_avx512(centre, &below, &above, kc, dst, 0) };
+            unsafe { column_row_avx512(centre, &below, &above, kc, dst, 0) };
+            return emit(dst);
         }
         #[cfg(target_arch = "x86_64")]
         if avx2 {
             // SAFETY: `avx2()` checked that the CPU supports AVX2.
-            return unsafe { column_row_avx2(centre, &below, &above, kc, dst, 0) };
+            unsafe { column_row_avx2(centre, &below, &above, kc, dst, 0) };
+            return emit(dst);
         }
         column_row_body::<BLOCK>(centre, &below, &above, kc, dst, 0);
+        emit(dst);
     };
     fused_rows(
         src,
@@ -154,18 +159,17 @@ fn filter_band(
         rows,
         row_pass,
         column_pass,
-        emit,
     );
 }
 
 /// The ring of a fused separable filter, shared by every separable filter
-/// of `image`: output rows `rows` are passed to `emit` in order.
+/// of `image`: output rows `rows` are computed in order.
 ///
 /// Each source row (rows outside the image taken from `border`) is
 /// extended by `rx` columns either side (also from `border`) and
 /// row-filtered once, by `row_pass(ext, dst)`, into a ring of the
-/// `2ry + 1` rows the column kernel spans; `column_pass(window, dst)` then
-/// computes each output row `y` from `window`, the row-filtered rows
+/// `2ry + 1` rows the column kernel spans; `column_pass(window)` then
+/// computes (and stores) each output row `y` from `window`, the row-filtered rows
 /// `y − ry ..= y + ry` in order (a reflected row is filtered again, to the
 /// same bits). The row-filtered image is never stored whole, so it stays in
 /// the cache between the two passes, and nothing is zero-filled per call
@@ -180,8 +184,7 @@ pub(crate) fn fused_rows(
     border: BorderMode,
     rows: std::ops::Range<usize>,
     mut row_pass: impl FnMut(&[f32], &mut [f32]),
-    mut column_pass: impl FnMut(&[&[f32]], &mut [f32]),
-    mut emit: impl FnMut(&[f32]),
+    mut column_pass: impl FnMut(&[&[f32]]),
 ) {
     let y0 = rows.start;
     let (w, h) = (src.width(), src.height());
@@ -209,15 +212,13 @@ pub(crate) fn fused_rows(
     for y in top..y0 as isize + ry as isize {
         filter_row(y, &mut ring);
     }
-    let mut dst = vec![0.0f32; w];
     for y in rows {
         let y = y as isize;
         filter_row(y + ry as isize, &mut ring);
         let window: Vec<&[f32]> = (y - ry as isize..=y + ry as isize)
             .map(|v| &ring[slot(v) * w..(slot(v) + 1) * w])
             .collect();
-        column_pass(&window, &mut dst);
-        emit(&dst);
+        column_pass(&window);
     }
 }
 

@@ -188,6 +188,27 @@ fn apply<'a>(first: bool, term: Term, src: impl Fn(usize) -> &'a [f32], dst: &mu
     }
 }
 
+/// `apply(true, term, src, ·)` over a row of `w` outputs, appended to `out`
+/// (written once, without a zero-fill or a copy from a scratch row).
+#[inline]
+fn extend_first<'a>(term: Term, src: impl Fn(usize) -> &'a [f32], w: usize, out: &mut Vec<f32>) {
+    match term {
+        Term::One(kv, o) => out.extend(src(o)[..w].iter().map(|&v| kv * v)),
+        Term::Sum(kv, o1, o2) => {
+            let (a, b) = (&src(o1)[..w], &src(o2)[..w]);
+            out.extend(a.iter().zip(b).map(|(&p, &q)| (p + q) * kv));
+        }
+        Term::Diff(kv, o1, o2) => {
+            let (a, b) = (&src(o1)[..w], &src(o2)[..w]);
+            if kv == 1.0 {
+                out.extend(a.iter().zip(b).map(|(&p, &q)| p - q));
+            } else {
+                out.extend(a.iter().zip(b).map(|(&p, &q)| (p - q) * kv));
+            }
+        }
+    }
+}
+
 /// `cv::sepFilter2D(src, dst, CV_32F, kx, ky, Point(-1,-1), 0, border)`,
 /// bit-identical to [`sep_filter2d`], for
 /// `BORDER_REFLECT_101` or `BORDER_REPLICATE`.
@@ -213,9 +234,12 @@ pub fn sep_filter2d_sparse(
             apply(i == 0, t, |o| &ext[o..], dst);
         }
     };
-    let column_pass = |window: &[&[f32]], dst: &mut [f32]| {
-        for (i, &t) in ct.iter().enumerate() {
-            apply(i == 0, t, |o| window[o], dst);
+    let column_pass = |window: &[&[f32]]| {
+        let start = data.len();
+        extend_first(ct[0], |o| window[o], w, &mut data);
+        let dst = &mut data[start..];
+        for &t in &ct[1..] {
+            apply(false, t, |o| window[o], dst);
         }
         dst.iter_mut().for_each(|v| *v += 0.0);
     };
@@ -226,7 +250,6 @@ pub fn sep_filter2d_sparse(
         0..h,
         row_pass,
         column_pass,
-        |row| data.extend_from_slice(row),
     );
     Ok(FloatImage::from_vec(w, h, data).expect("every row was written"))
 }
