@@ -257,11 +257,7 @@ fn area_table<T: AreaPixel>(
         (true, 4) => reduce_fixed::<T, 4>(row, &taps, buf),
         _ => {
             for (d, b) in buf.iter_mut().enumerate() {
-                let mut acc = 0f32;
-                for &(si, alpha) in &taps[starts[d]..starts[d + 1]] {
-                    acc += row[si].to_f32() * alpha;
-                }
-                *b = acc;
+                *b = column_sum(row, &taps[starts[d]..starts[d + 1]]);
             }
         }
     };
@@ -297,12 +293,20 @@ fn area_table<T: AreaPixel>(
 /// `K` fixed at compile time so the sum is unrolled.
 fn reduce_fixed<T: AreaPixel, const K: usize>(row: &[T], taps: &[(usize, f32)], buf: &mut [f32]) {
     for (b, col) in buf.iter_mut().zip(taps.chunks_exact(K)) {
-        let mut acc = 0f32;
-        for &(si, alpha) in col {
-            acc += row[si].to_f32() * alpha;
-        }
-        *b = acc;
+        *b = column_sum(row, col);
     }
+}
+
+/// One output column of the horizontal pass: `((0 + S·α₀) + S·α₁) + …` over
+/// its taps in table order (OpenCV's scatter adds them to a zeroed `buf` in
+/// that order).
+#[inline(always)]
+fn column_sum<T: AreaPixel>(row: &[T], col: &[(usize, f32)]) -> f32 {
+    let mut acc = 0f32;
+    for &(si, alpha) in col {
+        acc += row[si].to_f32() * alpha;
+    }
+    acc
 }
 
 /// `inter_area::saturate_store`.
