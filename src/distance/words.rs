@@ -60,13 +60,11 @@
 
 use super::{nearest, sq_dist};
 
-/// Words per panel: the vector lanes of the kernel (two AVX2 registers).
-pub(crate) const PANEL: usize = 16;
-/// Descriptor rows per micro-tile (four rows × two registers of
-/// accumulators fit the sixteen AVX2 registers with the loads).
-const TILE: usize = 4;
+/// Words per panel: the vector lanes of the widest kernel (two AVX-512
+/// registers, four AVX2 ones).
+pub(crate) const PANEL: usize = 32;
 /// Descriptor rows whose `e` values are kept at once (`BLOCK × k` floats);
-/// a multiple of [`TILE`].
+/// a multiple of every build's tile height.
 const BLOCK: usize = 16;
 /// Absolute slack per rounded operation for gradual underflow: half the
 /// spacing of subnormal `f32`, `2⁻¹⁵⁰`, rounded up to `2⁻¹⁴⁹`.
@@ -92,9 +90,10 @@ pub(crate) struct Words {
     centroids: Vec<f32>,
     /// `⌈k / PANEL⌉` panels of `dim × PANEL`; missing words are zeros.
     panels: Vec<f32>,
-    /// `‖c_j‖²` in `f32`, dimension order; `PANEL`-padded with zeros.
+    /// `‖c_j‖²` in `f32`, dimension order; `PANEL`-padded with `+∞`, so
+    /// that a missing word's `e` is `+∞` for every finite row.
     norms: Vec<f32>,
-    /// `max_j ‖c_j‖²` in `f64`.
+    /// `max_j ‖c_j‖²` in `f64`, or `+∞` when a word has a non-finite value.
     max_norm: f64,
 }
 
@@ -105,7 +104,7 @@ impl Words {
         let k = centroids.len() / dim;
         let panels_n = k.div_ceil(PANEL);
         let mut panels = vec![0.0f32; panels_n * dim * PANEL];
-        let mut norms = vec![0.0f32; panels_n * PANEL];
+        let mut norms = vec![f32::INFINITY; panels_n * PANEL];
         let mut max_norm = 0.0f64;
         for (j, c) in centroids.chunks_exact(dim).enumerate() {
             let (p, l) = (j / PANEL, j % PANEL);
@@ -115,6 +114,9 @@ impl Words {
             norms[j] = c.iter().fold(0.0f32, |s, &v| s + v * v);
             let exact: f64 = c.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
             max_norm = max_norm.max(exact);
+        }
+        if !centroids.iter().all(|v| v.is_finite()) {
+            max_norm = f64::INFINITY;
         }
         Words {
             dim,
@@ -147,68 +149,19 @@ impl Words {
     /// If `x` does not hold `labels.len()` rows of `dim` values, or
     /// `dists.len() != labels.len()`.
     pub(crate) fn assign(&self, x: &[f32], labels: &mut [usize], dists: &mut [f32]) {
-        let (dim, k) = (self.dim, self.len());
-        assert!(x.len() == labels.len() * dim && dists.len() == labels.len());
-        let kp = self.norms.len();
-        let mut tile = vec![0.0f32; BLOCK * dim];
-        let mut e = vec![0.0f32; BLOCK * kp];
-        let kernel = Kernel::pick();
-        for ((rows, labels), dists) in x
-            .chunks(BLOCK * dim)
-            .zip(labels.chunks_mut(BLOCK))
-            .zip(dists.chunks_mut(BLOCK))
-        {
-            let n = labels.len();
-            let used = n.div_ceil(TILE) * TILE;
-            tile[..rows.len()].copy_from_slice(rows);
-            tile[rows.len()..used * dim].fill(0.0);
-            for p in 0..kp / PANEL {
-                let panel = &self.panels[p * dim * PANEL..(p + 1) * dim * PANEL];
-                let norms = &self.norms[p * PANEL..(p + 1) * PANEL];
-                for t in 0..used / TILE {
-                    let acc = kernel.dots(&tile[t * TILE * dim..(t + 1) * TILE * dim], panel);
-                    for (r, a) in acc.iter().enumerate() {
-                        let out = &mut e[(t * TILE + r) * kp + p * PANEL..][..PANEL];
-                        for ((o, &nc), &dot) in out.iter_mut().zip(norms).zip(a) {
-                            *o = nc - 2.0 * dot;
-                        }
-                    }
-                }
-            }
-            for (r, row) in rows.chunks_exact(dim).enumerate() {
-                (labels[r], dists[r]) = self.pick(row, &e[r * kp..r * kp + k]);
-            }
-        }
+        assert!(x.len() == labels.len() * self.dim && dists.len() == labels.len());
+        Kernel::pick().assign(self, x, labels, dists);
     }
 
-    /// Steps 3 and 4 for one row, given its `e` values.
-    fn pick(&self, x: &[f32], e: &[f32]) -> (usize, f32) {
-        let xx: f64 = x.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
-        let both = 2.0 * (xx + self.max_norm);
-        let m = e.iter().copied().fold(f32::INFINITY, f32::min);
-        // `false` for NaN as well as for values that could overflow.
-        let fits = both < f64::from(f32::MAX) / 2.0;
-        if !fits || !m.is_finite() || e.iter().any(|v| v.is_nan()) {
-            return nearest(&self.centroids, self.dim, x);
-        }
-        let slack = 16.0 * gamma(self.dim + 6) * (xx + self.max_norm)
-            + (4 * self.dim + 16) as f64 * UNDERFLOW_SLACK;
-        let threshold = f64::from(m) + slack;
-        let mut best = (0, f32::INFINITY);
-        for (j, &v) in e.iter().enumerate() {
-            if f64::from(v) <= threshold {
-                let d = sq_dist(x, &self.centroids[j * self.dim..(j + 1) * self.dim]);
-                if d < best.1 {
-                    best = (j, d);
-                }
-            }
-        }
-        best
+    /// Step 3's bound `S(x)` for a row of squared norm about `xx`.
+    fn slack(&self, xx: f64) -> f64 {
+        16.0 * gamma(self.dim + 6) * (xx + self.max_norm)
+            + (4 * self.dim + 16) as f64 * UNDERFLOW_SLACK
     }
 }
 
-/// The build of the dot-product kernel this CPU runs.
-#[derive(Clone, Copy)]
+/// The build of the assignment this CPU runs.
+#[derive(Clone, Copy, Debug)]
 enum Kernel {
     Portable,
     #[cfg(target_arch = "x86_64")]
@@ -228,52 +181,212 @@ impl Kernel {
         Kernel::Portable
     }
 
-    /// `x·c` for the [`TILE`] rows of `tile` and the words of `panel`.
-    #[inline]
-    fn dots(self, tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
+    fn assign(self, words: &Words, x: &[f32], labels: &mut [usize], dists: &mut [f32]) {
         match self {
-            Kernel::Portable => dots_body(tile, panel),
+            Kernel::Portable => assign_body::<4, 1, _>(words, x, labels, dists, tile_dots),
             // SAFETY: `pick` checked that the CPU has the feature.
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => unsafe { dots_avx2(tile, panel) },
+            Kernel::Avx2 => unsafe { assign_avx2(words, x, labels, dists) },
             // SAFETY: as above.
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => unsafe { dots_avx512(tile, panel) },
+            Kernel::Avx512 => unsafe { assign_avx512(words, x, labels, dists) },
         }
     }
 }
 
-/// The dot products of a tile and a panel (step 2): each `x·c_j` summed in
-/// dimension order, the panel's words in the vector lanes.
+/// [`assign_body`] compiled for AVX2 (still no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn assign_avx2(words: &Words, x: &[f32], labels: &mut [usize], dists: &mut [f32]) {
+    assign_body::<4, 1, _>(words, x, labels, dists, tile_dots)
+}
+
+/// [`assign_body`] compiled for AVX-512 (still no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn assign_avx512(words: &Words, x: &[f32], labels: &mut [usize], dists: &mut [f32]) {
+    assign_body::<8, 2, _>(words, x, labels, dists, |t, p, _| tile_dots_avx512(t, p))
+}
+
+/// [`tile_dots`] for a whole panel, written with AVX-512 intrinsics: the
+/// compiler does not keep the eight accumulators of the portable body in
+/// registers. The same multiplications and additions in the same order
+/// (no FMA), so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn tile_dots_avx512<const R: usize>(tile: &[f32], panel: &[f32]) -> [[[f32; 16]; 2]; R] {
+    use std::arch::x86_64::{_mm512_add_ps, _mm512_loadu_ps, _mm512_mul_ps, _mm512_set1_ps};
+    use std::arch::x86_64::{_mm512_setzero_ps, _mm512_storeu_ps};
+    let mut acc = [[_mm512_setzero_ps(); 2]; R];
+    let (xs, _) = tile.as_chunks::<R>();
+    let (cs, _) = panel.as_chunks::<PANEL>();
+    for (xv, c) in xs.iter().zip(cs) {
+        // SAFETY: `c` holds PANEL = 32 values.
+        let (c0, c1) = unsafe {
+            (
+                _mm512_loadu_ps(c.as_ptr()),
+                _mm512_loadu_ps(c.as_ptr().add(16)),
+            )
+        };
+        for (a, &x) in acc.iter_mut().zip(xv) {
+            let x = _mm512_set1_ps(x);
+            a[0] = _mm512_add_ps(a[0], _mm512_mul_ps(x, c0));
+            a[1] = _mm512_add_ps(a[1], _mm512_mul_ps(x, c1));
+        }
+    }
+    let mut out = [[[0.0f32; 16]; 2]; R];
+    for (o, a) in out.iter_mut().zip(&acc) {
+        for (o, &a) in o.iter_mut().zip(a) {
+            // SAFETY: `o` holds 16 values.
+            unsafe { _mm512_storeu_ps(o.as_mut_ptr(), a) };
+        }
+    }
+    out
+}
+
+/// Steps 2–4 over blocks of [`BLOCK`] rows, with micro-tiles of `R` rows
+/// × `W` words (`W` divides [`PANEL`], `R` divides [`BLOCK`]).
 #[inline(always)]
-fn dots_body(tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
-    let dim = panel.len() / PANEL;
-    debug_assert_eq!(tile.len(), TILE * dim);
-    let mut acc = [[0.0f32; PANEL]; TILE];
-    for (d, c) in panel.chunks_exact(PANEL).enumerate() {
-        let c: &[f32; PANEL] = c.try_into().expect("a panel row has PANEL values");
-        for (r, a) in acc.iter_mut().enumerate() {
-            let xv = tile[r * dim + d];
-            for (s, &cv) in a.iter_mut().zip(c) {
-                *s += xv * cv;
+fn assign_body<const R: usize, const H: usize, F>(
+    words: &Words,
+    x: &[f32],
+    labels: &mut [usize],
+    dists: &mut [f32],
+    dots: F,
+) where
+    F: Fn(&[f32], &[f32], usize) -> [[[f32; 16]; H]; R],
+{
+    let dim = words.dim;
+    let kp = words.norms.len();
+    let w = 16 * H;
+    // The rows of a block, `R` at a time, transposed (dimension-major).
+    let mut xt = vec![0.0f32; BLOCK * dim];
+    let mut e = vec![0.0f32; BLOCK * kp];
+    for ((rows, labels), dists) in x
+        .chunks(BLOCK * dim)
+        .zip(labels.chunks_mut(BLOCK))
+        .zip(dists.chunks_mut(BLOCK))
+    {
+        let n = labels.len();
+        let tiles = n.div_ceil(R);
+        for (t, tile) in xt.chunks_exact_mut(R * dim).take(tiles).enumerate() {
+            for r in 0..R {
+                let row = rows.chunks_exact(dim).nth(t * R + r);
+                for d in 0..dim {
+                    tile[d * R + r] = row.map_or(0.0, |row| row[d]);
+                }
+            }
+        }
+        for (p, (panel, norms)) in words
+            .panels
+            .chunks_exact(dim * PANEL)
+            .zip(words.norms.chunks_exact(PANEL))
+            .enumerate()
+        {
+            for h in (0..PANEL).step_by(w) {
+                let norms = &norms[h..h + w];
+                for (t, tile) in xt.chunks_exact(R * dim).take(tiles).enumerate() {
+                    let acc = dots(tile, panel, h);
+                    for (r, a) in acc.iter().enumerate() {
+                        let out = &mut e[(t * R + r) * kp + p * PANEL + h..][..w];
+                        for ((o, &nc), &dot) in out.iter_mut().zip(norms).zip(a.as_flattened()) {
+                            *o = nc - 2.0 * dot;
+                        }
+                    }
+                }
+            }
+        }
+        for (r, row) in rows.chunks_exact(dim).enumerate() {
+            (labels[r], dists[r]) = pick(words, row, &e[r * kp..(r + 1) * kp]);
+        }
+    }
+}
+
+/// `x·c` for the `R` transposed rows of `tile` and the `H × 16` words of
+/// `panel` from lane `h` on: each summed in dimension order.
+#[inline(always)]
+fn tile_dots<const R: usize, const H: usize>(
+    tile: &[f32],
+    panel: &[f32],
+    h: usize,
+) -> [[[f32; 16]; H]; R] {
+    let mut acc = [[[0.0f32; 16]; H]; R];
+    let (xs, _) = tile.as_chunks::<R>();
+    let (cs, _) = panel.as_chunks::<PANEL>();
+    for (xv, c) in xs.iter().zip(cs) {
+        let (c, _) = c[h..].as_chunks::<16>();
+        for (a, &xv) in acc.iter_mut().zip(xv) {
+            for (a, c) in a.iter_mut().zip(c) {
+                for (s, &cv) in a.iter_mut().zip(c) {
+                    *s += xv * cv;
+                }
             }
         }
     }
     acc
 }
 
-/// [`dots_body`] compiled for AVX2 (still no FMA).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn dots_avx2(tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
-    dots_body(tile, panel)
+/// Steps 3 and 4 for one row, given its `e` values (`PANEL`-padded).
+#[inline(always)]
+fn pick(words: &Words, x: &[f32], e: &[f32]) -> (usize, f32) {
+    let xx = sum_of_squares(x);
+    // `false` for NaN (a non-finite row) as well as for values that could
+    // overflow; with finite rows and words every `e` is then finite.
+    let fits = 2.0 * (xx + words.max_norm) < f64::from(f32::MAX) / 2.0;
+    if !fits {
+        return nearest(&words.centroids, words.dim, x);
+    }
+    let (es, _) = e.as_chunks::<PANEL>();
+    let mut low = [f32::INFINITY; PANEL];
+    for c in es {
+        for (m, &v) in low.iter_mut().zip(c) {
+            *m = if v < *m { v } else { *m };
+        }
+    }
+    let m = low.iter().copied().fold(f32::INFINITY, f32::min);
+    let threshold = below(f64::from(m) + words.slack(xx));
+    let mut best = (0, f32::INFINITY);
+    for (p, c) in es.iter().enumerate() {
+        let mut mask = 0u32;
+        for (l, &v) in c.iter().enumerate() {
+            mask |= u32::from(v <= threshold) << l;
+        }
+        while mask != 0 {
+            let j = p * PANEL + mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            let d = sq_dist(x, &words.centroids[j * words.dim..(j + 1) * words.dim]);
+            if d < best.1 {
+                best = (j, d);
+            }
+        }
+    }
+    best
 }
 
-/// [`dots_body`] compiled for AVX-512 (one register per row; no FMA).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn dots_avx512(tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
-    dots_body(tile, panel)
+/// `‖x‖²` in `f64`, eight partial sums (only a bound depends on it).
+#[inline(always)]
+fn sum_of_squares(x: &[f32]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let (xs, rest) = x.as_chunks::<8>();
+    for c in xs {
+        for (a, &v) in acc.iter_mut().zip(c) {
+            *a += f64::from(v) * f64::from(v);
+        }
+    }
+    let tail: f64 = rest.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
+    acc.iter().sum::<f64>() + tail
+}
+
+/// The largest `f32` not above `t`, so that `v ≤ below(t)` exactly when
+/// `f64::from(v) ≤ t` for every `f32` `v`.
+fn below(t: f64) -> f32 {
+    let r = t as f32;
+    if f64::from(r) > t {
+        r.next_down()
+    } else {
+        r
+    }
 }
 
 #[cfg(test)]
@@ -293,35 +406,69 @@ mod tests {
             .collect()
     }
 
-    fn fast(c: &[f32], dim: usize, x: &[f32]) -> Vec<(usize, u32)> {
-        let n = x.len() / dim;
-        let (mut l, mut d) = (vec![0; n], vec![0.0; n]);
-        Words::new(c.to_vec(), dim).assign(x, &mut l, &mut d);
-        l.into_iter().zip(d.iter().map(|v| v.to_bits())).collect()
-    }
-
-    #[test]
-    fn every_kernel_build_gives_the_portable_bits() {
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let dim = 37;
-        let t: Vec<f32> = (0..TILE * dim).map(|_| rng.gen_range(-3f32..3.0)).collect();
-        let p: Vec<f32> = (0..PANEL * dim)
-            .map(|_| rng.gen_range(-3f32..3.0))
-            .collect();
-        let bits = |a: [[f32; PANEL]; TILE]| a.map(|r| r.map(f32::to_bits));
-        let want = bits(dots_body(&t, &p));
+    /// Every build this CPU can run.
+    fn builds() -> Vec<Kernel> {
+        #[allow(unused_mut)]
+        let mut v = vec![Kernel::Portable];
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: checked just above.
-                assert_eq!(bits(unsafe { dots_avx2(&t, &p) }), want);
+                v.push(Kernel::Avx2);
             }
             if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: checked just above.
-                assert_eq!(bits(unsafe { dots_avx512(&t, &p) }), want);
+                v.push(Kernel::Avx512);
             }
         }
-        assert_eq!(bits(Kernel::pick().dots(&t, &p)), want);
+        v
+    }
+
+    /// [`Words::assign`] by every build; fails unless they all agree.
+    fn fast(c: &[f32], dim: usize, x: &[f32]) -> Vec<(usize, u32)> {
+        let n = x.len() / dim;
+        let words = Words::new(c.to_vec(), dim);
+        let runs: Vec<Vec<(usize, u32)>> = builds()
+            .into_iter()
+            .map(|k| {
+                let (mut l, mut d) = (vec![0; n], vec![0.0; n]);
+                k.assign(&words, x, &mut l, &mut d);
+                l.into_iter().zip(d.iter().map(|v| v.to_bits())).collect()
+            })
+            .collect();
+        assert!(runs.windows(2).all(|w| w[0] == w[1]), "builds differ");
+        runs.into_iter().next().expect("the portable build")
+    }
+
+    #[test]
+    fn every_tile_shape_sums_in_dimension_order() {
+        // The `e` values, hence the candidates, are the same for every
+        // build: each dot product is the plain dimension-order f32 sum.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let dim = 37;
+        let t: Vec<f32> = (0..8 * dim).map(|_| rng.gen_range(-3f32..3.0)).collect();
+        let p: Vec<f32> = (0..PANEL * dim)
+            .map(|_| rng.gen_range(-3f32..3.0))
+            .collect();
+        let dot = |rows: usize, r: usize, j: usize| {
+            (0..dim).fold(0.0f32, |s, d| s + t[d * rows + r] * p[d * PANEL + j])
+        };
+        for h in [0, 16] {
+            let acc = tile_dots::<4, 1>(&t[..4 * dim], &p, h);
+            for (r, a) in acc.iter().enumerate() {
+                for (l, v) in a.as_flattened().iter().enumerate() {
+                    assert_eq!(v.to_bits(), dot(4, r, h + l).to_bits());
+                }
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: checked just above.
+            let acc = unsafe { tile_dots_avx512::<8>(&t, &p) };
+            for (r, a) in acc.iter().enumerate() {
+                for (l, v) in a.as_flattened().iter().enumerate() {
+                    assert_eq!(v.to_bits(), dot(8, r, l).to_bits());
+                }
+            }
+        }
     }
 
     /// Centres from a few distinct rows (so duplicates and ties abound) and
