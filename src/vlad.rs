@@ -97,7 +97,15 @@ pub fn encode(vocab: &Vocabulary, descriptors: &Descriptors, params: &VladParams
             empty: true,
         });
     }
-    let (x, dim) = descriptor_matrix(descriptors, params.binary_mode);
+    // Float descriptors are the matrix already: no copy.
+    let converted;
+    let (x, dim) = match descriptors {
+        Descriptors::Float { cols, data } => (data.as_slice(), *cols),
+        Descriptors::Binary { .. } => {
+            converted = descriptor_matrix(descriptors, params.binary_mode);
+            (converted.0.as_slice(), converted.1)
+        }
+    };
     if dim != vocab.dim() {
         return Err(Error::invalid(format!(
             "descriptors have {dim} dimensions, the vocabulary {} \
@@ -105,7 +113,7 @@ pub fn encode(vocab: &Vocabulary, descriptors: &Descriptors, params: &VladParams
             vocab.dim()
         )));
     }
-    Ok(encode_matrix(vocab, &x, params.intra_normalize))
+    Ok(encode_matrix(vocab, x, params.intra_normalize))
 }
 
 /// Encodes the row-major matrix `x` of `vocab.dim()` columns (steps 1–6).
@@ -119,9 +127,24 @@ pub fn encode_matrix(vocab: &Vocabulary, x: &[f32], intra_normalize: bool) -> Vl
         0,
         "matrix width differs from the vocabulary's"
     );
-    let mut v = vec![0.0f64; vocab.words() * dim];
-    for (row, j) in x.chunks_exact(dim).zip(vocab.assign(x)) {
-        for ((s, &xi), &ci) in v[j * dim..(j + 1) * dim]
+    let k = vocab.words();
+    let labels = vocab.assign(x);
+    // Only the blocks of words that received a descriptor can be non-zero;
+    // they are kept in word order, `slot[j]` giving word `j`'s block.
+    let mut slot = vec![UNUSED; k];
+    for &j in &labels {
+        slot[j] = 0;
+    }
+    let mut used = Vec::new();
+    for (j, s) in slot.iter_mut().enumerate() {
+        if *s == 0 {
+            *s = used.len();
+            used.push(j);
+        }
+    }
+    let mut v = vec![0.0f64; used.len() * dim];
+    for (row, &j) in x.chunks_exact(dim).zip(&labels) {
+        for ((s, &xi), &ci) in v[slot[j] * dim..(slot[j] + 1) * dim]
             .iter_mut()
             .zip(row)
             .zip(vocab.centroid(j))
@@ -138,11 +161,20 @@ pub fn encode_matrix(vocab: &Vocabulary, x: &[f32], intra_normalize: bool) -> Vl
         }
     }
     scale_to_unit(&mut v);
+    let mut values = vec![0.0f32; k * dim];
+    for (&j, block) in used.iter().zip(v.chunks_exact(dim)) {
+        for (o, &s) in values[j * dim..(j + 1) * dim].iter_mut().zip(block) {
+            *o = s as f32;
+        }
+    }
     Vlad {
-        values: v.into_iter().map(|s| s as f32).collect(),
+        values,
         empty: x.is_empty(),
     }
 }
+
+/// `slot` of a word without descriptors.
+const UNUSED: usize = usize::MAX;
 
 /// Divides `v` by its L2 norm; leaves a zero vector at zero.
 fn scale_to_unit(v: &mut [f64]) {
@@ -200,6 +232,38 @@ mod tests {
         v
     }
 
+    /// Dense twin of [`encode_matrix`]: every word block kept, the nearest
+    /// word by the one-pair scan. Its bits are the ones [`encode_matrix`]
+    /// must give (the encoding before the block-sparse sums).
+    fn encode_dense(vocab: &Vocabulary, x: &[f32], intra: bool) -> Vec<f32> {
+        let dim = vocab.dim();
+        let mut v = vec![0.0f64; vocab.words() * dim];
+        for row in x.chunks_exact(dim) {
+            let (j, _) = crate::distance::nearest(vocab.centroids(), dim, row);
+            for ((s, &xi), &ci) in v[j * dim..(j + 1) * dim]
+                .iter_mut()
+                .zip(row)
+                .zip(vocab.centroid(j))
+            {
+                *s += f64::from(xi) - f64::from(ci);
+            }
+        }
+        for s in v.iter_mut() {
+            *s = s.signum() * s.abs().sqrt();
+        }
+        if intra {
+            for block in v.chunks_exact_mut(dim) {
+                scale_to_unit(block);
+            }
+        }
+        scale_to_unit(&mut v);
+        v.into_iter().map(|s| s as f32).collect()
+    }
+
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|s| s.to_bits()).collect()
+    }
+
     fn bytes(v: Vec<u8>) -> Vec<f32> {
         v.into_iter().map(f32::from).collect()
     }
@@ -223,6 +287,44 @@ mod tests {
             prop_assert!(zero || (norm - 1.0).abs() < 1e-5, "norm {norm}");
             prop_assert_eq!(v.empty, x.is_empty());
             prop_assert!(v.values.iter().all(|s| s.is_finite()));
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn has_the_dense_encodings_bits(
+            seed in any::<u64>(), k in 1usize..40, dim in 1usize..20, n in 0usize..50,
+            intra in any::<bool>(), coarse in any::<bool>(),
+        ) {
+            use rand::{Rng, SeedableRng};
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            // Coarse values give exact ties, zero residuals and unused words.
+            let val = |rng: &mut rand_chacha::ChaCha8Rng| {
+                if coarse { f32::from(rng.gen_range(0u8..4)) } else { rng.gen_range(-50f32..50.0) }
+            };
+            let c: Vec<f32> = (0..k * dim).map(|_| val(&mut rng)).collect();
+            let x: Vec<f32> = (0..n * dim).map(|_| val(&mut rng)).collect();
+            let vocab = Vocabulary::from_centroids(c, dim).unwrap();
+            let v = encode_matrix(&vocab, &x, intra);
+            prop_assert_eq!(bits(&v.values), bits(&encode_dense(&vocab, &x, intra)));
+        }
+    }
+
+    #[test]
+    fn sift_shaped_vlad_has_the_dense_encodings_bits() {
+        // 128-dimension byte rows against 300 words: many words unused.
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let c: Vec<f32> = (0..300 * 128)
+            .map(|_| f32::from(rng.gen::<u8>() / 2))
+            .collect();
+        let x: Vec<f32> = (0..200 * 128)
+            .map(|_| f32::from(rng.gen::<u8>() / 2))
+            .collect();
+        let vocab = Vocabulary::from_centroids(c, 128).unwrap();
+        for intra in [false, true] {
+            let v = encode_matrix(&vocab, &x, intra);
+            assert_eq!(bits(&v.values), bits(&encode_dense(&vocab, &x, intra)));
         }
     }
 
