@@ -61,6 +61,14 @@
 //! blocked nearest-word kernel ([`Vocabulary::assign`]), whose words equal
 //! the one-pair argmin's bit for bit, so the VLAD does too. The result is
 //! stored as `f32`.
+//!
+//! Steps 2–6 touch only the blocks of the words that received a descriptor,
+//! kept in word order: every other block stays exactly zero through steps
+//! 4–6, and in the norms' left-to-right sums its terms are `+0`, which
+//! leaves a sum unchanged (but for the sign of a zero total, which divides
+//! nothing). So the bits are those of the dense computation over all
+//! `k · D` values (a test pins them), at a fraction of the work when the
+//! image has fewer descriptors than the vocabulary has words.
 
 use crate::error::{Error, Result};
 use crate::features::Descriptors;

@@ -14,12 +14,18 @@
 //!    [`PANEL`] words, each stored transposed (dimension-major, `PANEL`
 //!    values per dimension), and `‖c_j‖²` is summed in `f32` in dimension
 //!    order.
-//! 2. **Dot products**: for a tile of descriptor rows and a panel, every
+//! 2. **Dot products**: a block of [`BLOCK`] descriptor rows is packed
+//!    transposed, a tile of rows at a time; for a tile and a panel, every
 //!    `x·c_j` is summed in `f32`, one product per dimension, in dimension
-//!    order; the `PANEL` words of a panel are the vector lanes. No fused
-//!    multiply-add. Every `e_j = ‖c_j‖² − 2 x·c_j` is rounded once.
-//! 3. **Candidates**: with `m = min_j e_j`, every word with
-//!    `e_j ≤ m + S(x)` is a candidate (`S` below).
+//!    order; the words of a panel are the vector lanes and each row of the
+//!    tile has its own accumulators. No fused multiply-add. Every
+//!    `e_j = ‖c_j‖² − 2 x·c_j` is rounded once. Words that only pad the
+//!    last panel have `‖c_j‖² = +∞`, so `e_j = +∞` for a finite row.
+//! 3. **Candidates**: with `m = min_j e_j` (a vector minimum), every word
+//!    with `e_j ≤ m + S(x)` is a candidate (`S` below), found a panel at
+//!    a time by one vector comparison with the `f32` just below
+//!    `m + S(x)` (the bound is computed in `f64`; for an `f32` `v`,
+//!    `v ≤ ⌊t⌋_f32` exactly when `v ≤ t`).
 //! 4. **Exact re-check**: each candidate's [`sq_dist`] is computed, in
 //!    increasing word order; the smallest wins, the first on a tie.
 //!
@@ -40,23 +46,39 @@
 //! word of `m`. Then `e_{j*} ≤ t_{j*} − X + E_a ≤ s_{j*} + E_s − X + E_a ≤
 //! s_{j₀} + E_s − X + E_a ≤ t_{j₀} + 2E_s − X + E_a ≤ m + 2E_s + 2E_a`.
 //! So `S = 16 γ_{D+6} (X + C)` (twice `2E_a + 2E_s ≤ 8 γ_{D+6} (X + C)`,
-//! the factor 2 covering the `f64` evaluation of `X` and `S`), plus
+//! the factor 2 covering the `f64` evaluation of `X` — eight partial
+//! sums — and of `S`), plus
 //! [`UNDERFLOW_SLACK`] per operation for gradual underflow, keeps `j*`
 //! among the candidates; step 4 then picks it, because no candidate has a
 //! smaller `s` and none of equal `s` has a lower index. Rows for which the
-//! bound cannot hold — a non-finite value, or `2 (X + C)` within a factor
-//! 2 of `f32::MAX`, where a sum could overflow — are assigned by the naive
-//! scan instead. For SIFT descriptors (`X ≈ 2.6·10⁵`, `D = 128`) `S` is
+//! bound cannot hold — a non-finite value in the row or in a word (then
+//! `X` or `C` is not finite), or `2 (X + C)` within a factor 2 of
+//! `f32::MAX`, where a sum could overflow — are assigned by the naive scan
+//! instead; for every other row each `e_j` of a word is finite. For SIFT descriptors (`X ≈ 2.6·10⁵`, `D = 128`) `S` is
 //! about 33, far below typical gaps between the nearest two words, so
 //! almost every row has a single candidate.
 //!
 //! # Determinism and speed
 //! Every `e_j` is one sequence of IEEE operations fixed by the source,
-//! whatever the tile shape and vector width; the AVX2 and AVX-512 builds of
-//! the dot-product kernel (chosen at run time by [`crate::image::simd`],
-//! so `VPR_FORCE_SCALAR=1` and `VPR_FORCE_AVX2=1` select the narrower ones)
-//! perform the same operations, so they give the same bits, and the result
-//! of [`Words::assign`] is [`nearest`](super::nearest)'s in any case.
+//! whatever the tile shape and vector width. The whole assignment (packing,
+//! dot products, minimum, candidate scan) is compiled three times and
+//! chosen at run time by [`crate::image::simd`] (`VPR_FORCE_SCALAR=1` and
+//! `VPR_FORCE_AVX2=1` select the narrower builds): the portable and AVX2
+//! builds run tiles of 4 rows × 16 words of one portable body (eight AVX2
+//! registers of accumulators); the AVX-512 build runs tiles of 8 rows × 32
+//! words (sixteen registers), written with intrinsics because the compiler
+//! spills the portable body's accumulators at that size (ten times slower).
+//! They all perform the same operations, so they give the same bits, and
+//! the result of [`Words::assign`] is [`nearest`](super::nearest)'s in any
+//! case.
+//!
+//! Measured on the shared 2-core Xeon (AVX-512, load 5–7): against the
+//! previous kernel (4 × 16 tiles on every build, a scalar epilogue,
+//! minimum and candidate scan), the assignment of 4,254 SIFT descriptors
+//! to 2048 words takes 0.57× the time and a VLAD of 500 ORB descriptors
+//! (256 words) 0.5×. The old AVX-512 tile was bound by the latency of its
+//! four accumulator chains; 6 × 32 tiles and blocks of 24 or 32 rows
+//! measured the same as 8 × 32 and 16.
 
 use super::{nearest, sq_dist};
 
@@ -245,8 +267,9 @@ fn tile_dots_avx512<const R: usize>(tile: &[f32], panel: &[f32]) -> [[[f32; 16];
     out
 }
 
-/// Steps 2–4 over blocks of [`BLOCK`] rows, with micro-tiles of `R` rows
-/// × `W` words (`W` divides [`PANEL`], `R` divides [`BLOCK`]).
+/// Steps 2–4 over blocks of [`BLOCK`] rows, with tiles of `R` rows × `16 H`
+/// words (`16 H` divides [`PANEL`], `R` divides [`BLOCK`]) whose dot
+/// products `dots(tile, panel, first word)` computes.
 #[inline(always)]
 fn assign_body<const R: usize, const H: usize, F>(
     words: &Words,
