@@ -9,7 +9,8 @@
 //!
 //! Modules, in pipeline order: [`bag`] (ROS bags as frame streams), [`image`] (gray images and OpenCV-compatible
 //! primitives), [`features`] (detectors), [`vocab`] (k-means), [`vlad`],
-//! [`index`] (ball tree), [`map`] (build, save, load, query), [`dataset`]
+//! [`index`] (ball tree), [`map`] (build, save, load, query), [`preset`]
+//! (measured settings per frame size), [`dataset`]
 //! (datasets.toml, loaders, the synthetic generator), [`eval`]
 //! (precision-recall, recall@N, timing, reports), [`parity`] (comparison
 //! against OpenCV reference outputs). The `vpr` command is a thin binary
@@ -35,6 +36,7 @@ pub mod image;
 pub mod index;
 pub mod map;
 pub mod parity;
+pub mod preset;
 #[cfg(feature = "study")]
 pub mod study;
 pub mod util;

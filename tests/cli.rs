@@ -121,11 +121,12 @@ fn adhoc_folder_pair_end_to_end() {
         &r,
         &q,
         &gt,
+        // The `small` preset gives ORB 16 words, which `check_row` asserts.
         &[
             "--detector",
             "orb",
-            "--words",
-            "16",
+            "--preset",
+            "small",
             "--json",
             "--out",
             out_dir.to_str().unwrap(),
@@ -321,4 +322,14 @@ fn unknown_detector_is_an_error() {
         dir.path(),
     );
     assert_fails(&out, &["harris"]);
+}
+
+#[test]
+fn unknown_preset_and_zero_words_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let (r, q, gt) = write_folder_pair(dir.path());
+    let out = vpr(&adhoc_eval(&r, &q, &gt, &["--preset", "huge"]), dir.path());
+    assert_fails(&out, &["huge", "study", "small"]);
+    let out = vpr(&adhoc_eval(&r, &q, &gt, &["--words", "0"]), dir.path());
+    assert_fails(&out, &["--words must be at least 1"]);
 }

@@ -10,6 +10,7 @@ use std::path::Path;
 use vpr::dataset::{ground_truth, GroundTruth, MemorySource};
 use vpr::features::json::FeatureFile;
 use vpr::image::GrayImage;
+use vpr::index::SearchKind;
 use vpr::map::{save_vocabulary, Map, MapParams};
 use vpr::vocab::{descriptor_matrix, Vocabulary};
 
@@ -30,8 +31,9 @@ pub fn texture(w: usize, h: usize, seed: u64) -> GrayImage {
 }
 
 /// Seeds of the `map` and `vocab` targets: small maps and vocabularies of
-/// binary (ORB) and float (SIFT) descriptors, written by `Map::save` and
-/// `save_vocabulary`, read back as bytes.
+/// binary (ORB) and float (SIFT, AKAZE) descriptors, written by `Map::save`
+/// and `save_vocabulary`, read back as bytes. The last SIFT map has more
+/// words than its images use, so it is stored block-sparse (`Search::Sparse`).
 pub fn maps_and_vocabs(dir: &Path) -> vpr::Result<(Vec<Seed>, Vec<Seed>)> {
     let mut maps = Vec::new();
     let mut vocabs = Vec::new();
@@ -40,6 +42,7 @@ pub fn maps_and_vocabs(dir: &Path) -> vpr::Result<(Vec<Seed>, Vec<Seed>)> {
         ("orb", 8, 5, 2),
         ("sift", 3, 2, 40),
         ("akaze", 2, 4, 3),
+        ("sift", 96, 3, 40),
     ]
     .into_iter()
     .enumerate()
@@ -66,35 +69,50 @@ pub fn maps_and_vocabs(dir: &Path) -> vpr::Result<(Vec<Seed>, Vec<Seed>)> {
         }
         let vocab = Vocabulary::train(&data, dim, &params.kmeans())?;
         let map = Map::build(&params, vocab.clone(), &*det, &MemorySource { images })?;
+        if words == 96 && map.search().kind() != SearchKind::Sparse {
+            return Err(vpr::Error::invalid(format!(
+                "the sparse seed map was stored as {:?}",
+                map.search().kind()
+            )));
+        }
         let (mp, vp) = (dir.join("seed.vprmap"), dir.join("seed.vprvoc"));
         map.save(&mp)?;
         save_vocabulary(&vp, &params, &vocab)?;
         let read = |p: &Path| std::fs::read(p).map_err(|e| vpr::Error::io(p, e));
         let (m, v) = (read(&mp)?, read(&vp)?);
         maps.push(Seed {
-            fields: container_fields(&m, true),
+            fields: container_fields(&m, true)?,
             bytes: m,
         });
         vocabs.push(Seed {
-            fields: container_fields(&v, false),
+            fields: container_fields(&v, false)?,
             bytes: v,
         });
     }
     Ok((maps, vocabs))
 }
 
-/// The integer fields of a map or vocabulary file (layout in
-/// `src/map/file.rs` and `src/map/codec.rs`): the header's version and
-/// length, every count and index of the payload, and the first values of
-/// each `f32` array.
-pub fn container_fields(b: &[u8], is_map: bool) -> Vec<Field> {
+/// The integer fields of a map or vocabulary file (the current format's
+/// layout, in `src/map/file.rs`, `src/map/codec.rs` and
+/// `src/map/compact_part.rs`): the header's version and length, every
+/// count, tag and index of the payload, and the first values of each `f32`
+/// array. Fails when the walk does not end at the file's checksum, that is
+/// when this walker no longer follows the format.
+pub fn container_fields(b: &[u8], is_map: bool) -> vpr::Result<Vec<Field>> {
     let mut w = Walker {
         b,
         pos: 20,
         fields: vec![le(8, 4), le(12, 8)],
     };
-    w.walk(is_map);
-    w.fields
+    match w.walk(is_map) {
+        Some(()) if w.pos + 4 == b.len() => Ok(w.fields),
+        _ => Err(vpr::Error::invalid(format!(
+            "the fuzz seed walker lost step with the {} format at byte {} of {}",
+            if is_map { "map" } else { "vocabulary" },
+            w.pos,
+            b.len()
+        ))),
+    }
 }
 
 fn le(offset: usize, width: usize) -> Field {
@@ -119,6 +137,7 @@ impl Walker<'_> {
         usize::try_from(u64::from_le_bytes(v.try_into().ok()?)).ok()
     }
 
+    /// A length-prefixed array of `item`-byte values; returns its length.
     fn bytes(&mut self, item: usize) -> Option<usize> {
         let n = self.u64()?;
         let at = self.pos;
@@ -131,6 +150,20 @@ impl Walker<'_> {
         (self.pos <= self.b.len()).then_some(n)
     }
 
+    /// A length-prefixed array of `u64`s, every one a field.
+    fn u64s(&mut self) -> Option<()> {
+        for _ in 0..self.u64()? {
+            self.u64()?;
+        }
+        Some(())
+    }
+
+    /// A one-element `bools` array; returns the flag.
+    fn flag(&mut self) -> Option<bool> {
+        (self.bytes(1)? == 1).then_some(())?;
+        Some(*self.b.get(self.pos - 1)? != 0)
+    }
+
     fn walk(&mut self, is_map: bool) -> Option<()> {
         self.bytes(1)?;
         self.u64()?;
@@ -141,22 +174,64 @@ impl Walker<'_> {
         for _ in 0..self.u64()? {
             self.bytes(1)?;
         }
-        self.bytes(4)?;
-        self.bytes(1)?;
-        self.u64()?;
-        for _ in 0..self.u64()? {
-            self.u64()?;
-        }
-        for _ in 0..self.u64()? {
-            for _ in 0..4 {
+        self.compact_part()?;
+        match self.u64()? {
+            ROWS_SPARSE => {
                 self.u64()?;
+                self.u64s()?;
+                self.u64s()?;
+                self.bytes(4)?;
+            }
+            _ => {
+                self.bytes(4)?;
+            }
+        }
+        self.bytes(1)?;
+        if self.u64()? == SEARCH_TREE {
+            self.u64()?;
+            self.u64s()?;
+            for _ in 0..self.u64()? {
+                for _ in 0..4 {
+                    self.u64()?;
+                }
+                self.bytes(4)?;
             }
             self.bytes(4)?;
         }
-        self.bytes(4)?;
+        Some(())
+    }
+
+    /// The compact part: version, length, then the projection (if its flag
+    /// is set) and the codes' tag and arrays.
+    fn compact_part(&mut self) -> Option<()> {
+        self.u64()?;
+        let end = self.u64()?.checked_add(self.pos)?;
+        if self.flag()? {
+            self.u64()?;
+            for _ in 0..3 {
+                self.bytes(4)?;
+            }
+            self.flag()?;
+        }
+        match self.u64()? {
+            0 => {}
+            tag => {
+                self.u64()?;
+                self.bytes(1)?;
+                if tag == 2 {
+                    self.bytes(4)?;
+                }
+            }
+        }
+        self.pos = end.checked_add(8)?;
         Some(())
     }
 }
+
+/// Row-layout tag of block-sparse rows (`ROWS_SPARSE` in `src/map/codec.rs`).
+const ROWS_SPARSE: usize = 1;
+/// Search tag of a ball tree (`SEARCH_TREE` in `src/map/codec.rs`).
+const SEARCH_TREE: usize = 0;
 
 /// Seeds of the feature JSON targets: the output of a binary, a float and a
 /// keypoint-only detector, written by `FeatureFile::write` as `.json` or

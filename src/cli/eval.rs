@@ -7,13 +7,14 @@
 //! The catalogue is `--datasets FILE`, else ./datasets.toml if it exists,
 //! else the copy embedded in the binary.
 
+use super::map::EncodeArgs;
+use super::vocab::TrainArgs;
 use std::path::PathBuf;
 use vpr::dataset::config::{DatasetsFile, OpenOptions, DEFAULT_DATASET};
 use vpr::dataset::{adhoc, Dataset};
 use vpr::error::{Error, Result};
 use vpr::eval::report::{Report, SequenceResult};
 use vpr::features::registry::{self, DetectorSpec};
-use vpr::map::MapParams;
 
 /// Default catalogue, read when it exists in the working directory.
 const DATASETS_FILE: &str = "datasets.toml";
@@ -29,23 +30,12 @@ pub struct EvalArgs {
     /// `orb:nfeatures=1000,sift` (default: every implemented detector).
     #[arg(long, value_name = "SPECS")]
     detector: Vec<String>,
-    /// Vocabulary size (default: the study's for each detector).
-    #[arg(long, value_name = "N")]
-    words: Option<usize>,
-    /// k-means seed (default: the map's default seed).
-    #[arg(long)]
-    seed: Option<u64>,
-    /// L2-normalise each VLAD word block before the global L2
-    /// (intra-normalisation, Arandjelović & Zisserman 2013).
-    #[arg(long)]
-    intra_normalize: bool,
-    /// Compact-map option: `none`, `f16`, `int8`, `pca[:dims=N,…]`, `whiten`, `flight`.
-    #[arg(long, default_value = "none")]
-    compact: String,
-    /// PCA-whiten the VLADs (Jégou & Chum 2012); with `--compact pca:…`
-    /// whitens that PCA, else keeps every component.
-    #[arg(long)]
-    whiten: bool,
+    /// Dictionary options and the preset.
+    #[command(flatten)]
+    train: TrainArgs,
+    /// VLAD and compact-map options.
+    #[command(flatten)]
+    encode: EncodeArgs,
     /// Folder the reports are written to.
     #[arg(long, value_name = "DIR", default_value = DEFAULT_OUT)]
     out: PathBuf,
@@ -136,10 +126,6 @@ fn detectors(args: &EvalArgs) -> Result<Vec<String>> {
 
 /// Runs `vpr eval`.
 pub fn run(args: EvalArgs) -> Result<()> {
-    if args.words == Some(0) {
-        return Err(Error::invalid("--words must be at least 1"));
-    }
-    let compact = vpr::compact::CompactParams::parse_with_whiten(&args.compact, args.whiten)?;
     let dataset = open_dataset(&args.data)?;
     let detectors = detectors(&args)?;
     let mut report = Report {
@@ -150,15 +136,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
         results: Vec::new(),
     };
     for detector in &detectors {
-        let mut params = MapParams::for_detector(detector)?;
-        if let Some(words) = args.words {
-            params.words = words;
-        }
-        if let Some(seed) = args.seed {
-            params.seed = seed;
-        }
-        params.intra_normalize = args.intra_normalize;
-        params.compact = compact.clone();
+        let mut params = args.train.params(detector)?;
+        args.encode.apply(&mut params)?;
         if !args.json {
             eprintln!(
                 "vpr eval: {} on `{}` ({} words{}, compact {}, {} references, {} query sequences)",

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use vpr::dataset::FolderSource;
 use vpr::error::Error;
 use vpr::features;
-use vpr::map::{self, Map};
+use vpr::map::{self, Map, MapParams};
 
 /// Arguments of `vpr map`.
 #[derive(clap::Args, Debug)]
@@ -19,7 +19,7 @@ pub struct MapArgs {
     #[arg(long)]
     pub images: PathBuf,
     /// Use this vocabulary file (from `vpr vocab`).
-    #[arg(long, conflicts_with_all = ["words", "bits", "max_training", "seed", "max_iter", "tol"])]
+    #[arg(long, conflicts_with_all = ["preset", "words", "bits", "max_training", "seed", "max_iter", "tol"])]
     pub vocab: Option<PathBuf>,
     /// Train the vocabulary on this folder of images first.
     #[arg(long)]
@@ -27,23 +27,48 @@ pub struct MapArgs {
     /// Map file to write (conventionally `.vprmap`).
     #[arg(long)]
     pub out: PathBuf,
-    /// L2-normalise each VLAD word block before the global L2.
-    #[arg(long)]
-    pub intra_normalize: bool,
-    /// Compact-map option: `none`, `f16`, `int8`, `pca[:dims=N,sample=M,store=…]`,
-    /// `whiten`, `flight` (see the `compact` module).
-    #[arg(long, default_value = "none")]
-    pub compact: String,
-    /// PCA-whiten the VLADs (Jégou & Chum 2012); with `--compact pca:…`
-    /// whitens that PCA, else keeps every component.
-    #[arg(long)]
-    pub whiten: bool,
+    /// VLAD and compact-map options.
+    #[command(flatten)]
+    pub encode: EncodeArgs,
     /// Ball-tree leaf size.
     #[arg(long, default_value_t = vpr::index::LEAF_SIZE)]
     pub leaf_size: usize,
     /// Dictionary options (with --training).
     #[command(flatten)]
     pub train: TrainArgs,
+}
+
+/// VLAD and compact-map options shared by `vpr map` and `vpr eval`.
+#[derive(clap::Args, Debug)]
+pub struct EncodeArgs {
+    /// L2-normalise each VLAD word block before the global L2
+    /// (intra-normalisation, Arandjelović & Zisserman 2013).
+    #[arg(long)]
+    pub intra_normalize: bool,
+    /// Compact-map option: `none`, `f16`, `int8`, `pca[:dims=N,sample=M,store=…]`,
+    /// `whiten`, `flight` (see the `compact` module). Default: the
+    /// preset's (`none` unless it whitens).
+    #[arg(long)]
+    pub compact: Option<String>,
+    /// PCA-whiten the VLADs (Jégou & Chum 2012); with `--compact pca:…`
+    /// whitens that PCA, else keeps every component.
+    #[arg(long)]
+    pub whiten: bool,
+}
+
+impl EncodeArgs {
+    /// Applies these options over `params` (a preset's or a vocabulary
+    /// file's): each one given replaces the setting.
+    pub(crate) fn apply(&self, params: &mut MapParams) -> vpr::Result<()> {
+        params.intra_normalize |= self.intra_normalize;
+        if self.compact.is_some() || self.whiten {
+            params.compact = vpr::compact::CompactParams::parse_with_whiten(
+                self.compact.as_deref().unwrap_or("none"),
+                self.whiten,
+            )?;
+        }
+        Ok(())
+    }
 }
 
 /// Runs `vpr map`.
@@ -73,9 +98,8 @@ pub fn run(args: MapArgs) -> vpr::Result<()> {
         }
         (None, None) => return Err(Error::invalid("give --vocab or --training")),
     };
-    params.intra_normalize = args.intra_normalize;
+    args.encode.apply(&mut params)?;
     params.leaf_size = args.leaf_size;
-    params.compact = vpr::compact::CompactParams::parse_with_whiten(&args.compact, args.whiten)?;
     let detector = features::detector(&params.detector)?;
     let images = FolderSource::open(&args.images)?;
     let map = Map::build(&params, vocab, detector.as_ref(), &images)?;

@@ -6,11 +6,18 @@ use vpr::features;
 use vpr::map::{self, MapParams};
 use vpr::vocab::BinaryMode;
 
-/// Dictionary options shared by `vpr vocab` and `vpr map --training`.
+/// Dictionary options shared by `vpr vocab`, `vpr map --training` and
+/// `vpr eval`.
 #[derive(clap::Args, Debug)]
 pub struct TrainArgs {
-    /// Vocabulary size (words). Default: the study's for the detector
-    /// (2048 SIFT/SURF, 1024 BRISK/AKAZE, 256 ORB).
+    /// Settings measured for a frame size (`vpr::preset`): `study` (the
+    /// default, 752×480 frames) or `small` (about 200×120). Sets the words
+    /// and, in `vpr map` and `vpr eval`, the VLAD options; explicit options
+    /// override it.
+    #[arg(long, default_value = "study")]
+    pub preset: String,
+    /// Vocabulary size (words). Default: the preset's for the detector
+    /// (the study's: 2048 SIFT/SURF, 1024 BRISK/AKAZE, 256 ORB).
     #[arg(long)]
     pub words: Option<usize>,
     /// k-means seed (subsampling and k-means++).
@@ -33,10 +40,14 @@ pub struct TrainArgs {
 }
 
 impl TrainArgs {
-    /// Map parameters for `detector` with these options applied.
+    /// Map parameters for `detector`: the preset's, then these options.
     pub(crate) fn params(&self, detector: &str) -> vpr::Result<MapParams> {
         let mut p = MapParams::for_detector(detector)?;
+        vpr::preset::find(&self.preset)?.apply(&mut p)?;
         if let Some(w) = self.words {
+            if w == 0 {
+                return Err(vpr::Error::invalid("--words must be at least 1"));
+            }
             p.words = w;
         }
         p.seed = self.seed;
