@@ -13,7 +13,14 @@
 //! | preset | frames | what was measured |
 //! |---|---|---|
 //! | `study` (default) | 752×480 | the study's settings |
+//! | `medium` | about 376×240 | the embedded default at half size, 3 seeds |
 //! | `small` | about 200×120 | the embedded default area-resized to 188×120, 3 seeds |
+//!
+//! Intra-normalisation and PCA-whitening are part of a [`Setting`], but no
+//! preset sets them: intra-normalisation lowered the mean AUC-PR of ORB
+//! and SIFT on the embedded default, and at 188×120 intra-normalisation and
+//! whitening lowered it for every detector but SURF, where both stayed
+//! within the spread of the seeds.
 //!
 //! The measurements, every alternative tried and the per-seed figures are
 //! in `benches/BENCHMARKS.md` ("Presets"). A preset only fills in
@@ -81,13 +88,28 @@ pub static PRESETS: &[Preset] = &[
         settings: &[],
     },
     Preset {
+        name: "medium",
+        summary: "frames of about 376×240 px (measured on the embedded default at half size, \
+                  3 seeds): 64 words ORB, 256 BRISK/AKAZE/SIFT/SURF",
+        settings: &[
+            ("orb", words(64)),
+            ("brisk", words(256)),
+            ("akaze", words(256)),
+            ("sift", words(256)),
+            ("surf", words(256)),
+        ],
+    },
+    Preset {
         name: "small",
         summary: "frames of about 200×120 px (measured at 188×120, 3 seeds): \
-                  16 words ORB, 64 SIFT, 256 BRISK/AKAZE/SURF",
+                  16 words ORB, 64 SIFT, 256 BRISK/SURF, 1024 AKAZE",
+        // AKAZE keeps the study's 1024 words: 256 measured 0.006 lower (within
+        // the seeds' spread, at a sixth of the VLAD's cost). Intra-normalisation
+        // and whitening (to 32 components) measured lower for every detector
+        // but SURF, where both were within +0.006, so none is set.
         settings: &[
             ("orb", words(16)),
             ("brisk", words(256)),
-            ("akaze", words(256)),
             ("sift", words(64)),
             ("surf", words(256)),
         ],

@@ -11,7 +11,8 @@ use vpr::vocab::BinaryMode;
 #[derive(clap::Args, Debug)]
 pub struct TrainArgs {
     /// Settings measured for a frame size (`vpr::preset`): `study` (the
-    /// default, 752×480 frames) or `small` (about 200×120). Sets the words
+    /// default, 752×480 frames), `medium` (about 376×240) or `small` (about
+    /// 200×120). Sets the words
     /// and, in `vpr map` and `vpr eval`, the VLAD options; explicit options
     /// override it.
     #[arg(long, default_value = "study")]
