@@ -231,9 +231,10 @@ fn assign_avx512(words: &Words, x: &[f32], labels: &mut [usize], dists: &mut [f3
 }
 
 /// [`tile_dots`] for a whole panel, written with AVX-512 intrinsics: the
-/// compiler does not keep the eight accumulators of the portable body in
-/// registers. The same multiplications and additions in the same order
-/// (no FMA), so the same bits.
+/// compiler does not keep the portable body's accumulators in registers
+/// beyond four (`R` rows × two registers here, sixteen for `R = 8`). The
+/// same multiplications and additions in the same order (no FMA), so the
+/// same bits.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[inline]
