@@ -850,13 +850,17 @@ mod tests {
             let base = 3 * w;
             let mut narrow = Vec::new();
             scan_row::<LANES>(img.data(), base, 3, w - 3, t, &offsets, &mut |x, s| narrow.push((x, s)));
-            let mut wide = Vec::new();
-            scan_row_wide(img.data(), base, 3, w - 3, t, &offsets, &mut |x, s| wide.push((x, s)));
             let pixelwise: Vec<_> = (3..w - 3)
                 .filter_map(|x| segment_test(img.data(), base + x, &offsets, t).map(|s| (x, s)))
                 .collect();
             prop_assert_eq!(&narrow, &pixelwise);
-            prop_assert_eq!(&wide, &pixelwise);
+            // The wide build runs only where AVX2 is available and not
+            // switched off (`VPR_FORCE_SCALAR=1`).
+            if wide_lanes_available() {
+                let mut wide = Vec::new();
+                scan_row_wide(img.data(), base, 3, w - 3, t, &offsets, &mut |x, s| wide.push((x, s)));
+                prop_assert_eq!(&wide, &pixelwise);
+            }
         }
 
         #[test]
