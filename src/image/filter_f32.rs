@@ -186,40 +186,113 @@ pub(crate) fn fused_rows(
     mut row_pass: impl FnMut(&[f32], &mut [f32]),
     mut column_pass: impl FnMut(&[&[f32]]),
 ) {
-    let y0 = rows.start;
-    let (w, h) = (src.width(), src.height());
-    let span = 2 * ry + 1;
-    let mut ring = vec![0.0f32; span * w];
-    let mut ext = vec![0.0f32; w + 2 * rx];
-    let interp = |p: isize, len: usize| {
-        border_interpolate(p, len, border).expect("a border with a source pixel")
-    };
-    // Source column of every column of the extended row [−rx, w + rx).
-    let xtab: Vec<usize> = (0..w + 2 * rx)
-        .map(|i| interp(i as isize - rx as isize, w))
-        .collect();
-    // Row-filtered virtual row `y` (any integer ≥ y0 − ry) into its slot.
-    let slot = |y: isize| (y - y0 as isize + ry as isize) as usize % span;
-    let mut filter_row = |y: isize, ring: &mut [f32]| {
-        let srow = src.row(interp(y, h));
-        ext[rx..rx + w].copy_from_slice(srow);
-        for i in (0..rx).chain(rx + w..w + 2 * rx) {
-            ext[i] = srow[xtab[i]];
-        }
-        row_pass(&ext, &mut ring[slot(y) * w..(slot(y) + 1) * w]);
-    };
-    let top = y0 as isize - ry as isize;
-    for y in top..y0 as isize + ry as isize {
-        filter_row(y, &mut ring);
-    }
-    for y in rows {
-        let y = y as isize;
-        filter_row(y + ry as isize, &mut ring);
-        let window: Vec<&[f32]> = (y - ry as isize..=y + ry as isize)
-            .map(|v| &ring[slot(v) * w..(slot(v) + 1) * w])
-            .collect();
+    let img = (src.data(), src.width(), src.height());
+    let mut ring = RowRing::new(img, (rx, ry), border, rows.start, &mut row_pass);
+    for _ in rows {
+        ring.advance(&mut row_pass);
+        let window: Vec<&[f32]> = (0..=2 * ry).map(|o| ring.window_row(o)).collect();
         column_pass(&window);
     }
+}
+
+/// The row ring of [`fused_rows`] as a value, for callers that interleave
+/// several filters row by row (each output row of one is consumed before
+/// the next is computed): `advance` row-filters the one new source row the
+/// next output row needs, and `window_row(o)` is then its window row
+/// `y − ry + o`.
+pub(crate) struct RowRing<'a> {
+    src: &'a [f32],
+    width: usize,
+    height: usize,
+    rx: usize,
+    ry: usize,
+    border: BorderMode,
+    ring: Vec<f32>,
+    ext: Vec<f32>,
+    /// Source column of every column of the extended row `[−rx, w + rx)`.
+    xtab: Vec<usize>,
+    /// The first output row.
+    y0: usize,
+    /// The next output row.
+    y: usize,
+}
+
+impl<'a> RowRing<'a> {
+    /// A ring for output rows from `y0` on, of the row-major `(data, width,
+    /// height)` image, with the `2ry` window rows before `y0`'s last already
+    /// row-filtered.
+    ///
+    /// # Panics
+    /// With [`BorderMode::Constant`], or an empty image.
+    pub(crate) fn new(
+        (src, width, height): (&'a [f32], usize, usize),
+        (rx, ry): (usize, usize),
+        border: BorderMode,
+        y0: usize,
+        row_pass: &mut impl FnMut(&[f32], &mut [f32]),
+    ) -> Self {
+        let span = 2 * ry + 1;
+        let xtab = (0..width + 2 * rx)
+            .map(|i| interp(i as isize - rx as isize, width, border))
+            .collect();
+        let mut ring = RowRing {
+            src,
+            width,
+            height,
+            rx,
+            ry,
+            border,
+            ring: vec![0.0f32; span * width],
+            ext: vec![0.0f32; width + 2 * rx],
+            xtab,
+            y0,
+            y: y0,
+        };
+        let top = y0 as isize - ry as isize;
+        for y in top..y0 as isize + ry as isize {
+            ring.filter_row(y, row_pass);
+        }
+        ring
+    }
+
+    /// Ring slot of virtual row `y` (any integer ≥ `y0 − ry`).
+    #[inline]
+    fn slot(&self, y: isize) -> usize {
+        (y - self.y0 as isize + self.ry as isize) as usize % (2 * self.ry + 1)
+    }
+
+    /// Row-filters virtual source row `y` into its slot.
+    fn filter_row(&mut self, y: isize, row_pass: &mut impl FnMut(&[f32], &mut [f32])) {
+        let (w, rx) = (self.width, self.rx);
+        let sy = interp(y, self.height, self.border);
+        let srow = &self.src[sy * w..(sy + 1) * w];
+        self.ext[rx..rx + w].copy_from_slice(srow);
+        for i in (0..rx).chain(rx + w..w + 2 * rx) {
+            self.ext[i] = srow[self.xtab[i]];
+        }
+        let slot = self.slot(y);
+        row_pass(&self.ext, &mut self.ring[slot * w..(slot + 1) * w]);
+    }
+
+    /// Moves to the next output row: row-filters the last row of its window.
+    pub(crate) fn advance(&mut self, row_pass: &mut impl FnMut(&[f32], &mut [f32])) {
+        let y = self.y as isize;
+        self.filter_row(y + self.ry as isize, row_pass);
+        self.y += 1;
+    }
+
+    /// Row `y − ry + o` of the window of the output row `y` last advanced to.
+    #[inline]
+    pub(crate) fn window_row(&self, o: usize) -> &[f32] {
+        let v = self.y as isize - 1 - self.ry as isize + o as isize;
+        let s = self.slot(v);
+        &self.ring[s * self.width..(s + 1) * self.width]
+    }
+}
+
+/// The source index of position `p` on an axis of `len` under `border`.
+fn interp(p: isize, len: usize, border: BorderMode) -> usize {
+    border_interpolate(p, len, border).expect("a border with a source pixel")
 }
 
 /// Pixels accumulated together in registers by the blocked loops: every

@@ -71,6 +71,11 @@ impl FloatImage {
         &mut self.data
     }
 
+    /// The row-major pixels, taken out of the image (to reuse the buffer).
+    pub fn into_vec(self) -> Vec<f32> {
+        self.data
+    }
+
     /// Row `y`.
     ///
     /// # Panics

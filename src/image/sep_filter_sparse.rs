@@ -35,10 +35,11 @@
 //! order, as with a whole intermediate image.
 
 use super::border::BorderMode;
-use super::filter_f32::fused_rows;
+use super::filter_f32::RowRing;
 use super::float::FloatImage;
 use super::sep_filter::sep_filter2d;
 use crate::error::Result;
+use rayon::prelude::*;
 
 /// Longest row kernel OpenCV filters with its folded small-kernel loops.
 const SMALL_ROW_KSIZE: usize = 5;
@@ -154,64 +155,324 @@ fn column_terms(k: &[f32]) -> Option<Vec<Term>> {
     (!t.is_empty()).then_some(t)
 }
 
-/// `dst[x] (=|+=) term(x)` over a whole row; `src(o)` is the slice for offset `o`.
+/// Most non-zero terms of one pass (the longest kernel AKAZE filters with
+/// has 9 taps); longer kernels go to [`sep_filter2d`].
+const MAX_TERMS: usize = 16;
+
+/// A [`Term`] with its source rows resolved: output `x` reads `a[x]` (and `b[x]`).
+#[derive(Clone, Copy)]
+enum Src<'s> {
+    One(f32, &'s [f32]),
+    Sum(f32, &'s [f32], &'s [f32]),
+    Diff(f32, &'s [f32], &'s [f32]),
+}
+
+/// The terms with `src(o)`, the source row of offset `o`, resolved.
 #[inline]
-fn apply<'a>(first: bool, term: Term, src: impl Fn(usize) -> &'a [f32], dst: &mut [f32]) {
+fn resolve<'s>(terms: &[Term], src: impl Fn(usize) -> &'s [f32]) -> [Src<'s>; MAX_TERMS] {
+    let mut out = [Src::One(0.0, &[]); MAX_TERMS];
+    for (o, &t) in out.iter_mut().zip(terms) {
+        *o = match t {
+            Term::One(k, i) => Src::One(k, src(i)),
+            Term::Sum(k, i, j) => Src::Sum(k, src(i), src(j)),
+            Term::Diff(k, i, j) => Src::Diff(k, src(i), src(j)),
+        };
+    }
+    out
+}
+
+/// Pixels accumulated together in registers: every term adds into `BLOCK`
+/// independent sums (so the adds of one term do not wait for the previous
+/// term's), and each output is stored once. 64 fills 4 AVX-512, 8 AVX2 or
+/// 16 NEON registers.
+const BLOCK: usize = 64;
+/// [`BLOCK`] of the AVX-512 build.
+#[cfg(target_arch = "x86_64")]
+const BLOCK_AVX512: usize = 128;
+/// The narrower block that finishes a row before the scalar tail.
+const TAIL_BLOCK: usize = 16;
+
+/// `dst[x] = t₀(x) + t₁(x) + …` left to right over the terms (then `+ 0`
+/// with `plus_zero`), the order of OpenCV's loops (module docs): the first
+/// term is `k·a`, `(a + b)·k` or `a − b` (`(a − b)·k` unless `k = 1`), each
+/// further term adds `k·a`, `(a + b)·k` or `(a − b)·k`. Blocks of `B`
+/// outputs (then of [`TAIL_BLOCK`]) run every term before they are stored;
+/// each output sees the same operations in the same order for any `B`.
+#[inline(always)]
+fn eval_body<const B: usize>(terms: &[Src], dst: &mut [f32], plus_zero: bool) {
     let w = dst.len();
-    match term {
-        Term::One(kv, o) => {
-            let s = &src(o)[..w];
-            if first {
-                dst.iter_mut().zip(s).for_each(|(d, &v)| *d = kv * v);
-            } else {
-                dst.iter_mut().zip(s).for_each(|(d, &v)| *d += kv * v);
+    let full = w / B * B;
+    eval_blocks::<B>(terms, &mut dst[..full], 0, plus_zero);
+    let part = full + (w - full) / TAIL_BLOCK * TAIL_BLOCK;
+    eval_blocks::<TAIL_BLOCK>(terms, &mut dst[full..part], full, plus_zero);
+    for x in part..w {
+        let mut acc = [0.0f32; 1];
+        first_term::<1>(terms[0], x, &mut acc);
+        for &t in &terms[1..] {
+            add_term::<1>(t, x, &mut acc);
+        }
+        dst[x] = if plus_zero { acc[0] + 0.0 } else { acc[0] };
+    }
+}
+
+/// Outputs `x0 .. x0 + dst.len()` (a multiple of `B`) in blocks of `B`.
+#[inline(always)]
+fn eval_blocks<const B: usize>(terms: &[Src], dst: &mut [f32], x0: usize, plus_zero: bool) {
+    for (b, out) in dst.chunks_exact_mut(B).enumerate() {
+        let x = x0 + b * B;
+        let mut acc = [0.0f32; B];
+        first_term::<B>(terms[0], x, &mut acc);
+        for &t in &terms[1..] {
+            add_term::<B>(t, x, &mut acc);
+        }
+        if plus_zero {
+            acc.iter_mut().for_each(|v| *v += 0.0);
+        }
+        out.copy_from_slice(&acc);
+    }
+}
+
+#[inline(always)]
+fn first_term<const B: usize>(t: Src, x: usize, acc: &mut [f32; B]) {
+    match t {
+        Src::One(k, a) => {
+            for (d, &v) in acc.iter_mut().zip(&a[x..x + B]) {
+                *d = k * v;
             }
         }
-        Term::Sum(kv, o1, o2) => {
-            let (a, b) = (&src(o1)[..w], &src(o2)[..w]);
-            let it = dst.iter_mut().zip(a.iter().zip(b));
-            if first {
-                it.for_each(|(d, (&p, &q))| *d = (p + q) * kv);
-            } else {
-                it.for_each(|(d, (&p, &q))| *d += (p + q) * kv);
+        Src::Sum(k, a, b) => {
+            for (d, (&p, &q)) in acc.iter_mut().zip(a[x..x + B].iter().zip(&b[x..x + B])) {
+                *d = (p + q) * k;
             }
         }
-        Term::Diff(kv, o1, o2) => {
-            let (a, b) = (&src(o1)[..w], &src(o2)[..w]);
-            let it = dst.iter_mut().zip(a.iter().zip(b));
-            match (first, kv == 1.0) {
-                (true, true) => it.for_each(|(d, (&p, &q))| *d = p - q),
-                (true, false) => it.for_each(|(d, (&p, &q))| *d = (p - q) * kv),
-                (false, _) => it.for_each(|(d, (&p, &q))| *d += (p - q) * kv),
+        Src::Diff(k, a, b) => {
+            let it = acc.iter_mut().zip(a[x..x + B].iter().zip(&b[x..x + B]));
+            if k == 1.0 {
+                it.for_each(|(d, (&p, &q))| *d = p - q);
+            } else {
+                it.for_each(|(d, (&p, &q))| *d = (p - q) * k);
             }
         }
     }
 }
 
-/// `apply(true, term, src, ·)` over a row of `w` outputs, appended to `out`
-/// (written once, without a zero-fill or a copy from a scratch row).
-#[inline]
-fn extend_first<'a>(term: Term, src: impl Fn(usize) -> &'a [f32], w: usize, out: &mut Vec<f32>) {
-    match term {
-        Term::One(kv, o) => out.extend(src(o)[..w].iter().map(|&v| kv * v)),
-        Term::Sum(kv, o1, o2) => {
-            let (a, b) = (&src(o1)[..w], &src(o2)[..w]);
-            out.extend(a.iter().zip(b).map(|(&p, &q)| (p + q) * kv));
+#[inline(always)]
+fn add_term<const B: usize>(t: Src, x: usize, acc: &mut [f32; B]) {
+    match t {
+        Src::One(k, a) => {
+            for (d, &v) in acc.iter_mut().zip(&a[x..x + B]) {
+                *d += k * v;
+            }
         }
-        Term::Diff(kv, o1, o2) => {
-            let (a, b) = (&src(o1)[..w], &src(o2)[..w]);
-            if kv == 1.0 {
-                out.extend(a.iter().zip(b).map(|(&p, &q)| p - q));
-            } else {
-                out.extend(a.iter().zip(b).map(|(&p, &q)| (p - q) * kv));
+        Src::Sum(k, a, b) => {
+            for (d, (&p, &q)) in acc.iter_mut().zip(a[x..x + B].iter().zip(&b[x..x + B])) {
+                *d += (p + q) * k;
+            }
+        }
+        Src::Diff(k, a, b) => {
+            for (d, (&p, &q)) in acc.iter_mut().zip(a[x..x + B].iter().zip(&b[x..x + B])) {
+                *d += (p - q) * k;
             }
         }
     }
+}
+
+/// [`eval_body`] compiled for AVX2 (8 lanes; still no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn eval_avx2(terms: &[Src], dst: &mut [f32], plus_zero: bool) {
+    eval_body::<BLOCK>(terms, dst, plus_zero)
+}
+
+/// [`eval_body`] compiled for AVX-512 (16 lanes; still no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn eval_avx512(terms: &[Src], dst: &mut [f32], plus_zero: bool) {
+    eval_body::<BLOCK_AVX512>(terms, dst, plus_zero)
+}
+
+/// Dispatches [`eval_body`] to the widest vector unit available; every
+/// build gives the same bits.
+#[inline]
+fn eval(terms: &[Src], dst: &mut [f32], plus_zero: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::avx512() {
+        // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
+        return unsafe { eval_avx512(terms, dst, plus_zero) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::avx2() {
+        // SAFETY: `avx2()` checked that the CPU supports AVX2.
+        return unsafe { eval_avx2(terms, dst, plus_zero) };
+    }
+    eval_body::<BLOCK>(terms, dst, plus_zero)
+}
+
+/// The output rows of one `sepFilter2D` in order, one at a time, so that
+/// several filters can run row by row side by side (and their rows be
+/// combined while they are in the cache) without storing whole images.
+pub(crate) struct SparseRows<'a> {
+    kind: Kind<'a>,
+}
+
+enum Kind<'a> {
+    /// The row ring and both passes' terms.
+    Ring {
+        ring: RowRing<'a>,
+        rt: Vec<Term>,
+        ct: Vec<Term>,
+    },
+    /// Kernels and borders this module does not handle: the rows of the
+    /// whole image filtered by [`sep_filter2d`].
+    Dense { img: FloatImage, y: usize },
+}
+
+impl<'a> SparseRows<'a> {
+    /// The filter of the row-major `(data, width, height)` image, producing
+    /// rows from `y0` on. Fails as [`sep_filter2d`] does (empty image or kernel).
+    pub(crate) fn new(
+        (src, w, h): (&'a [f32], usize, usize),
+        kx: &[f32],
+        ky: &[f32],
+        border: BorderMode,
+        y0: usize,
+    ) -> Result<Self> {
+        let kind = match fast_terms(kx, ky, border).filter(|_| w > 0 && h > 0) {
+            Some((rt, ct)) => {
+                let ring = RowRing::new(
+                    (src, w, h),
+                    (kx.len() / 2, ky.len() / 2),
+                    border,
+                    y0,
+                    &mut row_pass_of(&rt),
+                );
+                Kind::Ring { ring, rt, ct }
+            }
+            _ => {
+                let img = FloatImage::from_vec(w, h, src[..w * h].to_vec()).expect("w·h pixels");
+                Kind::Dense {
+                    img: sep_filter2d(&img, kx, ky, 0.0, border)?,
+                    y: y0,
+                }
+            }
+        };
+        Ok(SparseRows { kind })
+    }
+
+    /// The next output row, into `dst` (the image's width).
+    pub(crate) fn next_row(&mut self, dst: &mut [f32]) {
+        match &mut self.kind {
+            Kind::Ring { ring, rt, ct } => {
+                ring.advance(&mut row_pass_of(rt));
+                let ring = &*ring;
+                let t = resolve(ct, |o| ring.window_row(o));
+                eval(&t[..ct.len()], dst, true);
+            }
+            Kind::Dense { img, y } => {
+                dst.copy_from_slice(img.row(*y));
+                *y += 1;
+            }
+        }
+    }
+}
+
+/// Both passes' terms, or `None` where [`sep_filter2d`] serves: kernels
+/// OpenCV special-cases, too many taps, or borders other than
+/// `BORDER_REFLECT_101` and `BORDER_REPLICATE`.
+fn fast_terms(kx: &[f32], ky: &[f32], border: BorderMode) -> Option<(Vec<Term>, Vec<Term>)> {
+    let plain = matches!(border, BorderMode::Reflect101 | BorderMode::Replicate);
+    let (rt, ct) = row_terms(kx).zip(column_terms(ky))?;
+    (plain && rt.len() <= MAX_TERMS && ct.len() <= MAX_TERMS).then_some((rt, ct))
+}
+
+/// The row pass of the terms `rt`: output `x` reads the extended row at `x + o`.
+fn row_pass_of(rt: &[Term]) -> impl FnMut(&[f32], &mut [f32]) + '_ {
+    move |ext: &[f32], dst: &mut [f32]| {
+        let t = resolve(rt, |o| &ext[o..]);
+        eval(&t[..rt.len()], dst, false);
+    }
+}
+
+/// Runs `f(rows, outputs)` over bands of the rows `0..h` of `N` row-major
+/// outputs of width `w` (each output's slice holding the band's rows), in
+/// parallel when the pool has more than one thread; the band results in
+/// band order.
+///
+/// With one thread the image is one band. Otherwise bands (two per thread)
+/// are at least `8·halo` rows tall, since each band's filters re-filter the
+/// `2·halo` rows around it. Callers compute every output row the same way in
+/// any band, so the band count, which follows the pool size, changes no bit.
+pub(crate) fn for_row_bands<const N: usize, R: Send>(
+    w: usize,
+    h: usize,
+    halo: usize,
+    outs: [&mut [f32]; N],
+    f: impl Fn(std::ops::Range<usize>, [&mut [f32]; N]) -> R + Sync,
+) -> Vec<R> {
+    let threads = rayon::current_num_threads();
+    let bands = if threads == 1 || w == 0 {
+        1
+    } else {
+        (threads * 2).min(h / (8 * halo.max(1))).max(1)
+    };
+    let band_rows = h.div_ceil(bands).max(1);
+    if bands == 1 {
+        return vec![f(0..h, outs)];
+    }
+    let mut per_band: Vec<Vec<&mut [f32]>> =
+        (0..h.div_ceil(band_rows)).map(|_| Vec::new()).collect();
+    for out in outs {
+        for (b, chunk) in out[..w * h].chunks_mut(band_rows * w).enumerate() {
+            per_band[b].push(chunk);
+        }
+    }
+    per_band
+        .into_par_iter()
+        .enumerate()
+        .map(|(b, o)| {
+            let y0 = b * band_rows;
+            let o: [&mut [f32]; N] = o
+                .try_into()
+                .unwrap_or_else(|_| unreachable!("N slices per band"));
+            f(y0..(y0 + band_rows).min(h), o)
+        })
+        .collect()
+}
+
+/// `cv::sepFilter2D(src, dst, CV_32F, kx, ky, Point(-1,-1), 0, border)`
+/// into `dst` (`w·h` values), bit-identical to [`sep_filter2d`], in bands
+/// over the pool (see [`for_row_bands`]). `src` is the row-major
+/// `(data, width, height)` image.
+///
+/// Fails as `sep_filter2d` does (empty image or kernel).
+pub(crate) fn sep_filter2d_sparse_into(
+    src: (&[f32], usize, usize),
+    kx: &[f32],
+    ky: &[f32],
+    border: BorderMode,
+    dst: &mut [f32],
+) -> Result<()> {
+    let (w, h) = (src.1, src.2);
+    if w == 0 || h == 0 || fast_terms(kx, ky, border).is_none() {
+        let img = FloatImage::from_vec(w, h, src.0[..w * h].to_vec()).expect("w·h pixels");
+        dst[..w * h].copy_from_slice(sep_filter2d(&img, kx, ky, 0.0, border)?.data());
+        return Ok(());
+    }
+    let halo = kx.len().max(ky.len()) / 2;
+    for_row_bands(w, h, halo, [dst], |rows, [band]| {
+        let mut f = SparseRows::new(src, kx, ky, border, rows.start)?;
+        for row in band.chunks_exact_mut(w) {
+            f.next_row(row);
+        }
+        Ok(())
+    })
+    .into_iter()
+    .collect()
 }
 
 /// `cv::sepFilter2D(src, dst, CV_32F, kx, ky, Point(-1,-1), 0, border)`,
-/// bit-identical to [`sep_filter2d`], for
-/// `BORDER_REFLECT_101` or `BORDER_REPLICATE`.
+/// bit-identical to [`sep_filter2d`] (for any border; the fast path serves
+/// `BORDER_REFLECT_101` and `BORDER_REPLICATE`).
 ///
 /// Fails as `sep_filter2d` does (empty image or kernel).
 pub fn sep_filter2d_sparse(
@@ -221,37 +482,9 @@ pub fn sep_filter2d_sparse(
     border: BorderMode,
 ) -> Result<FloatImage> {
     let (w, h) = (src.width(), src.height());
-    let plain = matches!(border, BorderMode::Reflect101 | BorderMode::Replicate);
-    let (Some(rt), Some(ct)) = (row_terms(kx), column_terms(ky)) else {
-        return sep_filter2d(src, kx, ky, 0.0, border);
-    };
-    if !plain || w == 0 || h == 0 {
-        return sep_filter2d(src, kx, ky, 0.0, border);
-    }
-    let mut data = Vec::with_capacity(w * h);
-    let row_pass = |ext: &[f32], dst: &mut [f32]| {
-        for (i, &t) in rt.iter().enumerate() {
-            apply(i == 0, t, |o| &ext[o..], dst);
-        }
-    };
-    let column_pass = |window: &[&[f32]]| {
-        let start = data.len();
-        extend_first(ct[0], |o| window[o], w, &mut data);
-        let dst = &mut data[start..];
-        for &t in &ct[1..] {
-            apply(false, t, |o| window[o], dst);
-        }
-        dst.iter_mut().for_each(|v| *v += 0.0);
-    };
-    fused_rows(
-        src,
-        (kx.len() / 2, ky.len() / 2),
-        border,
-        0..h,
-        row_pass,
-        column_pass,
-    );
-    Ok(FloatImage::from_vec(w, h, data).expect("every row was written"))
+    let mut data = vec![0.0f32; w * h];
+    sep_filter2d_sparse_into((src.data(), w, h), kx, ky, border, &mut data)?;
+    Ok(FloatImage::from_vec(w, h, data).expect("w·h pixels"))
 }
 
 #[cfg(test)]

@@ -26,211 +26,185 @@
 //! above in the last; right, left, below in the first row; right, left,
 //! above in the last.
 
+use super::scale_space::scharr_rows;
 use super::Diffusivity;
 use crate::image::fastmath_hal::exp32f;
-use crate::image::float::FloatImage;
-use rayon::prelude::*;
+use crate::image::sep_filter_sparse::for_row_bands;
 
 /// Weickert's constant `3.315` (`weickert_diffusivity`), which makes the
 /// flux `g(s)·√s` peak at `s = 1`.
 const WEICKERT_CM: f32 = 3.315;
 
-/// `compute_diffusivity(Lx, Ly, Lflow, k, diffusivity)`.
-pub(crate) fn conductivity(
-    lx: &FloatImage,
-    ly: &FloatImage,
+/// `compute_diffusivity` on one row: `out = g(gx² + gy²)` with the contrast
+/// factor `k`.
+#[inline(always)]
+fn conductivity_row_body(
+    gx: &[f32],
+    gy: &[f32],
     k: f32,
     diffusivity: Diffusivity,
-) -> FloatImage {
+    out: &mut [f32],
+) {
     let inv = 1.0f32 / (k * k);
     // One loop per diffusivity, so that each compiles to a straight
     // (vectorised where the formula allows) loop.
-    fn map(lx: &FloatImage, ly: &FloatImage, g: impl Fn(f32) -> f32) -> Vec<f32> {
-        lx.data()
-            .iter()
-            .zip(ly.data())
-            .map(|(&gx, &gy)| g(gx * gx + gy * gy))
-            .collect()
+    #[inline(always)]
+    fn map(gx: &[f32], gy: &[f32], out: &mut [f32], g: impl Fn(f32) -> f32) {
+        for ((o, &x), &y) in out.iter_mut().zip(gx).zip(gy) {
+            *o = g(x * x + y * y);
+        }
     }
-    let data: Vec<f32> = match diffusivity {
-        Diffusivity::PmG1 => map(lx, ly, |m| exp32f(-inv * m)),
-        Diffusivity::PmG2 => map(lx, ly, |m| 1.0f32 / (1.0f32 + m * inv)),
-        Diffusivity::Weickert => map(lx, ly, |m| {
+    match diffusivity {
+        Diffusivity::PmG1 => map(gx, gy, out, |m| exp32f(-inv * m)),
+        Diffusivity::PmG2 => map(gx, gy, out, |m| 1.0f32 / (1.0f32 + m * inv)),
+        Diffusivity::Weickert => map(gx, gy, out, |m| {
             let dl = inv * m;
             1.0f32 - exp32f(-WEICKERT_CM / (dl * dl * dl * dl))
         }),
-        Diffusivity::Charbonnier => map(lx, ly, |m| 1.0f32 / (1.0f32 + inv * m).sqrt()),
-    };
-    FloatImage::from_vec(lx.width(), lx.height(), data).expect("same size as Lx")
+        Diffusivity::Charbonnier => map(gx, gy, out, |m| 1.0f32 / (1.0f32 + inv * m).sqrt()),
+    }
 }
 
-/// Rows per band of the diffusion step (bands run in parallel).
-const BAND_ROWS: usize = 32;
+/// [`conductivity_row_body`] compiled for AVX2 (the same IEEE operations).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn conductivity_row_avx2(gx: &[f32], gy: &[f32], k: f32, d: Diffusivity, out: &mut [f32]) {
+    conductivity_row_body(gx, gy, k, d, out)
+}
 
-/// The original rows above and below a band (`None` at the image's edge).
-type BandEdges = (Option<Vec<f32>>, Option<Vec<f32>>);
+/// [`conductivity_row_body`] on the widest vector unit available.
+pub(crate) fn conductivity_row(gx: &[f32], gy: &[f32], k: f32, d: Diffusivity, out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx2() {
+        // SAFETY: `avx2()` checked that the CPU supports AVX2.
+        return unsafe { conductivity_row_avx2(gx, gy, k, d, out) };
+    }
+    conductivity_row_body(gx, gy, k, d, out)
+}
 
-/// One explicit step in place: `Lt += step(Lt, Lf)·step_size`, where
-/// `step_size` is `τ/2` (`non_linear_diffusion_step` then `add`).
+/// `Scharr` of the row-major `(data, w, h)` image `lsmooth` (x and y) and
+/// `compute_diffusivity` on them, into `out`, row by row: the derivatives
+/// are never stored whole. In bands over the pool; no bit depends on them.
+pub(crate) fn conductivity_into(
+    lsmooth: (&[f32], usize, usize),
+    k: f32,
+    diffusivity: Diffusivity,
+    out: &mut [f32],
+) {
+    let w = lsmooth.1;
+    for_row_bands(w, lsmooth.2, 1, [out], |rows, [band]| {
+        let (mut sx, mut sy) = scharr_rows(lsmooth, rows.start);
+        let (mut gx, mut gy) = (vec![0.0f32; w], vec![0.0f32; w]);
+        for row in band.chunks_exact_mut(w) {
+            sx.next_row(&mut gx);
+            sy.next_row(&mut gy);
+            conductivity_row(&gx, &gy, k, diffusivity, row);
+        }
+    });
+}
+
+/// One explicit step from the row-major `w × h` image `src` into `dst`:
+/// `dst = src + step(src, lf)·step_size`, where `step_size` is `τ/2`
+/// (`non_linear_diffusion_step` then `add`).
 ///
-/// Each output row needs the input rows `y − 1..=y + 1`, so the image is
-/// updated row by row with the original of the row above kept aside (one
-/// pass, no full-size scratch); bands of [`BAND_ROWS`] rows run in
-/// parallel from copies of the original rows around them. Every pixel is
-/// computed from the original values by the same expression, so the result
-/// does not depend on the bands or the thread count.
-pub(crate) fn diffusion_step(lt: &mut FloatImage, lf: &FloatImage, step_size: f32) {
-    let (w, h) = (lt.width(), lt.height());
+/// Out of place, so every row reads the original rows around it directly;
+/// rows run in bands over the pool, each pixel computed by the same
+/// expression in any band, so the result does not depend on the thread count.
+pub(crate) fn diffusion_step_into(
+    src: &[f32],
+    lf: &[f32],
+    (w, h): (usize, usize),
+    step_size: f32,
+    dst: &mut [f32],
+) {
     if w < 2 || h < 2 {
         // OpenCV's stencil needs two rows and two columns; such levels do not
         // occur (AKAZE's smallest level is 80×40 beyond octave 0 and images
         // below 3×3 are rejected earlier).
+        dst[..w * h].copy_from_slice(&src[..w * h]);
         return;
     }
-    let f = lf.data();
-    let bands = h.div_ceil(BAND_ROWS);
-    // The original rows just outside each band: above its first row, below its last.
-    let edges: Vec<BandEdges> = (0..bands)
-        .map(|b| {
-            let (y0, y1) = (b * BAND_ROWS, ((b + 1) * BAND_ROWS).min(h));
-            let above = (y0 > 0).then(|| lt.row(y0 - 1).to_vec());
-            let below = (y1 < h).then(|| lt.row(y1).to_vec());
-            (above, below)
-        })
-        .collect();
-    lt.data_mut()
-        .par_chunks_mut(BAND_ROWS * w)
-        .zip(edges.par_iter())
-        .enumerate()
-        .for_each(|(b, (band, (above, below)))| {
-            step_band(
-                band,
-                b * BAND_ROWS,
-                w,
-                h,
-                f,
-                above.as_deref(),
-                below.as_deref(),
-                step_size,
-            );
-        });
+    for_row_bands(w, h, 1, [dst], |rows, [band]| {
+        for (y, out) in rows.zip(band.chunks_exact_mut(w)) {
+            step_row(y, w, h, src, lf, step_size, out);
+        }
+    });
 }
 
-/// Updates the rows `y0..` held in `band`; `above` and `below` are the
-/// original rows next to the band (`None` at the image's edge).
-#[allow(clippy::too_many_arguments)]
-fn step_band(
-    band: &mut [f32],
-    y0: usize,
-    w: usize,
-    h: usize,
-    f: &[f32],
-    above: Option<&[f32]>,
-    below: Option<&[f32]>,
-    step_size: f32,
-) {
-    let rows = band.len() / w;
-    let mut prev = above.map(<[f32]>::to_vec).unwrap_or_else(|| vec![0.0; w]);
-    let mut delta = vec![0.0f32; w];
-    for r in 0..rows {
-        let y = y0 + r;
-        {
-            let tc = &band[r * w..(r + 1) * w];
-            let ta = (y > 0).then_some(&prev[..]);
-            let tb = if y + 1 >= h {
-                None
-            } else if r + 1 < rows {
-                Some(&band[(r + 1) * w..(r + 2) * w])
-            } else {
-                below
-            };
-            row_delta(y, w, h, ta, tc, tb, f, step_size, &mut delta);
-        }
-        let row = &mut band[r * w..(r + 1) * w];
-        prev.copy_from_slice(row);
-        for (v, &d) in row.iter_mut().zip(&delta) {
-            *v += d;
-        }
-    }
-}
-
-/// `ΔL` of row `y` from the original rows above (`ta`), at (`tc`) and
-/// below (`tb`) it, in OpenCV's order (module docs); the corners get 0.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-fn row_delta(
-    y: usize,
-    w: usize,
-    h: usize,
-    ta: Option<&[f32]>,
-    tc: &[f32],
-    tb: Option<&[f32]>,
-    f: &[f32],
-    step_size: f32,
-    dst: &mut [f32],
-) {
-    let fc = &f[y * w..(y + 1) * w];
+/// Row `y` of the step: `out = Lt + ΔL` from the rows above, at and below
+/// it, in OpenCV's order (module docs); the corners get `ΔL = 0`.
+fn step_row(y: usize, w: usize, h: usize, t: &[f32], f: &[f32], step_size: f32, out: &mut [f32]) {
+    let row = |v: usize| v * w..(v + 1) * w;
+    let (tc, fc) = (&t[row(y)], &f[row(y)]);
     if y == 0 || y == h - 1 {
-        // First and last rows: no neighbour outside, corners stay 0.
-        let (tn, fnb) = if y == 0 {
-            (tb.expect("a row below"), &f[w..2 * w])
-        } else {
-            (ta.expect("a row above"), &f[(y - 1) * w..y * w])
-        };
-        dst[0] = 0.0;
-        dst[w - 1] = 0.0;
+        // First and last rows: no neighbour outside, corners stay.
+        let n = if y == 0 { 1 } else { h - 2 };
+        let (tn, fnb) = (&t[row(n)], &f[row(n)]);
+        out[0] = tc[0] + 0.0;
+        out[w - 1] = tc[w - 1] + 0.0;
         for x in 1..w - 1 {
             let s = (fc[x] + fc[x + 1]) * (tc[x + 1] - tc[x])
                 + (fc[x] + fc[x - 1]) * (tc[x - 1] - tc[x])
                 + (fc[x] + fnb[x]) * (tn[x] - tc[x]);
-            dst[x] = s * step_size;
+            out[x] = tc[x] + s * step_size;
         }
         return;
     }
-    let (ta, tb) = (ta.expect("a row above"), tb.expect("a row below"));
-    let fa = &f[(y - 1) * w..y * w];
-    let fb = &f[(y + 1) * w..(y + 2) * w];
+    let (ta, tb) = (&t[row(y - 1)], &t[row(y + 1)]);
+    let (fa, fb) = (&f[row(y - 1)], &f[row(y + 1)]);
     // The first column: right, below, above.
     let s = (fc[0] + fc[1]) * (tc[1] - tc[0])
         + (fc[0] + fb[0]) * (tb[0] - tc[0])
         + (fc[0] + fa[0]) * (ta[0] - tc[0]);
-    dst[0] = s * step_size;
-    interior_row(ta, tc, tb, fa, fc, fb, step_size, dst);
+    out[0] = tc[0] + s * step_size;
+    interior_row([ta, tc, tb], [fa, fc, fb], step_size, out);
     // The last column: left, below, above.
     let e = w - 1;
     let s = (fc[e] + fc[e - 1]) * (tc[e - 1] - tc[e])
         + (fc[e] + fb[e]) * (tb[e] - tc[e])
         + (fc[e] + fa[e]) * (ta[e] - tc[e]);
-    dst[e] = s * step_size;
+    out[e] = tc[e] + s * step_size;
 }
 
-/// Columns `1..w−1` of an interior row.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-fn interior_row(
-    ta: &[f32],
-    tc: &[f32],
-    tb: &[f32],
-    fa: &[f32],
-    fc: &[f32],
-    fb: &[f32],
-    step_size: f32,
-    dst: &mut [f32],
-) {
-    let w = tc.len();
-    let (ta, tb, fa, fb, dst) = (&ta[..w], &tb[..w], &fa[..w], &fb[..w], &mut dst[..w]);
+/// Columns `1..w−1` of an interior row (rows above, at and below it).
+#[inline(always)]
+fn interior_row_body(t: [&[f32]; 3], f: [&[f32]; 3], step_size: f32, out: &mut [f32]) {
+    let w = out.len();
+    let [ta, tc, tb] = t.map(|r| &r[..w]);
+    let [fa, fc, fb] = f.map(|r| &r[..w]);
     for x in 1..w - 1 {
         let s = (fc[x] + fc[x + 1]) * (tc[x + 1] - tc[x])
             + (fc[x] + fc[x - 1]) * (tc[x - 1] - tc[x])
             + (fc[x] + fb[x]) * (tb[x] - tc[x])
             + (fc[x] + fa[x]) * (ta[x] - tc[x]);
-        dst[x] = s * step_size;
+        out[x] = tc[x] + s * step_size;
     }
+}
+
+/// [`interior_row_body`] compiled for AVX2 (the same IEEE operations).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn interior_row_avx2(t: [&[f32]; 3], f: [&[f32]; 3], step_size: f32, out: &mut [f32]) {
+    interior_row_body(t, f, step_size, out)
+}
+
+/// [`interior_row_body`] on the widest vector unit available.
+#[inline]
+fn interior_row(t: [&[f32]; 3], f: [&[f32]; 3], step_size: f32, out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx2() {
+        // SAFETY: `avx2()` checked that the CPU supports AVX2.
+        return unsafe { interior_row_avx2(t, f, step_size, out) };
+    }
+    interior_row_body(t, f, step_size, out)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::image::border::BorderMode;
+    use crate::image::float::FloatImage;
+    use crate::image::sep_filter::sep_filter2d;
     use proptest::prelude::*;
 
     /// Naive twin: the whole step into a zeroed scratch image, in OpenCV's
@@ -279,8 +253,12 @@ mod tests {
         FloatImage::from_vec(w, h, data).unwrap()
     }
 
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|v| v.to_bits()).collect()
+    }
+
     proptest! {
-        /// The banded in-place step gives the naive step's bits, across
+        /// The banded out-of-place step gives the naive step's bits, across
         /// band boundaries and on any thread count.
         #[test]
         fn banded_step_matches_naive_step(w in 2usize..50, h in 2usize..100, seed in any::<u64>(),
@@ -291,11 +269,52 @@ mod tests {
             naive_step(&mut want, &lf, step);
             for threads in [1, 2] {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-                let mut got = lt.clone();
-                pool.install(|| diffusion_step(&mut got, &lf, step));
-                let bits = |im: &FloatImage| im.data().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                let mut got = vec![0.0f32; w * h];
+                pool.install(|| diffusion_step_into(lt.data(), lf.data(), (w, h), step, &mut got));
+                prop_assert_eq!(bits(&got), bits(want.data()));
+            }
+        }
+
+        /// The fused Scharr and conductivity gives the bits of whole
+        /// Scharr images (the dense `sepFilter2D`) and the formula over
+        /// them, for every diffusivity and thread count; the AVX2 row gives
+        /// the portable row's bits.
+        #[test]
+        fn fused_conductivity_matches_whole_images(w in 1usize..90, h in 1usize..70, seed in any::<u64>(),
+                                                   k in 0.001f32..0.2, which in 0usize..4) {
+            let d = [Diffusivity::PmG1, Diffusivity::PmG2, Diffusivity::Weickert, Diffusivity::Charbonnier][which];
+            let ls = image(w, h, seed);
+            let b = BorderMode::Reflect101;
+            let gx = sep_filter2d(&ls, &[-1.0, 0.0, 1.0], &[3.0, 10.0, 3.0], 0.0, b).unwrap();
+            let gy = sep_filter2d(&ls, &[3.0, 10.0, 3.0], &[-1.0, 0.0, 1.0], 0.0, b).unwrap();
+            let mut want = vec![0.0f32; w * h];
+            conductivity_row_body(gx.data(), gy.data(), k, d, &mut want);
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let mut got = vec![0.0f32; w * h];
+                pool.install(|| conductivity_into((ls.data(), w, h), k, d, &mut got));
                 prop_assert_eq!(bits(&got), bits(&want));
             }
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let mut got = vec![0.0f32; w * h];
+                // SAFETY: AVX2 was detected just above.
+                unsafe { conductivity_row_avx2(gx.data(), gy.data(), k, d, &mut got) };
+                prop_assert_eq!(bits(&got), bits(&want));
+            }
+        }
+
+        /// The AVX2 interior row gives the portable row's bits.
+        #[test]
+        fn interior_row_builds_agree(w in 2usize..300, seed in any::<u64>(), step in 0.01f32..4.0) {
+            let rows: Vec<FloatImage> = (0..6).map(|i| image(w, 1, seed + i)).collect();
+            let t = [rows[0].data(), rows[1].data(), rows[2].data()];
+            let f = [rows[3].data(), rows[4].data(), rows[5].data()];
+            let mut want = vec![0.0f32; w];
+            interior_row_body(t, f, step, &mut want);
+            let mut got = vec![0.0f32; w];
+            interior_row(t, f, step, &mut got);
+            prop_assert_eq!(bits(&got), bits(&want));
         }
     }
 }

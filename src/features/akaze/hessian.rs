@@ -17,12 +17,12 @@
 //! `Lxy`, `Lyy` are the same kernels applied again (to `Lx`, `Lx`, `Ly`), and
 //! the response is `Ldet = (Lxx·Lyy − Lxy²)·s⁴` (the `s⁴` normalises the
 //! two second derivatives for scale). All filters use `BORDER_REFLECT_101`,
-//! through [`sep_filter2d_sparse`] (OpenCV's `sepFilter2D` bits, zero taps
-//! skipped).
+//! through [`SparseRows`] (OpenCV's `sepFilter2D` bits, zero taps
+//! skipped); the second derivatives are consumed row by row.
 
 use crate::image::border::BorderMode;
 use crate::image::float::FloatImage;
-use crate::image::sep_filter_sparse::sep_filter2d_sparse;
+use crate::image::sep_filter_sparse::{for_row_bands, SparseRows};
 
 /// The Scharr centre weight `w = 10/3` of `compute_derivative_kernels`.
 const SCHARR_CENTRE: f32 = 10.0 / 3.0;
@@ -54,47 +54,124 @@ pub(crate) fn derivative_kernels(dx: bool, scale: usize) -> (Vec<f32>, Vec<f32>)
     }
 }
 
-/// `Lx`, `Ly` and `Ldet` of one level from its smoothed image.
+/// `Lx`, `Ly` and `Ldet` of one level from its smoothed image, the
+/// row-major `(data, w, h)` image `lsmooth`.
+///
+/// Two passes, each in bands over the pool: `Lx` and `Ly` side by side
+/// (kept for the orientation and the descriptor), then `Lxx`, `Lxy` and
+/// `Lyy` row by row and the determinant of each row while those rows are in
+/// the cache, so the second derivatives are never stored whole. Every
+/// sample is the sum `sepFilter2D` computes, so neither the fusion nor the
+/// bands change a bit.
 pub(crate) fn hessian_response(
-    lsmooth: &FloatImage,
+    lsmooth: (&[f32], usize, usize),
     sigma_size: usize,
 ) -> (FloatImage, FloatImage, FloatImage) {
+    let (w, h) = (lsmooth.1, lsmooth.2);
     let (dxx, dxy) = derivative_kernels(true, sigma_size);
     let (dyx, dyy) = derivative_kernels(false, sigma_size);
-    let f = |src: &FloatImage, kx: &[f32], ky: &[f32]| {
-        sep_filter2d_sparse(src, kx, ky, BorderMode::Reflect101)
+    fn filter<'a>(
+        src: (&'a [f32], usize, usize),
+        kx: &[f32],
+        ky: &[f32],
+        y0: usize,
+    ) -> SparseRows<'a> {
+        SparseRows::new(src, kx, ky, BorderMode::Reflect101, y0)
             .expect("a non-empty level and kernels")
-    };
-    // Two independent chains (each filter is deterministic, so running
-    // them on two threads changes nothing).
-    let ((lx, lxx, lxy), (ly, lyy)) = rayon::join(
-        || {
-            let lx = f(lsmooth, &dxx, &dxy);
-            let (lxx, lxy) = rayon::join(|| f(&lx, &dxx, &dxy), || f(&lx, &dyx, &dyy));
-            (lx, lxx, lxy)
-        },
-        || {
-            let ly = f(lsmooth, &dyx, &dyy);
-            let lyy = f(&ly, &dyx, &dyy);
-            (ly, lyy)
-        },
-    );
+    }
+    let (mut lx, mut ly) = (vec![0.0f32; w * h], vec![0.0f32; w * h]);
+    for_row_bands(w, h, sigma_size, [&mut lx, &mut ly], |rows, [bx, by]| {
+        let mut fx = filter(lsmooth, &dxx, &dxy, rows.start);
+        let mut fy = filter(lsmooth, &dyx, &dyy, rows.start);
+        for (rx, ry) in bx.chunks_exact_mut(w).zip(by.chunks_exact_mut(w)) {
+            fx.next_row(rx);
+            fy.next_row(ry);
+        }
+    });
     let s2 = sigma_size * sigma_size;
     let quat = (s2 * s2) as f32;
-    let det: Vec<f32> = lxx
-        .data()
-        .iter()
-        .zip(lyy.data())
-        .zip(lxy.data())
-        .map(|((&xx, &yy), &xy)| (xx * yy - xy * xy) * quat)
-        .collect();
-    let ldet = FloatImage::from_vec(lx.width(), lx.height(), det).expect("same size");
-    (lx, ly, ldet)
+    let mut det = vec![0.0f32; w * h];
+    for_row_bands(w, h, sigma_size, [&mut det], |rows, [band]| {
+        let mut fxx = filter((&lx, w, h), &dxx, &dxy, rows.start);
+        let mut fxy = filter((&lx, w, h), &dyx, &dyy, rows.start);
+        let mut fyy = filter((&ly, w, h), &dyx, &dyy, rows.start);
+        let mut rows3 = vec![0.0f32; 3 * w];
+        for out in band.chunks_exact_mut(w) {
+            let (xx, rest) = rows3.split_at_mut(w);
+            let (xy, yy) = rest.split_at_mut(w);
+            fxx.next_row(xx);
+            fxy.next_row(xy);
+            fyy.next_row(yy);
+            determinant_row(xx, yy, xy, quat, out);
+        }
+    });
+    let image = |d: Vec<f32>| FloatImage::from_vec(w, h, d).expect("w·h pixels");
+    (image(lx), image(ly), image(det))
+}
+
+/// `compute_determinant`: `(Lxx·Lyy − Lxy²)·s⁴` on one row.
+#[inline]
+fn determinant_row(xx: &[f32], yy: &[f32], xy: &[f32], quat: f32, out: &mut [f32]) {
+    for (o, ((&a, &b), &c)) in out.iter_mut().zip(xx.iter().zip(yy).zip(xy)) {
+        *o = (a * b - c * c) * quat;
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::image::sep_filter::sep_filter2d;
+    use proptest::prelude::*;
+
+    /// Naive twin: five whole `sepFilter2D` images, then the determinant.
+    fn naive(ls: &FloatImage, s: usize) -> (FloatImage, FloatImage, FloatImage) {
+        let (dxx, dxy) = derivative_kernels(true, s);
+        let (dyx, dyy) = derivative_kernels(false, s);
+        let f = |src: &FloatImage, kx: &[f32], ky: &[f32]| {
+            sep_filter2d(src, kx, ky, 0.0, BorderMode::Reflect101).unwrap()
+        };
+        let lx = f(ls, &dxx, &dxy);
+        let ly = f(ls, &dyx, &dyy);
+        let (lxx, lxy, lyy) = (f(&lx, &dxx, &dxy), f(&lx, &dyx, &dyy), f(&ly, &dyx, &dyy));
+        let quat = ((s * s) * (s * s)) as f32;
+        let det: Vec<f32> = (0..lx.data().len())
+            .map(|i| (lxx.data()[i] * lyy.data()[i] - lxy.data()[i] * lxy.data()[i]) * quat)
+            .collect();
+        let det = FloatImage::from_vec(ls.width(), ls.height(), det).unwrap();
+        (lx, ly, det)
+    }
+
+    fn image(w: usize, h: usize, seed: u64) -> FloatImage {
+        let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+        let data = (0..w * h)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (s >> 40) as f32 / (1u64 << 24) as f32
+            })
+            .collect();
+        FloatImage::from_vec(w, h, data).unwrap()
+    }
+
+    proptest! {
+        /// The fused, banded response equals the five whole filters' bits
+        /// on one and two threads.
+        #[test]
+        fn fused_response_matches_whole_filters(w in 1usize..120, h in 1usize..90, s in 1usize..6,
+                                                seed in any::<u64>()) {
+            let ls = image(w, h, seed);
+            let want = naive(&ls, s);
+            let bits = |im: &FloatImage| im.data().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let got = pool.install(|| hessian_response((ls.data(), w, h), s));
+                prop_assert_eq!(bits(&got.0), bits(&want.0));
+                prop_assert_eq!(bits(&got.1), bits(&want.1));
+                prop_assert_eq!(bits(&got.2), bits(&want.2));
+            }
+        }
+    }
 
     #[test]
     fn kernels_of_scale_three() {

@@ -23,8 +23,8 @@
 //!    `etime − etime_prev` ([`fed`](super::fed), [`diffusion`](super::diffusion));
 //! 4. every level's response from its `L_σ` ([`hessian`](super::hessian)).
 
-use super::contrast::{compute_kcontrast, KCONTRAST_NBINS, KCONTRAST_PERCENTILE};
-use super::diffusion::{conductivity, diffusion_step};
+use super::contrast::{compute_kcontrast_smoothed, KCONTRAST_NBINS, KCONTRAST_PERCENTILE};
+use super::diffusion::{conductivity_into, diffusion_step_into};
 use super::fed::{fed_tau_by_process_time, TAU_MAX};
 use super::hessian::hessian_response;
 use super::Diffusivity;
@@ -32,9 +32,8 @@ use crate::image::border::BorderMode;
 use crate::image::float::FloatImage;
 use crate::image::kernel::gaussian_kernel_f32;
 use crate::image::resize_area::resize_area_f32;
-use crate::image::sep_filter_sparse::sep_filter2d_sparse;
+use crate::image::sep_filter_sparse::{sep_filter2d_sparse_into, SparseRows};
 use crate::image::GrayImage;
-use rayon::prelude::*;
 
 /// `soffset`: the base scale of level 0, σ in pixels (`1.6f`).
 pub(crate) const SOFFSET: f32 = 1.6;
@@ -149,21 +148,26 @@ pub fn fed_steps(specs: &[LevelSpec]) -> Vec<Vec<f32>> {
         .collect()
 }
 
-/// `GaussianBlur(src, Size(n, n), σ, σ, BORDER_REPLICATE)` on `f32`.
-fn blur_replicate(src: &FloatImage, n: usize, sigma: f32) -> FloatImage {
+/// `GaussianBlur(src, Size(n, n), σ, σ, BORDER_REPLICATE)` on `f32`, of
+/// the row-major `(data, w, h)` image `src`, into `dst`.
+fn blur_replicate_into(src: (&[f32], usize, usize), n: usize, sigma: f32, dst: &mut [f32]) {
     let k = gaussian_kernel_f32(n, f64::from(sigma)).expect("valid Gaussian kernel");
-    sep_filter2d_sparse(src, &k, &k, BorderMode::Replicate).expect("a non-empty image")
+    sep_filter2d_sparse_into(src, &k, &k, BorderMode::Replicate, dst).expect("a non-empty image");
 }
 
 /// `Scharr(src, CV_32F, 1, 0)` and `Scharr(src, CV_32F, 0, 1)` (scale 1,
-/// `BORDER_DEFAULT`): `sepFilter2D` with Scharr's kernels, as `cv::Scharr`
-/// runs it (`image::deriv::scharr_f32` gives the same bits, more slowly).
-fn scharr_xy(src: &FloatImage) -> (FloatImage, FloatImage) {
+/// `BORDER_DEFAULT`) of the row-major `(data, w, h)` image `src`, as row
+/// streams from row `y0`: `sepFilter2D` with Scharr's kernels, as
+/// `cv::Scharr` runs it (`image::deriv::scharr_f32` gives the same bits).
+pub(crate) fn scharr_rows(
+    src: (&[f32], usize, usize),
+    y0: usize,
+) -> (SparseRows<'_>, SparseRows<'_>) {
     let (d, s) = (SCHARR_DIFF, SCHARR_SMOOTH);
     let f = |kx: &[f32], ky: &[f32]| {
-        sep_filter2d_sparse(src, kx, ky, BorderMode::Reflect101).expect("a non-empty image")
+        SparseRows::new(src, kx, ky, BorderMode::Reflect101, y0).expect("a non-empty image")
     };
-    rayon::join(|| f(&d, &s), || f(&s, &d))
+    (f(&d, &s), f(&s, &d))
 }
 
 /// `getGaussianKernelSize(soffset)`: `ceil(2(1 + (σ − 0.8)/0.3)) | 1`.
@@ -192,62 +196,130 @@ pub struct Trace {
 
 /// `create_nonlinear_scale_space` followed by
 /// `Compute_Determinant_Hessian_Response`.
+///
+/// Each level is finished before the next starts: `L_σ` (the 5×5 blur of
+/// the level's starting image), the conductivity from its Scharr gradient
+/// (fused, no derivative images), then the level's response from `L_σ`
+/// alongside its FED cycle (independent work, `rayon::join`). The FED
+/// steps run out of place, the first from the previous level's `Lt` (or
+/// its `INTER_AREA` half) and then back and forth between the level's `Lt`
+/// and one scratch image, starting on the side that makes the last step
+/// land in `Lt`; so no level is copied. `L_σ`, the conductivity and that
+/// scratch are three images of the input's size, reused by every level.
 pub fn build(
     image: &GrayImage,
     specs: &[LevelSpec],
     diffusivity: Diffusivity,
 ) -> (Vec<Level>, Trace) {
+    let (w0, h0) = (image.width(), image.height());
+    let n0 = w0 * h0;
     let img = input_image(image);
     let tsteps = fed_steps(specs);
-    let lsmooth0 = blur_replicate(&img, gaussian_kernel_size(SOFFSET), SOFFSET);
-    let mut lts: Vec<FloatImage> = vec![lsmooth0.clone()];
-    let mut smooths: Vec<FloatImage> = vec![lsmooth0];
+    let mut lt0 = vec![0.0f32; n0];
+    blur_replicate_into(
+        (img.data(), w0, h0),
+        gaussian_kernel_size(SOFFSET),
+        SOFFSET,
+        &mut lt0,
+    );
     let mut trace = Trace { kcontrast: 0.03 };
-    if specs.len() > 1 {
-        let ls = blur_replicate(&img, DERIVATIVE_BLUR_KSIZE, SDERIVATIVES);
-        let (lx, ly) = scharr_xy(&ls);
-        let mut k = compute_kcontrast(&lx, &ly, KCONTRAST_PERCENTILE, KCONTRAST_NBINS);
-        trace.kcontrast = k;
-        for i in 1..specs.len() {
-            let prev = &lts[i - 1];
-            let mut lt = if specs[i].octave > specs[i - 1].octave {
-                k *= KCONTRAST_OCTAVE_FACTOR;
-                resize_area_f32(prev, specs[i].width, specs[i].height)
-            } else {
-                prev.clone()
-            };
-            let lsmooth = blur_replicate(&lt, DERIVATIVE_BLUR_KSIZE, SDERIVATIVES);
-            let (lx, ly) = scharr_xy(&lsmooth);
-            let lflow = conductivity(&lx, &ly, k, diffusivity);
-            for &tau in &tsteps[i - 1] {
-                diffusion_step(&mut lt, &lflow, tau * 0.5f32);
-            }
-            lts.push(lt);
-            smooths.push(lsmooth);
-        }
+    let mut levels = Vec::with_capacity(specs.len());
+    // OpenCV copies level 0's `Lsmooth` into its `Lt`: one image serves both.
+    let (mut smooth, mut flow) = (Vec::new(), Vec::new());
+    let (resp0, kcontrast) = rayon::join(
+        || hessian_response((&lt0, w0, h0), specs[0].sigma_size),
+        || {
+            (specs.len() > 1).then(|| {
+                smooth = vec![0.0f32; n0];
+                flow = vec![0.0f32; n0];
+                let src = (img.data(), w0, h0);
+                blur_replicate_into(src, DERIVATIVE_BLUR_KSIZE, SDERIVATIVES, &mut smooth);
+                compute_kcontrast_smoothed(
+                    (&smooth, w0, h0),
+                    KCONTRAST_PERCENTILE,
+                    KCONTRAST_NBINS,
+                    &mut flow,
+                )
+            })
+        },
+    );
+    levels.push(level(&specs[0], lt0, resp0));
+    let Some(mut k) = kcontrast else {
+        return (levels, trace);
+    };
+    trace.kcontrast = k;
+    // The input image is no longer needed: its buffer is the FED scratch.
+    let mut scratch = img.into_vec();
+    for i in 1..specs.len() {
+        let spec = &specs[i];
+        let (w, h) = (spec.width, spec.height);
+        let n = w * h;
+        let prev = &levels[i - 1];
+        let resized = (spec.octave > specs[i - 1].octave).then(|| {
+            k *= KCONTRAST_OCTAVE_FACTOR;
+            resize_area_f32(&prev.lt, w, h)
+        });
+        let start = resized.as_ref().map_or(prev.lt.data(), FloatImage::data);
+        let (smooth, flow) = (&mut smooth[..n], &mut flow[..n]);
+        blur_replicate_into((start, w, h), DERIVATIVE_BLUR_KSIZE, SDERIVATIVES, smooth);
+        conductivity_into((smooth, w, h), k, diffusivity, flow);
+        let mut lt = vec![0.0f32; n];
+        let steps = &tsteps[i - 1];
+        let (resp, ()) = rayon::join(
+            || hessian_response((smooth, w, h), spec.sigma_size),
+            || fed_cycle(start, flow, (w, h), steps, &mut lt, &mut scratch[..n]),
+        );
+        levels.push(level(spec, lt, resp));
     }
-    let responses: Vec<(FloatImage, FloatImage, FloatImage)> = smooths
-        .par_iter()
-        .zip(specs)
-        .map(|(s, spec)| hessian_response(s, spec.sigma_size))
-        .collect();
-    let levels = specs
-        .iter()
-        .zip(lts)
-        .zip(responses)
-        .map(|((s, lt), (lx, ly, ldet))| Level {
-            width: s.width,
-            height: s.height,
-            esigma: s.esigma,
-            sigma_size: s.sigma_size,
-            octave: s.octave,
-            octave_ratio: s.octave_ratio,
-            border: s.border,
-            lt,
-            lx,
-            ly,
-            ldet,
-        })
-        .collect();
     (levels, trace)
+}
+
+/// The FED cycle `steps` (sizes `τ`, each step `τ/2`) from `start` into `lt`,
+/// with `scratch` for the steps in between (module docs of [`build`]).
+fn fed_cycle(
+    start: &[f32],
+    flow: &[f32],
+    size: (usize, usize),
+    steps: &[f32],
+    lt: &mut [f32],
+    scratch: &mut [f32],
+) {
+    let Some((&first, rest)) = steps.split_first() else {
+        lt.copy_from_slice(start);
+        return;
+    };
+    // After the first step the image is in `lt` for an odd number of steps.
+    let mut in_lt = steps.len() % 2 == 1;
+    let dst = if in_lt { &mut *lt } else { &mut *scratch };
+    diffusion_step_into(start, flow, size, first * 0.5f32, dst);
+    for &tau in rest {
+        if in_lt {
+            diffusion_step_into(lt, flow, size, tau * 0.5f32, scratch);
+        } else {
+            diffusion_step_into(scratch, flow, size, tau * 0.5f32, lt);
+        }
+        in_lt = !in_lt;
+    }
+    debug_assert!(in_lt, "the last step lands in Lt");
+}
+
+/// The level of `spec` from its `Lt` and its response `(Lx, Ly, Ldet)`.
+fn level(
+    spec: &LevelSpec,
+    lt: Vec<f32>,
+    (lx, ly, ldet): (FloatImage, FloatImage, FloatImage),
+) -> Level {
+    Level {
+        width: spec.width,
+        height: spec.height,
+        esigma: spec.esigma,
+        sigma_size: spec.sigma_size,
+        octave: spec.octave,
+        octave_ratio: spec.octave_ratio,
+        border: spec.border,
+        lt: FloatImage::from_vec(spec.width, spec.height, lt).expect("w·h pixels"),
+        lx,
+        ly,
+        ldet,
+    }
 }
