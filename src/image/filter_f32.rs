@@ -243,7 +243,7 @@ impl<'a> RowRing<'a> {
             ry,
             border,
             ring: vec![0.0f32; span * width],
-            ext: vec![0.0f32; width + 2 * rx],
+            ext: vec![0.0f32; (width + 2 * rx).max(6 * rx)],
             xtab,
             y0,
             y: y0,
@@ -262,16 +262,39 @@ impl<'a> RowRing<'a> {
     }
 
     /// Row-filters virtual source row `y` into its slot.
+    ///
+    /// `row_pass(ext, dst)` computes `dst[x]` from `ext[x ..= x + 2rx]`
+    /// alone, so it can be run on pieces of the row: the columns
+    /// `rx..w − rx` straight from the source row (no copy), and the `rx`
+    /// columns at either end from the `3rx` extended values around them.
+    /// Rows narrower than `2rx` are extended whole.
     fn filter_row(&mut self, y: isize, row_pass: &mut impl FnMut(&[f32], &mut [f32])) {
         let (w, rx) = (self.width, self.rx);
         let sy = interp(y, self.height, self.border);
         let srow = &self.src[sy * w..(sy + 1) * w];
-        self.ext[rx..rx + w].copy_from_slice(srow);
-        for i in (0..rx).chain(rx + w..w + 2 * rx) {
-            self.ext[i] = srow[self.xtab[i]];
-        }
         let slot = self.slot(y);
-        row_pass(&self.ext, &mut self.ring[slot * w..(slot + 1) * w]);
+        let dst = &mut self.ring[slot * w..(slot + 1) * w];
+        if w < 2 * rx {
+            self.ext[rx..rx + w].copy_from_slice(srow);
+            for i in (0..rx).chain(rx + w..w + 2 * rx) {
+                self.ext[i] = srow[self.xtab[i]];
+            }
+            return row_pass(&self.ext, dst);
+        }
+        if w > 2 * rx {
+            row_pass(srow, &mut dst[rx..w - rx]);
+        }
+        if rx > 0 {
+            let (left, right) = self.ext.split_at_mut(3 * rx);
+            for (i, v) in left.iter_mut().enumerate() {
+                *v = srow[self.xtab[i]];
+            }
+            for (i, v) in right[..3 * rx].iter_mut().enumerate() {
+                *v = srow[self.xtab[w - rx + i]];
+            }
+            row_pass(left, &mut dst[..rx]);
+            row_pass(&right[..3 * rx], &mut dst[w - rx..]);
+        }
     }
 
     /// Moves to the next output row: row-filters the last row of its window.
