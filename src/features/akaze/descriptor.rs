@@ -123,73 +123,89 @@ const SAMPLE_SPAN: usize = 2 * PATTERN_SIZE as usize + 1;
 /// The three grids sample the same positions `(k, l) ∈ [−10, 10]²`, and a
 /// sample's value does not depend on the grid, so each position is sampled
 /// once; each cell then sums its samples in OpenCV's order (`k` outer, `l`
-/// inner), which keeps the bits.
+/// inner), which keeps the bits. A sample outside the level is stored as
+/// `+0.0` and not counted: adding `+0.0` to a sum that starts at `+0.0`
+/// never changes it (such a sum is never `−0.0`), so every sum is OpenCV's,
+/// without a branch per sample. The cells of one row of a grid are summed
+/// side by side (independent chains, each in its own order).
 pub(crate) fn mldb_full(kpt: &KeyPoint, e: &Level, desc: &mut [u8]) {
     const CHANNELS: usize = 3;
     let (f, iscale) = frame(kpt, e);
     let scale = iscale as f32;
     let (co, si) = rotation(kpt);
-    // (Lt, rotated x gradient, rotated y gradient), or None outside the level.
-    let mut samples = [[None::<(f32, f32, f32)>; SAMPLE_SPAN]; SAMPLE_SPAN];
-    for (ki, row) in samples.iter_mut().enumerate() {
-        let k = ki as i32 - PATTERN_SIZE;
-        let kf = k as f32;
-        for (li, cell) in row.iter_mut().enumerate() {
-            let l = li as i32 - PATTERN_SIZE;
-            let lf = l as f32;
-            let sy = f.yf + (lf * co * scale + kf * si * scale);
-            let sx = f.xf + ((-l) as f32 * si * scale + kf * co * scale);
-            *cell = f.sample(sx, sy).map(|(ri, rx, ry)| {
-                let rry = rx * co + ry * si;
-                let rrx = -rx * si + ry * co;
-                (ri, rrx, rry)
-            });
+    // Per channel (Lt, rotated x gradient, rotated y gradient), row k, column l.
+    let mut samples = [[[0.0f32; SAMPLE_SPAN]; SAMPLE_SPAN]; CHANNELS];
+    let mut inside = [[true; SAMPLE_SPAN]; SAMPLE_SPAN];
+    let mut all_inside = true;
+    // The l-only and k-only products of the sample position, as OpenCV
+    // groups them: y = yf + (l·co·s + k·si·s), x = xf + (−l·si·s + k·co·s).
+    let mut ly = [0.0f32; SAMPLE_SPAN];
+    let mut lx = [0.0f32; SAMPLE_SPAN];
+    for (li, (a, b)) in ly.iter_mut().zip(lx.iter_mut()).enumerate() {
+        let l = li as i32 - PATTERN_SIZE;
+        *a = l as f32 * co * scale;
+        *b = (-l) as f32 * si * scale;
+    }
+    let (lt, gx, gy) = (e.lt.data(), e.lx.data(), e.ly.data());
+    let (w, h) = (e.width as i32, e.height as i32);
+    for ki in 0..SAMPLE_SPAN {
+        let kf = (ki as i32 - PATTERN_SIZE) as f32;
+        let (ky, kx) = (kf * si * scale, kf * co * scale);
+        for li in 0..SAMPLE_SPAN {
+            let (x1, y1) = (cv_round(f.xf + (lx[li] + kx)), cv_round(f.yf + (ly[li] + ky)));
+            if y1 < 0 || y1 >= h || x1 < 0 || x1 >= w {
+                inside[ki][li] = false;
+                all_inside = false;
+                continue;
+            }
+            let i = y1 as usize * e.width + x1 as usize;
+            let (rx, ry) = (gx[i], gy[i]);
+            samples[0][ki][li] = lt[i];
+            samples[1][ki][li] = -rx * si + ry * co;
+            samples[2][ki][li] = rx * co + ry * si;
         }
     }
     desc.fill(0);
-    let mut values = [0i32; 16 * CHANNELS];
+    // values[channel][cell] as CV_TOGGLE_FLT integers.
+    let mut values = [[0i32; 16]; CHANNELS];
     let mut dpos = 0usize;
     for (lvl, &step) in SAMPLE_STEP.iter().enumerate() {
-        let count = (lvl + 2) * (lvl + 2);
-        let mut valpos = 0;
-        let mut i = -PATTERN_SIZE;
-        while i < PATTERN_SIZE {
-            let mut j = -PATTERN_SIZE;
-            while j < PATTERN_SIZE {
-                let (mut di, mut dx, mut dy) = (0.0f32, 0.0f32, 0.0f32);
-                let mut n = 0;
-                for k in i..i + step {
-                    let row = &samples[(k + PATTERN_SIZE) as usize];
-                    for l in j..j + step {
-                        if let Some((ri, rrx, rry)) = row[(l + PATTERN_SIZE) as usize] {
-                            di += ri;
-                            dx += rrx;
-                            dy += rry;
-                            n += 1;
+        let cells = lvl + 2;
+        let st = step as usize;
+        for ci in 0..cells {
+            let k0 = ci * st;
+            let mut acc = [[0.0f32; 4]; CHANNELS];
+            for (ch, acc) in acc.iter_mut().enumerate() {
+                for row in &samples[ch][k0..k0 + st] {
+                    for lo in 0..st {
+                        for (cj, a) in acc[..cells].iter_mut().enumerate() {
+                            *a += row[cj * st + lo];
                         }
                     }
                 }
-                if n > 0 {
-                    let inv = 1.0f32 / n as f32;
-                    di *= inv;
-                    dx *= inv;
-                    dy *= inv;
-                }
-                values[valpos] = toggle(di);
-                values[valpos + 1] = toggle(dx);
-                values[valpos + 2] = toggle(dy);
-                valpos += CHANNELS;
-                j += step;
             }
-            i += step;
+            for cj in 0..cells {
+                let n = if all_inside {
+                    st * st
+                } else {
+                    inside[k0..k0 + st]
+                        .iter()
+                        .map(|r| r[cj * st..cj * st + st].iter().filter(|&&v| v).count())
+                        .sum()
+                };
+                let inv = 1.0f32 / n as f32;
+                for ch in 0..CHANNELS {
+                    let v = if n > 0 { acc[ch][cj] * inv } else { acc[ch][cj] };
+                    values[ch][ci * cells + cj] = toggle(v);
+                }
+            }
         }
-        for pos in 0..CHANNELS {
+        let count = cells * cells;
+        for v in &values {
             for a in 0..count {
-                let ival = values[CHANNELS * a + pos];
-                for b in a + 1..count {
-                    if ival > values[CHANNELS * b + pos] {
-                        set_bit(desc, dpos);
-                    }
+                let ival = v[a];
+                for &vb in &v[a + 1..count] {
+                    desc[dpos >> 3] |= u8::from(ival > vb) << (dpos & 7);
                     dpos += 1;
                 }
             }
