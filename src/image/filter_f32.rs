@@ -304,6 +304,13 @@ impl<'a> RowRing<'a> {
         self.y += 1;
     }
 
+    /// The ring and the slot of window row 0 of the output row last
+    /// advanced to: window row `o` is ring row `(first + o) mod span`.
+    pub(crate) fn window(&self) -> (&[f32], usize, usize) {
+        let first = self.slot(self.y as isize - 1 - self.ry as isize);
+        (&self.ring, first, 2 * self.ry + 1)
+    }
+
     /// Row `y − ry + o` of the window of the output row `y` last advanced to.
     #[inline]
     pub(crate) fn window_row(&self, o: usize) -> &[f32] {

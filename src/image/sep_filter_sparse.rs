@@ -159,26 +159,23 @@ fn column_terms(k: &[f32]) -> Option<Vec<Term>> {
 /// has 9 taps); longer kernels go to [`sep_filter2d`].
 const MAX_TERMS: usize = 16;
 
-/// A [`Term`] with its source rows resolved: output `x` reads `a[x]` (and `b[x]`).
+/// Where a term's source row starts in the pass's buffer: the extended row
+/// shifted by the term's offset (row pass), or ring row `(first + o) mod
+/// span` of width `w` (column pass).
 #[derive(Clone, Copy)]
-enum Src<'s> {
-    One(f32, &'s [f32]),
-    Sum(f32, &'s [f32], &'s [f32]),
-    Diff(f32, &'s [f32], &'s [f32]),
+enum Rows {
+    Shift,
+    Ring { first: usize, span: usize, w: usize },
 }
 
-/// The terms with `src(o)`, the source row of offset `o`, resolved.
-#[inline]
-fn resolve<'s>(terms: &[Term], src: impl Fn(usize) -> &'s [f32]) -> [Src<'s>; MAX_TERMS] {
-    let mut out = [Src::One(0.0, &[]); MAX_TERMS];
-    for (o, &t) in out.iter_mut().zip(terms) {
-        *o = match t {
-            Term::One(k, i) => Src::One(k, src(i)),
-            Term::Sum(k, i, j) => Src::Sum(k, src(i), src(j)),
-            Term::Diff(k, i, j) => Src::Diff(k, src(i), src(j)),
-        };
+impl Rows {
+    #[inline(always)]
+    fn at(self, o: usize) -> usize {
+        match self {
+            Rows::Shift => o,
+            Rows::Ring { first, span, w } => (first + o) % span * w,
+        }
     }
-    out
 }
 
 /// Pixels accumulated together in registers: every term adds into `BLOCK`
@@ -195,35 +192,81 @@ const TAIL_BLOCK: usize = 16;
 /// `dst[x] = t₀(x) + t₁(x) + …` left to right over the terms (then `+ 0`
 /// with `plus_zero`), the order of OpenCV's loops (module docs): the first
 /// term is `k·a`, `(a + b)·k` or `a − b` (`(a − b)·k` unless `k = 1`), each
-/// further term adds `k·a`, `(a + b)·k` or `(a − b)·k`. Blocks of `B`
-/// outputs (then of [`TAIL_BLOCK`]) run every term before they are stored;
-/// each output sees the same operations in the same order for any `B`.
+/// further term adds `k·a`, `(a + b)·k` or `(a − b)·k`, where `a`, `b` are
+/// the term's source rows in `base` (see [`Rows`]). Blocks of `B` outputs
+/// (then of [`TAIL_BLOCK`]) run every term before they are stored; each
+/// output sees the same operations in the same order for any `B`.
 #[inline(always)]
-fn eval_body<const B: usize>(terms: &[Src], dst: &mut [f32], plus_zero: bool) {
+fn eval_body<const B: usize>(
+    terms: &[Term],
+    base: &[f32],
+    rows: Rows,
+    dst: &mut [f32],
+    plus_zero: bool,
+) {
     let w = dst.len();
     let full = w / B * B;
-    eval_blocks::<B>(terms, &mut dst[..full], 0, plus_zero);
+    eval_blocks::<B>(terms, base, rows, &mut dst[..full], 0, plus_zero);
     let part = full + (w - full) / TAIL_BLOCK * TAIL_BLOCK;
-    eval_blocks::<TAIL_BLOCK>(terms, &mut dst[full..part], full, plus_zero);
-    for x in part..w {
-        let mut acc = [0.0f32; 1];
-        first_term::<1>(terms[0], x, &mut acc);
-        for &t in &terms[1..] {
-            add_term::<1>(t, x, &mut acc);
-        }
-        dst[x] = if plus_zero { acc[0] + 0.0 } else { acc[0] };
-    }
+    eval_blocks::<TAIL_BLOCK>(terms, base, rows, &mut dst[full..part], full, plus_zero);
+    eval_blocks::<1>(terms, base, rows, &mut dst[part..], part, plus_zero);
 }
 
 /// Outputs `x0 .. x0 + dst.len()` (a multiple of `B`) in blocks of `B`.
 #[inline(always)]
-fn eval_blocks<const B: usize>(terms: &[Src], dst: &mut [f32], x0: usize, plus_zero: bool) {
+fn eval_blocks<const B: usize>(
+    terms: &[Term],
+    base: &[f32],
+    rows: Rows,
+    dst: &mut [f32],
+    x0: usize,
+    plus_zero: bool,
+) {
+    let src = |o: usize, x: usize| -> &[f32; B] {
+        let at = rows.at(o) + x;
+        base[at..at + B].try_into().expect("B values")
+    };
     for (b, out) in dst.chunks_exact_mut(B).enumerate() {
         let x = x0 + b * B;
         let mut acc = [0.0f32; B];
-        first_term::<B>(terms[0], x, &mut acc);
+        match terms[0] {
+            Term::One(k, o) => {
+                for (d, &v) in acc.iter_mut().zip(src(o, x)) {
+                    *d = k * v;
+                }
+            }
+            Term::Sum(k, o1, o2) => {
+                for (d, (&p, &q)) in acc.iter_mut().zip(src(o1, x).iter().zip(src(o2, x))) {
+                    *d = (p + q) * k;
+                }
+            }
+            Term::Diff(k, o1, o2) => {
+                let it = acc.iter_mut().zip(src(o1, x).iter().zip(src(o2, x)));
+                if k == 1.0 {
+                    it.for_each(|(d, (&p, &q))| *d = p - q);
+                } else {
+                    it.for_each(|(d, (&p, &q))| *d = (p - q) * k);
+                }
+            }
+        }
         for &t in &terms[1..] {
-            add_term::<B>(t, x, &mut acc);
+            match t {
+                Term::One(k, o) => {
+                    for (d, &v) in acc.iter_mut().zip(src(o, x)) {
+                        *d += k * v;
+                    }
+                }
+                Term::Sum(k, o1, o2) => {
+                    for (d, (&p, &q)) in acc.iter_mut().zip(src(o1, x).iter().zip(src(o2, x))) {
+                        *d += (p + q) * k;
+                    }
+                }
+                Term::Diff(k, o1, o2) => {
+                    for (d, (&p, &q)) in acc.iter_mut().zip(src(o1, x).iter().zip(src(o2, x))) {
+                        *d += (p - q) * k;
+                    }
+                }
+            }
         }
         if plus_zero {
             acc.iter_mut().for_each(|v| *v += 0.0);
@@ -232,80 +275,35 @@ fn eval_blocks<const B: usize>(terms: &[Src], dst: &mut [f32], x0: usize, plus_z
     }
 }
 
-#[inline(always)]
-fn first_term<const B: usize>(t: Src, x: usize, acc: &mut [f32; B]) {
-    match t {
-        Src::One(k, a) => {
-            for (d, &v) in acc.iter_mut().zip(&a[x..x + B]) {
-                *d = k * v;
-            }
-        }
-        Src::Sum(k, a, b) => {
-            for (d, (&p, &q)) in acc.iter_mut().zip(a[x..x + B].iter().zip(&b[x..x + B])) {
-                *d = (p + q) * k;
-            }
-        }
-        Src::Diff(k, a, b) => {
-            let it = acc.iter_mut().zip(a[x..x + B].iter().zip(&b[x..x + B]));
-            if k == 1.0 {
-                it.for_each(|(d, (&p, &q))| *d = p - q);
-            } else {
-                it.for_each(|(d, (&p, &q))| *d = (p - q) * k);
-            }
-        }
-    }
-}
-
-#[inline(always)]
-fn add_term<const B: usize>(t: Src, x: usize, acc: &mut [f32; B]) {
-    match t {
-        Src::One(k, a) => {
-            for (d, &v) in acc.iter_mut().zip(&a[x..x + B]) {
-                *d += k * v;
-            }
-        }
-        Src::Sum(k, a, b) => {
-            for (d, (&p, &q)) in acc.iter_mut().zip(a[x..x + B].iter().zip(&b[x..x + B])) {
-                *d += (p + q) * k;
-            }
-        }
-        Src::Diff(k, a, b) => {
-            for (d, (&p, &q)) in acc.iter_mut().zip(a[x..x + B].iter().zip(&b[x..x + B])) {
-                *d += (p - q) * k;
-            }
-        }
-    }
-}
-
 /// [`eval_body`] compiled for AVX2 (8 lanes; still no FMA).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn eval_avx2(terms: &[Src], dst: &mut [f32], plus_zero: bool) {
-    eval_body::<BLOCK>(terms, dst, plus_zero)
+fn eval_avx2(terms: &[Term], base: &[f32], rows: Rows, dst: &mut [f32], plus_zero: bool) {
+    eval_body::<BLOCK>(terms, base, rows, dst, plus_zero)
 }
 
 /// [`eval_body`] compiled for AVX-512 (16 lanes; still no FMA).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn eval_avx512(terms: &[Src], dst: &mut [f32], plus_zero: bool) {
-    eval_body::<BLOCK_AVX512>(terms, dst, plus_zero)
+fn eval_avx512(terms: &[Term], base: &[f32], rows: Rows, dst: &mut [f32], plus_zero: bool) {
+    eval_body::<BLOCK_AVX512>(terms, base, rows, dst, plus_zero)
 }
 
 /// Dispatches [`eval_body`] to the widest vector unit available; every
 /// build gives the same bits.
 #[inline]
-fn eval(terms: &[Src], dst: &mut [f32], plus_zero: bool) {
+fn eval(terms: &[Term], base: &[f32], rows: Rows, dst: &mut [f32], plus_zero: bool) {
     #[cfg(target_arch = "x86_64")]
     if super::simd::avx512() {
         // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
-        return unsafe { eval_avx512(terms, dst, plus_zero) };
+        return unsafe { eval_avx512(terms, base, rows, dst, plus_zero) };
     }
     #[cfg(target_arch = "x86_64")]
     if super::simd::avx2() {
         // SAFETY: `avx2()` checked that the CPU supports AVX2.
-        return unsafe { eval_avx2(terms, dst, plus_zero) };
+        return unsafe { eval_avx2(terms, base, rows, dst, plus_zero) };
     }
-    eval_body::<BLOCK>(terms, dst, plus_zero)
+    eval_body::<BLOCK>(terms, base, rows, dst, plus_zero)
 }
 
 /// The output rows of one `sepFilter2D` in order, one at a time, so that
@@ -364,9 +362,9 @@ impl<'a> SparseRows<'a> {
         match &mut self.kind {
             Kind::Ring { ring, rt, ct } => {
                 ring.advance(&mut row_pass_of(rt));
-                let ring = &*ring;
-                let t = resolve(ct, |o| ring.window_row(o));
-                eval(&t[..ct.len()], dst, true);
+                let (base, first, span) = ring.window();
+                let w = dst.len();
+                eval(ct, base, Rows::Ring { first, span, w }, dst, true);
             }
             Kind::Dense { img, y } => {
                 dst.copy_from_slice(img.row(*y));
@@ -387,10 +385,7 @@ fn fast_terms(kx: &[f32], ky: &[f32], border: BorderMode) -> Option<(Vec<Term>, 
 
 /// The row pass of the terms `rt`: output `x` reads the extended row at `x + o`.
 fn row_pass_of(rt: &[Term]) -> impl FnMut(&[f32], &mut [f32]) + '_ {
-    move |ext: &[f32], dst: &mut [f32]| {
-        let t = resolve(rt, |o| &ext[o..]);
-        eval(&t[..rt.len()], dst, false);
-    }
+    move |ext: &[f32], dst: &mut [f32]| eval(rt, ext, Rows::Shift, dst, false)
 }
 
 /// Runs `f(rows, outputs)` over bands of the rows `0..h` of `N` row-major
