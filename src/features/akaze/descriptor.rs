@@ -152,7 +152,10 @@ pub(crate) fn mldb_full(kpt: &KeyPoint, e: &Level, desc: &mut [u8]) {
         let kf = (ki as i32 - PATTERN_SIZE) as f32;
         let (ky, kx) = (kf * si * scale, kf * co * scale);
         for li in 0..SAMPLE_SPAN {
-            let (x1, y1) = (cv_round(f.xf + (lx[li] + kx)), cv_round(f.yf + (ly[li] + ky)));
+            let (x1, y1) = (
+                cv_round(f.xf + (lx[li] + kx)),
+                cv_round(f.yf + (ly[li] + ky)),
+            );
             if y1 < 0 || y1 >= h || x1 < 0 || x1 >= w {
                 inside[ki][li] = false;
                 all_inside = false;
@@ -195,7 +198,11 @@ pub(crate) fn mldb_full(kpt: &KeyPoint, e: &Level, desc: &mut [u8]) {
                 };
                 let inv = 1.0f32 / n as f32;
                 for ch in 0..CHANNELS {
-                    let v = if n > 0 { acc[ch][cj] * inv } else { acc[ch][cj] };
+                    let v = if n > 0 {
+                        acc[ch][cj] * inv
+                    } else {
+                        acc[ch][cj]
+                    };
                     values[ch][ci * cells + cj] = toggle(v);
                 }
             }

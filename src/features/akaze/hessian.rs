@@ -20,6 +20,7 @@
 //! through [`SparseRows`] (OpenCV's `sepFilter2D` bits, zero taps
 //! skipped); the second derivatives are consumed row by row.
 
+use super::scale_space::BufferPool;
 use crate::image::border::BorderMode;
 use crate::image::float::FloatImage;
 use crate::image::sep_filter_sparse::{for_row_bands, SparseRows};
@@ -66,6 +67,7 @@ pub(crate) fn derivative_kernels(dx: bool, scale: usize) -> (Vec<f32>, Vec<f32>)
 pub(crate) fn hessian_response(
     lsmooth: (&[f32], usize, usize),
     sigma_size: usize,
+    pool: &BufferPool,
 ) -> (FloatImage, FloatImage, FloatImage) {
     let (w, h) = (lsmooth.1, lsmooth.2);
     let (dxx, dxy) = derivative_kernels(true, sigma_size);
@@ -79,7 +81,7 @@ pub(crate) fn hessian_response(
         SparseRows::new(src, kx, ky, BorderMode::Reflect101, y0)
             .expect("a non-empty level and kernels")
     }
-    let (mut lx, mut ly) = (vec![0.0f32; w * h], vec![0.0f32; w * h]);
+    let (mut lx, mut ly) = (pool.take(w * h), pool.take(w * h));
     for_row_bands(w, h, sigma_size, [&mut lx, &mut ly], |rows, [bx, by]| {
         let mut fx = filter(lsmooth, &dxx, &dxy, rows.start);
         let mut fy = filter(lsmooth, &dyx, &dyy, rows.start);
@@ -90,7 +92,7 @@ pub(crate) fn hessian_response(
     });
     let s2 = sigma_size * sigma_size;
     let quat = (s2 * s2) as f32;
-    let mut det = vec![0.0f32; w * h];
+    let mut det = pool.take(w * h);
     for_row_bands(w, h, sigma_size, [&mut det], |rows, [band]| {
         let mut fxx = filter((&lx, w, h), &dxx, &dxy, rows.start);
         let mut fxy = filter((&lx, w, h), &dyx, &dyy, rows.start);
@@ -165,7 +167,7 @@ mod tests {
             let bits = |im: &FloatImage| im.data().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
             for threads in [1, 2] {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-                let got = pool.install(|| hessian_response((ls.data(), w, h), s));
+                let got = pool.install(|| hessian_response((ls.data(), w, h), s, &BufferPool::default()));
                 prop_assert_eq!(bits(&got.0), bits(&want.0));
                 prop_assert_eq!(bits(&got.1), bits(&want.1));
                 prop_assert_eq!(bits(&got.2), bits(&want.2));

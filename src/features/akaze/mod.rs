@@ -117,7 +117,7 @@ use crate::features::{DescriptorKind, Descriptors, Detector, Features, KeyPoint}
 use crate::image::GrayImage;
 use descriptor::{generate_subsample, Subsample, FULL_BITS_PER_CHANNEL};
 use rayon::prelude::*;
-use scale_space::{Level, LevelSpec};
+use scale_space::{BufferPool, Level, LevelSpec};
 
 /// `AKAZE::DescriptorType` (the binary ones).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -272,6 +272,8 @@ const MIN_SIDE: usize = 3;
 pub struct Akaze {
     params: AkazeParams,
     subsample: Option<Subsample>,
+    /// The last scale space's image buffers ([`scale_space::BufferPool`]).
+    pool: BufferPool,
 }
 
 impl Akaze {
@@ -315,7 +317,11 @@ impl Akaze {
         }
         let subsample = (p.descriptor_size > 0)
             .then(|| generate_subsample(p.descriptor_size, p.descriptor_channels));
-        Ok(Akaze { params, subsample })
+        Ok(Akaze {
+            params,
+            subsample,
+            pool: BufferPool::default(),
+        })
     }
 
     /// The parameters.
@@ -352,6 +358,11 @@ impl Akaze {
                 data: Vec::new(),
             },
         }
+    }
+
+    /// The scale space, in buffers of the last one where they fit.
+    fn build(&self, image: &GrayImage, specs: &[LevelSpec]) -> Vec<Level> {
+        scale_space::build_with(image, specs, self.params.diffusivity, &self.pool).0
     }
 
     /// `Feature_Detection` plus the `max_points` cut.
@@ -420,8 +431,10 @@ impl Detector for Akaze {
         let Some(specs) = self.specs(image) else {
             return Ok(Vec::new());
         };
-        let (levels, _) = scale_space::build(image, &specs, self.params.diffusivity);
-        Ok(self.find(&levels))
+        let levels = self.build(image, &specs);
+        let kpts = self.find(&levels);
+        self.pool.recycle(levels);
+        Ok(kpts)
     }
 
     /// Keypoints and descriptors (OpenCV's `detectAndCompute`).
@@ -429,9 +442,10 @@ impl Detector for Akaze {
         let Some(specs) = self.specs(image) else {
             return Ok(self.empty());
         };
-        let (levels, _) = scale_space::build(image, &specs, self.params.diffusivity);
+        let levels = self.build(image, &specs);
         let keypoints = self.find(&levels);
         let data = self.describe(&levels, &keypoints);
+        self.pool.recycle(levels);
         Ok(Features {
             keypoints,
             descriptors: Descriptors::Binary {
@@ -469,8 +483,9 @@ impl Detector for Akaze {
                 k.octave, k.class_id
             )));
         }
-        let (levels, _) = scale_space::build(image, &specs, self.params.diffusivity);
+        let levels = self.build(image, &specs);
         let data = self.describe(&levels, keypoints);
+        self.pool.recycle(levels);
         Ok(Features {
             keypoints: keypoints.to_vec(),
             descriptors: Descriptors::Binary {

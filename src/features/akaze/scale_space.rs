@@ -34,6 +34,7 @@ use crate::image::kernel::gaussian_kernel_f32;
 use crate::image::resize_area::resize_area_f32;
 use crate::image::sep_filter_sparse::{sep_filter2d_sparse_into, SparseRows};
 use crate::image::GrayImage;
+use std::sync::{Mutex, PoisonError};
 
 /// `soffset`: the base scale of level 0, σ in pixels (`1.6f`).
 pub(crate) const SOFFSET: f32 = 1.6;
@@ -178,14 +179,91 @@ fn gaussian_kernel_size(sigma: f32) -> usize {
 
 /// `prepareInputImage`: `I·(1/255)` as `convertTo(CV_32F, 1.0/255.0)`.
 pub fn input_image(image: &GrayImage) -> FloatImage {
-    let a = (1.0f64 / 255.0) as f32;
-    let data = image
-        .data()
-        .iter()
-        .map(|&v| f32::from(v) * a + 0.0)
-        .collect();
+    let mut data = vec![0.0f32; image.data().len()];
+    input_into(image, &mut data);
     FloatImage::from_vec(image.width(), image.height(), data).expect("same size")
 }
+
+/// [`input_image`] into `dst`.
+fn input_into(image: &GrayImage, dst: &mut [f32]) {
+    let a = (1.0f64 / 255.0) as f32;
+    for (d, &v) in dst.iter_mut().zip(image.data()) {
+        *d = f32::from(v) * a + 0.0;
+    }
+}
+
+/// The image buffers of finished scale spaces, for the next one to reuse.
+///
+/// A scale space holds about `85·W·H` bytes of images (`Lt`, `Lx`, `Ly`,
+/// `Ldet` of every level) and `12·W·H` of scratch. Fresh memory of that
+/// size is mapped and zeroed by the kernel page by page on every image (and
+/// the C allocator returns it to the system when the scale space is freed),
+/// which cost a quarter of the time on 320×240 images; an [`Akaze`](super::Akaze)
+/// therefore keeps the buffers of its last scale space and hands them to
+/// the next one (buffers are matched by length, so images of another size
+/// allocate anew and evict the old buffers). At most one scale space's
+/// buffers are kept; every pixel of a reused buffer is overwritten, so
+/// reuse changes no output.
+#[derive(Default)]
+pub struct BufferPool(Mutex<Vec<Vec<f32>>>);
+
+impl BufferPool {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Vec<Vec<f32>>> {
+        self.0.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// A buffer of `n` values, reused when one of that length is kept (its
+    /// contents are stale: callers overwrite every value).
+    pub(crate) fn take(&self, n: usize) -> Vec<f32> {
+        let mut pool = self.lock();
+        match pool.iter().rposition(|v| v.len() == n) {
+            Some(i) => pool.swap_remove(i),
+            None => {
+                drop(pool);
+                vec![0.0f32; n]
+            }
+        }
+    }
+
+    /// Keeps `buffers` for the next scale space, and at most `keep` buffers
+    /// in all (the oldest are dropped).
+    pub(crate) fn give(&self, buffers: impl IntoIterator<Item = Vec<f32>>, keep: usize) {
+        let mut pool = self.lock();
+        pool.extend(buffers);
+        let excess = pool.len().saturating_sub(keep);
+        pool.drain(..excess);
+    }
+
+    /// Keeps the images of `levels` (see [`give`](Self::give)), and at
+    /// most one scale space's buffers in all.
+    pub(crate) fn recycle(&self, levels: Vec<Level>) {
+        let keep = IMAGES_PER_LEVEL * levels.len() + SCRATCH_IMAGES;
+        self.give(
+            levels
+                .into_iter()
+                .flat_map(|l| [l.lt, l.lx, l.ly, l.ldet].map(FloatImage::into_vec)),
+            keep,
+        );
+    }
+}
+
+impl Clone for BufferPool {
+    /// An empty pool: buffers are not shared between detectors.
+    fn clone(&self) -> Self {
+        BufferPool::default()
+    }
+}
+
+impl std::fmt::Debug for BufferPool {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "BufferPool({} buffers)", self.lock().len())
+    }
+}
+
+/// Images kept per level: `Lt`, `Lx`, `Ly`, `Ldet`.
+const IMAGES_PER_LEVEL: usize = 4;
+/// Scratch images of the construction: `L_σ`, the conductivity, the FED scratch.
+const SCRATCH_IMAGES: usize = 3;
 
 /// What the construction observed, for the stage tests.
 #[derive(Clone, Debug, PartialEq)]
@@ -211,13 +289,25 @@ pub fn build(
     specs: &[LevelSpec],
     diffusivity: Diffusivity,
 ) -> (Vec<Level>, Trace) {
+    build_with(image, specs, diffusivity, &BufferPool::default())
+}
+
+/// [`build`] with image buffers from `pool` (the scratch is given back to
+/// it at the end; the levels' images by [`BufferPool::recycle`]).
+pub(crate) fn build_with(
+    image: &GrayImage,
+    specs: &[LevelSpec],
+    diffusivity: Diffusivity,
+    pool: &BufferPool,
+) -> (Vec<Level>, Trace) {
     let (w0, h0) = (image.width(), image.height());
     let n0 = w0 * h0;
-    let img = input_image(image);
+    let mut img = pool.take(n0);
+    input_into(image, &mut img);
     let tsteps = fed_steps(specs);
-    let mut lt0 = vec![0.0f32; n0];
+    let mut lt0 = pool.take(n0);
     blur_replicate_into(
-        (img.data(), w0, h0),
+        (&img, w0, h0),
         gaussian_kernel_size(SOFFSET),
         SOFFSET,
         &mut lt0,
@@ -227,12 +317,12 @@ pub fn build(
     // OpenCV copies level 0's `Lsmooth` into its `Lt`: one image serves both.
     let (mut smooth, mut flow) = (Vec::new(), Vec::new());
     let (resp0, kcontrast) = rayon::join(
-        || hessian_response((&lt0, w0, h0), specs[0].sigma_size),
+        || hessian_response((&lt0, w0, h0), specs[0].sigma_size, pool),
         || {
             (specs.len() > 1).then(|| {
-                smooth = vec![0.0f32; n0];
-                flow = vec![0.0f32; n0];
-                let src = (img.data(), w0, h0);
+                smooth = pool.take(n0);
+                flow = pool.take(n0);
+                let src = (&img[..], w0, h0);
                 blur_replicate_into(src, DERIVATIVE_BLUR_KSIZE, SDERIVATIVES, &mut smooth);
                 compute_kcontrast_smoothed(
                     (&smooth, w0, h0),
@@ -245,11 +335,12 @@ pub fn build(
     );
     levels.push(level(&specs[0], lt0, resp0));
     let Some(mut k) = kcontrast else {
+        pool.give([img], usize::MAX);
         return (levels, trace);
     };
     trace.kcontrast = k;
     // The input image is no longer needed: its buffer is the FED scratch.
-    let mut scratch = img.into_vec();
+    let mut scratch = img;
     for i in 1..specs.len() {
         let spec = &specs[i];
         let (w, h) = (spec.width, spec.height);
@@ -263,14 +354,15 @@ pub fn build(
         let (smooth, flow) = (&mut smooth[..n], &mut flow[..n]);
         blur_replicate_into((start, w, h), DERIVATIVE_BLUR_KSIZE, SDERIVATIVES, smooth);
         conductivity_into((smooth, w, h), k, diffusivity, flow);
-        let mut lt = vec![0.0f32; n];
+        let mut lt = pool.take(n);
         let steps = &tsteps[i - 1];
         let (resp, ()) = rayon::join(
-            || hessian_response((smooth, w, h), spec.sigma_size),
+            || hessian_response((smooth, w, h), spec.sigma_size, pool),
             || fed_cycle(start, flow, (w, h), steps, &mut lt, &mut scratch[..n]),
         );
         levels.push(level(spec, lt, resp));
     }
+    pool.give([smooth, flow, scratch], usize::MAX);
     (levels, trace)
 }
 
