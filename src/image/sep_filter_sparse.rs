@@ -28,11 +28,20 @@
 //! The two passes are fused through the ring of
 //! [`filter_f32`](super::filter_f32)'s separable filter: each source row is
 //! row-filtered once into a ring of the `2r + 1` rows the column kernel
-//! spans, and each output row is the column pass over the ring, written
-//! straight into the output's fresh capacity (no zero-fill first). The
+//! spans, and each output row is the column pass over the ring. The
 //! row-filtered image is never stored whole, so it stays in the cache
 //! between the passes. Each output sample is the same sum, in the same
 //! order, as with a whole intermediate image.
+//!
+//! Both passes accumulate blocks of 64 outputs (128 in the AVX-512 build)
+//! in registers over all terms, and store each output once; on x86_64 the
+//! AVX2 and AVX-512 builds of that loop are chosen at run time (no FMA: the
+//! same operations, so the same bits). `SparseRows` hands out one output
+//! row at a time, so that a caller can run several filters side by side
+//! and combine their rows while they are in the cache (AKAZE's conductivity
+//! from both Scharr derivatives, its Hessian determinant from three second
+//! derivatives) without storing the filtered images; `for_row_bands` runs
+//! such row loops in bands over the rayon pool (one band on one thread).
 
 use super::border::BorderMode;
 use super::filter_f32::RowRing;

@@ -32,8 +32,20 @@ use crate::image::solve::solve_2x2;
 /// `derivative_factor`: keypoint radius in units of `esigma`.
 pub(crate) const DERIVATIVE_FACTOR: f32 = 1.5;
 
-/// One level's keypoint mask (1 = keypoint), row-major.
-pub(crate) type Mask = Vec<u8>;
+/// One level's keypoint mask (1 = keypoint), row-major, and the positions
+/// ever set in it in raster order (a superset of its keypoints, so that
+/// they are visited in raster order without scanning the whole mask).
+pub(crate) struct Mask {
+    cells: Vec<u8>,
+    set: Vec<usize>,
+}
+
+impl Mask {
+    /// The keypoint positions, in raster order.
+    fn keypoints(&self) -> impl Iterator<Item = usize> + '_ {
+        self.set.iter().copied().filter(|&j| self.cells[j] != 0)
+    }
+}
 
 /// `find_neighbor_point`: the first set cell of `mask` (raster order over
 /// `[y−r, y+r) × [x−r, x+r)`) within distance `r` of `(x, y)`. Cells outside
@@ -59,9 +71,10 @@ fn find_neighbor_point(x: i64, y: i64, mask: &[u8], w: usize, h: usize, r: i64) 
 fn same_level(level: &Level, threshold: f32) -> Mask {
     let (w, h) = (level.width, level.height);
     let mut mask = vec![0u8; w * h];
+    let mut set = Vec::new();
     let border = level.border;
     if border + 1 >= h {
-        return mask;
+        return Mask { cells: mask, set };
     }
     let ldet = level.ldet.data();
     let r = level.sigma_size as i64;
@@ -97,10 +110,11 @@ fn same_level(level: &Level, threshold: f32) -> Mask {
                     }
                 }
                 mask[curr + x] = 1;
+                set.push(curr + x);
             }
         }
     }
-    mask
+    Mask { cells: mask, set }
 }
 
 /// Responses tested together before the per-pixel test of [`same_level`].
@@ -142,13 +156,14 @@ pub(crate) fn find_scale_space_extrema(levels: &[Level], threshold: f32) -> Vec<
         let ratio = (e.octave_ratio as i64) / (ep.octave_ratio as i64);
         let r = e.sigma_size as i64 * ratio;
         let (ldet, ldet_prev) = (e.ldet.data(), ep.ldet.data());
-        for (j, _) in mask.iter().enumerate().filter(|(_, &m)| m != 0) {
+        for j in mask.keypoints() {
             let (x, y) = ((j % e.width) as i64, (j / e.width) as i64);
+            let cells = &mut prev_mask.cells;
             if let Some(idx) =
-                find_neighbor_point(x * ratio, y * ratio, prev_mask, ep.width, ep.height, r)
+                find_neighbor_point(x * ratio, y * ratio, cells, ep.width, ep.height, r)
             {
                 if ldet[j] > ldet_prev[idx] {
-                    prev_mask[idx] = 0;
+                    cells[idx] = 0;
                 }
             }
         }
@@ -160,13 +175,14 @@ pub(crate) fn find_scale_space_extrema(levels: &[Level], threshold: f32) -> Vec<
         let ratio = (en.octave_ratio as i64) / (e.octave_ratio as i64);
         let r = en.sigma_size as i64;
         let (ldet, ldet_next) = (e.ldet.data(), en.ldet.data());
-        for (j, _) in mask.iter().enumerate().filter(|(_, &m)| m != 0) {
+        for j in mask.keypoints() {
             let (x, y) = ((j % e.width) as i64, (j / e.width) as i64);
+            let cells = &mut next_mask.cells;
             if let Some(idx) =
-                find_neighbor_point(x / ratio, y / ratio, next_mask, en.width, en.height, r)
+                find_neighbor_point(x / ratio, y / ratio, cells, en.width, en.height, r)
             {
                 if ldet[j] > ldet_next[idx] {
-                    next_mask[idx] = 0;
+                    cells[idx] = 0;
                 }
             }
         }
@@ -182,7 +198,7 @@ pub(crate) fn subpixel_refinement(levels: &[Level], masks: &[Mask]) -> Vec<KeyPo
         let l = e.ldet.data();
         let w = e.width;
         let ratio = e.octave_ratio;
-        for (j, _) in mask.iter().enumerate().filter(|(_, &m)| m != 0) {
+        for j in mask.keypoints() {
             let (x, y) = (j % w, j / w);
             let c = l[j];
             let (left, right, up, down) = (l[j - 1], l[j + 1], l[j - w], l[j + w]);

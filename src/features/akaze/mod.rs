@@ -56,13 +56,21 @@
 //! # Performance
 //! The Hessian's derivative kernels of size `2s + 1` have two or three
 //! non-zero taps; they, the 5×5 blurs and Scharr run through
-//! [`crate::image::sep_filter_sparse`] (whole-row loops, zero taps
-//! skipped, OpenCV's bits). The diffusion step is one row pass per FED
-//! step; M-LDB samples each of its 21×21 positions once for the three
-//! grids. Orientation and descriptors run in parallel over keypoints,
-//! the Hessian over levels; nothing depends on the thread count.
-//! Single-threaded on 640×480 photographs it takes 0.86× OpenCV's
-//! optimised time (median; `benches/BENCHMARKS.md`).
+//! [`crate::image::sep_filter_sparse`] (whole-row blocked loops, zero taps
+//! skipped, OpenCV's bits, AVX2/AVX-512 builds chosen at run time). Filters
+//! whose outputs are only combined are fused row by row: the conductivity
+//! is computed from both Scharr rows and the determinant from the three
+//! second-derivative rows without storing those images, and the contrast
+//! factor stores only gradient magnitudes. Each level is built and its
+//! response computed before the next (the response alongside the FED
+//! cycle); the FED steps run out of place between the level's `Lt` and one
+//! scratch image, so no level is copied; and the detector keeps its last
+//! scale space's buffers for the next image ([`scale_space::BufferPool`]).
+//! M-LDB samples each of its 21×21 positions once for the three grids.
+//! With more than one thread the filters, the FED steps, the per-level
+//! maxima, orientations and descriptors run in parallel (bands of rows,
+//! levels, keypoints); nothing depends on the thread count. Timings against
+//! OpenCV are in `benches/BENCHMARKS.md`.
 //!
 //! # Differences
 //! - The KAZE float descriptors (`DESCRIPTOR_KAZE`, `_UPRIGHT`) are not
