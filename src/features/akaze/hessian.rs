@@ -17,8 +17,9 @@
 //! `Lxy`, `Lyy` are the same kernels applied again (to `Lx`, `Lx`, `Ly`), and
 //! the response is `Ldet = (Lxx·Lyy − Lxy²)·s⁴` (the `s⁴` normalises the
 //! two second derivatives for scale). All filters use `BORDER_REFLECT_101`,
-//! through [`SparseRows`] (OpenCV's `sepFilter2D` bits, zero taps
-//! skipped); the second derivatives are consumed row by row.
+//! through [`sep_filter_sparse`](crate::image::sep_filter_sparse)
+//! (OpenCV's `sepFilter2D` bits, zero taps skipped); the second
+//! derivatives are consumed row by row.
 
 use super::scale_space::BufferPool;
 use crate::image::border::BorderMode;
