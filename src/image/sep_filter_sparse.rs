@@ -540,6 +540,10 @@ mod tests {
         }
     }
 
+    fn bits_of(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|v| v.to_bits()).collect()
+    }
+
     fn bits(img: &FloatImage) -> Vec<u32> {
         img.data().iter().map(|v| v.to_bits()).collect()
     }
@@ -570,6 +574,39 @@ mod tests {
             let fast = sep_filter2d_sparse(&img, &kx, &ky, b).unwrap();
             let dense = sep_filter2d(&img, &kx, &ky, 0.0, b).unwrap();
             prop_assert_eq!(bits(&fast), bits(&dense));
+        }
+
+        /// The portable build (any block size), the AVX2 and the AVX-512
+        /// builds of the blocked term loop give the same bits, for row
+        /// passes and ring-column passes (each build the CPU supports is
+        /// called directly).
+        #[test]
+        fn builds_agree(w in 1usize..400, s in 1usize..6, dx in any::<bool>(), col in any::<bool>(),
+                        first in 0usize..11, seed in 0u64..1000) {
+            let (d, sm) = if s == 1 { dense_kernels(0) } else { kernels(s) };
+            let k = if dx { d } else { sm };
+            let terms = if col { column_terms(&k) } else { row_terms(&k) }.unwrap();
+            let span = k.len();
+            let base = image(w + 2 * s + 2, span, seed).data().to_vec();
+            let rows = if col { Rows::Ring { first: first % span, span, w } } else { Rows::Shift };
+            let mut want = vec![0.0f32; w];
+            eval_body::<1>(&terms, &base, rows, &mut want, col);
+            let mut got = vec![0.0f32; w];
+            eval_body::<BLOCK>(&terms, &base, rows, &mut got, col);
+            prop_assert_eq!(bits_of(&got), bits_of(&want));
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: AVX2 was detected just above.
+                    unsafe { eval_avx2(&terms, &base, rows, &mut got, col) };
+                    prop_assert_eq!(bits_of(&got), bits_of(&want));
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: AVX-512F was detected just above.
+                    unsafe { eval_avx512(&terms, &base, rows, &mut got, col) };
+                    prop_assert_eq!(bits_of(&got), bits_of(&want));
+                }
+            }
         }
 
         #[test]
