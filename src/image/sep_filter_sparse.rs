@@ -28,17 +28,27 @@
 //! The two passes are fused through the ring of
 //! [`filter_f32`](super::filter_f32)'s separable filter: each source row is
 //! row-filtered once into a ring of the `2r + 1` rows the column kernel
-//! spans, and each output row is the column pass over the ring, written
-//! straight into the output's fresh capacity (no zero-fill first). The
+//! spans, and each output row is the column pass over the ring. The
 //! row-filtered image is never stored whole, so it stays in the cache
 //! between the passes. Each output sample is the same sum, in the same
 //! order, as with a whole intermediate image.
+//!
+//! Both passes accumulate blocks of 64 outputs (128 in the AVX-512 build)
+//! in registers over all terms, and store each output once; on x86_64 the
+//! AVX2 and AVX-512 builds of that loop are chosen at run time (no FMA: the
+//! same operations, so the same bits). `SparseRows` hands out one output
+//! row at a time, so that a caller can run several filters side by side
+//! and combine their rows while they are in the cache (AKAZE's conductivity
+//! from both Scharr derivatives, its Hessian determinant from three second
+//! derivatives) without storing the filtered images; `for_row_bands` runs
+//! such row loops in bands over the rayon pool (one band on one thread).
 
 use super::border::BorderMode;
-use super::filter_f32::fused_rows;
+use super::filter_f32::RowRing;
 use super::float::FloatImage;
 use super::sep_filter::sep_filter2d;
 use crate::error::Result;
+use rayon::prelude::*;
 
 /// Longest row kernel OpenCV filters with its folded small-kernel loops.
 const SMALL_ROW_KSIZE: usize = 5;
@@ -154,64 +164,319 @@ fn column_terms(k: &[f32]) -> Option<Vec<Term>> {
     (!t.is_empty()).then_some(t)
 }
 
-/// `dst[x] (=|+=) term(x)` over a whole row; `src(o)` is the slice for offset `o`.
-#[inline]
-fn apply<'a>(first: bool, term: Term, src: impl Fn(usize) -> &'a [f32], dst: &mut [f32]) {
+/// Most non-zero terms of one pass (the longest kernel AKAZE filters with
+/// has 9 taps); longer kernels go to [`sep_filter2d`].
+const MAX_TERMS: usize = 16;
+
+/// Where a term's source row starts in the pass's buffer: the extended row
+/// shifted by the term's offset (row pass), or ring row `(first + o) mod
+/// span` of width `w` (column pass).
+#[derive(Clone, Copy)]
+enum Rows {
+    Shift,
+    Ring { first: usize, span: usize, w: usize },
+}
+
+impl Rows {
+    #[inline(always)]
+    fn at(self, o: usize) -> usize {
+        match self {
+            Rows::Shift => o,
+            Rows::Ring { first, span, w } => (first + o) % span * w,
+        }
+    }
+}
+
+/// Pixels accumulated together in registers: every term adds into `BLOCK`
+/// independent sums (so the adds of one term do not wait for the previous
+/// term's), and each output is stored once. 64 fills 4 AVX-512, 8 AVX2 or
+/// 16 NEON registers.
+const BLOCK: usize = 64;
+/// [`BLOCK`] of the AVX-512 build.
+#[cfg(target_arch = "x86_64")]
+const BLOCK_AVX512: usize = 128;
+/// The narrower block that finishes a row before the scalar tail.
+const TAIL_BLOCK: usize = 16;
+
+/// `dst[x] = t₀(x) + t₁(x) + …` left to right over the terms (then `+ 0`
+/// with `plus_zero`), the order of OpenCV's loops (module docs): the first
+/// term is `k·a`, `(a + b)·k` or `a − b` (`(a − b)·k` unless `k = 1`), each
+/// further term adds `k·a`, `(a + b)·k` or `(a − b)·k`, where `a`, `b` are
+/// the term's source rows in `base` (see [`Rows`]). Blocks of `B` outputs
+/// (then of [`TAIL_BLOCK`]) run every term before they are stored; each
+/// output sees the same operations in the same order for any `B`.
+#[inline(always)]
+fn eval_body<const B: usize>(
+    terms: &[Term],
+    base: &[f32],
+    rows: Rows,
+    dst: &mut [f32],
+    plus_zero: bool,
+) {
     let w = dst.len();
-    match term {
-        Term::One(kv, o) => {
-            let s = &src(o)[..w];
-            if first {
-                dst.iter_mut().zip(s).for_each(|(d, &v)| *d = kv * v);
-            } else {
-                dst.iter_mut().zip(s).for_each(|(d, &v)| *d += kv * v);
+    let full = w / B * B;
+    eval_blocks::<B>(terms, base, rows, &mut dst[..full], 0, plus_zero);
+    let part = full + (w - full) / TAIL_BLOCK * TAIL_BLOCK;
+    eval_blocks::<TAIL_BLOCK>(terms, base, rows, &mut dst[full..part], full, plus_zero);
+    eval_blocks::<1>(terms, base, rows, &mut dst[part..], part, plus_zero);
+}
+
+/// Outputs `x0 .. x0 + dst.len()` (a multiple of `B`) in blocks of `B`.
+#[inline(always)]
+fn eval_blocks<const B: usize>(
+    terms: &[Term],
+    base: &[f32],
+    rows: Rows,
+    dst: &mut [f32],
+    x0: usize,
+    plus_zero: bool,
+) {
+    let src = |o: usize, x: usize| -> &[f32; B] {
+        let at = rows.at(o) + x;
+        base[at..at + B].try_into().expect("B values")
+    };
+    for (b, out) in dst.chunks_exact_mut(B).enumerate() {
+        let x = x0 + b * B;
+        let mut acc = [0.0f32; B];
+        match terms[0] {
+            Term::One(k, o) => {
+                for (d, &v) in acc.iter_mut().zip(src(o, x)) {
+                    *d = k * v;
+                }
+            }
+            Term::Sum(k, o1, o2) => {
+                for (d, (&p, &q)) in acc.iter_mut().zip(src(o1, x).iter().zip(src(o2, x))) {
+                    *d = (p + q) * k;
+                }
+            }
+            Term::Diff(k, o1, o2) => {
+                let it = acc.iter_mut().zip(src(o1, x).iter().zip(src(o2, x)));
+                if k == 1.0 {
+                    it.for_each(|(d, (&p, &q))| *d = p - q);
+                } else {
+                    it.for_each(|(d, (&p, &q))| *d = (p - q) * k);
+                }
             }
         }
-        Term::Sum(kv, o1, o2) => {
-            let (a, b) = (&src(o1)[..w], &src(o2)[..w]);
-            let it = dst.iter_mut().zip(a.iter().zip(b));
-            if first {
-                it.for_each(|(d, (&p, &q))| *d = (p + q) * kv);
-            } else {
-                it.for_each(|(d, (&p, &q))| *d += (p + q) * kv);
+        for &t in &terms[1..] {
+            match t {
+                Term::One(k, o) => {
+                    for (d, &v) in acc.iter_mut().zip(src(o, x)) {
+                        *d += k * v;
+                    }
+                }
+                Term::Sum(k, o1, o2) => {
+                    for (d, (&p, &q)) in acc.iter_mut().zip(src(o1, x).iter().zip(src(o2, x))) {
+                        *d += (p + q) * k;
+                    }
+                }
+                Term::Diff(k, o1, o2) => {
+                    for (d, (&p, &q)) in acc.iter_mut().zip(src(o1, x).iter().zip(src(o2, x))) {
+                        *d += (p - q) * k;
+                    }
+                }
             }
         }
-        Term::Diff(kv, o1, o2) => {
-            let (a, b) = (&src(o1)[..w], &src(o2)[..w]);
-            let it = dst.iter_mut().zip(a.iter().zip(b));
-            match (first, kv == 1.0) {
-                (true, true) => it.for_each(|(d, (&p, &q))| *d = p - q),
-                (true, false) => it.for_each(|(d, (&p, &q))| *d = (p - q) * kv),
-                (false, _) => it.for_each(|(d, (&p, &q))| *d += (p - q) * kv),
+        if plus_zero {
+            acc.iter_mut().for_each(|v| *v += 0.0);
+        }
+        out.copy_from_slice(&acc);
+    }
+}
+
+/// [`eval_body`] compiled for AVX2 (8 lanes; still no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn eval_avx2(terms: &[Term], base: &[f32], rows: Rows, dst: &mut [f32], plus_zero: bool) {
+    eval_body::<BLOCK>(terms, base, rows, dst, plus_zero)
+}
+
+/// [`eval_body`] compiled for AVX-512 (16 lanes; still no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn eval_avx512(terms: &[Term], base: &[f32], rows: Rows, dst: &mut [f32], plus_zero: bool) {
+    eval_body::<BLOCK_AVX512>(terms, base, rows, dst, plus_zero)
+}
+
+/// Dispatches [`eval_body`] to the widest vector unit available; every
+/// build gives the same bits.
+#[inline]
+fn eval(terms: &[Term], base: &[f32], rows: Rows, dst: &mut [f32], plus_zero: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::avx512() {
+        // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
+        return unsafe { eval_avx512(terms, base, rows, dst, plus_zero) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::avx2() {
+        // SAFETY: `avx2()` checked that the CPU supports AVX2.
+        return unsafe { eval_avx2(terms, base, rows, dst, plus_zero) };
+    }
+    eval_body::<BLOCK>(terms, base, rows, dst, plus_zero)
+}
+
+/// The output rows of one `sepFilter2D` in order, one at a time, so that
+/// several filters can run row by row side by side (and their rows be
+/// combined while they are in the cache) without storing whole images.
+pub(crate) struct SparseRows<'a> {
+    kind: Kind<'a>,
+}
+
+enum Kind<'a> {
+    /// The row ring and both passes' terms.
+    Ring {
+        ring: RowRing<'a>,
+        rt: Vec<Term>,
+        ct: Vec<Term>,
+    },
+    /// Kernels and borders this module does not handle: the rows of the
+    /// whole image filtered by [`sep_filter2d`].
+    Dense { img: FloatImage, y: usize },
+}
+
+impl<'a> SparseRows<'a> {
+    /// The filter of the row-major `(data, width, height)` image, producing
+    /// rows from `y0` on. Fails as [`sep_filter2d`] does (empty image or kernel).
+    pub(crate) fn new(
+        (src, w, h): (&'a [f32], usize, usize),
+        kx: &[f32],
+        ky: &[f32],
+        border: BorderMode,
+        y0: usize,
+    ) -> Result<Self> {
+        let kind = match fast_terms(kx, ky, border).filter(|_| w > 0 && h > 0) {
+            Some((rt, ct)) => {
+                let ring = RowRing::new(
+                    (src, w, h),
+                    (kx.len() / 2, ky.len() / 2),
+                    border,
+                    y0,
+                    &mut row_pass_of(&rt),
+                );
+                Kind::Ring { ring, rt, ct }
+            }
+            _ => {
+                let img = FloatImage::from_vec(w, h, src[..w * h].to_vec()).expect("w·h pixels");
+                Kind::Dense {
+                    img: sep_filter2d(&img, kx, ky, 0.0, border)?,
+                    y: y0,
+                }
+            }
+        };
+        Ok(SparseRows { kind })
+    }
+
+    /// The next output row, into `dst` (the image's width).
+    pub(crate) fn next_row(&mut self, dst: &mut [f32]) {
+        match &mut self.kind {
+            Kind::Ring { ring, rt, ct } => {
+                ring.advance(&mut row_pass_of(rt));
+                let (base, first, span) = ring.window();
+                let w = dst.len();
+                eval(ct, base, Rows::Ring { first, span, w }, dst, true);
+            }
+            Kind::Dense { img, y } => {
+                dst.copy_from_slice(img.row(*y));
+                *y += 1;
             }
         }
     }
 }
 
-/// `apply(true, term, src, ·)` over a row of `w` outputs, appended to `out`
-/// (written once, without a zero-fill or a copy from a scratch row).
-#[inline]
-fn extend_first<'a>(term: Term, src: impl Fn(usize) -> &'a [f32], w: usize, out: &mut Vec<f32>) {
-    match term {
-        Term::One(kv, o) => out.extend(src(o)[..w].iter().map(|&v| kv * v)),
-        Term::Sum(kv, o1, o2) => {
-            let (a, b) = (&src(o1)[..w], &src(o2)[..w]);
-            out.extend(a.iter().zip(b).map(|(&p, &q)| (p + q) * kv));
-        }
-        Term::Diff(kv, o1, o2) => {
-            let (a, b) = (&src(o1)[..w], &src(o2)[..w]);
-            if kv == 1.0 {
-                out.extend(a.iter().zip(b).map(|(&p, &q)| p - q));
-            } else {
-                out.extend(a.iter().zip(b).map(|(&p, &q)| (p - q) * kv));
-            }
+/// Both passes' terms, or `None` where [`sep_filter2d`] serves: kernels
+/// OpenCV special-cases, too many taps, or borders other than
+/// `BORDER_REFLECT_101` and `BORDER_REPLICATE`.
+fn fast_terms(kx: &[f32], ky: &[f32], border: BorderMode) -> Option<(Vec<Term>, Vec<Term>)> {
+    let plain = matches!(border, BorderMode::Reflect101 | BorderMode::Replicate);
+    let (rt, ct) = row_terms(kx).zip(column_terms(ky))?;
+    (plain && rt.len() <= MAX_TERMS && ct.len() <= MAX_TERMS).then_some((rt, ct))
+}
+
+/// The row pass of the terms `rt`: output `x` reads the extended row at `x + o`.
+fn row_pass_of(rt: &[Term]) -> impl FnMut(&[f32], &mut [f32]) + '_ {
+    move |ext: &[f32], dst: &mut [f32]| eval(rt, ext, Rows::Shift, dst, false)
+}
+
+/// Runs `f(rows, outputs)` over bands of the rows `0..h` of `N` row-major
+/// outputs of width `w` (each output's slice holding the band's rows), in
+/// parallel when the pool has more than one thread; the band results in
+/// band order.
+///
+/// With one thread the image is one band. Otherwise bands (two per thread)
+/// are at least `8·halo` rows tall, since each band's filters re-filter the
+/// `2·halo` rows around it. Callers compute every output row the same way in
+/// any band, so the band count, which follows the pool size, changes no bit.
+pub(crate) fn for_row_bands<const N: usize, R: Send>(
+    w: usize,
+    h: usize,
+    halo: usize,
+    outs: [&mut [f32]; N],
+    f: impl Fn(std::ops::Range<usize>, [&mut [f32]; N]) -> R + Sync,
+) -> Vec<R> {
+    let threads = rayon::current_num_threads();
+    let bands = if threads == 1 || w == 0 {
+        1
+    } else {
+        (threads * 2).min(h / (8 * halo.max(1))).max(1)
+    };
+    let band_rows = h.div_ceil(bands).max(1);
+    if bands == 1 {
+        return vec![f(0..h, outs)];
+    }
+    let mut per_band: Vec<Vec<&mut [f32]>> =
+        (0..h.div_ceil(band_rows)).map(|_| Vec::new()).collect();
+    for out in outs {
+        for (b, chunk) in out[..w * h].chunks_mut(band_rows * w).enumerate() {
+            per_band[b].push(chunk);
         }
     }
+    per_band
+        .into_par_iter()
+        .enumerate()
+        .map(|(b, o)| {
+            let y0 = b * band_rows;
+            let o: [&mut [f32]; N] = o
+                .try_into()
+                .unwrap_or_else(|_| unreachable!("N slices per band"));
+            f(y0..(y0 + band_rows).min(h), o)
+        })
+        .collect()
+}
+
+/// `cv::sepFilter2D(src, dst, CV_32F, kx, ky, Point(-1,-1), 0, border)`
+/// into `dst` (`w·h` values), bit-identical to [`sep_filter2d`], in bands
+/// over the pool (see [`for_row_bands`]). `src` is the row-major
+/// `(data, width, height)` image.
+///
+/// Fails as `sep_filter2d` does (empty image or kernel).
+pub(crate) fn sep_filter2d_sparse_into(
+    src: (&[f32], usize, usize),
+    kx: &[f32],
+    ky: &[f32],
+    border: BorderMode,
+    dst: &mut [f32],
+) -> Result<()> {
+    let (w, h) = (src.1, src.2);
+    if w == 0 || h == 0 || fast_terms(kx, ky, border).is_none() {
+        let img = FloatImage::from_vec(w, h, src.0[..w * h].to_vec()).expect("w·h pixels");
+        dst[..w * h].copy_from_slice(sep_filter2d(&img, kx, ky, 0.0, border)?.data());
+        return Ok(());
+    }
+    let halo = kx.len().max(ky.len()) / 2;
+    for_row_bands(w, h, halo, [dst], |rows, [band]| {
+        let mut f = SparseRows::new(src, kx, ky, border, rows.start)?;
+        for row in band.chunks_exact_mut(w) {
+            f.next_row(row);
+        }
+        Ok(())
+    })
+    .into_iter()
+    .collect()
 }
 
 /// `cv::sepFilter2D(src, dst, CV_32F, kx, ky, Point(-1,-1), 0, border)`,
-/// bit-identical to [`sep_filter2d`], for
-/// `BORDER_REFLECT_101` or `BORDER_REPLICATE`.
+/// bit-identical to [`sep_filter2d`] (for any border; the fast path serves
+/// `BORDER_REFLECT_101` and `BORDER_REPLICATE`).
 ///
 /// Fails as `sep_filter2d` does (empty image or kernel).
 pub fn sep_filter2d_sparse(
@@ -221,37 +486,9 @@ pub fn sep_filter2d_sparse(
     border: BorderMode,
 ) -> Result<FloatImage> {
     let (w, h) = (src.width(), src.height());
-    let plain = matches!(border, BorderMode::Reflect101 | BorderMode::Replicate);
-    let (Some(rt), Some(ct)) = (row_terms(kx), column_terms(ky)) else {
-        return sep_filter2d(src, kx, ky, 0.0, border);
-    };
-    if !plain || w == 0 || h == 0 {
-        return sep_filter2d(src, kx, ky, 0.0, border);
-    }
-    let mut data = Vec::with_capacity(w * h);
-    let row_pass = |ext: &[f32], dst: &mut [f32]| {
-        for (i, &t) in rt.iter().enumerate() {
-            apply(i == 0, t, |o| &ext[o..], dst);
-        }
-    };
-    let column_pass = |window: &[&[f32]]| {
-        let start = data.len();
-        extend_first(ct[0], |o| window[o], w, &mut data);
-        let dst = &mut data[start..];
-        for &t in &ct[1..] {
-            apply(false, t, |o| window[o], dst);
-        }
-        dst.iter_mut().for_each(|v| *v += 0.0);
-    };
-    fused_rows(
-        src,
-        (kx.len() / 2, ky.len() / 2),
-        border,
-        0..h,
-        row_pass,
-        column_pass,
-    );
-    Ok(FloatImage::from_vec(w, h, data).expect("every row was written"))
+    let mut data = vec![0.0f32; w * h];
+    sep_filter2d_sparse_into((src.data(), w, h), kx, ky, border, &mut data)?;
+    Ok(FloatImage::from_vec(w, h, data).expect("w·h pixels"))
 }
 
 #[cfg(test)]
@@ -303,6 +540,10 @@ mod tests {
         }
     }
 
+    fn bits_of(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|v| v.to_bits()).collect()
+    }
+
     fn bits(img: &FloatImage) -> Vec<u32> {
         img.data().iter().map(|v| v.to_bits()).collect()
     }
@@ -333,6 +574,39 @@ mod tests {
             let fast = sep_filter2d_sparse(&img, &kx, &ky, b).unwrap();
             let dense = sep_filter2d(&img, &kx, &ky, 0.0, b).unwrap();
             prop_assert_eq!(bits(&fast), bits(&dense));
+        }
+
+        /// The portable build (any block size), the AVX2 and the AVX-512
+        /// builds of the blocked term loop give the same bits, for row
+        /// passes and ring-column passes (each build the CPU supports is
+        /// called directly).
+        #[test]
+        fn builds_agree(w in 1usize..400, s in 1usize..6, dx in any::<bool>(), col in any::<bool>(),
+                        first in 0usize..11, seed in 0u64..1000) {
+            let (d, sm) = if s == 1 { dense_kernels(0) } else { kernels(s) };
+            let k = if dx { d } else { sm };
+            let terms = if col { column_terms(&k) } else { row_terms(&k) }.unwrap();
+            let span = k.len();
+            let base = image(w + 2 * s + 2, span, seed).data().to_vec();
+            let rows = if col { Rows::Ring { first: first % span, span, w } } else { Rows::Shift };
+            let mut want = vec![0.0f32; w];
+            eval_body::<1>(&terms, &base, rows, &mut want, col);
+            let mut got = vec![0.0f32; w];
+            eval_body::<BLOCK>(&terms, &base, rows, &mut got, col);
+            prop_assert_eq!(bits_of(&got), bits_of(&want));
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: AVX2 was detected just above.
+                    unsafe { eval_avx2(&terms, &base, rows, &mut got, col) };
+                    prop_assert_eq!(bits_of(&got), bits_of(&want));
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: AVX-512F was detected just above.
+                    unsafe { eval_avx512(&terms, &base, rows, &mut got, col) };
+                    prop_assert_eq!(bits_of(&got), bits_of(&want));
+                }
+            }
         }
 
         #[test]

@@ -56,13 +56,21 @@
 //! # Performance
 //! The Hessian's derivative kernels of size `2s + 1` have two or three
 //! non-zero taps; they, the 5×5 blurs and Scharr run through
-//! [`crate::image::sep_filter_sparse`] (whole-row loops, zero taps
-//! skipped, OpenCV's bits). The diffusion step is one row pass per FED
-//! step; M-LDB samples each of its 21×21 positions once for the three
-//! grids. Orientation and descriptors run in parallel over keypoints,
-//! the Hessian over levels; nothing depends on the thread count.
-//! Single-threaded on 640×480 photographs it takes 0.86× OpenCV's
-//! optimised time (median; `benches/BENCHMARKS.md`).
+//! [`crate::image::sep_filter_sparse`] (whole-row blocked loops, zero taps
+//! skipped, OpenCV's bits, AVX2/AVX-512 builds chosen at run time). Filters
+//! whose outputs are only combined are fused row by row: the conductivity
+//! is computed from both Scharr rows and the determinant from the three
+//! second-derivative rows without storing those images, and the contrast
+//! factor stores only gradient magnitudes. Each level is built and its
+//! response computed before the next (the response alongside the FED
+//! cycle); the FED steps run out of place between the level's `Lt` and one
+//! scratch image, so no level is copied; and the detector keeps its last
+//! scale space's buffers for the next image ([`scale_space::BufferPool`]).
+//! M-LDB samples each of its 21×21 positions once for the three grids.
+//! With more than one thread the filters, the FED steps, the per-level
+//! maxima, orientations and descriptors run in parallel (bands of rows,
+//! levels, keypoints); nothing depends on the thread count. Timings against
+//! OpenCV are in `benches/BENCHMARKS.md`.
 //!
 //! # Differences
 //! - The KAZE float descriptors (`DESCRIPTOR_KAZE`, `_UPRIGHT`) are not
@@ -117,7 +125,7 @@ use crate::features::{DescriptorKind, Descriptors, Detector, Features, KeyPoint}
 use crate::image::GrayImage;
 use descriptor::{generate_subsample, Subsample, FULL_BITS_PER_CHANNEL};
 use rayon::prelude::*;
-use scale_space::{Level, LevelSpec};
+use scale_space::{BufferPool, Level, LevelSpec};
 
 /// `AKAZE::DescriptorType` (the binary ones).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -272,6 +280,8 @@ const MIN_SIDE: usize = 3;
 pub struct Akaze {
     params: AkazeParams,
     subsample: Option<Subsample>,
+    /// The last scale space's image buffers ([`scale_space::BufferPool`]).
+    pool: BufferPool,
 }
 
 impl Akaze {
@@ -315,7 +325,11 @@ impl Akaze {
         }
         let subsample = (p.descriptor_size > 0)
             .then(|| generate_subsample(p.descriptor_size, p.descriptor_channels));
-        Ok(Akaze { params, subsample })
+        Ok(Akaze {
+            params,
+            subsample,
+            pool: BufferPool::default(),
+        })
     }
 
     /// The parameters.
@@ -352,6 +366,11 @@ impl Akaze {
                 data: Vec::new(),
             },
         }
+    }
+
+    /// The scale space, in buffers of the last one where they fit.
+    fn build(&self, image: &GrayImage, specs: &[LevelSpec]) -> Vec<Level> {
+        scale_space::build_with(image, specs, self.params.diffusivity, &self.pool).0
     }
 
     /// `Feature_Detection` plus the `max_points` cut.
@@ -420,8 +439,10 @@ impl Detector for Akaze {
         let Some(specs) = self.specs(image) else {
             return Ok(Vec::new());
         };
-        let (levels, _) = scale_space::build(image, &specs, self.params.diffusivity);
-        Ok(self.find(&levels))
+        let levels = self.build(image, &specs);
+        let kpts = self.find(&levels);
+        self.pool.recycle(levels);
+        Ok(kpts)
     }
 
     /// Keypoints and descriptors (OpenCV's `detectAndCompute`).
@@ -429,9 +450,10 @@ impl Detector for Akaze {
         let Some(specs) = self.specs(image) else {
             return Ok(self.empty());
         };
-        let (levels, _) = scale_space::build(image, &specs, self.params.diffusivity);
+        let levels = self.build(image, &specs);
         let keypoints = self.find(&levels);
         let data = self.describe(&levels, &keypoints);
+        self.pool.recycle(levels);
         Ok(Features {
             keypoints,
             descriptors: Descriptors::Binary {
@@ -469,8 +491,9 @@ impl Detector for Akaze {
                 k.octave, k.class_id
             )));
         }
-        let (levels, _) = scale_space::build(image, &specs, self.params.diffusivity);
+        let levels = self.build(image, &specs);
         let data = self.describe(&levels, keypoints);
+        self.pool.recycle(levels);
         Ok(Features {
             keypoints: keypoints.to_vec(),
             descriptors: Descriptors::Binary {
