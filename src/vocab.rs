@@ -99,6 +99,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 mod lloyd;
+mod scores;
+mod yinyang;
 
 use crate::distance::{sq_dist, Words};
 use lloyd::lloyd;

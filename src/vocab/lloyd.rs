@@ -26,14 +26,28 @@
 //! scan, a 30 % skip rate gains less still. Lloyd's iterations are kept
 //! plain, and the kernel makes them fast.
 
+use super::yinyang::{Yinyang, GROUP_SIZE};
 use super::{det_sum, KMeansParams, CHUNK_ROWS};
 use crate::distance::Words;
 use rayon::prelude::*;
+
+/// Fewest words for which the iterations use the bounds (see the module
+/// docs for the measurement behind it).
+const BOUNDS_MIN_WORDS: usize = 512;
 
 /// Per-block cluster sums: `k × dim` sums and `k` counts, in `f64`.
 struct BlockSums {
     sums: Vec<f64>,
     counts: Vec<u64>,
+}
+
+/// What a run of [`iterate`] did.
+struct Run {
+    iterations: usize,
+    inertia: f64,
+    relocated: usize,
+    /// Rows that went through the `k`-word scan, per assignment step.
+    rescanned: Vec<usize>,
 }
 
 /// Lloyd iterations from `centroids` (updated in place); returns
@@ -44,23 +58,52 @@ pub(crate) fn lloyd(
     centroids: &mut [f32],
     params: &KMeansParams,
 ) -> (usize, f64, usize) {
+    let k = centroids.len() / dim;
+    let groups = (k >= BOUNDS_MIN_WORDS).then(|| k.div_ceil(GROUP_SIZE));
+    let r = iterate(x, dim, centroids, params, groups);
+    (r.iterations, r.inertia, r.relocated)
+}
+
+/// Lloyd iterations, by the plain blocked kernel (`groups = None`) or with
+/// Yinyang bounds over at most `groups` groups of centres: the same
+/// labels, distances and hence centres either way.
+fn iterate(
+    x: &[f32],
+    dim: usize,
+    centroids: &mut [f32],
+    params: &KMeansParams,
+    groups: Option<usize>,
+) -> Run {
     let n = x.len() / dim;
     let mut labels = vec![0usize; n];
     let mut dists = vec![0f32; n];
     let mut prev = f64::INFINITY;
     let mut relocated = 0;
+    let mut bounds = groups.map(|g| Yinyang::new(x, dim, centroids, g));
+    let mut rescanned = Vec::new();
     for iter in 1..=params.max_iter {
-        let words = Words::new(centroids.to_vec(), dim);
-        labels
-            .par_chunks_mut(CHUNK_ROWS)
-            .zip(dists.par_chunks_mut(CHUNK_ROWS))
-            .zip(x.par_chunks(CHUNK_ROWS * dim))
-            .for_each(|((l, d), rows)| words.assign(rows, l, d));
+        rescanned.push(match bounds.as_mut() {
+            Some(b) => b.assign(x, centroids, &mut labels, &mut dists),
+            None => {
+                let words = Words::new(centroids.to_vec(), dim);
+                labels
+                    .par_chunks_mut(CHUNK_ROWS)
+                    .zip(dists.par_chunks_mut(CHUNK_ROWS))
+                    .zip(x.par_chunks(CHUNK_ROWS * dim))
+                    .for_each(|((l, d), rows)| words.assign(rows, l, d));
+                n
+            }
+        });
         let inertia = det_sum(&dists);
         let converged =
             inertia == 0.0 || (prev.is_finite() && (prev - inertia) / prev < params.tol);
         if converged || iter == params.max_iter {
-            return (iter, inertia, relocated);
+            return Run {
+                iterations: iter,
+                inertia,
+                relocated,
+                rescanned,
+            };
         }
         prev = inertia;
         relocated += update(x, dim, &labels, &dists, centroids);
@@ -142,7 +185,7 @@ fn update(x: &[f32], dim: usize, labels: &[usize], dists: &[f32], centroids: &mu
 mod tests {
     use super::*;
     use crate::distance::nearest;
-    use crate::vocab::{KMeansParams, Vocabulary};
+    use crate::vocab::KMeansParams;
     use proptest::prelude::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -186,12 +229,34 @@ mod tests {
         c.iter().map(|v| v.to_bits()).collect()
     }
 
+    /// `iterate` with and without bounds against the naive twin: centres
+    /// bit for bit, iterations, inertia bits and relocations.
+    fn check_all(
+        x: &[f32],
+        dim: usize,
+        start: &[f32],
+        p: &KMeansParams,
+        groups: usize,
+    ) -> Result<(), TestCaseError> {
+        let mut b = start.to_vec();
+        let naive = lloyd_naive(x, dim, &mut b, p);
+        for g in [None, Some(groups)] {
+            let mut a = start.to_vec();
+            let r = iterate(x, dim, &mut a, p, g);
+            prop_assert_eq!(r.iterations, naive.0);
+            prop_assert_eq!(r.inertia.to_bits(), naive.1.to_bits());
+            prop_assert_eq!(r.relocated, naive.2);
+            prop_assert_eq!(bits(&a), bits(&b));
+        }
+        Ok(())
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(24))]
         #[test]
         fn centres_are_bit_identical_to_naive_lloyd(
-            seed in any::<u64>(), n in 20usize..400, k in 1usize..20, dim in 1usize..40,
-            bytes in any::<bool>(), coarse in 1u8..=64,
+            seed in any::<u64>(), n in 20usize..400, k in 1usize..40, dim in 1usize..40,
+            bytes in any::<bool>(), coarse in 1u8..=64, groups in 1usize..12,
         ) {
             // Byte data rounded to a coarse grid (ties and empty clusters
             // abound) or floats.
@@ -199,23 +264,83 @@ mod tests {
             let x: Vec<f32> = (0..n * dim)
                 .map(|_| if bytes { f32::from(rng.gen::<u8>() / coarse * coarse) } else { rng.gen_range(-5f32..5.0) })
                 .collect();
-            let start: Vec<f32> = x[..k * dim].to_vec();
+            let k = k.min(n);
             let p = KMeansParams { words: k, max_iter: 30, ..KMeansParams::default() };
-            let (mut a, mut b) = (start.clone(), start);
-            let fast = lloyd(&x, dim, &mut a, &p);
-            let naive = lloyd_naive(&x, dim, &mut b, &p);
-            prop_assert_eq!(fast.0, naive.0);
-            prop_assert_eq!(fast.1.to_bits(), naive.1.to_bits());
-            prop_assert_eq!(fast.2, naive.2);
-            prop_assert_eq!(bits(&a), bits(&b));
+            check_all(&x, dim, &x[..k * dim], &p, groups)?;
         }
+
+        #[test]
+        fn bounds_are_exact_on_adversarial_data(
+            seed in any::<u64>(), n in 20usize..300, k in 2usize..30, dim in 1usize..20,
+            exp in -140i32..=100, groups in 1usize..8, duplicates in 1usize..6,
+        ) {
+            // Few distinct rows, each repeated (duplicate rows, tied
+            // distances, duplicate starting centres hence empty clusters
+            // and relocations), points near midpoints of pairs of distinct
+            // rows (near-ties), at a magnitude from subnormal to huge (the
+            // largest fall back to the plain kernel).
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let s = 2f32.powi(exp);
+            let distinct: Vec<Vec<f32>> = (0..(n / duplicates).max(2))
+                .map(|_| (0..dim).map(|_| rng.gen_range(-4i32..=4) as f32 * s).collect())
+                .collect();
+            let x: Vec<f32> = (0..n)
+                .flat_map(|_| {
+                    let a = &distinct[rng.gen_range(0..distinct.len())];
+                    let b = &distinct[rng.gen_range(0..distinct.len())];
+                    let mid = rng.gen_bool(0.3);
+                    a.iter().zip(b).map(move |(&u, &v)| if mid { 0.5 * u + 0.5 * v } else { u }).collect::<Vec<_>>()
+                })
+                .collect();
+            let k = k.min(n);
+            let p = KMeansParams { words: k, max_iter: 40, tol: 0.0, ..KMeansParams::default() };
+            check_all(&x, dim, &x[..k * dim], &p, groups)?;
+        }
+    }
+
+    #[test]
+    fn extreme_and_non_finite_values_fall_back_exactly() {
+        // Values near f32::MAX overflow the kernel's sums (plain fallback),
+        // a NaN row poisons every bound; both must still match the twin.
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for big in [f32::MAX / 4.0, 1e19, 1e-42] {
+            let x: Vec<f32> = (0..60 * 3)
+                .map(|_| rng.gen_range(-1f32..1.0) * big)
+                .collect();
+            let p = KMeansParams {
+                words: 5,
+                max_iter: 10,
+                ..KMeansParams::default()
+            };
+            check_all(&x, 3, &x[..15], &p, 2).unwrap();
+        }
+        let mut x: Vec<f32> = (0..60 * 3).map(|_| rng.gen_range(-1f32..1.0)).collect();
+        x[40] = f32::NAN;
+        let p = KMeansParams {
+            words: 5,
+            max_iter: 10,
+            ..KMeansParams::default()
+        };
+        let mut b = x[..15].to_vec();
+        let naive = lloyd_naive(&x, 3, &mut b, &p);
+        let mut a = x[..15].to_vec();
+        let r = iterate(&x, 3, &mut a, &p, Some(2));
+        assert_eq!((r.iterations, r.relocated), (naive.0, naive.2));
+        assert_eq!(r.inertia.to_bits(), naive.1.to_bits());
+        assert_eq!(bits(&a), bits(&b));
     }
 
     /// SIFT descriptors of the embedded training photographs (the map's
     /// dictionary data), then of the fixture photographs, up to `cap` rows.
     fn sift_training(cap: usize) -> Vec<f32> {
+        training("sift", cap)
+    }
+
+    /// As [`sift_training`], for any detector's descriptors (bytes for
+    /// binary ones), rows of [`BinaryMode::dim`](crate::vocab::BinaryMode::dim).
+    fn training(detector: &str, cap: usize) -> Vec<f32> {
         use crate::dataset::{synthetic::TrainingSource, ImageSource};
-        let sift = crate::features::detector("sift").unwrap();
+        let sift = crate::features::detector(detector).unwrap();
         let photos = TrainingSource;
         let fixtures = [
             "large",
@@ -249,15 +374,17 @@ mod tests {
                     .filter_map(|p| crate::image::load_gray(p).ok()),
             )
             .chain(extra.iter().filter_map(|p| crate::image::load_gray(p).ok()));
-        let mut x = Vec::new();
+        let (mut x, mut dim) = (Vec::new(), 1);
         for image in images {
             let f = sift.detect_and_compute(&image).unwrap();
-            x.extend(crate::vocab::descriptor_matrix(&f.descriptors, Default::default()).0);
-            if x.len() >= cap * 128 {
+            let (m, d) = crate::vocab::descriptor_matrix(&f.descriptors, Default::default());
+            x.extend(m);
+            dim = d;
+            if x.len() >= cap * dim {
                 break;
             }
         }
-        x.truncate(cap * 128);
+        x.truncate(cap * dim);
         x
     }
 
@@ -271,28 +398,48 @@ mod tests {
             max_iter: 8,
             ..KMeansParams::default()
         };
-        let (mut a, mut b) = (start.clone(), start);
-        assert_eq!(lloyd(&x, 128, &mut a, &p), lloyd_naive(&x, 128, &mut b, &p));
-        assert_eq!(bits(&a), bits(&b));
+        let mut b = start.clone();
+        let naive = lloyd_naive(&x, 128, &mut b, &p);
+        for groups in [None, Some(1), Some(26)] {
+            let mut a = start.clone();
+            let r = iterate(&x, 128, &mut a, &p, groups);
+            assert_eq!((r.iterations, r.inertia, r.relocated), naive);
+            assert_eq!(bits(&a), bits(&b));
+            if groups.is_some() {
+                // The bounds must skip rows, or this tests nothing.
+                assert!(r.rescanned[1..].iter().all(|&m| m < x.len() / 128));
+            }
+        }
     }
 
     /// Timing tool, not a test: `cargo test --release --lib
     /// sift_training_time -- --ignored --nocapture`. Trains the map's SIFT
-    /// dictionary (2048 words, the map's cap of 100,000 rows) on the
-    /// embedded training photographs' SIFT descriptors (then the fixture
-    /// photographs', then those of the photographs in `VPR_EXTRA_PHOTOS`)
-    /// and prints the time; `VPR_NAIVE_LLOYD=1` times the naive twin instead.
+    /// dictionary (2048 words, the map's cap of 100,000 rows; with
+    /// `VPR_TIMING_DETECTOR=orb`, ORB's 256 words on bytes) on the
+    /// embedded training photographs' descriptors (then the fixture
+    /// photographs', then those of the photographs in `VPR_EXTRA_PHOTOS`),
+    /// k-means++ seeding included, and prints the time and the rows
+    /// rescanned per iteration. `VPR_LLOYD` picks the iterations:
+    /// `naive` (the one-pair twin), `plain` (the blocked kernel alone),
+    /// `groups=G` (bounds over at most `G` groups), default what
+    /// [`lloyd`] picks.
     #[test]
     #[ignore]
     fn sift_training_time() {
-        let x = sift_training(100_000);
-        let n = x.len() / 128;
+        let detector = std::env::var("VPR_TIMING_DETECTOR").unwrap_or_else(|_| "sift".into());
+        let (k, dim) = if detector == "orb" {
+            (256, 32)
+        } else {
+            (2048, 128)
+        };
+        let x = training(&detector, 100_000);
+        let n = x.len() / dim;
         let p = KMeansParams {
-            words: 2048,
+            words: k,
             max_training: Some(100_000),
             ..KMeansParams::default()
         };
-        let naive = std::env::var("VPR_NAIVE_LLOYD").is_ok_and(|v| v == "1");
+        let mode = std::env::var("VPR_LLOYD").unwrap_or_default();
         // CPU seconds of this process (Linux), which a loaded machine
         // inflates far less than wall time.
         let cpu = || {
@@ -310,22 +457,31 @@ mod tests {
                 .map_or(0.0, |(u, s)| (u + s) / 100.0)
         };
         let (t, c0) = (std::time::Instant::now(), cpu());
-        let (iterations, inertia) = if naive {
-            let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
-            let mut c = crate::vocab::kmeans_pp(&x, 128, 2048, &mut rng).unwrap();
-            let (it, inertia, _) = lloyd_naive(&x, 128, &mut c, &p);
-            (it, inertia)
+        let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
+        let mut c = crate::vocab::kmeans_pp(&x, dim, k, &mut rng).unwrap();
+        let (iterations, inertia, rescanned) = if mode == "naive" {
+            let (it, inertia, _) = lloyd_naive(&x, dim, &mut c, &p);
+            (it, inertia, vec![])
         } else {
-            let (_, s) = Vocabulary::train_with_stats(&x, 128, &p).unwrap();
-            (s.iterations, s.inertia)
+            let groups = match mode.strip_prefix("groups=") {
+                Some(g) => Some(g.parse().expect("VPR_LLOYD=groups=G")),
+                None if mode == "plain" => None,
+                None => (k >= BOUNDS_MIN_WORDS).then(|| k.div_ceil(GROUP_SIZE)),
+            };
+            let r = iterate(&x, dim, &mut c, &p, groups);
+            (r.iterations, r.inertia, r.rescanned)
         };
+        let (wall, cpu_s) = (t.elapsed().as_secs_f64(), cpu() - c0);
+        let rates: Vec<String> = rescanned
+            .iter()
+            .map(|&m| format!("{:.0}", 100.0 * (1.0 - m as f64 / n as f64)))
+            .collect();
         eprintln!(
-            "{} Lloyd: {n} rows × 128, 2048 words, {} threads: {iterations} iterations, \
-             inertia {inertia:.6e}, {:.1} s wall, {:.1} s CPU",
-            if naive { "naive" } else { "blocked" },
+            "Lloyd ({}): {n} rows × {dim}, {k} words, {} threads: {iterations} iterations, \
+             inertia {inertia:.6e}, {wall:.1} s wall, {cpu_s:.1} s CPU; skipped % per iteration: {}",
+            if mode.is_empty() { "default" } else { &mode },
             rayon::current_num_threads(),
-            t.elapsed().as_secs_f64(),
-            cpu() - c0
+            rates.join(" ")
         );
     }
 

@@ -1,0 +1,236 @@
+//! Every word's score `e_j = ‖c_j‖² − 2 x·c_j` for blocks of rows, kept
+//! whole for the bounds of the accelerated Lloyd iterations.
+//!
+//! # Algorithm
+//! The same blocked product as the crate's nearest-word kernel
+//! (`distance::Words`, whose module doc derives the error bounds used
+//! here), computed by the same sequence of IEEE operations, but handing back
+//! all `k` scores of a row instead of its nearest word: the accelerated
+//! iterations ([`super::yinyang`]) need them for the per-group lower bounds
+//! as well as for the exact pick.
+//!
+//! 1. **Pack** once per iteration: the centres cut into panels of [`PANEL`]
+//!    words, each stored dimension-major, and `‖c_j‖²` summed in `f32` in
+//!    dimension order.
+//! 2. **Dot products** for a tile of [`TILE`] rows and a panel: every `x·c_j`
+//!    summed in `f32`, one product per dimension, in dimension order, the
+//!    panel's words in the vector lanes, no fused multiply-add; then
+//!    `e_j = ‖c_j‖² − 2 x·c_j`, rounded once.
+//!
+//! With `X = ‖x‖²`, `C = max_j ‖c_j‖²`, `t_j` the exact `‖x − c_j‖²` and `D`
+//! the dimension, `|e_j − (t_j − X)| ≤ γ_{D+1} (X + 2C)` (Higham's `γ_n`;
+//! the derivation is `distance::Words`'s), while no sum can overflow when
+//! `2 (X + C) < f32::MAX / 2`, which the caller checks.
+//!
+//! # Determinism
+//! Each score is one fixed sequence of operations whatever the tile a row
+//! falls in and whatever the vector width: the AVX2 and AVX-512 builds
+//! (chosen at run time by [`crate::image::simd`]) compile the same body.
+
+/// Words per panel: the vector lanes (two AVX2 registers).
+pub(super) const PANEL: usize = 16;
+/// Rows per micro-tile (four rows × two registers of accumulators).
+const TILE: usize = 4;
+/// Rows scored at once by [`Panels::scores`]; a multiple of [`TILE`].
+pub(super) const BLOCK: usize = 16;
+
+/// `k` centres of `dim` dimensions packed for [`Panels::scores`].
+pub(super) struct Panels {
+    dim: usize,
+    /// `⌈k / PANEL⌉` panels of `dim × PANEL`; missing words are zeros.
+    panels: Vec<f32>,
+    /// `‖c_j‖²` in `f32`, dimension order; `PANEL`-padded with zeros.
+    norms: Vec<f32>,
+    /// `max_j ‖c_j‖²`, in `f64` (exact squares, rounded sum).
+    pub(super) max_norm: f64,
+}
+
+impl Panels {
+    /// Packs the row-major `centroids` of `dim ≥ 1` columns.
+    pub(super) fn new(centroids: &[f32], dim: usize) -> Panels {
+        let k = centroids.len() / dim;
+        let panels_n = k.div_ceil(PANEL);
+        let mut panels = vec![0.0f32; panels_n * dim * PANEL];
+        let mut norms = vec![0.0f32; panels_n * PANEL];
+        let mut max_norm = 0.0f64;
+        for (j, c) in centroids.chunks_exact(dim).enumerate() {
+            let (p, l) = (j / PANEL, j % PANEL);
+            for (d, &v) in c.iter().enumerate() {
+                panels[(p * dim + d) * PANEL + l] = v;
+            }
+            norms[j] = c.iter().fold(0.0f32, |s, &v| s + v * v);
+            let exact: f64 = c.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
+            max_norm = max_norm.max(exact);
+        }
+        Panels {
+            dim,
+            panels,
+            norms,
+            max_norm,
+        }
+    }
+
+    /// Scores per row in the output of [`Panels::scores`]: `k` rounded up
+    /// to a multiple of [`PANEL`] (the padding words score `0`).
+    pub(super) fn stride(&self) -> usize {
+        self.norms.len()
+    }
+
+    /// The scores of the (at most [`BLOCK`]) row-major `rows`: row `r`'s
+    /// score of word `j` at `out[r * stride + j]`. `tile` is scratch of
+    /// `BLOCK × dim` values.
+    pub(super) fn scores(&self, rows: &[f32], tile: &mut [f32], out: &mut [f32]) {
+        let (dim, kp) = (self.dim, self.stride());
+        let n = rows.len() / dim;
+        debug_assert!(n <= BLOCK && tile.len() >= BLOCK * dim && out.len() >= n * kp);
+        let used = n.div_ceil(TILE) * TILE;
+        tile[..rows.len()].copy_from_slice(rows);
+        tile[rows.len()..used * dim].fill(0.0);
+        let kernel = Kernel::pick();
+        for p in 0..kp / PANEL {
+            let panel = &self.panels[p * dim * PANEL..(p + 1) * dim * PANEL];
+            let norms = &self.norms[p * PANEL..(p + 1) * PANEL];
+            for t in 0..used / TILE {
+                let acc = kernel.dots(&tile[t * TILE * dim..(t + 1) * TILE * dim], panel);
+                for (r, a) in acc.iter().enumerate().take(n.saturating_sub(t * TILE)) {
+                    let o = &mut out[(t * TILE + r) * kp + p * PANEL..][..PANEL];
+                    for ((o, &nc), &dot) in o.iter_mut().zip(norms).zip(a) {
+                        *o = nc - 2.0 * dot;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The build of the dot-product kernel this CPU runs.
+#[derive(Clone, Copy)]
+enum Kernel {
+    Portable,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Kernel {
+    fn pick() -> Kernel {
+        #[cfg(target_arch = "x86_64")]
+        if crate::image::simd::avx512() {
+            return Kernel::Avx512;
+        } else if crate::image::simd::avx2() {
+            return Kernel::Avx2;
+        }
+        Kernel::Portable
+    }
+
+    /// `x·c` for the [`TILE`] rows of `tile` and the words of `panel`.
+    #[inline]
+    fn dots(self, tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
+        match self {
+            Kernel::Portable => dots_body(tile, panel),
+            // SAFETY: `pick` checked that the CPU has the feature.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => unsafe { dots_avx2(tile, panel) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => unsafe { dots_avx512(tile, panel) },
+        }
+    }
+}
+
+/// The dot products of a tile and a panel: each `x·c_j` summed in
+/// dimension order, the panel's words in the vector lanes.
+#[inline(always)]
+fn dots_body(tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
+    let dim = panel.len() / PANEL;
+    debug_assert_eq!(tile.len(), TILE * dim);
+    let mut acc = [[0.0f32; PANEL]; TILE];
+    for (d, c) in panel.chunks_exact(PANEL).enumerate() {
+        let c: &[f32; PANEL] = c.try_into().expect("a panel row has PANEL values");
+        for (r, a) in acc.iter_mut().enumerate() {
+            let xv = tile[r * dim + d];
+            for (s, &cv) in a.iter_mut().zip(c) {
+                *s += xv * cv;
+            }
+        }
+    }
+    acc
+}
+
+/// [`dots_body`] compiled for AVX2 (still no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn dots_avx2(tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
+    dots_body(tile, panel)
+}
+
+/// [`dots_body`] compiled for AVX-512 (one register per row; no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn dots_avx512(tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
+    dots_body(tile, panel)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Naive twin: each score by a plain loop in the same operation order.
+    fn scores_naive(c: &[f32], dim: usize, x: &[f32]) -> Vec<u32> {
+        x.chunks_exact(dim)
+            .flat_map(|r| {
+                c.chunks_exact(dim).map(move |w| {
+                    let nc = w.iter().fold(0.0f32, |s, &v| s + v * v);
+                    let dot = r.iter().zip(w).fold(0.0f32, |s, (&a, &b)| s + a * b);
+                    (nc - 2.0 * dot).to_bits()
+                })
+            })
+            .collect()
+    }
+
+    proptest! {
+        #[test]
+        fn scores_equal_the_naive_loop(
+            seed in any::<u64>(), k in 1usize..40, dim in 1usize..40, n in 0usize..=BLOCK,
+        ) {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let c: Vec<f32> = (0..k * dim).map(|_| rng.gen_range(-100f32..100.0)).collect();
+            let x: Vec<f32> = (0..n * dim).map(|_| rng.gen_range(-100f32..100.0)).collect();
+            let p = Panels::new(&c, dim);
+            let (mut tile, mut out) = (vec![0.0; BLOCK * dim], vec![f32::NAN; BLOCK * p.stride()]);
+            p.scores(&x, &mut tile, &mut out);
+            let fast: Vec<u32> = (0..n)
+                .flat_map(|r| out[r * p.stride()..r * p.stride() + k].iter().map(|v| v.to_bits()))
+                .collect();
+            prop_assert_eq!(fast, scores_naive(&c, dim, &x));
+        }
+    }
+
+    #[test]
+    fn every_kernel_build_gives_the_portable_bits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let dim = 29;
+        let t: Vec<f32> = (0..TILE * dim).map(|_| rng.gen_range(-3f32..3.0)).collect();
+        let p: Vec<f32> = (0..PANEL * dim)
+            .map(|_| rng.gen_range(-3f32..3.0))
+            .collect();
+        let bits = |a: [[f32; PANEL]; TILE]| a.map(|r| r.map(f32::to_bits));
+        let want = bits(dots_body(&t, &p));
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: checked just above.
+                assert_eq!(bits(unsafe { dots_avx2(&t, &p) }), want);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: checked just above.
+                assert_eq!(bits(unsafe { dots_avx512(&t, &p) }), want);
+            }
+        }
+        assert_eq!(bits(Kernel::pick().dots(&t, &p)), want);
+    }
+}

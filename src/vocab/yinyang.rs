@@ -1,0 +1,351 @@
+//! Exact Yinyang bounds for the Lloyd assignment: rows whose nearest centre
+//! provably cannot change skip the `k`-word scan.
+//!
+//! # Algorithm
+//! Ding, Zhao, Shen, Musuvathi and Mytkowicz, *Yinyang K-Means: A Drop-In
+//! Replacement of the Classic K-Means with Consistent Speedup*, ICML 2015,
+//! with its global filter, and with every bound made rigorous for the
+//! *computed* `f32` distances, so the assignment is bit for bit that of the
+//! one-pair scan (`distance::nearest`).
+//!
+//! 1. **Groups** (once, from the initial centres): the `k` centres are
+//!    clustered into `G = ⌈k / GROUP_SIZE⌉` groups by [`GROUP_ITERS`] plain
+//!    Lloyd iterations over the centres, seeded by centres `⌊g k / G⌋`
+//!    (Ding et al. use `k / 10` groups and five iterations); empty groups
+//!    are dropped. `G` is capped so that the `n × G` bounds stay within
+//!    [`MAX_BOUNDS`] values.
+//! 2. **Bounds**: for every row `x` with label `a`, one lower bound per
+//!    group, `l_g ≤ min_{j ∈ g, j ≠ a} ‖x − c_j‖` (exact real distances).
+//! 3. **Drift**: after the centres move, `δ_j ≥ ‖c_j' − c_j‖` (summed in
+//!    `f64`, widened by [`F64_MARGIN`]) and `Δ_g = max_{j∈g} δ_j`; by the
+//!    triangle inequality `l_g − Δ_g` bounds the new distances from below.
+//! 4. **Global filter**: the row's exact [`sq_dist`] to its old centre,
+//!    `s_a`, is computed (it is needed anyway for the inertia and the
+//!    relocation of empty clusters: one `D`-operation per row). The row
+//!    keeps `a` without looking at other words if
+//!    `s_a < (1 − γ) L² − η`, `L = min_g (l_g − Δ_g)`.
+//! 5. **Rescan**: the other rows are gathered into blocks and scored by the
+//!    blocked kernel ([`super::scores`]) against every word; the nearest is
+//!    picked exactly (every word within the rounding window of the best
+//!    score re-checked by [`sq_dist`], ties to the lowest index), and new
+//!    bounds are taken from the scores, `l_g = √(min_{j∈g, j≠a} e_j + X − E)`.
+//!
+//! Ding et al.'s second and third filters (the group and local filters,
+//! which rescan only some groups) are not used: a rescanned row goes
+//! through the blocked kernel, which scores all `k` words several times
+//! faster per word than a one-pair scan of a few groups.
+//!
+//! # Why it is exact
+//! `u = 2⁻²⁴`, `γ = γ_{D+6}` (Higham's `γ_n = n u / (1 − n u)`), `t_j` the
+//! exact `‖x − c_j‖²`, `s_j` its [`sq_dist`]. Every term of [`sq_dist`] is
+//! non-negative and passes through at most `D/8 + 6` roundings, so
+//! `(1 − γ) t_j − η ≤ s_j ≤ (1 + γ) t_j + η`, `η = (4D + 16) · 2⁻¹⁴⁹`
+//! covering gradual underflow. If step 4's test holds then for every
+//! `j ≠ a`, `s_j ≥ (1 − γ) t_j − η ≥ (1 − γ) L² − η > s_a`: `a` is the unique
+//! minimum of the computed distances, which is what the one-pair scan
+//! returns, and `s_a` is its distance. The scores obey
+//! `|e_j − (t_j − X)| ≤ γ_{D+1} (X + 2C)` (`distance::Words`), so
+//! `E = 4 γ (X + 2C) + η` (the factor 4 covering the `f64` evaluation)
+//! keeps step 5's bounds below the true distances; every bound is rounded
+//! down to `f32`. The pick of step 5 is `distance::Words`'s, proved there.
+//! A set of centres or rows for which a sum could overflow
+//! (`2 (X + C) ≥ f32::MAX / 2`, or a non-finite value) is assigned by the
+//! blocked kernel instead, and the bounds are rebuilt at the next
+//! iteration.
+//!
+//! # Determinism
+//! Every row's result depends on that row, its bounds and the centres
+//! only; blocks of [`CHUNK_ROWS`] rows run in parallel, so the labels,
+//! distances and bounds are the same on any thread count.
+
+use super::scores::{Panels, BLOCK};
+use super::CHUNK_ROWS;
+use crate::distance::{gamma, nearest, sq_dist, Words, UNDERFLOW_SLACK};
+use rayon::prelude::*;
+
+/// Centres per group: Ding et al.'s `G = k / 10`.
+pub(super) const GROUP_SIZE: usize = 10;
+/// Lloyd iterations that group the centres (Ding et al.: five).
+const GROUP_ITERS: usize = 5;
+/// Cap on the stored lower bounds, `n × G` values of `f32` (128 MiB).
+const MAX_BOUNDS: usize = 1 << 25;
+/// Relative widening of every `f64` bound computation, `2⁻⁴⁰`, far above
+/// the `f64` rounding of the sums involved (`≤ 2⁻⁵³ · (D + 4)` relative).
+const F64_MARGIN: f64 = 9.094947017729282e-13;
+
+/// The bounds of every row, carried from one assignment to the next.
+pub(super) struct Yinyang {
+    dim: usize,
+    /// The group of every centre.
+    group: Vec<usize>,
+    groups: usize,
+    /// `n × groups` lower bounds on the distances (not squared).
+    lower: Vec<f32>,
+    /// The centres the bounds hold for; `None` before the first full scan
+    /// and after an iteration that fell back to the plain kernel.
+    prev: Option<Vec<f32>>,
+    /// `max_i ‖x_i‖²` (infinite if a value is not finite).
+    max_row_norm: f64,
+}
+
+/// What one block's rows need, shared by every block.
+struct Step<'a> {
+    dim: usize,
+    k: usize,
+    groups: usize,
+    group: &'a [usize],
+    centroids: &'a [f32],
+    panels: &'a Panels,
+    /// `Δ_g` per group, when the bounds are valid.
+    drift: Option<&'a [f64]>,
+    /// `γ_{D+6}`.
+    gamma: f64,
+    /// `η`, the underflow slack of a sum of `D` squares.
+    eta: f64,
+}
+
+impl Yinyang {
+    /// Groups the initial `centroids` into at most `max_groups` groups
+    /// (capped by [`MAX_BOUNDS`]) for the `n` rows of `x`.
+    pub(super) fn new(x: &[f32], dim: usize, centroids: &[f32], max_groups: usize) -> Yinyang {
+        let n = x.len() / dim;
+        let cap = (MAX_BOUNDS / n.max(1)).max(1);
+        let (group, groups) = group_centres(centroids, dim, max_groups.clamp(1, cap));
+        let max_row_norm = x
+            .par_chunks(dim)
+            .map(|r| {
+                if r.iter().all(|v| v.is_finite()) {
+                    r.iter().map(|&v| f64::from(v) * f64::from(v)).sum()
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .reduce(|| 0.0, f64::max);
+        Yinyang {
+            dim,
+            group,
+            groups,
+            lower: vec![0.0; n * groups],
+            prev: None,
+            max_row_norm,
+        }
+    }
+
+    /// Assigns every row of `x` to its nearest centre, exactly as the
+    /// one-pair scan does (label and [`sq_dist`]); `labels` must hold the
+    /// previous assignment's labels. Returns the number of rows rescanned.
+    pub(super) fn assign(
+        &mut self,
+        x: &[f32],
+        centroids: &[f32],
+        labels: &mut [usize],
+        dists: &mut [f32],
+    ) -> usize {
+        let (dim, n) = (self.dim, labels.len());
+        let panels = Panels::new(centroids, dim);
+        // `false` for NaN too.
+        let fits = 2.0 * (self.max_row_norm + panels.max_norm) < f64::from(f32::MAX) / 2.0;
+        if !fits {
+            let words = Words::new(centroids.to_vec(), dim);
+            labels
+                .par_chunks_mut(CHUNK_ROWS)
+                .zip(dists.par_chunks_mut(CHUNK_ROWS))
+                .zip(x.par_chunks(CHUNK_ROWS * dim))
+                .for_each(|((l, d), rows)| words.assign(rows, l, d));
+            self.prev = None;
+            return n;
+        }
+        let drift = self
+            .prev
+            .as_deref()
+            .map(|p| group_drift(p, centroids, dim, &self.group, self.groups));
+        let step = Step {
+            dim,
+            k: centroids.len() / dim,
+            groups: self.groups,
+            group: &self.group,
+            centroids,
+            panels: &panels,
+            drift: drift.as_deref(),
+            gamma: gamma(dim + 6),
+            eta: (4 * dim + 16) as f64 * UNDERFLOW_SLACK,
+        };
+        let rescanned = labels
+            .par_chunks_mut(CHUNK_ROWS)
+            .zip(dists.par_chunks_mut(CHUNK_ROWS))
+            .zip(self.lower.par_chunks_mut(CHUNK_ROWS * self.groups))
+            .zip(x.par_chunks(CHUNK_ROWS * dim))
+            .map(|(((l, d), lower), rows)| step.block(rows, l, d, lower))
+            .sum();
+        self.prev = Some(centroids.to_vec());
+        rescanned
+    }
+}
+
+impl Step<'_> {
+    /// Steps 3 to 5 for one block of rows; returns the rows rescanned.
+    fn block(
+        &self,
+        rows: &[f32],
+        labels: &mut [usize],
+        dists: &mut [f32],
+        lower: &mut [f32],
+    ) -> usize {
+        let (dim, g) = (self.dim, self.groups);
+        let todo: Vec<usize> = match self.drift {
+            None => (0..labels.len()).collect(),
+            Some(drift) => (0..labels.len())
+                .filter(|&i| {
+                    let a = labels[i];
+                    let s = sq_dist(
+                        &rows[i * dim..(i + 1) * dim],
+                        &self.centroids[a * dim..(a + 1) * dim],
+                    );
+                    let mut low = f32::INFINITY;
+                    for (l, &dg) in lower[i * g..(i + 1) * g].iter_mut().zip(drift) {
+                        *l = down_f32(f64::from(*l) - dg);
+                        low = low.min(*l);
+                    }
+                    let l2 = f64::from(low) * f64::from(low);
+                    let keep =
+                        f64::from(s) < (1.0 - self.gamma) * l2 * (1.0 - F64_MARGIN) - self.eta;
+                    if keep {
+                        dists[i] = s;
+                    }
+                    !keep
+                })
+                .collect(),
+        };
+        let kp = self.panels.stride();
+        let mut gathered = vec![0.0f32; BLOCK * dim];
+        let mut tile = vec![0.0f32; BLOCK * dim];
+        let mut e = vec![0.0f32; BLOCK * kp];
+        for chunk in todo.chunks(BLOCK) {
+            for (r, &i) in chunk.iter().enumerate() {
+                gathered[r * dim..(r + 1) * dim].copy_from_slice(&rows[i * dim..(i + 1) * dim]);
+            }
+            self.panels
+                .scores(&gathered[..chunk.len() * dim], &mut tile, &mut e);
+            for (r, &i) in chunk.iter().enumerate() {
+                let row = &rows[i * dim..(i + 1) * dim];
+                let (j, s) = self.rescan(
+                    row,
+                    &e[r * kp..r * kp + self.k],
+                    &mut lower[i * g..(i + 1) * g],
+                );
+                labels[i] = j;
+                dists[i] = s;
+            }
+        }
+        todo.len()
+    }
+
+    /// Step 5 for one row with scores `e`: the exact nearest word and its
+    /// [`sq_dist`], and the row's new group bounds in `lower`.
+    fn rescan(&self, x: &[f32], e: &[f32], lower: &mut [f32]) -> (usize, f32) {
+        let xx: f64 = x.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
+        let c = self.panels.max_norm;
+        // The pick of `distance::Words`: every word within the rounding
+        // window of the best score, re-checked, the lowest index on a tie.
+        let m = e.iter().copied().fold(f32::INFINITY, f32::min);
+        let window = 16.0 * self.gamma * (xx + c) + (4 * self.dim + 16) as f64 * UNDERFLOW_SLACK;
+        let threshold = f64::from(m) + window;
+        let mut best = (0, f32::INFINITY);
+        for (j, &v) in e.iter().enumerate() {
+            if f64::from(v) <= threshold {
+                let d = sq_dist(x, &self.centroids[j * self.dim..(j + 1) * self.dim]);
+                if d < best.1 {
+                    best = (j, d);
+                }
+            }
+        }
+        lower.fill(f32::INFINITY);
+        for (j, (&v, &grp)) in e.iter().zip(self.group).enumerate() {
+            if j != best.0 && v < lower[grp] {
+                lower[grp] = v;
+            }
+        }
+        let slack = 4.0 * self.gamma * (xx + 2.0 * c) + self.eta;
+        for l in lower.iter_mut() {
+            if l.is_finite() {
+                let t = (f64::from(*l) + xx - slack) * (1.0 - F64_MARGIN);
+                *l = down_f32(t.max(0.0).sqrt() * (1.0 - F64_MARGIN));
+            }
+        }
+        best
+    }
+}
+
+/// `v` rounded down to `f32`, and `0` for a negative `v` (a distance is
+/// never below `0`); `+∞` stays `+∞`.
+fn down_f32(v: f64) -> f32 {
+    if v <= 0.0 {
+        return 0.0;
+    }
+    let v = v * (1.0 - F64_MARGIN);
+    let f = v as f32;
+    if f64::from(f) > v {
+        f.next_down()
+    } else {
+        f
+    }
+}
+
+/// `Δ_g`, an upper bound on the largest move of a centre of group `g`
+/// from `old` to `new`.
+fn group_drift(old: &[f32], new: &[f32], dim: usize, group: &[usize], groups: usize) -> Vec<f64> {
+    let mut drift = vec![0.0f64; groups];
+    for ((a, b), &g) in old.chunks_exact(dim).zip(new.chunks_exact(dim)).zip(group) {
+        let d2: f64 = a
+            .iter()
+            .zip(b)
+            .map(|(&p, &q)| (f64::from(p) - f64::from(q)).powi(2))
+            .sum();
+        drift[g] = drift[g].max(d2.sqrt() * (1.0 + F64_MARGIN));
+    }
+    drift
+}
+
+/// Step 1: the group of every centre and the number of (non-empty) groups.
+fn group_centres(centroids: &[f32], dim: usize, groups: usize) -> (Vec<usize>, usize) {
+    let k = centroids.len() / dim;
+    let groups = groups.min(k);
+    let mut seeds: Vec<f32> = (0..groups)
+        .flat_map(|g| centroids[g * k / groups * dim..][..dim].iter().copied())
+        .collect();
+    let mut group = vec![0usize; k];
+    for it in 0..=GROUP_ITERS {
+        for (g, c) in group.iter_mut().zip(centroids.chunks_exact(dim)) {
+            *g = nearest(&seeds, dim, c).0;
+        }
+        if it == GROUP_ITERS {
+            break;
+        }
+        let mut sums = vec![0.0f64; groups * dim];
+        let mut counts = vec![0usize; groups];
+        for (&g, c) in group.iter().zip(centroids.chunks_exact(dim)) {
+            counts[g] += 1;
+            for (s, &v) in sums[g * dim..(g + 1) * dim].iter_mut().zip(c) {
+                *s += f64::from(v);
+            }
+        }
+        for g in (0..groups).filter(|&g| counts[g] > 0) {
+            for (c, &s) in seeds[g * dim..(g + 1) * dim]
+                .iter_mut()
+                .zip(&sums[g * dim..])
+            {
+                *c = (s / counts[g] as f64) as f32;
+            }
+        }
+    }
+    let mut renumber = vec![usize::MAX; groups];
+    let mut used = 0;
+    for g in group.iter_mut() {
+        if renumber[*g] == usize::MAX {
+            renumber[*g] = used;
+            used += 1;
+        }
+        *g = renumber[*g];
+    }
+    (group, used)
+}
