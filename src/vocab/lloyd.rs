@@ -26,7 +26,7 @@
 //! scan, a 30 % skip rate gains less still. Lloyd's iterations are kept
 //! plain, and the kernel makes them fast.
 
-use super::yinyang::{Yinyang, GROUP_SIZE};
+use super::yinyang::{Work, Yinyang, GROUP_SIZE};
 use super::{det_sum, KMeansParams, CHUNK_ROWS};
 use crate::distance::Words;
 use rayon::prelude::*;
@@ -46,8 +46,10 @@ struct Run {
     iterations: usize,
     inertia: f64,
     relocated: usize,
-    /// Rows that went through the `k`-word scan, per assignment step.
-    rescanned: Vec<usize>,
+    /// Work of every assignment step (read by the tests and the timing
+    /// tool, which report the skip rates).
+    #[cfg_attr(not(test), allow(dead_code))]
+    work: Vec<Work>,
 }
 
 /// Lloyd iterations from `centroids` (updated in place); returns
@@ -80,9 +82,9 @@ fn iterate(
     let mut prev = f64::INFINITY;
     let mut relocated = 0;
     let mut bounds = groups.map(|g| Yinyang::new(x, dim, centroids, g));
-    let mut rescanned = Vec::new();
+    let mut work = Vec::new();
     for iter in 1..=params.max_iter {
-        rescanned.push(match bounds.as_mut() {
+        work.push(match bounds.as_mut() {
             Some(b) => b.assign(x, centroids, &mut labels, &mut dists),
             None => {
                 let words = Words::new(centroids.to_vec(), dim);
@@ -91,7 +93,10 @@ fn iterate(
                     .zip(dists.par_chunks_mut(CHUNK_ROWS))
                     .zip(x.par_chunks(CHUNK_ROWS * dim))
                     .for_each(|((l, d), rows)| words.assign(rows, l, d));
-                n
+                Work {
+                    rows: n,
+                    scores: n * (centroids.len() / dim),
+                }
             }
         });
         let inertia = det_sum(&dists);
@@ -102,7 +107,7 @@ fn iterate(
                 iterations: iter,
                 inertia,
                 relocated,
-                rescanned,
+                work,
             };
         }
         prev = inertia;
@@ -407,7 +412,7 @@ mod tests {
             assert_eq!(bits(&a), bits(&b));
             if groups.is_some() {
                 // The bounds must skip rows, or this tests nothing.
-                assert!(r.rescanned[1..].iter().all(|&m| m < x.len() / 128));
+                assert!(r.work[1..].iter().all(|w| w.rows < x.len() / 128));
             }
         }
     }
@@ -459,7 +464,7 @@ mod tests {
         let (t, c0) = (std::time::Instant::now(), cpu());
         let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
         let mut c = crate::vocab::kmeans_pp(&x, dim, k, &mut rng).unwrap();
-        let (iterations, inertia, rescanned) = if mode == "naive" {
+        let (iterations, inertia, work) = if mode == "naive" {
             let (it, inertia, _) = lloyd_naive(&x, dim, &mut c, &p);
             (it, inertia, vec![])
         } else {
@@ -469,16 +474,22 @@ mod tests {
                 None => (k >= BOUNDS_MIN_WORDS).then(|| k.div_ceil(GROUP_SIZE)),
             };
             let r = iterate(&x, dim, &mut c, &p, groups);
-            (r.iterations, r.inertia, r.rescanned)
+            (r.iterations, r.inertia, r.work)
         };
         let (wall, cpu_s) = (t.elapsed().as_secs_f64(), cpu() - c0);
-        let rates: Vec<String> = rescanned
+        let rates: Vec<String> = work
             .iter()
-            .map(|&m| format!("{:.0}", 100.0 * (1.0 - m as f64 / n as f64)))
+            .map(|w| {
+                format!(
+                    "{:.0}/{:.0}",
+                    100.0 * (1.0 - w.rows as f64 / n as f64),
+                    100.0 * w.scores as f64 / (n * k) as f64
+                )
+            })
             .collect();
         eprintln!(
             "Lloyd ({}): {n} rows × {dim}, {k} words, {} threads: {iterations} iterations, \
-             inertia {inertia:.6e}, {wall:.1} s wall, {cpu_s:.1} s CPU; skipped % per iteration: {}",
+             inertia {inertia:.6e}, {wall:.1} s wall, {cpu_s:.1} s CPU; % rows skipped / % scores computed per iteration: {}",
             if mode.is_empty() { "default" } else { &mode },
             rayon::current_num_threads(),
             rates.join(" ")

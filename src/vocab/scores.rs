@@ -103,6 +103,86 @@ impl Panels {
     }
 }
 
+/// Centres per slab of [`Slabs`]: one AVX2 register.
+const LANES: usize = 8;
+/// Partial sums per lane in [`Slabs::group_scores`]: dimension `d` goes
+/// to partial `d mod PARTIALS`, so that eight additions are in flight.
+const PARTIALS: usize = 8;
+
+/// The centres grouped (group after group, each in slabs of [`LANES`]
+/// centres stored dimension-major) for the scores of one row against a
+/// few groups. A score is `‖c‖² − 2 x·c` as in [`Panels`], the dot product
+/// summed in [`PARTIALS`] partials (dimension `d` into partial `d mod 8`,
+/// in increasing `d`), added pairwise `((p0+p1)+(p2+p3))+((p4+p5)+(p6+p7))`:
+/// at most `⌈D/8⌉ + 4` roundings per product, so the error bound of the
+/// scores, taken with `γ_{D+6}`, holds for both kernels.
+pub(super) struct Slabs {
+    dim: usize,
+    /// Slabs of `dim × LANES` values; missing centres are zeros.
+    data: Vec<f32>,
+    /// Group `g`'s slabs are `slab_start[g]..slab_start[g + 1]`.
+    slab_start: Vec<usize>,
+    /// `‖c‖²` per slot, as [`Panels`] computes it.
+    norms: Vec<f32>,
+}
+
+impl Slabs {
+    /// Packs the row-major `centroids`, group `g` being
+    /// `members[start[g]..start[g + 1]]`.
+    pub(super) fn new(centroids: &[f32], dim: usize, members: &[usize], start: &[usize]) -> Slabs {
+        let mut slab_start = vec![0usize; start.len()];
+        for g in 0..start.len() - 1 {
+            slab_start[g + 1] = slab_start[g] + (start[g + 1] - start[g]).div_ceil(LANES);
+        }
+        let slabs = slab_start[start.len() - 1];
+        let mut data = vec![0.0f32; slabs * dim * LANES];
+        let mut norms = vec![0.0f32; slabs * LANES];
+        for g in 0..start.len() - 1 {
+            for (slot, &j) in members[start[g]..start[g + 1]].iter().enumerate() {
+                let (b, l) = (slab_start[g] + slot / LANES, slot % LANES);
+                let c = &centroids[j * dim..(j + 1) * dim];
+                for (d, &v) in c.iter().enumerate() {
+                    data[(b * dim + d) * LANES + l] = v;
+                }
+                norms[b * LANES + l] = c.iter().fold(0.0f32, |s, &v| s + v * v);
+            }
+        }
+        Slabs {
+            dim,
+            data,
+            slab_start,
+            norms,
+        }
+    }
+
+    /// Score slots in all: the scratch size for [`Slabs::group_scores`].
+    pub(super) fn slots(&self) -> usize {
+        self.norms.len()
+    }
+
+    /// The first slot of group `g`.
+    pub(super) fn offset(&self, g: usize) -> usize {
+        self.slab_start[g] * LANES
+    }
+
+    /// The scores of row `x` against group `g`'s centres, in member order,
+    /// into `out` (at least the group's slots long).
+    pub(super) fn group_scores(&self, x: &[f32], g: usize, out: &mut [f32]) {
+        let (dim, kernel) = (self.dim, Kernel::pick());
+        for (s, b) in (self.slab_start[g]..self.slab_start[g + 1]).enumerate() {
+            let dots = kernel.slab(x, &self.data[b * dim * LANES..(b + 1) * dim * LANES]);
+            let norms = &self.norms[b * LANES..(b + 1) * LANES];
+            for ((o, &nc), &dot) in out[s * LANES..(s + 1) * LANES]
+                .iter_mut()
+                .zip(norms)
+                .zip(&dots)
+            {
+                *o = nc - 2.0 * dot;
+            }
+        }
+    }
+}
+
 /// The build of the dot-product kernel this CPU runs.
 #[derive(Clone, Copy)]
 enum Kernel {
@@ -122,6 +202,20 @@ impl Kernel {
             return Kernel::Avx2;
         }
         Kernel::Portable
+    }
+
+    /// `x·c` for one row and the [`LANES`] centres of `slab`.
+    #[inline]
+    fn slab(self, x: &[f32], slab: &[f32]) -> [f32; LANES] {
+        match self {
+            Kernel::Portable => slab_body(x, slab),
+            // SAFETY: `pick` checked that the CPU has the feature.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => unsafe { slab_avx2(x, slab) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => unsafe { slab_avx512(x, slab) },
+        }
     }
 
     /// `x·c` for the [`TILE`] rows of `tile` and the words of `panel`.
@@ -156,6 +250,52 @@ fn dots_body(tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
         }
     }
     acc
+}
+
+/// The dot products of one row and a slab, in the partials of [`Slabs`].
+#[inline(always)]
+fn slab_body(x: &[f32], slab: &[f32]) -> [f32; LANES] {
+    debug_assert_eq!(slab.len(), x.len() * LANES);
+    let mut acc = [[0.0f32; LANES]; PARTIALS];
+    let mut xs = x.chunks_exact(PARTIALS);
+    let mut cs = slab.chunks_exact(PARTIALS * LANES);
+    for (xp, cp) in xs.by_ref().zip(cs.by_ref()) {
+        for (p, a) in acc.iter_mut().enumerate() {
+            let xv = xp[p];
+            for (s, &cv) in a.iter_mut().zip(&cp[p * LANES..(p + 1) * LANES]) {
+                *s += xv * cv;
+            }
+        }
+    }
+    for ((a, &xv), c) in acc
+        .iter_mut()
+        .zip(xs.remainder())
+        .zip(cs.remainder().chunks_exact(LANES))
+    {
+        for (s, &cv) in a.iter_mut().zip(c) {
+            *s += xv * cv;
+        }
+    }
+    let mut out = [0.0f32; LANES];
+    for (l, o) in out.iter_mut().enumerate() {
+        *o = ((acc[0][l] + acc[1][l]) + (acc[2][l] + acc[3][l]))
+            + ((acc[4][l] + acc[5][l]) + (acc[6][l] + acc[7][l]));
+    }
+    out
+}
+
+/// [`slab_body`] compiled for AVX2 (still no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn slab_avx2(x: &[f32], slab: &[f32]) -> [f32; LANES] {
+    slab_body(x, slab)
+}
+
+/// [`slab_body`] compiled for AVX-512 (no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn slab_avx512(x: &[f32], slab: &[f32]) -> [f32; LANES] {
+    slab_body(x, slab)
 }
 
 /// [`dots_body`] compiled for AVX2 (still no FMA).

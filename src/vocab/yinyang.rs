@@ -58,7 +58,7 @@
 //! only; blocks of [`CHUNK_ROWS`] rows run in parallel, so the labels,
 //! distances and bounds are the same on any thread count.
 
-use super::scores::{Panels, BLOCK};
+use super::scores::{Panels, Slabs, BLOCK};
 use super::CHUNK_ROWS;
 use crate::distance::{gamma, nearest, sq_dist, Words, UNDERFLOW_SLACK};
 use rayon::prelude::*;
@@ -67,6 +67,11 @@ use rayon::prelude::*;
 pub(super) const GROUP_SIZE: usize = 10;
 /// Lloyd iterations that group the centres (Ding et al.: five).
 const GROUP_ITERS: usize = 5;
+/// A row that fails the global filter is scored against the centres of
+/// the groups it cannot exclude by the one-row kernel while they are at
+/// most this fraction (numerator, denominator) of the `k` words, and by
+/// the blocked kernel against all of them otherwise.
+const RESTRICTED_MAX: (usize, usize) = (1, 4);
 /// Cap on the stored lower bounds, `n × G` values of `f32` (128 MiB).
 const MAX_BOUNDS: usize = 1 << 25;
 /// Relative widening of every `f64` bound computation, `2⁻⁴⁰`, far above
@@ -79,6 +84,10 @@ pub(super) struct Yinyang {
     /// The group of every centre.
     group: Vec<usize>,
     groups: usize,
+    /// The centres in group order (increasing index within a group).
+    members: Vec<usize>,
+    /// Group `g`'s centres are `members[start[g]..start[g + 1]]`.
+    start: Vec<usize>,
     /// `n × groups` lower bounds on the distances (not squared).
     lower: Vec<f32>,
     /// The centres the bounds hold for; `None` before the first full scan
@@ -94,8 +103,11 @@ struct Step<'a> {
     k: usize,
     groups: usize,
     group: &'a [usize],
+    members: &'a [usize],
+    start: &'a [usize],
     centroids: &'a [f32],
     panels: &'a Panels,
+    slabs: &'a Slabs,
     /// `Δ_g` per group, when the bounds are valid.
     drift: Option<&'a [f64]>,
     /// `γ_{D+6}`.
@@ -121,10 +133,21 @@ impl Yinyang {
                 }
             })
             .reduce(|| 0.0, f64::max);
+        let mut members: Vec<usize> = (0..group.len()).collect();
+        members.sort_by_key(|&j| group[j]);
+        let mut start = vec![0usize; groups + 1];
+        for &g in &group {
+            start[g + 1] += 1;
+        }
+        for g in 0..groups {
+            start[g + 1] += start[g];
+        }
         Yinyang {
             dim,
             group,
             groups,
+            members,
+            start,
             lower: vec![0.0; n * groups],
             prev: None,
             max_row_norm,
@@ -133,14 +156,14 @@ impl Yinyang {
 
     /// Assigns every row of `x` to its nearest centre, exactly as the
     /// one-pair scan does (label and [`sq_dist`]); `labels` must hold the
-    /// previous assignment's labels. Returns the number of rows rescanned.
+    /// previous assignment's labels. Returns the work done.
     pub(super) fn assign(
         &mut self,
         x: &[f32],
         centroids: &[f32],
         labels: &mut [usize],
         dists: &mut [f32],
-    ) -> usize {
+    ) -> Work {
         let (dim, n) = (self.dim, labels.len());
         let panels = Panels::new(centroids, dim);
         // `false` for NaN too.
@@ -153,24 +176,31 @@ impl Yinyang {
                 .zip(x.par_chunks(CHUNK_ROWS * dim))
                 .for_each(|((l, d), rows)| words.assign(rows, l, d));
             self.prev = None;
-            return n;
+            return Work {
+                rows: n,
+                scores: n * centroids.len() / dim,
+            };
         }
         let drift = self
             .prev
             .as_deref()
             .map(|p| group_drift(p, centroids, dim, &self.group, self.groups));
+        let slabs = Slabs::new(centroids, dim, &self.members, &self.start);
         let step = Step {
             dim,
             k: centroids.len() / dim,
             groups: self.groups,
             group: &self.group,
+            members: &self.members,
+            start: &self.start,
             centroids,
             panels: &panels,
+            slabs: &slabs,
             drift: drift.as_deref(),
             gamma: gamma(dim + 6),
             eta: (4 * dim + 16) as f64 * UNDERFLOW_SLACK,
         };
-        let rescanned = labels
+        let work = labels
             .par_chunks_mut(CHUNK_ROWS)
             .zip(dists.par_chunks_mut(CHUNK_ROWS))
             .zip(self.lower.par_chunks_mut(CHUNK_ROWS * self.groups))
@@ -178,58 +208,83 @@ impl Yinyang {
             .map(|(((l, d), lower), rows)| step.block(rows, l, d, lower))
             .sum();
         self.prev = Some(centroids.to_vec());
-        rescanned
+        work
     }
 }
 
 impl Step<'_> {
-    /// Steps 3 to 5 for one block of rows; returns the rows rescanned.
+    /// `s` is below this for a lower bound `l` on the distances to some
+    /// centres ⇒ every one of their [`sq_dist`]s exceeds `s` (module docs).
+    fn beats(&self, s: f32, l: f32) -> bool {
+        let l = f64::from(l);
+        f64::from(s) < (1.0 - self.gamma) * (l * l) * (1.0 - F64_MARGIN) - self.eta
+    }
+
+    /// Steps 3 to 6 for one block of rows.
     fn block(
         &self,
         rows: &[f32],
         labels: &mut [usize],
         dists: &mut [f32],
         lower: &mut [f32],
-    ) -> usize {
+    ) -> Work {
         let (dim, g) = (self.dim, self.groups);
-        let todo: Vec<usize> = match self.drift {
-            None => (0..labels.len()).collect(),
-            Some(drift) => (0..labels.len())
-                .filter(|&i| {
+        let mut work = Work::default();
+        let mut full: Vec<usize> = Vec::new();
+        let mut picked: Vec<usize> = Vec::with_capacity(g);
+        let mut e = vec![0.0f32; self.slabs.slots()];
+        match self.drift {
+            None => full = (0..labels.len()).collect(),
+            Some(drift) => {
+                for (i, x) in rows.chunks_exact(dim).enumerate() {
                     let a = labels[i];
-                    let s = sq_dist(
-                        &rows[i * dim..(i + 1) * dim],
-                        &self.centroids[a * dim..(a + 1) * dim],
-                    );
+                    let s = sq_dist(x, &self.centroids[a * dim..(a + 1) * dim]);
+                    let lw = &mut lower[i * g..(i + 1) * g];
                     let mut low = f32::INFINITY;
-                    for (l, &dg) in lower[i * g..(i + 1) * g].iter_mut().zip(drift) {
+                    for (l, &dg) in lw.iter_mut().zip(drift) {
                         *l = down_f32(f64::from(*l) - dg);
                         low = low.min(*l);
                     }
-                    let l2 = f64::from(low) * f64::from(low);
-                    let keep =
-                        f64::from(s) < (1.0 - self.gamma) * l2 * (1.0 - F64_MARGIN) - self.eta;
-                    if keep {
+                    if self.beats(s, low) {
                         dists[i] = s;
+                        continue;
                     }
-                    !keep
-                })
-                .collect(),
-        };
+                    work.rows += 1;
+                    picked.clear();
+                    let mut size = 0;
+                    for (gi, &l) in lw.iter().enumerate() {
+                        if gi == self.group[a] || !self.beats(s, l) {
+                            picked.push(gi);
+                            size += self.start[gi + 1] - self.start[gi];
+                        }
+                    }
+                    if size * RESTRICTED_MAX.1 > self.k * RESTRICTED_MAX.0 {
+                        full.push(i);
+                    } else {
+                        work.scores += size;
+                        (labels[i], dists[i]) = self.restricted(x, &picked, lw, &mut e);
+                    }
+                }
+            }
+        }
+        if self.drift.is_none() {
+            work.rows += full.len();
+        }
+        work.scores += full.len() * self.k;
         let kp = self.panels.stride();
         let mut gathered = vec![0.0f32; BLOCK * dim];
         let mut tile = vec![0.0f32; BLOCK * dim];
         let mut e = vec![0.0f32; BLOCK * kp];
-        for chunk in todo.chunks(BLOCK) {
+        for chunk in full.chunks(BLOCK) {
             for (r, &i) in chunk.iter().enumerate() {
                 gathered[r * dim..(r + 1) * dim].copy_from_slice(&rows[i * dim..(i + 1) * dim]);
             }
             self.panels
                 .scores(&gathered[..chunk.len() * dim], &mut tile, &mut e);
             for (r, &i) in chunk.iter().enumerate() {
-                let row = &rows[i * dim..(i + 1) * dim];
+                let x = &rows[i * dim..(i + 1) * dim];
                 let (j, s) = self.rescan(
-                    row,
+                    x,
                     &e[r * kp..r * kp + self.k],
                     &mut lower[i * g..(i + 1) * g],
                 );
@@ -237,19 +292,30 @@ impl Step<'_> {
                 dists[i] = s;
             }
         }
-        todo.len()
+        work
     }
 
-    /// Step 5 for one row with scores `e`: the exact nearest word and its
-    /// [`sq_dist`], and the row's new group bounds in `lower`.
-    fn rescan(&self, x: &[f32], e: &[f32], lower: &mut [f32]) -> (usize, f32) {
+    /// `‖x‖²` in `f64`, and the slack `E` of the lower bounds from scores.
+    fn norm_and_slack(&self, x: &[f32]) -> (f64, f64) {
         let xx: f64 = x.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
-        let c = self.panels.max_norm;
-        // The pick of `distance::Words`: every word within the rounding
-        // window of the best score, re-checked, the lowest index on a tie.
+        (
+            xx,
+            4.0 * self.gamma * (xx + 2.0 * self.panels.max_norm) + self.eta,
+        )
+    }
+
+    /// The rounding window of the exact pick (`distance::Words`'s).
+    fn window(&self, xx: f64) -> f64 {
+        16.0 * self.gamma * (xx + self.panels.max_norm)
+            + (4 * self.dim + 16) as f64 * UNDERFLOW_SLACK
+    }
+
+    /// Step 6 for one row with the scores `e` of every word: the exact
+    /// nearest word and its [`sq_dist`], and new bounds in `lower`.
+    fn rescan(&self, x: &[f32], e: &[f32], lower: &mut [f32]) -> (usize, f32) {
+        let (xx, slack) = self.norm_and_slack(x);
         let m = e.iter().copied().fold(f32::INFINITY, f32::min);
-        let window = 16.0 * self.gamma * (xx + c) + (4 * self.dim + 16) as f64 * UNDERFLOW_SLACK;
-        let threshold = f64::from(m) + window;
+        let threshold = f64::from(m) + self.window(xx);
         let mut best = (0, f32::INFINITY);
         for (j, &v) in e.iter().enumerate() {
             if f64::from(v) <= threshold {
@@ -259,20 +325,87 @@ impl Step<'_> {
                 }
             }
         }
-        lower.fill(f32::INFINITY);
-        for (j, (&v, &grp)) in e.iter().zip(self.group).enumerate() {
-            if j != best.0 && v < lower[grp] {
-                lower[grp] = v;
-            }
-        }
-        let slack = 4.0 * self.gamma * (xx + 2.0 * c) + self.eta;
-        for l in lower.iter_mut() {
-            if l.is_finite() {
-                let t = (f64::from(*l) + xx - slack) * (1.0 - F64_MARGIN);
-                *l = down_f32(t.max(0.0).sqrt() * (1.0 - F64_MARGIN));
-            }
+        for (gi, l) in lower.iter_mut().enumerate() {
+            let near = self.members[self.start[gi]..self.start[gi + 1]]
+                .iter()
+                .filter(|&&j| j != best.0)
+                .map(|&j| e[j])
+                .fold(f32::INFINITY, f32::min);
+            *l = bound(near, xx, slack);
         }
         best
+    }
+
+    /// Step 5 for one row: scores of the centres of the `picked` groups
+    /// only (`e` is scratch of [`Slabs::slots`]), the exact nearest among
+    /// them, and new bounds for those groups in `lower`.
+    fn restricted(
+        &self,
+        x: &[f32],
+        picked: &[usize],
+        lower: &mut [f32],
+        e: &mut [f32],
+    ) -> (usize, f32) {
+        let (xx, slack) = self.norm_and_slack(x);
+        let mut m = f32::INFINITY;
+        for &gi in picked {
+            let (o, n) = (self.slabs.offset(gi), self.start[gi + 1] - self.start[gi]);
+            self.slabs.group_scores(x, gi, &mut e[o..]);
+            m = e[o..o + n].iter().copied().fold(m, f32::min);
+        }
+        let threshold = f64::from(m) + self.window(xx);
+        let mut best = (usize::MAX, f32::INFINITY);
+        for &gi in picked {
+            let ids = &self.members[self.start[gi]..self.start[gi + 1]];
+            for (&j, &v) in ids.iter().zip(&e[self.slabs.offset(gi)..]) {
+                if f64::from(v) <= threshold {
+                    let d = sq_dist(x, &self.centroids[j * self.dim..(j + 1) * self.dim]);
+                    if d < best.1 || (d == best.1 && j < best.0) {
+                        best = (j, d);
+                    }
+                }
+            }
+        }
+        for &gi in picked {
+            let ids = &self.members[self.start[gi]..self.start[gi + 1]];
+            let near = ids
+                .iter()
+                .zip(&e[self.slabs.offset(gi)..])
+                .filter(|(&j, _)| j != best.0)
+                .map(|(_, &v)| v)
+                .fold(f32::INFINITY, f32::min);
+            lower[gi] = bound(near, xx, slack);
+        }
+        best
+    }
+}
+
+/// Work done by an assignment, for the measurements in the module docs.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Work {
+    /// Rows that failed the global filter.
+    pub(super) rows: usize,
+    /// Scores computed (row–centre pairs).
+    pub(super) scores: usize,
+}
+
+impl std::iter::Sum for Work {
+    fn sum<I: Iterator<Item = Work>>(iter: I) -> Work {
+        iter.fold(Work::default(), |a, b| Work {
+            rows: a.rows + b.rows,
+            scores: a.scores + b.scores,
+        })
+    }
+}
+
+/// The lower bound on the distances to centres whose smallest score is
+/// `near` (`+∞` for none), for a row of norm `xx` and slack `slack`.
+fn bound(near: f32, xx: f64, slack: f64) -> f32 {
+    if near.is_finite() {
+        let t = (f64::from(near) + xx - slack) * (1.0 - F64_MARGIN);
+        down_f32(t.max(0.0).sqrt())
+    } else {
+        f32::INFINITY
     }
 }
 
