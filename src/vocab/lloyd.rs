@@ -464,6 +464,7 @@ mod tests {
         let (t, c0) = (std::time::Instant::now(), cpu());
         let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
         let mut c = crate::vocab::kmeans_pp(&x, dim, k, &mut rng).unwrap();
+        let seeding = (t.elapsed().as_secs_f64(), cpu() - c0);
         let (iterations, inertia, work) = if mode == "naive" {
             let (it, inertia, _) = lloyd_naive(&x, dim, &mut c, &p);
             (it, inertia, vec![])
@@ -489,9 +490,12 @@ mod tests {
             .collect();
         eprintln!(
             "Lloyd ({}): {n} rows × {dim}, {k} words, {} threads: {iterations} iterations, \
-             inertia {inertia:.6e}, {wall:.1} s wall, {cpu_s:.1} s CPU; % rows skipped / % scores computed per iteration: {}",
+             inertia {inertia:.6e}, {wall:.1} s wall, {cpu_s:.1} s CPU (k-means++ seeding \
+             {:.1} s wall, {:.1} s CPU); % rows skipped / % scores computed per iteration: {}",
             if mode.is_empty() { "default" } else { &mode },
             rayon::current_num_threads(),
+            seeding.0,
+            seeding.1,
             rates.join(" ")
         );
     }

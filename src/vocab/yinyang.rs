@@ -109,7 +109,7 @@ struct Step<'a> {
     panels: &'a Panels,
     slabs: &'a Slabs,
     /// `Δ_g` per group, when the bounds are valid.
-    drift: Option<&'a [f64]>,
+    drift: Option<&'a [f32]>,
     /// `γ_{D+6}`.
     gamma: f64,
     /// `η`, the underflow slack of a sum of `D` squares.
@@ -213,11 +213,12 @@ impl Yinyang {
 }
 
 impl Step<'_> {
-    /// `s` is below this for a lower bound `l` on the distances to some
-    /// centres ⇒ every one of their [`sq_dist`]s exceeds `s` (module docs).
-    fn beats(&self, s: f32, l: f32) -> bool {
-        let l = f64::from(l);
-        f64::from(s) < (1.0 - self.gamma) * (l * l) * (1.0 - F64_MARGIN) - self.eta
+    /// The smallest lower bound `L*` on the distances to some centres for
+    /// which `l > L*` proves that each of their [`sq_dist`]s exceeds `s`:
+    /// `L*² ≥ (s + η) / (1 − γ)`, rounded up (module docs).
+    fn beaten_below(&self, s: f32) -> f32 {
+        let t = (f64::from(s) + self.eta) / ((1.0 - self.gamma) * (1.0 - F64_MARGIN));
+        up_f32(t.sqrt() * (1.0 + F64_MARGIN))
     }
 
     /// Steps 3 to 6 for one block of rows.
@@ -242,10 +243,11 @@ impl Step<'_> {
                     let lw = &mut lower[i * g..(i + 1) * g];
                     let mut low = f32::INFINITY;
                     for (l, &dg) in lw.iter_mut().zip(drift) {
-                        *l = down_f32(f64::from(*l) - dg);
+                        *l = shrink(*l - dg);
                         low = low.min(*l);
                     }
-                    if self.beats(s, low) {
+                    let beaten = self.beaten_below(s);
+                    if low > beaten {
                         dists[i] = s;
                         continue;
                     }
@@ -253,7 +255,7 @@ impl Step<'_> {
                     picked.clear();
                     let mut size = 0;
                     for (gi, &l) in lw.iter().enumerate() {
-                        if gi == self.group[a] || !self.beats(s, l) {
+                        if gi == self.group[a] || l <= beaten {
                             picked.push(gi);
                             size += self.start[gi + 1] - self.start[gi];
                         }
@@ -424,17 +426,39 @@ fn down_f32(v: f64) -> f32 {
     }
 }
 
+/// `v` rounded up to `f32`.
+fn up_f32(v: f64) -> f32 {
+    let f = v as f32;
+    if f64::from(f) < v {
+        f.next_up()
+    } else {
+        f
+    }
+}
+
+/// `2⁻²² ` below one: [`shrink`]'s factor.
+const SHRINK: f32 = 1.0 - 2.384_185_8e-7;
+
+/// A lower bound on `l − Δ` from its rounded `f32` difference `v`: the
+/// difference is within a relative `2⁻²⁴` of the exact one (exact when
+/// subnormal), so `v · (1 − 2⁻²²)`, rounded, stays below it; clamped at
+/// `0`. Branch-free, so the per-row update of the bounds vectorises.
+#[inline]
+fn shrink(v: f32) -> f32 {
+    (v * SHRINK).max(0.0)
+}
+
 /// `Δ_g`, an upper bound on the largest move of a centre of group `g`
-/// from `old` to `new`.
-fn group_drift(old: &[f32], new: &[f32], dim: usize, group: &[usize], groups: usize) -> Vec<f64> {
-    let mut drift = vec![0.0f64; groups];
+/// from `old` to `new`, rounded up to `f32`.
+fn group_drift(old: &[f32], new: &[f32], dim: usize, group: &[usize], groups: usize) -> Vec<f32> {
+    let mut drift = vec![0.0f32; groups];
     for ((a, b), &g) in old.chunks_exact(dim).zip(new.chunks_exact(dim)).zip(group) {
         let d2: f64 = a
             .iter()
             .zip(b)
             .map(|(&p, &q)| (f64::from(p) - f64::from(q)).powi(2))
             .sum();
-        drift[g] = drift[g].max(d2.sqrt() * (1.0 + F64_MARGIN));
+        drift[g] = drift[g].max(up_f32(d2.sqrt() * (1.0 + F64_MARGIN)));
     }
     drift
 }
