@@ -374,6 +374,9 @@ pub(crate) fn kmeans_pp(x: &[f32], dim: usize, k: usize, rng: &mut ChaCha8Rng) -
         .par_chunks(dim)
         .map(|r| sq_dist(r, &centroids[..dim]))
         .collect();
+    // The centre each `D²` was measured to, and its `seeding_reach`.
+    let mut near = vec![0usize; n];
+    let mut reach: Vec<f32> = d2.par_iter().map(|&d| seeding_reach(d, dim)).collect();
     for chosen in 1..k {
         let total = det_sum(&d2);
         if total <= 0.0 {
@@ -398,12 +401,55 @@ pub(crate) fn kmeans_pp(x: &[f32], dim: usize, k: usize, rng: &mut ChaCha8Rng) -
         }
         let pick = pick.expect("a positive total has a row with positive D²");
         let c = x[pick * dim..(pick + 1) * dim].to_vec();
+        // `D²` can only fall for rows whose nearest centre is far enough
+        // from the new one (see `seeding_reach`); the others skip the
+        // distance, which changes nothing: the same `D²`, bit for bit.
+        let sep: Vec<f32> = centroids
+            .par_chunks(dim)
+            .map(|a| {
+                let d: f64 = a
+                    .iter()
+                    .zip(&c)
+                    .map(|(&p, &q)| (f64::from(p) - f64::from(q)).powi(2))
+                    .sum();
+                yinyang::down_f32(d.sqrt())
+            })
+            .collect();
         d2.par_iter_mut()
+            .zip(near.par_iter_mut())
+            .zip(reach.par_iter_mut())
             .zip(x.par_chunks(dim))
-            .for_each(|(d, r)| *d = d.min(sq_dist(r, &c)));
+            .for_each(|(((d, nr), rc), r)| {
+                if sep[*nr] >= *rc {
+                    return;
+                }
+                let m = d.min(sq_dist(r, &c));
+                if m.to_bits() != d.to_bits() {
+                    (*d, *nr, *rc) = (m, chosen, seeding_reach(m, dim));
+                }
+            });
         centroids.extend_from_slice(&c);
     }
     Ok(centroids)
+}
+
+/// A distance `r` from the nearest centre chosen so far, for a row at
+/// `D² = s` from it, such that a new centre at least `r` from that centre
+/// cannot lower the row's `D²`: with `γ = γ_{D+6}` and `η` the underflow
+/// slack of [`sq_dist`] (`lloyd`'s bounds), the exact squared distance to
+/// the nearest centre is at most `U = (s + η) / (1 − γ)`, the new centre's
+/// [`sq_dist`] is at least `s` once its exact squared distance reaches
+/// `W = ((1 + γ) U + 2η) / (1 − γ)`, and the triangle inequality gives that
+/// when the centres are `√W + √U` apart. Rounded up; `NaN` (never passed)
+/// for a `NaN` `s`, infinite for an infinite one.
+fn seeding_reach(s: f32, dim: usize) -> f32 {
+    let (gamma, eta) = (
+        crate::distance::gamma(dim + 6),
+        (4 * dim + 16) as f64 * crate::distance::UNDERFLOW_SLACK,
+    );
+    let u = (f64::from(s) + eta) / (1.0 - gamma);
+    let w = ((1.0 + gamma) * u + 2.0 * eta) / (1.0 - gamma);
+    yinyang::up_f32((w.sqrt() + u.sqrt()) * (1.0 + 1e-12))
 }
 
 #[cfg(test)]
@@ -521,6 +567,79 @@ mod tests {
         assert_eq!(a, subsample(&x, 1, 10, &mut r2));
         assert_eq!(a.len(), 10);
         assert!(a.windows(2).all(|w| w[0] < w[1]));
+    }
+
+    /// Naive twin of [`kmeans_pp`]: every row's `D²` updated by every new
+    /// centre, without the bound.
+    fn kmeans_pp_naive(x: &[f32], dim: usize, k: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
+        let n = x.len() / dim;
+        let first = rng.gen_range(0..n);
+        let mut centroids = x[first * dim..(first + 1) * dim].to_vec();
+        let mut d2: Vec<f32> = x
+            .chunks(dim)
+            .map(|r| sq_dist(r, &centroids[..dim]))
+            .collect();
+        for _ in 1..k {
+            let total: f64 = d2
+                .chunks(CHUNK_ROWS)
+                .map(|c| c.iter().map(|&v| f64::from(v)).sum::<f64>())
+                .sum();
+            let target = rng.gen::<f64>() * total;
+            let (mut running, mut pick) = (0.0f64, 0);
+            for (i, &d) in d2.iter().enumerate() {
+                if d > 0.0 {
+                    running += f64::from(d);
+                    pick = i;
+                    if running > target {
+                        break;
+                    }
+                }
+            }
+            let c = x[pick * dim..(pick + 1) * dim].to_vec();
+            for (d, r) in d2.iter_mut().zip(x.chunks(dim)) {
+                *d = d.min(sq_dist(r, &c));
+            }
+            centroids.extend_from_slice(&c);
+        }
+        centroids
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(32))]
+        #[test]
+        fn seeding_equals_its_naive_twin(
+            seed in proptest::prelude::any::<u64>(),
+            rows in 50usize..600,
+            words in 1usize..50,
+            dim in 1usize..40,
+            exp in -130i32..=60,
+            grid in proptest::prelude::any::<bool>(),
+        ) {
+            // Clustered values (so the bound skips many rows), on an integer
+            // grid (exact ties) or not, from subnormal to large magnitudes.
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let s = 2f32.powi(exp);
+            let blobs: Vec<f32> = (0..8 * dim).map(|_| rng.gen_range(-50f32..50.0)).collect();
+            let x: Vec<f32> = (0..rows)
+                .flat_map(|_| {
+                    let b = rng.gen_range(0..8);
+                    (0..dim)
+                        .map(|d| {
+                            let v = blobs[b * dim + d] + rng.gen_range(-2f32..2.0);
+                            if grid { v.round() * s } else { v * s }
+                        })
+                        .collect::<Vec<_>>()
+                })
+                .collect();
+            let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(seed), ChaCha8Rng::seed_from_u64(seed));
+            let bits = |v: &[f32]| v.iter().map(|c| c.to_bits()).collect::<Vec<_>>();
+            match kmeans_pp(&x, dim, words, &mut r1) {
+                Ok(fast) => proptest::prop_assert_eq!(bits(&fast), bits(&kmeans_pp_naive(&x, dim, words, &mut r2))),
+                // Too few distinct rows: the naive twin would pick a row
+                // twice; nothing to compare.
+                Err(_) => {}
+            }
+        }
     }
 
     proptest::proptest! {

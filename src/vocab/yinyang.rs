@@ -413,7 +413,7 @@ fn bound(near: f32, xx: f64, slack: f64) -> f32 {
 
 /// `v` rounded down to `f32`, and `0` for a negative `v` (a distance is
 /// never below `0`); `+∞` stays `+∞`.
-fn down_f32(v: f64) -> f32 {
+pub(super) fn down_f32(v: f64) -> f32 {
     if v <= 0.0 {
         return 0.0;
     }
@@ -427,7 +427,7 @@ fn down_f32(v: f64) -> f32 {
 }
 
 /// `v` rounded up to `f32`.
-fn up_f32(v: f64) -> f32 {
+pub(super) fn up_f32(v: f64) -> f32 {
     let f = v as f32;
     if f64::from(f) < v {
         f.next_up()
