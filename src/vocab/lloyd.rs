@@ -35,12 +35,6 @@ use rayon::prelude::*;
 /// docs for the measurement behind it).
 const BOUNDS_MIN_WORDS: usize = 512;
 
-/// Per-block cluster sums: `k × dim` sums and `k` counts, in `f64`.
-struct BlockSums {
-    sums: Vec<f64>,
-    counts: Vec<u64>,
-}
-
 /// What a run of [`iterate`] did.
 struct Run {
     iterations: usize,
@@ -120,33 +114,51 @@ fn iterate(
 /// (see the module docs). Returns the number of relocated clusters.
 fn update(x: &[f32], dim: usize, labels: &[usize], dists: &[f32], centroids: &mut [f32]) -> usize {
     let k = centroids.len() / dim;
-    let blocks: Vec<BlockSums> = labels
-        .par_chunks(CHUNK_ROWS)
-        .zip(x.par_chunks(CHUNK_ROWS * dim))
-        .map(|(l, rows)| {
-            let mut b = BlockSums {
-                sums: vec![0.0; k * dim],
-                counts: vec![0; k],
-            };
-            for (&j, r) in l.iter().zip(rows.chunks_exact(dim)) {
-                b.counts[j] += 1;
-                for (s, &v) in b.sums[j * dim..(j + 1) * dim].iter_mut().zip(r) {
-                    *s += f64::from(v);
-                }
-            }
-            b
-        })
-        .collect();
-    let mut sums = vec![0.0f64; k * dim];
+    // The rows of every cluster in row order (a counting sort), then every
+    // cluster's sum over them, clusters in parallel: per block of
+    // CHUNK_ROWS rows a partial from 0 in row order, the partials added to
+    // the total in block order. That is the arithmetic of summing each
+    // block's clusters and then the blocks, minus the additions of 0 for
+    // blocks without a row of the cluster, which change nothing (a sum
+    // started from +0 is never −0): the same bits on any thread count.
     let mut counts = vec![0u64; k];
-    for b in &blocks {
-        for (s, v) in sums.iter_mut().zip(&b.sums) {
-            *s += v;
-        }
-        for (c, v) in counts.iter_mut().zip(&b.counts) {
-            *c += v;
-        }
+    for &j in labels {
+        counts[j] += 1;
     }
+    let mut start = vec![0usize; k + 1];
+    for j in 0..k {
+        start[j + 1] = start[j] + counts[j] as usize;
+    }
+    let mut order = vec![0usize; labels.len()];
+    let mut next = start.clone();
+    for (i, &j) in labels.iter().enumerate() {
+        order[next[j]] = i;
+        next[j] += 1;
+    }
+    let mut sums = vec![0.0f64; k * dim];
+    sums.par_chunks_mut(dim).enumerate().for_each(|(j, total)| {
+        let mut partial = vec![0.0f64; dim];
+        let mut block = None;
+        for &i in &order[start[j]..start[j + 1]] {
+            if block != Some(i / CHUNK_ROWS) {
+                if block.is_some() {
+                    for (t, &p) in total.iter_mut().zip(&partial) {
+                        *t += p;
+                    }
+                }
+                partial.fill(0.0);
+                block = Some(i / CHUNK_ROWS);
+            }
+            for (p, &v) in partial.iter_mut().zip(&x[i * dim..(i + 1) * dim]) {
+                *p += f64::from(v);
+            }
+        }
+        if block.is_some() {
+            for (t, &p) in total.iter_mut().zip(&partial) {
+                *t += p;
+            }
+        }
+    });
     let empty: Vec<usize> = (0..k).filter(|&j| counts[j] == 0).collect();
     if !empty.is_empty() {
         // Farthest rows first, ties to the lowest row index; a row is taken
@@ -196,7 +208,8 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     /// Naive twin of [`lloyd`]: the same iterations with the one-pair
-    /// [`nearest`] scan instead of the blocked kernel (the code before it).
+    /// [`nearest`] scan instead of the blocked kernel and the bounds, and
+    /// [`update_naive`] (the code before either).
     fn lloyd_naive(
         x: &[f32],
         dim: usize,
@@ -225,9 +238,91 @@ mod tests {
                 return (iter, inertia, relocated);
             }
             prev = inertia;
-            relocated += update(x, dim, &labels, &dists, centroids);
+            relocated += update_naive(x, dim, &labels, &dists, centroids);
         }
         unreachable!()
+    }
+
+    /// Per-block cluster sums: `k × dim` sums and `k` counts, in `f64`.
+    struct BlockSums {
+        sums: Vec<f64>,
+        counts: Vec<u64>,
+    }
+
+    /// Naive twin of [`update`]: every block's cluster sums, then the
+    /// blocks added in order (the code before the counting sort).
+    fn update_naive(
+        x: &[f32],
+        dim: usize,
+        labels: &[usize],
+        dists: &[f32],
+        centroids: &mut [f32],
+    ) -> usize {
+        let k = centroids.len() / dim;
+        let blocks: Vec<BlockSums> = labels
+            .par_chunks(CHUNK_ROWS)
+            .zip(x.par_chunks(CHUNK_ROWS * dim))
+            .map(|(l, rows)| {
+                let mut b = BlockSums {
+                    sums: vec![0.0; k * dim],
+                    counts: vec![0; k],
+                };
+                for (&j, r) in l.iter().zip(rows.chunks_exact(dim)) {
+                    b.counts[j] += 1;
+                    for (s, &v) in b.sums[j * dim..(j + 1) * dim].iter_mut().zip(r) {
+                        *s += f64::from(v);
+                    }
+                }
+                b
+            })
+            .collect();
+        let mut sums = vec![0.0f64; k * dim];
+        let mut counts = vec![0u64; k];
+        for b in &blocks {
+            for (s, v) in sums.iter_mut().zip(&b.sums) {
+                *s += v;
+            }
+            for (c, v) in counts.iter_mut().zip(&b.counts) {
+                *c += v;
+            }
+        }
+        let empty: Vec<usize> = (0..k).filter(|&j| counts[j] == 0).collect();
+        if !empty.is_empty() {
+            // Farthest rows first, ties to the lowest row index; a row is taken
+            // only from a cluster that keeps at least one other row, so no
+            // relocation empties another cluster (Σ counts = n ≥ k guarantees one).
+            let mut far: Vec<usize> = (0..labels.len()).collect();
+            far.sort_by(|&a, &b| dists[b].total_cmp(&dists[a]).then(a.cmp(&b)));
+            let mut cursor = far.into_iter();
+            for &j in &empty {
+                let row = cursor
+                    .by_ref()
+                    .find(|&row| counts[labels[row]] > 1)
+                    .expect("n ≥ k leaves a cluster with two rows while one is empty");
+                let r = &x[row * dim..(row + 1) * dim];
+                let old = labels[row];
+                counts[old] -= 1;
+                for (s, &v) in sums[old * dim..(old + 1) * dim].iter_mut().zip(r) {
+                    *s -= f64::from(v);
+                }
+                counts[j] = 1;
+                for (s, &v) in sums[j * dim..(j + 1) * dim].iter_mut().zip(r) {
+                    *s = f64::from(v);
+                }
+            }
+        }
+        for j in 0..k {
+            if counts[j] > 0 {
+                let inv = counts[j] as f64;
+                for (c, &s) in centroids[j * dim..(j + 1) * dim]
+                    .iter_mut()
+                    .zip(&sums[j * dim..(j + 1) * dim])
+                {
+                    *c = (s / inv) as f32;
+                }
+            }
+        }
+        empty.len()
     }
 
     fn bits(c: &[f32]) -> Vec<u32> {
@@ -301,6 +396,51 @@ mod tests {
             let p = KMeansParams { words: k, max_iter: 40, tol: 0.0, ..KMeansParams::default() };
             check_all(&x, dim, &x[..k * dim], &p, groups)?;
         }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(16))]
+        #[test]
+        fn update_equals_its_naive_twin(
+            seed in any::<u64>(), n in 1000usize..3500, k in 1usize..60, dim in 1usize..9,
+            exp in -20i32..20, empty in 0usize..5,
+        ) {
+            // Several blocks of CHUNK_ROWS rows, float values spanning many
+            // exponents (so the f64 sums round), some clusters left empty.
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let x: Vec<f32> = (0..n * dim)
+                .map(|_| rng.gen_range(-1f32..1.0) * 2f32.powi(rng.gen_range(-exp.abs()..=exp.abs())))
+                .collect();
+            let labels: Vec<usize> = (0..n).map(|_| rng.gen_range(0..k) / (empty + 1) * (empty + 1)).collect();
+            let dists: Vec<f32> = (0..n).map(|_| f32::from(rng.gen::<u8>())).collect();
+            let start: Vec<f32> = (0..k * dim).map(|_| rng.gen_range(-1f32..1.0)).collect();
+            let (mut a, mut b) = (start.clone(), start);
+            prop_assert_eq!(update(&x, dim, &labels, &dists, &mut a), update_naive(&x, dim, &labels, &dists, &mut b));
+            prop_assert_eq!(bits(&a), bits(&b));
+        }
+    }
+
+    #[test]
+    fn bounds_are_thread_count_independent() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let x: Vec<f32> = (0..3000 * 6).map(|_| rng.gen_range(-1f32..1.0)).collect();
+        let p = KMeansParams {
+            words: 70,
+            max_iter: 12,
+            ..KMeansParams::default()
+        };
+        let on = |t| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let mut c = x[..70 * 6].to_vec();
+                    let r = iterate(&x, 6, &mut c, &p, Some(7));
+                    (bits(&c), r.iterations, r.inertia.to_bits(), r.relocated)
+                })
+        };
+        assert_eq!(on(1), on(3));
     }
 
     #[test]
