@@ -68,13 +68,18 @@
 //!   module), with no fused multiply-add.
 //!
 //! # Cost
-//! One Lloyd iteration costs `n · k · D` multiply-adds. The nearest word is
-//! found by a blocked kernel (`‖c‖² − 2x·c` as a small matrix product), and
-//! every word within a rigorous rounding bound of the best is re-checked
-//! with the direct `Σ (x − c)²`, so the labels and distances are exactly
-//! those of the one-pair scan and the centres those of plain Lloyd's (the
-//! crate's `distance` module proves the bound). Measured figures are in
-//! `benches/BENCHMARKS.md` ("Pipeline at flight scale: kernel").
+//! One Lloyd iteration costs at most `n · k · D` multiply-adds. The nearest
+//! word is found by a blocked kernel (`‖c‖² − 2x·c` as a small matrix
+//! product), and every word within a rigorous rounding bound of the best
+//! is re-checked with the direct `Σ (x − c)²`, so the labels and distances
+//! are exactly those of the one-pair scan and the centres those of plain
+//! Lloyd's (the crate's `distance` module proves the bound). From 512 words
+//! on, Yinyang bounds (Ding et al., ICML 2015, made exact for the rounded
+//! distances) let most rows skip most words after the first iterations,
+//! with the same labels and distances, hence the same centres; k-means++
+//! skips, likewise exactly, the `D²` update of rows whose nearest centre is
+//! far from the new one (the `lloyd` module, and `benches/BENCHMARKS.md`,
+//! "k-means: exact Yinyang bounds", for the figures).
 //!
 //! # Parameters
 //! | field of [`KMeansParams`] | default | turning it up |
@@ -633,11 +638,10 @@ mod tests {
                 .collect();
             let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(seed), ChaCha8Rng::seed_from_u64(seed));
             let bits = |v: &[f32]| v.iter().map(|c| c.to_bits()).collect::<Vec<_>>();
-            match kmeans_pp(&x, dim, words, &mut r1) {
-                Ok(fast) => proptest::prop_assert_eq!(bits(&fast), bits(&kmeans_pp_naive(&x, dim, words, &mut r2))),
-                // Too few distinct rows: the naive twin would pick a row
-                // twice; nothing to compare.
-                Err(_) => {}
+            // Too few distinct rows is an error (the naive twin would pick
+            // a row twice): nothing to compare then.
+            if let Ok(fast) = kmeans_pp(&x, dim, words, &mut r1) {
+                proptest::prop_assert_eq!(bits(&fast), bits(&kmeans_pp_naive(&x, dim, words, &mut r2)));
             }
         }
     }

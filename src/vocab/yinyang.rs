@@ -1,12 +1,13 @@
 //! Exact Yinyang bounds for the Lloyd assignment: rows whose nearest centre
-//! provably cannot change skip the `k`-word scan.
+//! provably cannot change skip the `k`-word scan, or scan only the groups
+//! of centres that could hold a nearer one.
 //!
 //! # Algorithm
 //! Ding, Zhao, Shen, Musuvathi and Mytkowicz, *Yinyang K-Means: A Drop-In
-//! Replacement of the Classic K-Means with Consistent Speedup*, ICML 2015,
-//! with its global filter, and with every bound made rigorous for the
-//! *computed* `f32` distances, so the assignment is bit for bit that of the
-//! one-pair scan (`distance::nearest`).
+//! Replacement of the Classic K-Means with Consistent Speedup*, ICML 2015:
+//! its global and group filters, with every bound made rigorous for the
+//! *computed* `f32` distances, so that the assignment is bit for bit that
+//! of the one-pair scan (`distance::nearest`).
 //!
 //! 1. **Groups** (once, from the initial centres): the `k` centres are
 //!    clustered into `G = ⌈k / GROUP_SIZE⌉` groups by [`GROUP_ITERS`] plain
@@ -15,48 +16,60 @@
 //!    are dropped. `G` is capped so that the `n × G` bounds stay within
 //!    [`MAX_BOUNDS`] values.
 //! 2. **Bounds**: for every row `x` with label `a`, one lower bound per
-//!    group, `l_g ≤ min_{j ∈ g, j ≠ a} ‖x − c_j‖` (exact real distances).
+//!    group, `l_g ≤ min_{j ∈ g, j ≠ a} ‖x − c_j‖` (exact real distances),
+//!    kept in `f32`, rounded down.
 //! 3. **Drift**: after the centres move, `δ_j ≥ ‖c_j' − c_j‖` (summed in
-//!    `f64`, widened by [`F64_MARGIN`]) and `Δ_g = max_{j∈g} δ_j`; by the
-//!    triangle inequality `l_g − Δ_g` bounds the new distances from below.
-//! 4. **Global filter**: the row's exact [`sq_dist`] to its old centre,
-//!    `s_a`, is computed (it is needed anyway for the inertia and the
-//!    relocation of empty clusters: one `D`-operation per row). The row
-//!    keeps `a` without looking at other words if
-//!    `s_a < (1 − γ) L² − η`, `L = min_g (l_g − Δ_g)`.
-//! 5. **Rescan**: the other rows are gathered into blocks and scored by the
-//!    blocked kernel ([`super::scores`]) against every word; the nearest is
-//!    picked exactly (every word within the rounding window of the best
-//!    score re-checked by [`sq_dist`], ties to the lowest index), and new
-//!    bounds are taken from the scores, `l_g = √(min_{j∈g, j≠a} e_j + X − E)`.
+//!    `f64`, widened by [`F64_MARGIN`], rounded up) and
+//!    `Δ_g = max_{j∈g} δ_j`; by the triangle inequality `l_g − Δ_g` bounds
+//!    the new distances from below (its `f32` difference is shrunk by
+//!    `1 − 2⁻²²` so that it stays below the exact one).
+//! 4. **Global filter**: the row's [`sq_dist`] to its old centre, `s_a`, is
+//!    computed (it is needed anyway for the inertia and the relocation of
+//!    empty clusters: one `D`-operation per row). A group is *excluded*
+//!    when `l_g > L*`, `L*² ≥ (s_a + η) / (1 − γ)` (rounded up); the row
+//!    keeps `a` and `s_a`, looking at no other word, when every group is.
+//! 5. **Group filter**: otherwise the row is scored by the one-row grouped
+//!    kernel ([`super::scores`]'s `Slabs`) against the centres of the groups
+//!    not excluded and of `a`'s own group, if they are at most
+//!    [`RESTRICTED_MAX`] of the words; the nearest of them is picked
+//!    exactly (every centre within the rounding window of the best score
+//!    re-checked by [`sq_dist`], the lowest index on a tie), and those
+//!    groups' bounds are renewed from the scores,
+//!    `l_g = √(min_{j∈g, j≠a'} e_j + X − E)`; the other bounds stay.
+//! 6. **Full rescan**: rows with more groups left (all rows at the first
+//!    step) are gathered into blocks and scored by the blocked kernel
+//!    against every word; the pick and the bounds as in step 5.
 //!
-//! Ding et al.'s second and third filters (the group and local filters,
-//! which rescan only some groups) are not used: a rescanned row goes
-//! through the blocked kernel, which scores all `k` words several times
-//! faster per word than a one-pair scan of a few groups.
+//! Ding et al.'s third filter (per centre within a scanned group) is not
+//! used: the grouped kernel scores a group's centres eight at a time.
 //!
 //! # Why it is exact
 //! `u = 2⁻²⁴`, `γ = γ_{D+6}` (Higham's `γ_n = n u / (1 − n u)`), `t_j` the
 //! exact `‖x − c_j‖²`, `s_j` its [`sq_dist`]. Every term of [`sq_dist`] is
 //! non-negative and passes through at most `D/8 + 6` roundings, so
 //! `(1 − γ) t_j − η ≤ s_j ≤ (1 + γ) t_j + η`, `η = (4D + 16) · 2⁻¹⁴⁹`
-//! covering gradual underflow. If step 4's test holds then for every
-//! `j ≠ a`, `s_j ≥ (1 − γ) t_j − η ≥ (1 − γ) L² − η > s_a`: `a` is the unique
-//! minimum of the computed distances, which is what the one-pair scan
-//! returns, and `s_a` is its distance. The scores obey
-//! `|e_j − (t_j − X)| ≤ γ_{D+1} (X + 2C)` (`distance::Words`), so
-//! `E = 4 γ (X + 2C) + η` (the factor 4 covering the `f64` evaluation)
-//! keeps step 5's bounds below the true distances; every bound is rounded
-//! down to `f32`. The pick of step 5 is `distance::Words`'s, proved there.
-//! A set of centres or rows for which a sum could overflow
-//! (`2 (X + C) ≥ f32::MAX / 2`, or a non-finite value) is assigned by the
-//! blocked kernel instead, and the bounds are rebuilt at the next
-//! iteration.
+//! covering gradual underflow. For a centre `j ≠ a` of an excluded group,
+//! `s_j ≥ (1 − γ) t_j − η ≥ (1 − γ) l_g² − η > s_a`. So when every group is
+//! excluded, `a` is the unique minimum of the computed distances, which is
+//! what the one-pair scan returns, with `s_a`; otherwise the minimum lies
+//! in the scanned groups (`a`'s among them), strictly below every excluded
+//! centre, and the exact pick among the scanned centres finds it, ties
+//! included. Both kernels' scores obey `|e_j − (t_j − X)| ≤ γ (X + 2C)`
+//! (`distance::Words` derives it for the blocked order; the grouped order
+//! has at most `⌈D/8⌉ + 5` roundings per term), so `E = 4 γ (X + 2C) + η`
+//! (the factor 4 covering the `f64` evaluation) keeps the renewed bounds
+//! below the true distances, and the pick is `distance::Words`'s, proved
+//! there for any set of candidates. A set of centres or rows for which a
+//! sum could overflow (`2 (X + C) ≥ f32::MAX / 2`, or a non-finite value) is
+//! assigned by the crate's blocked kernel instead, and the bounds are
+//! rebuilt at the next step.
 //!
 //! # Determinism
-//! Every row's result depends on that row, its bounds and the centres
-//! only; blocks of [`CHUNK_ROWS`] rows run in parallel, so the labels,
-//! distances and bounds are the same on any thread count.
+//! Every row's result (label, distance, bounds, and which path it takes)
+//! depends on that row, its bounds and the centres only; blocks of
+//! [`CHUNK_ROWS`] rows run in parallel, so everything is the same on any
+//! thread count. The labels and distances are the one-pair scan's in any
+//! case.
 
 use super::scores::{Panels, Slabs, BLOCK};
 use super::CHUNK_ROWS;
