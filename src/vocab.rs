@@ -73,7 +73,7 @@
 //! product), and every word within a rigorous rounding bound of the best
 //! is re-checked with the direct `Σ (x − c)²`, so the labels and distances
 //! are exactly those of the one-pair scan and the centres those of plain
-//! Lloyd's (the crate's `distance` module proves the bound). From 512 words
+//! Lloyd's (the crate's `distance` module proves the bound). From 256 words
 //! on, Yinyang bounds (Ding et al., ICML 2015, made exact for the rounded
 //! distances) let most rows skip most words after the first iterations,
 //! with the same labels and distances, hence the same centres; k-means++

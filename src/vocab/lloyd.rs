@@ -2,29 +2,46 @@
 //!
 //! # Algorithm
 //! Each iteration assigns every row to its nearest centre (ties to the
-//! lowest index) by the crate's blocked nearest-word kernel (the centres
-//! packed once per iteration), sums the inertia, tests convergence, and
-//! moves each centre to the mean of its rows ([`update`]). The kernel's
-//! labels and distances equal the one-pair scan's bit for bit, so the
-//! centres are those of plain Lloyd's; the naive twin in the tests is that
-//! scan, and a property test compares centres, iterations, inertia and
-//! relocations bit for bit.
+//! lowest index), sums the inertia, tests convergence, and moves each centre
+//! to the mean of its rows ([`update`]). The assignment is exactly the
+//! one-pair scan's (labels and `f32` distances, bit for bit), by one of:
+//!
+//! - the crate's blocked nearest-word kernel (the centres packed once per
+//!   iteration) for fewer than [`BOUNDS_MIN_WORDS`] words;
+//! - Yinyang bounds ([`super::yinyang`]) from [`BOUNDS_MIN_WORDS`] words on:
+//!   per row one lower bound per group of about ten centres, carried across
+//!   iterations and widened by a proven rounding margin, so that a row
+//!   scores only the groups that could hold a nearer centre.
+//!
+//! Either way the centres are those of plain Lloyd's. The naive twin in the
+//! tests is the one-pair scan with the update as it was before its counting
+//! sort, and property tests compare centres, iterations, inertia and
+//! relocations bit for bit on both paths, random and adversarial data.
+//!
+//! # When the bounds are used
+//! Measured with the timing tool below (2 threads, the machine shared, so
+//! CPU seconds vary by ±30 % from run to run; figures in
+//! `benches/BENCHMARKS.md`, "k-means: exact Yinyang bounds"):
+//!
+//! - 2048 SIFT words on 100,000 descriptors: the bounds score 62 % of the
+//!   row–word pairs at the second iteration, 14 % at the sixth and 3–5 %
+//!   from the twentieth on (4.2 iterations' worth over 26), and the Lloyd
+//!   part takes about two thirds of the CPU time of the blocked kernel
+//!   alone. Rows wholly skipped by the global filter stay few (0–8 %):
+//!   most rows rescan a handful of groups.
+//! - ORB's 256 words on 52,411 descriptors of 32 bytes, 35 iterations:
+//!   skip rates 15–36 % of the rows, 8–30 % of the pairs scored after the
+//!   fifth iteration; 1.5–1.6 s CPU against 1.9 s.
+//!
+//! Hence the bounds from [`BOUNDS_MIN_WORDS`] = 256 words (the smallest
+//! default dictionary) on; smaller dictionaries, not measured, keep the
+//! blocked kernel alone.
 //!
 //! # Parallelism
 //! Rows are processed in blocks of [`CHUNK_ROWS`]; the assignment is per
-//! row, the cluster sums per block in `f64`, combined in block order, so the
-//! result does not depend on the thread count.
-//!
-//! # Acceleration tried and rejected
-//! Hamerly's bounds (*Making k-means even faster*, SDM 2010), made exact by
-//! widening every bound by a relative 10⁻⁴, gave bit-identical centres but
-//! skipped only about 30 % of the rows on 32-dimensional byte descriptors
-//! with 256 words (uniform and clustered test data alike: with many words
-//! per natural cluster, the gap to the second-nearest word is small), and
-//! ran slower than the plain one-pair scan; against the blocked kernel,
-//! which computes a row's `k` distances several times faster than that
-//! scan, a 30 % skip rate gains less still. Lloyd's iterations are kept
-//! plain, and the kernel makes them fast.
+//! row; a cluster's sum is taken per block in `f64` and the block sums
+//! are added in block order, so the result does not depend on the thread
+//! count.
 
 use super::yinyang::{Work, Yinyang, GROUP_SIZE};
 use super::{det_sum, KMeansParams, CHUNK_ROWS};
@@ -33,7 +50,7 @@ use rayon::prelude::*;
 
 /// Fewest words for which the iterations use the bounds (see the module
 /// docs for the measurement behind it).
-const BOUNDS_MIN_WORDS: usize = 512;
+const BOUNDS_MIN_WORDS: usize = 256;
 
 /// What a run of [`iterate`] did.
 struct Run {
