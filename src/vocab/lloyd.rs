@@ -26,8 +26,8 @@
 //! - 2048 SIFT words on 100,000 descriptors: the bounds score 62 % of the
 //!   row–word pairs at the second iteration, 14 % at the sixth and 3–5 %
 //!   from the twentieth on (4.2 iterations' worth over 26), and the Lloyd
-//!   part takes about two thirds of the CPU time of the blocked kernel
-//!   alone. Rows wholly skipped by the global filter stay few (0–8 %):
+//!   part takes about 60 % of the CPU time of the blocked kernel alone
+//!   (≈ 19 s against ≈ 31 s, seeding excluded). Rows wholly skipped by the global filter stay few (0–8 %):
 //!   most rows rescan a handful of groups.
 //! - ORB's 256 words on 52,411 descriptors of 32 bytes, 35 iterations:
 //!   skip rates 15–36 % of the rows, 8–30 % of the pairs scored after the

@@ -1,13 +1,14 @@
 //! Every word's score `e_j = ‖c_j‖² − 2 x·c_j` for blocks of rows, kept
-//! whole for the bounds of the accelerated Lloyd iterations.
+//! whole for the bounds of the accelerated Lloyd iterations, and the same
+//! scores for one row against a few groups of words.
 //!
 //! # Algorithm
-//! The same blocked product as the crate's nearest-word kernel
+//! [`Panels`] is the blocked product of the crate's nearest-word kernel
 //! (`distance::Words`, whose module doc derives the error bounds used
-//! here), computed by the same sequence of IEEE operations, but handing back
-//! all `k` scores of a row instead of its nearest word: the accelerated
-//! iterations ([`super::yinyang`]) need them for the per-group lower bounds
-//! as well as for the exact pick.
+//! here), computed by the same sequence of IEEE operations, but handing
+//! back all `k` scores of a row instead of its nearest word: the
+//! accelerated iterations ([`super::yinyang`]) need them for the per-group
+//! lower bounds as well as for the exact pick.
 //!
 //! 1. **Pack** once per iteration: the centres cut into panels of [`PANEL`]
 //!    words, each stored dimension-major, and `‖c_j‖²` summed in `f32` in
@@ -17,10 +18,17 @@
 //!    panel's words in the vector lanes, no fused multiply-add; then
 //!    `e_j = ‖c_j‖² − 2 x·c_j`, rounded once.
 //!
+//! [`Slabs`] packs the words group after group in slabs of eight, for a
+//! row that needs only some groups' scores; its dot products use eight
+//! partial sums per word, so that one row keeps the adders busy.
+//!
 //! With `X = ‖x‖²`, `C = max_j ‖c_j‖²`, `t_j` the exact `‖x − c_j‖²` and `D`
-//! the dimension, `|e_j − (t_j − X)| ≤ γ_{D+1} (X + 2C)` (Higham's `γ_n`;
-//! the derivation is `distance::Words`'s), while no sum can overflow when
-//! `2 (X + C) < f32::MAX / 2`, which the caller checks.
+//! the dimension, `|e_j − (t_j − X)| ≤ γ_{D+1} (X + 2C)` for [`Panels`]
+//! (Higham's `γ_n`; the derivation is `distance::Words`'s) and
+//! `≤ γ_{max(D, ⌈D/8⌉+4)+1} (X + 2C)` for [`Slabs`] (at most `⌈D/8⌉ + 4`
+//! roundings per product in the dot product): both within
+//! `γ_{D+6} (X + 2C)`, the bound the callers use. No sum can overflow when
+//! `2 (X + C) < f32::MAX / 2`, which the callers check.
 //!
 //! # Determinism
 //! Each score is one fixed sequence of operations whatever the tile a row
