@@ -37,18 +37,32 @@ pub(crate) const LANES: usize = 8;
 /// Squared Euclidean distance in the fixed order of the module docs.
 #[inline]
 pub(crate) fn sq_dist(a: &[f32], b: &[f32]) -> f32 {
+    sq_dist_body(a, b, |v| v)
+}
+
+/// [`sq_dist`] of a row stored as bytes (each converted exactly to `f32`)
+/// and a float row: the same operations, so the same bits as [`sq_dist`] of
+/// the converted row, reading a quarter of the memory.
+#[inline]
+pub(crate) fn sq_dist_bytes(a: &[u8], b: &[f32]) -> f32 {
+    sq_dist_body(a, b, f32::from)
+}
+
+/// The body of [`sq_dist`], `a`'s values read through `value`.
+#[inline(always)]
+fn sq_dist_body<T: Copy>(a: &[T], b: &[f32], value: impl Fn(T) -> f32) -> f32 {
     debug_assert_eq!(a.len(), b.len());
     let mut acc = [0.0f32; LANES];
     let mut ca = a.chunks_exact(LANES);
     let mut cb = b.chunks_exact(LANES);
     for (pa, pb) in ca.by_ref().zip(cb.by_ref()) {
         for l in 0..LANES {
-            let d = pa[l] - pb[l];
+            let d = value(pa[l]) - pb[l];
             acc[l] += d * d;
         }
     }
-    for (l, (x, y)) in ca.remainder().iter().zip(cb.remainder()).enumerate() {
-        let d = x - y;
+    for (l, (&x, y)) in ca.remainder().iter().zip(cb.remainder()).enumerate() {
+        let d = value(x) - y;
         acc[l] += d * d;
     }
     ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
@@ -100,6 +114,14 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn byte_rows_give_the_same_bits(v in proptest::collection::vec((0u8..=255, -300f32..300f32), 0..300)) {
+            let a: Vec<u8> = v.iter().map(|p| p.0).collect();
+            let af: Vec<f32> = a.iter().map(|&x| f32::from(x)).collect();
+            let b: Vec<f32> = v.iter().map(|p| p.1).collect();
+            prop_assert_eq!(sq_dist_bytes(&a, &b).to_bits(), sq_dist(&af, &b).to_bits());
+        }
+
         #[test]
         fn wide_build_gives_the_same_bits(v in proptest::collection::vec((-3f32..3f32, -3f32..3f32), 0..300)) {
             let a: Vec<f32> = v.iter().map(|p| p.0).collect();

@@ -107,7 +107,7 @@ mod lloyd;
 mod scores;
 mod yinyang;
 
-use crate::distance::{sq_dist, Words};
+use crate::distance::{sq_dist, sq_dist_bytes, Words};
 use lloyd::lloyd;
 
 /// Rows per block of the deterministic parallel sums. Any fixed value gives
@@ -379,6 +379,12 @@ pub(crate) fn kmeans_pp(x: &[f32], dim: usize, k: usize, rng: &mut ChaCha8Rng) -
         .par_chunks(dim)
         .map(|r| sq_dist(r, &centroids[..dim]))
         .collect();
+    // Byte-valued rows (SIFT's, binary descriptors read as bytes) are
+    // streamed as bytes: the same distances from a quarter of the memory.
+    let bytes: Option<Vec<u8>> = x
+        .iter()
+        .all(|&v| f32::from(v as u8).to_bits() == v.to_bits())
+        .then(|| x.iter().map(|&v| v as u8).collect());
     // The centre each `D²` was measured to, and its `seeding_reach`.
     let mut near = vec![0usize; n];
     let mut reach: Vec<f32> = d2.par_iter().map(|&d| seeding_reach(d, dim)).collect();
@@ -420,19 +426,26 @@ pub(crate) fn kmeans_pp(x: &[f32], dim: usize, k: usize, rng: &mut ChaCha8Rng) -
                 yinyang::down_f32(d.sqrt())
             })
             .collect();
-        d2.par_iter_mut()
-            .zip(near.par_iter_mut())
-            .zip(reach.par_iter_mut())
-            .zip(x.par_chunks(dim))
-            .for_each(|(((d, nr), rc), r)| {
-                if sep[*nr] >= *rc {
-                    return;
-                }
-                let m = d.min(sq_dist(r, &c));
+        let lower = |d: &mut f32, nr: &mut usize, rc: &mut f32, s: &dyn Fn() -> f32| {
+            if sep[*nr] < *rc {
+                let m = d.min(s());
                 if m.to_bits() != d.to_bits() {
                     (*d, *nr, *rc) = (m, chosen, seeding_reach(m, dim));
                 }
-            });
+            }
+        };
+        let rows = d2
+            .par_iter_mut()
+            .zip(near.par_iter_mut())
+            .zip(reach.par_iter_mut());
+        match &bytes {
+            Some(b) => rows
+                .zip(b.par_chunks(dim))
+                .for_each(|(((d, nr), rc), r)| lower(d, nr, rc, &|| sq_dist_bytes(r, &c))),
+            None => rows
+                .zip(x.par_chunks(dim))
+                .for_each(|(((d, nr), rc), r)| lower(d, nr, rc, &|| sq_dist(r, &c))),
+        }
         centroids.extend_from_slice(&c);
     }
     Ok(centroids)
@@ -619,9 +632,11 @@ mod tests {
             dim in 1usize..40,
             exp in -130i32..=60,
             grid in proptest::prelude::any::<bool>(),
+            byte_rows in proptest::prelude::any::<bool>(),
         ) {
-            // Clustered values (so the bound skips many rows), on an integer
-            // grid (exact ties) or not, from subnormal to large magnitudes.
+            // Clustered values (so the bound skips many rows), bytes, or on
+            // an integer grid (exact ties) or not, from subnormal to large
+            // magnitudes.
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let s = 2f32.powi(exp);
             let blobs: Vec<f32> = (0..8 * dim).map(|_| rng.gen_range(-50f32..50.0)).collect();
@@ -631,7 +646,12 @@ mod tests {
                     (0..dim)
                         .map(|d| {
                             let v = blobs[b * dim + d] + rng.gen_range(-2f32..2.0);
-                            if grid { v.round() * s } else { v * s }
+                            match grid {
+                                // Byte values: the seeding streams bytes.
+                                _ if byte_rows => v.abs().round().min(255.0),
+                                true => v.round() * s,
+                                false => v * s,
+                            }
                         })
                         .collect::<Vec<_>>()
                 })
