@@ -78,7 +78,8 @@
 //! distances) let most rows skip most words after the first iterations,
 //! with the same labels and distances, hence the same centres; k-means++
 //! skips, likewise exactly, the `D²` update of rows whose nearest centre is
-//! far from the new one (the `lloyd` module, and `benches/BENCHMARKS.md`,
+//! far from the new one, and reads byte-valued rows (SIFT's, binary ones
+//! as bytes) as bytes (the `lloyd` module, and `benches/BENCHMARKS.md`,
 //! "k-means: exact Yinyang bounds", for the figures).
 //!
 //! # Parameters
