@@ -81,6 +81,7 @@
 //! measured the same as 8 × 32 and 16.
 
 use super::{nearest, sq_dist};
+use crate::image::simd::Build;
 
 /// Words per panel: the vector lanes of the widest kernel (two AVX-512
 /// registers, four AVX2 ones).
@@ -172,7 +173,7 @@ impl Words {
     /// `dists.len() != labels.len()`.
     pub(crate) fn assign(&self, x: &[f32], labels: &mut [usize], dists: &mut [f32]) {
         assert!(x.len() == labels.len() * self.dim && dists.len() == labels.len());
-        Kernel::pick().assign(self, x, labels, dists);
+        assign_build(Build::pick(), self, x, labels, dists);
     }
 
     /// Step 3's bound `S(x)` for a row of squared norm about `xx`.
@@ -182,37 +183,17 @@ impl Words {
     }
 }
 
-/// The build of the assignment this CPU runs.
-#[derive(Clone, Copy, Debug)]
-enum Kernel {
-    Portable,
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-}
-
-impl Kernel {
-    fn pick() -> Kernel {
+/// [`Words::assign`] by `build`, which this CPU must run ([`Build::pick`],
+/// or a test's check).
+fn assign_build(build: Build, words: &Words, x: &[f32], labels: &mut [usize], dists: &mut [f32]) {
+    match build {
+        Build::Portable => assign_body::<4, 1, _>(words, x, labels, dists, tile_dots),
+        // SAFETY: `Build::pick` checked that the CPU has the feature.
         #[cfg(target_arch = "x86_64")]
-        if crate::image::simd::avx512() {
-            return Kernel::Avx512;
-        } else if crate::image::simd::avx2() {
-            return Kernel::Avx2;
-        }
-        Kernel::Portable
-    }
-
-    fn assign(self, words: &Words, x: &[f32], labels: &mut [usize], dists: &mut [f32]) {
-        match self {
-            Kernel::Portable => assign_body::<4, 1, _>(words, x, labels, dists, tile_dots),
-            // SAFETY: `pick` checked that the CPU has the feature.
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => unsafe { assign_avx2(words, x, labels, dists) },
-            // SAFETY: as above.
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => unsafe { assign_avx512(words, x, labels, dists) },
-        }
+        Build::Avx2 => unsafe { assign_avx2(words, x, labels, dists) },
+        // SAFETY: as above.
+        #[cfg(target_arch = "x86_64")]
+        Build::Avx512 => unsafe { assign_avx512(words, x, labels, dists) },
     }
 }
 
@@ -431,16 +412,16 @@ mod tests {
     }
 
     /// Every build this CPU can run.
-    fn builds() -> Vec<Kernel> {
+    fn builds() -> Vec<Build> {
         #[allow(unused_mut)]
-        let mut v = vec![Kernel::Portable];
+        let mut v = vec![Build::Portable];
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
-                v.push(Kernel::Avx2);
+                v.push(Build::Avx2);
             }
             if std::arch::is_x86_feature_detected!("avx512f") {
-                v.push(Kernel::Avx512);
+                v.push(Build::Avx512);
             }
         }
         v
@@ -454,7 +435,7 @@ mod tests {
             .into_iter()
             .map(|k| {
                 let (mut l, mut d) = (vec![0; n], vec![0.0; n]);
-                k.assign(&words, x, &mut l, &mut d);
+                assign_build(k, &words, x, &mut l, &mut d);
                 l.into_iter().zip(d.iter().map(|v| v.to_bits())).collect()
             })
             .collect();

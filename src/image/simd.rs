@@ -54,3 +54,29 @@ pub fn avx512() -> bool {
     static CAPPED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     avx2() && !env_flag("VPR_FORCE_AVX2", &CAPPED) && std::arch::is_x86_feature_detected!("avx512f")
 }
+
+/// A build of a hot loop: the portable one or one of its x86_64 builds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Build {
+    /// The portable code (every target; what ARM runs).
+    Portable,
+    /// The AVX2 build.
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    /// The AVX-512 build.
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Build {
+    /// The widest build this CPU runs, as [`avx512`] and [`avx2`] choose.
+    pub fn pick() -> Build {
+        #[cfg(target_arch = "x86_64")]
+        if avx512() {
+            return Build::Avx512;
+        } else if avx2() {
+            return Build::Avx2;
+        }
+        Build::Portable
+    }
+}

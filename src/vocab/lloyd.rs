@@ -176,6 +176,23 @@ fn update(x: &[f32], dim: usize, labels: &[usize], dists: &[f32], centroids: &mu
             }
         }
     });
+    relocate_and_divide(x, dim, labels, dists, &mut sums, &mut counts, centroids)
+}
+
+/// Relocates every empty cluster onto the farthest rows (see the module
+/// docs), then moves each centre to its sum over its count; returns the
+/// number of relocated clusters. `sums` and `counts` are the clusters' `f64`
+/// sums and row counts.
+fn relocate_and_divide(
+    x: &[f32],
+    dim: usize,
+    labels: &[usize],
+    dists: &[f32],
+    sums: &mut [f64],
+    counts: &mut [u64],
+    centroids: &mut [f32],
+) -> usize {
+    let k = counts.len();
     let empty: Vec<usize> = (0..k).filter(|&j| counts[j] == 0).collect();
     if !empty.is_empty() {
         // Farthest rows first, ties to the lowest row index; a row is taken
@@ -303,43 +320,7 @@ mod tests {
                 *c += v;
             }
         }
-        let empty: Vec<usize> = (0..k).filter(|&j| counts[j] == 0).collect();
-        if !empty.is_empty() {
-            // Farthest rows first, ties to the lowest row index; a row is taken
-            // only from a cluster that keeps at least one other row, so no
-            // relocation empties another cluster (Σ counts = n ≥ k guarantees one).
-            let mut far: Vec<usize> = (0..labels.len()).collect();
-            far.sort_by(|&a, &b| dists[b].total_cmp(&dists[a]).then(a.cmp(&b)));
-            let mut cursor = far.into_iter();
-            for &j in &empty {
-                let row = cursor
-                    .by_ref()
-                    .find(|&row| counts[labels[row]] > 1)
-                    .expect("n ≥ k leaves a cluster with two rows while one is empty");
-                let r = &x[row * dim..(row + 1) * dim];
-                let old = labels[row];
-                counts[old] -= 1;
-                for (s, &v) in sums[old * dim..(old + 1) * dim].iter_mut().zip(r) {
-                    *s -= f64::from(v);
-                }
-                counts[j] = 1;
-                for (s, &v) in sums[j * dim..(j + 1) * dim].iter_mut().zip(r) {
-                    *s = f64::from(v);
-                }
-            }
-        }
-        for j in 0..k {
-            if counts[j] > 0 {
-                let inv = counts[j] as f64;
-                for (c, &s) in centroids[j * dim..(j + 1) * dim]
-                    .iter_mut()
-                    .zip(&sums[j * dim..(j + 1) * dim])
-                {
-                    *c = (s / inv) as f32;
-                }
-            }
-        }
-        empty.len()
+        relocate_and_divide(x, dim, labels, dists, &mut sums, &mut counts, centroids)
     }
 
     fn bits(c: &[f32]) -> Vec<u32> {

@@ -35,6 +35,8 @@
 //! falls in and whatever the vector width: the AVX2 and AVX-512 builds
 //! (chosen at run time by [`crate::image::simd`]) compile the same body.
 
+use crate::image::simd::Build;
+
 /// Words per panel: the vector lanes (two AVX2 registers).
 pub(super) const PANEL: usize = 16;
 /// Rows per micro-tile (four rows × two registers of accumulators).
@@ -94,12 +96,12 @@ impl Panels {
         let used = n.div_ceil(TILE) * TILE;
         tile[..rows.len()].copy_from_slice(rows);
         tile[rows.len()..used * dim].fill(0.0);
-        let kernel = Kernel::pick();
+        let build = Build::pick();
         for p in 0..kp / PANEL {
             let panel = &self.panels[p * dim * PANEL..(p + 1) * dim * PANEL];
             let norms = &self.norms[p * PANEL..(p + 1) * PANEL];
             for t in 0..used / TILE {
-                let acc = kernel.dots(&tile[t * TILE * dim..(t + 1) * TILE * dim], panel);
+                let acc = tile_dots(build, &tile[t * TILE * dim..(t + 1) * TILE * dim], panel);
                 for (r, a) in acc.iter().enumerate().take(n.saturating_sub(t * TILE)) {
                     let o = &mut out[(t * TILE + r) * kp + p * PANEL..][..PANEL];
                     for ((o, &nc), &dot) in o.iter_mut().zip(norms).zip(a) {
@@ -176,9 +178,9 @@ impl Slabs {
     /// The scores of row `x` against group `g`'s centres, in member order,
     /// into `out` (at least the group's slots long).
     pub(super) fn group_scores(&self, x: &[f32], g: usize, out: &mut [f32]) {
-        let (dim, kernel) = (self.dim, Kernel::pick());
+        let (dim, build) = (self.dim, Build::pick());
         for (s, b) in (self.slab_start[g]..self.slab_start[g + 1]).enumerate() {
-            let dots = kernel.slab(x, &self.data[b * dim * LANES..(b + 1) * dim * LANES]);
+            let dots = slab_dots(build, x, &self.data[b * dim * LANES..(b + 1) * dim * LANES]);
             let norms = &self.norms[b * LANES..(b + 1) * LANES];
             for ((o, &nc), &dot) in out[s * LANES..(s + 1) * LANES]
                 .iter_mut()
@@ -191,53 +193,31 @@ impl Slabs {
     }
 }
 
-/// The build of the dot-product kernel this CPU runs.
-#[derive(Clone, Copy)]
-enum Kernel {
-    Portable,
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
+/// `x·c` for one row and the [`LANES`] centres of `slab`.
+#[inline]
+fn slab_dots(build: Build, x: &[f32], slab: &[f32]) -> [f32; LANES] {
+    match build {
+        Build::Portable => slab_body(x, slab),
+        // SAFETY: `Build::pick` checked that the CPU has the feature.
+        #[cfg(target_arch = "x86_64")]
+        Build::Avx2 => unsafe { slab_avx2(x, slab) },
+        // SAFETY: as above.
+        #[cfg(target_arch = "x86_64")]
+        Build::Avx512 => unsafe { slab_avx512(x, slab) },
+    }
 }
 
-impl Kernel {
-    fn pick() -> Kernel {
+/// `x·c` for the [`TILE`] rows of `tile` and the words of `panel`.
+#[inline]
+fn tile_dots(build: Build, tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
+    match build {
+        Build::Portable => dots_body(tile, panel),
+        // SAFETY: `Build::pick` checked that the CPU has the feature.
         #[cfg(target_arch = "x86_64")]
-        if crate::image::simd::avx512() {
-            return Kernel::Avx512;
-        } else if crate::image::simd::avx2() {
-            return Kernel::Avx2;
-        }
-        Kernel::Portable
-    }
-
-    /// `x·c` for one row and the [`LANES`] centres of `slab`.
-    #[inline]
-    fn slab(self, x: &[f32], slab: &[f32]) -> [f32; LANES] {
-        match self {
-            Kernel::Portable => slab_body(x, slab),
-            // SAFETY: `pick` checked that the CPU has the feature.
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => unsafe { slab_avx2(x, slab) },
-            // SAFETY: as above.
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => unsafe { slab_avx512(x, slab) },
-        }
-    }
-
-    /// `x·c` for the [`TILE`] rows of `tile` and the words of `panel`.
-    #[inline]
-    fn dots(self, tile: &[f32], panel: &[f32]) -> [[f32; PANEL]; TILE] {
-        match self {
-            Kernel::Portable => dots_body(tile, panel),
-            // SAFETY: `pick` checked that the CPU has the feature.
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => unsafe { dots_avx2(tile, panel) },
-            // SAFETY: as above.
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => unsafe { dots_avx512(tile, panel) },
-        }
+        Build::Avx2 => unsafe { dots_avx2(tile, panel) },
+        // SAFETY: as above.
+        #[cfg(target_arch = "x86_64")]
+        Build::Avx512 => unsafe { dots_avx512(tile, panel) },
     }
 }
 
@@ -379,6 +359,6 @@ mod tests {
                 assert_eq!(bits(unsafe { dots_avx512(&t, &p) }), want);
             }
         }
-        assert_eq!(bits(Kernel::pick().dots(&t, &p)), want);
+        assert_eq!(bits(tile_dots(Build::pick(), &t, &p)), want);
     }
 }
