@@ -29,7 +29,7 @@
 
 mod words;
 
-pub(crate) use words::{gamma, Words, UNDERFLOW_SLACK};
+pub(crate) use words::{gamma, pack_panels, Words, UNDERFLOW_SLACK};
 
 /// Number of partial sums (see the module docs).
 pub(crate) const LANES: usize = 8;

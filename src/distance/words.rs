@@ -124,20 +124,7 @@ impl Words {
     /// Packs the row-major `centroids` of `dim` columns (`dim ≥ 1`).
     pub(crate) fn new(centroids: Vec<f32>, dim: usize) -> Words {
         debug_assert!(dim > 0 && centroids.len().is_multiple_of(dim));
-        let k = centroids.len() / dim;
-        let panels_n = k.div_ceil(PANEL);
-        let mut panels = vec![0.0f32; panels_n * dim * PANEL];
-        let mut norms = vec![f32::INFINITY; panels_n * PANEL];
-        let mut max_norm = 0.0f64;
-        for (j, c) in centroids.chunks_exact(dim).enumerate() {
-            let (p, l) = (j / PANEL, j % PANEL);
-            for (d, &v) in c.iter().enumerate() {
-                panels[(p * dim + d) * PANEL + l] = v;
-            }
-            norms[j] = c.iter().fold(0.0f32, |s, &v| s + v * v);
-            let exact: f64 = c.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
-            max_norm = max_norm.max(exact);
-        }
+        let (panels, norms, mut max_norm) = pack_panels(&centroids, dim, PANEL, f32::INFINITY);
         if !centroids.iter().all(|v| v.is_finite()) {
             max_norm = f64::INFINITY;
         }
@@ -181,6 +168,33 @@ impl Words {
         16.0 * gamma(self.dim + 6) * (xx + self.max_norm)
             + (4 * self.dim + 16) as f64 * UNDERFLOW_SLACK
     }
+}
+
+/// The words cut into panels of `panel` words, each stored dimension-major
+/// (`panel` values per dimension, missing words zeros); `‖c_j‖²` summed in
+/// `f32` in dimension order, padded with `pad_norm`; and `max_j ‖c_j‖²` in
+/// `f64` (exact squares, rounded sum). Step 1 of the module docs, shared
+/// with the k-means score kernels.
+pub(crate) fn pack_panels(
+    centroids: &[f32],
+    dim: usize,
+    panel: usize,
+    pad_norm: f32,
+) -> (Vec<f32>, Vec<f32>, f64) {
+    let panels_n = (centroids.len() / dim).div_ceil(panel);
+    let mut panels = vec![0.0f32; panels_n * dim * panel];
+    let mut norms = vec![pad_norm; panels_n * panel];
+    let mut max_norm = 0.0f64;
+    for (j, c) in centroids.chunks_exact(dim).enumerate() {
+        let (p, l) = (j / panel, j % panel);
+        for (d, &v) in c.iter().enumerate() {
+            panels[(p * dim + d) * panel + l] = v;
+        }
+        norms[j] = c.iter().fold(0.0f32, |s, &v| s + v * v);
+        let exact: f64 = c.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
+        max_norm = max_norm.max(exact);
+    }
+    (panels, norms, max_norm)
 }
 
 /// [`Words::assign`] by `build`, which this CPU must run ([`Build::pick`],

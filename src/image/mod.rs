@@ -317,16 +317,37 @@ pub(crate) fn test_levels(w: usize, h: usize, seed: u64, levels: u8) -> GrayImag
     test_pixels(w, h, seed, |v| (v % levels) * (255 / (levels - 1).max(1)))
 }
 
+/// A seeded pseudo-random float image for unit tests: the same LCG, each
+/// state mapped by `map` (e.g. `|s| (s >> 40) as f32 / (1u64 << 24) as f32`
+/// for values in `[0, 1)`).
+#[cfg(test)]
+pub(crate) fn test_float_image(
+    w: usize,
+    h: usize,
+    seed: u64,
+    map: impl Fn(u64) -> f32,
+) -> float::FloatImage {
+    let data = test_lcg(seed).take(w * h).map(map).collect();
+    float::FloatImage::from_vec(w, h, data).expect("w·h samples")
+}
+
+/// The states of the test images' 64-bit LCG after `seed`.
+#[cfg(test)]
+fn test_lcg(seed: u64) -> impl Iterator<Item = u64> {
+    std::iter::successors(Some(seed), |s| {
+        Some(
+            s.wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407),
+        )
+    })
+    .skip(1)
+}
+
 #[cfg(test)]
 fn test_pixels(w: usize, h: usize, seed: u64, map: impl Fn(u8) -> u8) -> GrayImage {
-    let mut s = seed;
-    let data = (0..w * h)
-        .map(|_| {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            map((s >> 56) as u8)
-        })
+    let data = test_lcg(seed)
+        .take(w * h)
+        .map(|s| map((s >> 56) as u8))
         .collect();
     GrayImage::from_vec(w, h, data).expect("w·h pixels")
 }

@@ -97,18 +97,7 @@ fn iterate(
     for iter in 1..=params.max_iter {
         work.push(match bounds.as_mut() {
             Some(b) => b.assign(x, centroids, &mut labels, &mut dists),
-            None => {
-                let words = Words::new(centroids.to_vec(), dim);
-                labels
-                    .par_chunks_mut(CHUNK_ROWS)
-                    .zip(dists.par_chunks_mut(CHUNK_ROWS))
-                    .zip(x.par_chunks(CHUNK_ROWS * dim))
-                    .for_each(|((l, d), rows)| words.assign(rows, l, d));
-                Work {
-                    rows: n,
-                    scores: n * (centroids.len() / dim),
-                }
-            }
+            None => assign_plain(x, dim, centroids, &mut labels, &mut dists),
         });
         let inertia = det_sum(&dists);
         let converged =
@@ -125,6 +114,27 @@ fn iterate(
         relocated += update(x, dim, &labels, &dists, centroids);
     }
     unreachable!("the loop returns at iter == max_iter ≥ 1");
+}
+
+/// Every row's nearest centre and its distance by the blocked kernel alone,
+/// rows in blocks of [`CHUNK_ROWS`]; the work is every row–word score.
+pub(super) fn assign_plain(
+    x: &[f32],
+    dim: usize,
+    centroids: &[f32],
+    labels: &mut [usize],
+    dists: &mut [f32],
+) -> Work {
+    let words = Words::new(centroids.to_vec(), dim);
+    labels
+        .par_chunks_mut(CHUNK_ROWS)
+        .zip(dists.par_chunks_mut(CHUNK_ROWS))
+        .zip(x.par_chunks(CHUNK_ROWS * dim))
+        .for_each(|((l, d), rows)| words.assign(rows, l, d));
+    Work {
+        rows: labels.len(),
+        scores: labels.len() * (centroids.len() / dim),
+    }
 }
 
 /// Moves each centre to the mean of its rows, relocating empty clusters

@@ -58,20 +58,7 @@ pub(super) struct Panels {
 impl Panels {
     /// Packs the row-major `centroids` of `dim ≥ 1` columns.
     pub(super) fn new(centroids: &[f32], dim: usize) -> Panels {
-        let k = centroids.len() / dim;
-        let panels_n = k.div_ceil(PANEL);
-        let mut panels = vec![0.0f32; panels_n * dim * PANEL];
-        let mut norms = vec![0.0f32; panels_n * PANEL];
-        let mut max_norm = 0.0f64;
-        for (j, c) in centroids.chunks_exact(dim).enumerate() {
-            let (p, l) = (j / PANEL, j % PANEL);
-            for (d, &v) in c.iter().enumerate() {
-                panels[(p * dim + d) * PANEL + l] = v;
-            }
-            norms[j] = c.iter().fold(0.0f32, |s, &v| s + v * v);
-            let exact: f64 = c.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
-            max_norm = max_norm.max(exact);
-        }
+        let (panels, norms, max_norm) = crate::distance::pack_panels(centroids, dim, PANEL, 0.0);
         Panels {
             dim,
             panels,

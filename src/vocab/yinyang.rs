@@ -73,7 +73,7 @@
 
 use super::scores::{Panels, Slabs, BLOCK};
 use super::CHUNK_ROWS;
-use crate::distance::{gamma, nearest, sq_dist, Words, UNDERFLOW_SLACK};
+use crate::distance::{gamma, nearest, sq_dist, UNDERFLOW_SLACK};
 use rayon::prelude::*;
 
 /// Centres per group: Ding et al.'s `G = k / 10`.
@@ -177,22 +177,13 @@ impl Yinyang {
         labels: &mut [usize],
         dists: &mut [f32],
     ) -> Work {
-        let (dim, n) = (self.dim, labels.len());
+        let dim = self.dim;
         let panels = Panels::new(centroids, dim);
         // `false` for NaN too.
         let fits = 2.0 * (self.max_row_norm + panels.max_norm) < f64::from(f32::MAX) / 2.0;
         if !fits {
-            let words = Words::new(centroids.to_vec(), dim);
-            labels
-                .par_chunks_mut(CHUNK_ROWS)
-                .zip(dists.par_chunks_mut(CHUNK_ROWS))
-                .zip(x.par_chunks(CHUNK_ROWS * dim))
-                .for_each(|((l, d), rows)| words.assign(rows, l, d));
             self.prev = None;
-            return Work {
-                rows: n,
-                scores: n * centroids.len() / dim,
-            };
+            return super::lloyd::assign_plain(x, dim, centroids, labels, dists);
         }
         let drift = self
             .prev

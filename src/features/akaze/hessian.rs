@@ -145,16 +145,7 @@ mod tests {
     }
 
     fn image(w: usize, h: usize, seed: u64) -> FloatImage {
-        let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
-        let data = (0..w * h)
-            .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (s >> 40) as f32 / (1u64 << 24) as f32
-            })
-            .collect();
-        FloatImage::from_vec(w, h, data).unwrap()
+        crate::image::test_float_image(w, h, seed, |s| (s >> 40) as f32 / (1u64 << 24) as f32)
     }
 
     proptest! {
