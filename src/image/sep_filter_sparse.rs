@@ -548,18 +548,36 @@ mod tests {
         img.data().iter().map(|v| v.to_bits()).collect()
     }
 
+    /// The sparse filter against the dense `sep_filter2d` at scale `s`
+    /// (`s = 1`: the dense 3-tap kernels), the derivative along x or y.
+    fn matches_dense(
+        w: usize,
+        h: usize,
+        s: usize,
+        seed: u64,
+        dx: bool,
+        replicate: bool,
+    ) -> std::result::Result<(), TestCaseError> {
+        let img = image(w, h, seed);
+        let (d, sm) = if s == 1 { dense_kernels(0) } else { kernels(s) };
+        let (kx, ky) = if dx { (d, sm) } else { (sm, d) };
+        let b = if replicate {
+            BorderMode::Replicate
+        } else {
+            BorderMode::Reflect101
+        };
+        let fast = sep_filter2d_sparse(&img, &kx, &ky, b).unwrap();
+        let dense = sep_filter2d(&img, &kx, &ky, 0.0, b).unwrap();
+        prop_assert_eq!(bits(&fast), bits(&dense));
+        Ok(())
+    }
+
     proptest! {
         /// The naive twin is the dense `sep_filter2d`: every bit equal.
         #[test]
         fn matches_dense_sep_filter(w in 1usize..40, h in 1usize..30, s in 2usize..6,
                                     seed in 0u64..1000, dx in any::<bool>(), replicate in any::<bool>()) {
-            let img = image(w, h, seed);
-            let (d, sm) = kernels(s);
-            let (kx, ky) = if dx { (d, sm) } else { (sm, d) };
-            let b = if replicate { BorderMode::Replicate } else { BorderMode::Reflect101 };
-            let fast = sep_filter2d_sparse(&img, &kx, &ky, b).unwrap();
-            let dense = sep_filter2d(&img, &kx, &ky, 0.0, b).unwrap();
-            prop_assert_eq!(bits(&fast), bits(&dense));
+            matches_dense(w, h, s, seed, dx, replicate)?;
         }
 
         /// Rows wide and tall enough that the ring wraps many times, at
@@ -567,13 +585,7 @@ mod tests {
         #[test]
         fn wide_images_match_dense_sep_filter(w in 60usize..300, h in 1usize..50, s in 1usize..10,
                                     seed in 0u64..1000, dx in any::<bool>(), replicate in any::<bool>()) {
-            let img = image(w, h, seed);
-            let (d, sm) = if s == 1 { dense_kernels(0) } else { kernels(s) };
-            let (kx, ky) = if dx { (d, sm) } else { (sm, d) };
-            let b = if replicate { BorderMode::Replicate } else { BorderMode::Reflect101 };
-            let fast = sep_filter2d_sparse(&img, &kx, &ky, b).unwrap();
-            let dense = sep_filter2d(&img, &kx, &ky, 0.0, b).unwrap();
-            prop_assert_eq!(bits(&fast), bits(&dense));
+            matches_dense(w, h, s, seed, dx, replicate)?;
         }
 
         /// The portable build (any block size), the AVX2 and the AVX-512
