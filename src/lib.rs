@@ -37,6 +37,7 @@ pub mod index;
 pub mod map;
 pub mod parity;
 pub mod preset;
+pub mod source;
 #[cfg(feature = "study")]
 pub mod study;
 pub mod util;

@@ -46,11 +46,10 @@
 
 pub mod config;
 pub mod ground_truth;
-pub mod source;
 pub mod synthetic;
 
+pub use crate::source::{FolderSource, ImageSource, MemorySource};
 pub use config::{adhoc, DatasetsFile, OpenOptions};
-pub use source::{FolderSource, ImageSource, MemorySource};
 
 /// For each query image (by index), the indices of the reference images that
 /// show the same place. An empty list means the query has no true match in

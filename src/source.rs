@@ -1,4 +1,4 @@
-//! Where images come from: a folder on disk or a generator in memory.
+//! Where images come from: a folder on disk, frames in memory, or a generator.
 //!
 //! The pipeline reads images through [`ImageSource`] so that a map can be
 //! built from a folder of photographs or from the synthetic generator without
