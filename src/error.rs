@@ -43,20 +43,28 @@ pub enum Error {
         path: PathBuf,
         /// What is wrong with it.
         message: String,
+        /// The parser's or decoder's error, when one reported it.
+        #[source]
+        source: Option<Cause>,
     },
     /// An argument or an input value is not acceptable.
     #[error("{0}")]
     Invalid(String),
-    /// `source`, met while doing `context` (e.g. "dataset `lagout`, reference").
+    /// `source`, met while doing `context` (e.g. "dataset `lagout`,
+    /// reference"): an [`Error`] of this crate, or the error of a library it
+    /// calls (a thread pool, a serialiser).
     #[error("{context}: {source}")]
     Context {
         /// What was being done.
         context: String,
         /// The error itself.
         #[source]
-        source: Box<Error>,
+        source: Cause,
     },
 }
+
+/// The cause an [`Error`] keeps: any error, this crate's or another's.
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
 
 impl Error {
     /// An [`Error::Io`] for `path`.
@@ -72,6 +80,27 @@ impl Error {
         Error::Format {
             path: path.as_ref().to_path_buf(),
             message: message.into(),
+            source: None,
+        }
+    }
+
+    /// An [`Error::Format`] for `path` whose cause is `source`; the message
+    /// is `what`, then the cause's.
+    pub fn format_caused(path: impl AsRef<Path>, what: &str, source: impl Into<Cause>) -> Self {
+        let source = source.into();
+        Error::Format {
+            path: path.as_ref().to_path_buf(),
+            message: format!("{what}: {source}"),
+            source: Some(source),
+        }
+    }
+
+    /// An [`Error::Context`]: `source` (another library's error) met while
+    /// doing `context`.
+    pub fn caused(context: impl Into<String>, source: impl Into<Cause>) -> Self {
+        Error::Context {
+            context: context.into(),
+            source: source.into(),
         }
     }
 
@@ -88,10 +117,14 @@ impl Error {
         }
     }
 
-    /// The innermost error, below every [`Error::Context`].
+    /// The innermost error of this crate, below every [`Error::Context`]
+    /// (an error of another library is not one: the context holding it is
+    /// returned).
     pub fn root(&self) -> &Error {
         match self {
-            Error::Context { source, .. } => source.root(),
+            Error::Context { source, .. } => {
+                source.downcast_ref::<Error>().map_or(self, Error::root)
+            }
             other => other,
         }
     }
@@ -103,6 +136,22 @@ pub type Result<T> = std::result::Result<T, Error>;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_foreign_cause_is_kept_and_reachable() {
+        let bad: serde_json::Error = serde_json::from_str::<u32>("x").unwrap_err();
+        let e = Error::format_caused("m.vprmap", "bad parameters", bad).context("loading");
+        let format = std::error::Error::source(&e).unwrap();
+        let json = format.source().unwrap();
+        assert!(json.downcast_ref::<serde_json::Error>().is_some());
+        assert!(e
+            .to_string()
+            .starts_with("loading: m.vprmap: bad parameters: expected"));
+        assert!(matches!(e.root(), Error::Format { .. }));
+        let pool = Error::caused("cannot start 2 threads", std::io::Error::other("no"));
+        assert!(std::error::Error::source(&pool).is_some());
+        assert!(std::ptr::eq(pool.root(), &pool));
+    }
 
     #[test]
     fn context_keeps_the_cause() {

@@ -6,7 +6,7 @@
 //! the parallel extraction loop instead of all being held in memory.
 
 use crate::error::{Error, Result};
-use crate::image::{load_gray, GrayImage};
+use crate::image::{GrayImage, Loader};
 use std::path::{Path, PathBuf};
 
 /// An indexed, thread-safe collection of gray images.
@@ -34,6 +34,7 @@ pub const IMAGE_EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
 pub struct FolderSource {
     dir: PathBuf,
     files: Vec<PathBuf>,
+    loader: Loader,
 }
 
 impl FolderSource {
@@ -66,7 +67,14 @@ impl FolderSource {
         Ok(FolderSource {
             dir: dir.to_path_buf(),
             files,
+            loader: Loader::default(),
         })
+    }
+
+    /// The same folder, its images decoded by `loader` (by default
+    /// [`Loader::default`]).
+    pub fn with_loader(self, loader: Loader) -> FolderSource {
+        FolderSource { loader, ..self }
     }
 
     /// The folder.
@@ -93,7 +101,7 @@ impl ImageSource for FolderSource {
     }
 
     fn load(&self, i: usize) -> Result<GrayImage> {
-        load_gray(&self.files[i])
+        self.loader.load(&self.files[i])
     }
 }
 

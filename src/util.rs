@@ -1,6 +1,8 @@
-//! Small helpers shared across modules: atomic file writes, progress bars.
+//! Small helpers shared across modules: atomic file writes, progress bars,
+//! and the one parallel loop over images.
 
 use crate::error::{Error, Result};
+use rayon::prelude::*;
 use std::io::Write;
 use std::path::Path;
 
@@ -130,9 +132,49 @@ impl Progress {
     }
 }
 
+/// `f(0)`, …, `f(n − 1)` in parallel, one index per rayon task, with a
+/// progress bar labelled `what`; the results in index order, so that what is
+/// built from them is the same on any thread count. On failure, the error of
+/// the lowest failing index (every index is still run).
+///
+/// The pipeline's image loops (loading, extraction, encoding) all run
+/// through it.
+pub(crate) fn par_indexed<T: Send>(
+    n: usize,
+    what: &str,
+    f: impl Fn(usize) -> Result<T> + Sync,
+) -> Result<Vec<T>> {
+    let bar = progress(n as u64, what);
+    let results: Vec<Result<T>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let r = f(i);
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+    results.into_iter().collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn par_indexed_keeps_the_order_and_reports_the_first_failure() {
+        let squares = par_indexed(100, "t", |i| Ok(i * i)).unwrap();
+        assert_eq!(squares, (0..100).map(|i| i * i).collect::<Vec<_>>());
+        let e = par_indexed(100, "t", |i| {
+            if i % 7 == 3 {
+                Err(Error::invalid(format!("bad {i}")))
+            } else {
+                Ok(i)
+            }
+        })
+        .unwrap_err();
+        assert_eq!(e.to_string(), "bad 3");
+    }
 
     fn names(dir: &Path) -> Vec<String> {
         let mut v: Vec<String> = std::fs::read_dir(dir)

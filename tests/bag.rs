@@ -264,7 +264,8 @@ fn every_start_and_end_select_frames() {
 fn bag_source_loads_frames_by_index() {
     for bag in ["bz2_bgr8.bag", "noindex_mono8.bag"] {
         let (all, _) = frames(&fixture(bag), "/cam0/image_raw", &FrameOptions::default());
-        let source = BagSource::open(fixture(bag), "/cam0/image_raw", 1).unwrap();
+        let source =
+            BagSource::open(fixture(bag), "/cam0/image_raw", &FrameOptions::default()).unwrap();
         assert_eq!(source.len(), all.len());
         for i in (0..all.len()).rev() {
             assert_eq!(source.load(i).unwrap(), all[i].image);

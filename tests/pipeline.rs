@@ -450,7 +450,7 @@ fn dataset() -> Dataset {
 #[test]
 fn eval_run_records_every_query() {
     let ds = dataset();
-    let runs = vpr::eval::run::run_with(&ds, &params(32), &PatchDetector).unwrap();
+    let runs = vpr::pipeline::run(&ds, &params(32), &PatchDetector).unwrap();
     assert_eq!(runs.len(), 1);
     let r = &runs[0];
     assert_eq!(
@@ -473,29 +473,26 @@ fn eval_run_records_every_query() {
         .filter(|(i, rec)| rec.ranked[0].0 == *i)
         .count();
     assert!(top1 >= 6, "only {top1} of 8 queries found at rank 1");
-    // The registry entry point rejects an unknown detector.
-    let p = MapParams::defaults_for("nope", 256);
-    assert!(vpr::eval::run::run(&ds, &p).is_err());
 }
 
 #[test]
 fn eval_run_rejects_inconsistent_ground_truth() {
     let mut ds = dataset();
     ds.queries[0].ground_truth.matches.pop();
-    let e = vpr::eval::run::run_with(&ds, &params(32), &PatchDetector).unwrap_err();
+    let e = vpr::pipeline::run(&ds, &params(32), &PatchDetector).unwrap_err();
     assert!(
         e.to_string().contains("8 images but ground truth for 7"),
         "{e}"
     );
     let mut ds = dataset();
     ds.queries[0].ground_truth.matches[0] = vec![10];
-    let e = vpr::eval::run::run_with(&ds, &params(32), &PatchDetector).unwrap_err();
+    let e = vpr::pipeline::run(&ds, &params(32), &PatchDetector).unwrap_err();
     assert!(e.to_string().contains("names reference 10"), "{e}");
 }
 
-/// Queries run several at a time (one per thread of the calling pool), each
-/// stored at its place: the rankings, distances and counts do not depend on
-/// the thread count, only the times do.
+/// Training and building run on the calling pool, queries on the one-thread
+/// query thread: the rankings, distances and counts do not depend on the
+/// thread count, only the times do.
 #[test]
 fn eval_run_gives_the_same_records_on_any_thread_count() {
     let ds = dataset();
@@ -505,7 +502,7 @@ fn eval_run_gives_the_same_records_on_any_thread_count() {
             .build()
             .unwrap();
         let runs = pool
-            .install(|| vpr::eval::run::run_with(&ds, &params(32), &PatchDetector))
+            .install(|| vpr::pipeline::run(&ds, &params(32), &PatchDetector))
             .unwrap();
         runs[0]
             .records
@@ -518,8 +515,7 @@ fn eval_run_gives_the_same_records_on_any_thread_count() {
     assert_eq!(on(3), one);
 }
 
-/// Of several failing query images the first in sequence order is named,
-/// whichever thread met it first.
+/// Of several failing query images the first in sequence order is named.
 #[test]
 fn eval_run_names_the_first_failing_query() {
     struct Flaky(MemorySource);
@@ -546,7 +542,7 @@ fn eval_run_names_the_first_failing_query() {
         .build()
         .unwrap();
     let e = pool
-        .install(|| vpr::eval::run::run_with(&ds, &params(32), &PatchDetector))
+        .install(|| vpr::pipeline::run(&ds, &params(32), &PatchDetector))
         .unwrap_err()
         .to_string();
     assert!(e.contains("q5.png"), "{e}");

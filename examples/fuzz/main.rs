@@ -78,8 +78,6 @@ fn main() {
     } else {
         vec![target]
     };
-    // Bags decode their compressed frames under the same limit as images.
-    vpr::image::set_max_pixels(targets::IMAGE_MAX_PIXELS);
     let shm = PathBuf::from("/dev/shm");
     let base = if shm.is_dir() {
         shm

@@ -294,7 +294,14 @@ fn bag_run(_: &Target, p: &Path, _: &mut Work) -> Result<(), String> {
     let info = bag.info().map_err(|e| e.to_string())?;
     let mut last = Ok(());
     for t in &info.topics {
-        match bag.frames(&t.topic, &vpr::bag::FrameOptions::default()) {
+        // Bags decode their compressed frames under the same limit as images.
+        let options = vpr::bag::FrameOptions {
+            loader: vpr::image::Loader {
+                max_pixels: IMAGE_MAX_PIXELS,
+            },
+            ..vpr::bag::FrameOptions::default()
+        };
+        match bag.frames(&t.topic, &options) {
             Ok(frames) => {
                 for f in frames {
                     if let Err(e) = f {
@@ -342,8 +349,11 @@ fn image_run(t: &Target, p: &Path, work: &mut Work) -> Result<(), String> {
             work.pixels = declared as usize;
         }
     }
-    let img =
-        vpr::image::decode_gray_limited(&bytes, p, IMAGE_MAX_PIXELS).map_err(|e| e.to_string())?;
+    let img = vpr::image::Loader {
+        max_pixels: IMAGE_MAX_PIXELS,
+    }
+    .decode(&bytes, p)
+    .map_err(|e| e.to_string())?;
     work.pixels = img.width() * img.height();
     for (name, d) in detectors() {
         if !wanted.contains(name) {

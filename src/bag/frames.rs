@@ -4,7 +4,7 @@ use super::message::{self, ImageType};
 use super::record::{slice_record, Fields, Op, ReadError};
 use super::{parse_connection, BagFile, ChunkInfo, Compression, Connection, Index, BAG_HEADER_POS};
 use crate::error::{Error, Result};
-use crate::image::GrayImage;
+use crate::image::{GrayImage, Loader};
 use std::path::{Path, PathBuf};
 
 /// Which messages of a topic become frames.
@@ -18,6 +18,9 @@ pub struct FrameOptions {
     /// Skip messages received after this many seconds after the bag's first
     /// message (`None`: to the end).
     pub end_sec: Option<f64>,
+    /// How compressed frames are decoded (the pixel limit); raw frames,
+    /// whose pixels are already in memory, are bounded by their message.
+    pub loader: Loader,
 }
 
 impl Default for FrameOptions {
@@ -26,6 +29,7 @@ impl Default for FrameOptions {
             every: 1,
             start_sec: None,
             end_sec: None,
+            loader: Loader::default(),
         }
     }
 }
@@ -233,6 +237,7 @@ pub struct Frames {
     every: usize,
     start_sec: Option<f64>,
     end_sec: Option<f64>,
+    loader: Loader,
     base_ns: Option<u64>,
     in_window: u64,
     delivered: usize,
@@ -345,6 +350,7 @@ impl Frames {
             every: options.every,
             start_sec: options.start_sec,
             end_sec: options.end_sec,
+            loader: options.loader,
             base_ns,
             in_window: 0,
             delivered: 0,
@@ -510,7 +516,7 @@ impl Frames {
             return Ok(None);
         };
         let (stamp_ns, image) =
-            decode_at(&self.buf, loc).map_err(|m| Error::format(&self.path, m))?;
+            decode_at(&self.buf, loc, &self.loader).map_err(|m| Error::format(&self.path, m))?;
         let frame = Frame {
             index: self.delivered,
             time_ns: loc.time_ns,
@@ -526,6 +532,7 @@ impl Frames {
 pub(crate) fn decode_at(
     buf: &[u8],
     loc: Location,
+    loader: &Loader,
 ) -> std::result::Result<(u64, GrayImage), String> {
     let at = || {
         format!(
@@ -534,7 +541,7 @@ pub(crate) fn decode_at(
         )
     };
     let (_, msg) = message_at(buf, loc.offset).map_err(|m| format!("{}: {m}", at()))?;
-    message::decode(loc.kind, msg).map_err(|m| format!("{}: {m}", at()))
+    message::decode(loc.kind, msg, loader).map_err(|m| format!("{}: {m}", at()))
 }
 
 /// The index data records after a chunk (`count` of them at `pos`):

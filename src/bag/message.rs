@@ -33,7 +33,7 @@
 //! CompressedImage PNGs, as `cv_bridge` hands those to `imdecode`.)
 
 use super::record::{le_u32, time_ns};
-use crate::image::{decode_gray, rgb_to_gray, GrayImage};
+use crate::image::{rgb_to_gray, GrayImage, Loader};
 use std::path::Path;
 
 /// The image message types the reader decodes.
@@ -101,7 +101,11 @@ impl<'a> Cursor<'a> {
 
 /// Decodes one serialized image message into gray; returns its
 /// `header.stamp` (ns) and the image. `Err` says what is wrong.
-pub(crate) fn decode(kind: ImageType, msg: &[u8]) -> Result<(u64, GrayImage), String> {
+pub(crate) fn decode(
+    kind: ImageType,
+    msg: &[u8],
+    loader: &Loader,
+) -> Result<(u64, GrayImage), String> {
     let mut c = Cursor { buf: msg, pos: 0 };
     let stamp = c.header()?;
     let image = match kind {
@@ -115,7 +119,9 @@ pub(crate) fn decode(kind: ImageType, msg: &[u8]) -> Result<(u64, GrayImage), St
                     "CompressedImage format '{format}' is not supported (JPEG or PNG)"
                 ));
             }
-            decode_gray(data, Path::new(&format)).map_err(|e| e.to_string())?
+            loader
+                .decode(data, Path::new(&format))
+                .map_err(|e| e.to_string())?
         }
     };
     Ok((stamp, image))
@@ -222,47 +228,43 @@ mod tests {
         m
     }
 
+    fn raw(msg: &[u8]) -> Result<(u64, GrayImage), String> {
+        decode(ImageType::Raw, msg, &Loader::default())
+    }
+
     #[test]
     fn padded_rows_and_byte_order() {
         let msg = image_msg("mono8", 2, 2, 3, false, &[1, 2, 99, 3, 4, 99]);
-        let (stamp, img) = decode(ImageType::Raw, &msg).unwrap();
+        let (stamp, img) = raw(&msg).unwrap();
         assert_eq!(stamp, 1_000_000_002);
         assert_eq!(img.data(), &[1, 2, 3, 4]);
         let le = image_msg("mono16", 1, 1, 2, false, &[0x00, 0xff]);
         let be = image_msg("mono16", 1, 1, 2, true, &[0xff, 0x00]);
-        assert_eq!(decode(ImageType::Raw, &le).unwrap().1.data(), &[254]);
-        assert_eq!(decode(ImageType::Raw, &be).unwrap().1.data(), &[254]);
+        assert_eq!(raw(&le).unwrap().1.data(), &[254]);
+        assert_eq!(raw(&be).unwrap().1.data(), &[254]);
     }
 
     #[test]
     fn colour_orders() {
         let rgb = image_msg("rgb8", 1, 1, 3, false, &[255, 0, 0]);
         let bgra = image_msg("bgra8", 1, 1, 4, false, &[255, 0, 0, 7]);
-        assert_eq!(decode(ImageType::Raw, &rgb).unwrap().1.data(), &[76]);
-        assert_eq!(decode(ImageType::Raw, &bgra).unwrap().1.data(), &[29]);
+        assert_eq!(raw(&rgb).unwrap().1.data(), &[76]);
+        assert_eq!(raw(&bgra).unwrap().1.data(), &[29]);
     }
 
     #[test]
     fn bad_messages_are_errors() {
-        let e = decode(
-            ImageType::Raw,
-            &image_msg("yuv422", 1, 1, 2, false, &[0, 0]),
-        )
-        .unwrap_err();
+        let e = raw(&image_msg("yuv422", 1, 1, 2, false, &[0, 0])).unwrap_err();
         assert!(e.contains("'yuv422'"), "{e}");
-        let e = decode(ImageType::Raw, &image_msg("mono8", 4, 2, 3, false, &[0; 8])).unwrap_err();
+        let e = raw(&image_msg("mono8", 4, 2, 3, false, &[0; 8])).unwrap_err();
         assert!(e.contains("step 3"), "{e}");
-        let e = decode(ImageType::Raw, &image_msg("mono8", 4, 2, 4, false, &[0; 7])).unwrap_err();
+        let e = raw(&image_msg("mono8", 4, 2, 4, false, &[0; 7])).unwrap_err();
         assert!(e.contains("too few"), "{e}");
-        let e = decode(
-            ImageType::Raw,
-            &image_msg("mono8", u32::MAX, 2, u32::MAX, false, &[]),
-        )
-        .unwrap_err();
+        let e = raw(&image_msg("mono8", u32::MAX, 2, u32::MAX, false, &[])).unwrap_err();
         assert!(e.contains("too few"), "{e}");
-        let e = decode(ImageType::Raw, &image_msg("mono8", 0, 0, 0, false, &[])).unwrap_err();
+        let e = raw(&image_msg("mono8", 0, 0, 0, false, &[])).unwrap_err();
         assert!(e.contains("no pixels"), "{e}");
-        let e = decode(ImageType::Raw, &[1, 2, 3]).unwrap_err();
+        let e = raw(&[1, 2, 3]).unwrap_err();
         assert!(e.contains("ends inside"), "{e}");
     }
 }

@@ -10,9 +10,9 @@
 use super::frames::{decode_at, Location};
 use super::record::Op;
 use super::{Bag, BagFile, FrameOptions};
-use crate::dataset::ImageSource;
 use crate::error::{Error, Result};
-use crate::image::GrayImage;
+use crate::image::{GrayImage, Loader};
+use crate::source::ImageSource;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
@@ -22,21 +22,18 @@ pub struct BagSource {
     path: PathBuf,
     frames: Vec<Location>,
     last_chunk: Mutex<Option<(u64, Arc<Vec<u8>>)>>,
+    loader: Loader,
     warnings: Vec<String>,
     truncated: bool,
 }
 
 impl BagSource {
-    /// Lists the frames of `topic` in `path`, keeping every `every`-th
-    /// (≥ 1). An unknown or non-image topic, or a topic without frames, is
-    /// an error.
-    pub fn open(path: impl AsRef<Path>, topic: &str, every: usize) -> Result<BagSource> {
+    /// Lists the frames of `topic` in `path` that `options` selects, to be
+    /// decoded by `options.loader`. An unknown or non-image topic, or a
+    /// topic without frames, is an error.
+    pub fn open(path: impl AsRef<Path>, topic: &str, options: &FrameOptions) -> Result<BagSource> {
         let bag = Bag::open(path.as_ref())?;
-        let options = FrameOptions {
-            every,
-            ..FrameOptions::default()
-        };
-        let mut stream = bag.frames(topic, &options)?;
+        let mut stream = bag.frames(topic, options)?;
         let mut frames = Vec::new();
         while let Some(loc) = stream.next_location()? {
             frames.push(loc);
@@ -53,6 +50,7 @@ impl BagSource {
             path: bag.path,
             frames,
             last_chunk: Mutex::new(None),
+            loader: options.loader,
             warnings,
             truncated: stream.truncated(),
         })
@@ -110,7 +108,7 @@ impl ImageSource for BagSource {
             .get(i)
             .ok_or_else(|| Error::invalid(format!("frame {i} out of range")))?;
         let buf = self.chunk(loc.chunk_pos)?;
-        decode_at(&buf, loc)
+        decode_at(&buf, loc, &self.loader)
             .map(|(_, img)| img)
             .map_err(|m| Error::format(&self.path, m))
     }

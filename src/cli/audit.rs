@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 use vpr::features::json::FeatureFile;
-use vpr::image::load_gray;
+use vpr::image::Loader;
 use vpr::parity::{compare, CompareOptions, ParityReport};
 
 /// Arguments of `vpr audit`.
@@ -29,11 +29,11 @@ pub struct AuditArgs {
 }
 
 /// Runs `vpr audit`.
-pub fn run(args: AuditArgs) -> vpr::Result<()> {
+pub fn run(args: AuditArgs, loader: Loader) -> vpr::Result<()> {
     let spec = vpr::features::DetectorSpec::parse(&args.detector)?;
     let detector = spec.build()?;
     let reference = FeatureFile::read(&args.reference)?;
-    let img = load_gray(&args.image)?;
+    let img = loader.load(&args.image)?;
     if (reference.width, reference.height) != (img.width(), img.height()) {
         return Err(vpr::Error::format(
             &args.reference,

@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 use vpr::bag::{extract, Bag, BagInfo, FrameOptions};
+use vpr::image::Loader;
 use vpr::Result;
 
 /// Arguments of `vpr bag`.
@@ -50,7 +51,7 @@ pub struct ExtractArgs {
 }
 
 /// Runs `vpr bag`.
-pub fn run(args: BagArgs) -> Result<()> {
+pub fn run(args: BagArgs, loader: Loader) -> Result<()> {
     match args.command {
         BagCommand::Info { bag } => {
             let bag = Bag::open(&bag)?;
@@ -60,7 +61,7 @@ pub fn run(args: BagArgs) -> Result<()> {
             print!("{}", format_info(&bag, &info));
             Ok(())
         }
-        BagCommand::Extract(a) => run_extract(a),
+        BagCommand::Extract(a) => run_extract(a, loader),
     }
 }
 
@@ -70,12 +71,13 @@ fn warn(warnings: &[String]) {
     }
 }
 
-fn run_extract(a: ExtractArgs) -> Result<()> {
+fn run_extract(a: ExtractArgs, loader: Loader) -> Result<()> {
     let bag = Bag::open(&a.bag)?;
     let options = FrameOptions {
         every: a.every,
         start_sec: a.start,
         end_sec: a.end,
+        loader,
     };
     // On a terminal only; its length is the topic's message count (from the
     // index, or from a scan of an unindexed bag), shortened by --every.

@@ -18,7 +18,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 use vpr::error::{Error, Result};
 use vpr::features::json::FeatureFile;
-use vpr::image::load_gray;
+use vpr::image::Loader;
 
 /// Arguments of `vpr bench`.
 #[derive(clap::Args, Debug)]
@@ -66,7 +66,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Runs `vpr bench`.
-pub fn run(args: BenchArgs) -> Result<()> {
+pub fn run(args: BenchArgs, loader: Loader) -> Result<()> {
     if args.repeat == 0 {
         return Err(Error::invalid("--repeat must be at least 1"));
     }
@@ -75,7 +75,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let images = args
         .images
         .iter()
-        .map(|p| load_gray(p).map(|img| (p, img)))
+        .map(|p| loader.load(p).map(|img| (p, img)))
         .collect::<Result<Vec<_>>>()?;
     let mut timings = Vec::with_capacity(images.len());
     for (path, img) in &images {
@@ -114,8 +114,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     if args.json {
         println!(
             "{}",
-            serde_json::to_string(&report)
-                .map_err(|e| Error::invalid(format!("JSON output: {e}")))?
+            serde_json::to_string(&report).map_err(|e| Error::caused("JSON output", e))?
         );
     } else {
         println!(

@@ -14,7 +14,9 @@ use vpr::dataset::config::{DatasetsFile, OpenOptions, DEFAULT_DATASET};
 use vpr::dataset::{adhoc, Dataset};
 use vpr::error::{Error, Result};
 use vpr::eval::report::{Report, SequenceResult};
+use vpr::features;
 use vpr::features::registry::{self, DetectorSpec};
+use vpr::image::Loader;
 
 /// Default catalogue, read when it exists in the working directory.
 const DATASETS_FILE: &str = "datasets.toml";
@@ -76,14 +78,14 @@ struct DatasetArgs {
     full_size: bool,
 }
 
-fn open_dataset(args: &DatasetArgs) -> Result<Dataset> {
+fn open_dataset(args: &DatasetArgs, loader: Loader) -> Result<Dataset> {
     if let (Some(r), Some(q), Some(g)) = (&args.reference, &args.query, &args.ground_truth) {
         if args.half_size || args.full_size {
             return Err(Error::invalid(
                 "--half-size and --full-size apply to synthetic datasets only, not to --reference/--query folders",
             ));
         }
-        return adhoc(r, q, g, args.training.as_deref());
+        return adhoc(r, q, g, args.training.as_deref(), loader);
     }
     let catalogue = match &args.datasets {
         Some(path) => DatasetsFile::read(path)?,
@@ -92,7 +94,10 @@ fn open_dataset(args: &DatasetArgs) -> Result<Dataset> {
         }
         None => DatasetsFile::embedded()?,
     };
-    let mut options = OpenOptions::with_data_root(args.data_root.clone());
+    let mut options = OpenOptions {
+        loader,
+        ..OpenOptions::with_data_root(args.data_root.clone())
+    };
     options.half_size = match (args.half_size, args.full_size) {
         (true, _) => Some(true),
         (_, true) => Some(false),
@@ -125,8 +130,8 @@ fn detectors(args: &EvalArgs) -> Result<Vec<String>> {
 }
 
 /// Runs `vpr eval`.
-pub fn run(args: EvalArgs) -> Result<()> {
-    let dataset = open_dataset(&args.data)?;
+pub fn run(args: EvalArgs, loader: Loader) -> Result<()> {
+    let dataset = open_dataset(&args.data, loader)?;
     let detectors = detectors(&args)?;
     let mut report = Report {
         dataset: dataset.name.clone(),
@@ -154,7 +159,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 dataset.queries.len()
             );
         }
-        let runs = vpr::eval::run::run(&dataset, &params)?;
+        let runs = vpr::pipeline::run(&dataset, &params, features::detector(detector)?.as_ref())?;
         report
             .results
             .extend(runs.into_iter().map(SequenceResult::from_run));

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 use vpr::features::json::FeatureFile;
-use vpr::image::load_gray;
+use vpr::image::Loader;
 
 /// Arguments of `vpr features`.
 #[derive(clap::Args, Debug)]
@@ -22,9 +22,9 @@ pub struct FeaturesArgs {
 }
 
 /// Runs `vpr features`.
-pub fn run(args: FeaturesArgs) -> vpr::Result<()> {
+pub fn run(args: FeaturesArgs, loader: Loader) -> vpr::Result<()> {
     let detector = vpr::features::detector(&args.detector)?;
-    let img = load_gray(&args.image)?;
+    let img = loader.load(&args.image)?;
     let start = std::time::Instant::now();
     let file = FeatureFile::extract(detector.as_ref(), &img)?;
     let ms = start.elapsed().as_secs_f64() * 1e3;

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use vpr::dataset::FolderSource;
 use vpr::error::Error;
 use vpr::features;
+use vpr::image::Loader;
 use vpr::map::{self, Map, MapParams};
 
 /// Arguments of `vpr map`.
@@ -72,7 +73,7 @@ impl EncodeArgs {
 }
 
 /// Runs `vpr map`.
-pub fn run(args: MapArgs) -> vpr::Result<()> {
+pub fn run(args: MapArgs, loader: Loader) -> vpr::Result<()> {
     let (mut params, vocab) = match (&args.vocab, &args.training) {
         (Some(path), _) => {
             let (params, vocab) = map::load_vocabulary(path)?;
@@ -92,7 +93,7 @@ pub fn run(args: MapArgs) -> vpr::Result<()> {
             let detector = args.detector.as_deref().unwrap_or_default();
             let params = args.train.params(detector)?;
             let det = features::detector(&params.detector)?;
-            let training = FolderSource::open(dir)?;
+            let training = FolderSource::open(dir)?.with_loader(loader);
             let vocab = map::train_vocabulary(&params, det.as_ref(), &training)?;
             (params, vocab)
         }
@@ -101,7 +102,7 @@ pub fn run(args: MapArgs) -> vpr::Result<()> {
     args.encode.apply(&mut params)?;
     params.leaf_size = args.leaf_size;
     let detector = features::detector(&params.detector)?;
-    let images = FolderSource::open(&args.images)?;
+    let images = FolderSource::open(&args.images)?.with_loader(loader);
     let map = Map::build(&params, vocab, detector.as_ref(), &images)?;
     map.save(&args.out)?;
     let empty = map.empty_flags().iter().filter(|&&e| e).count();

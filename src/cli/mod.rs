@@ -72,21 +72,23 @@ pub fn main() -> i32 {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> vpr::Result<()> {
     let threads = cli.threads.unwrap_or(0);
-    vpr::image::set_max_pixels(cli.max_pixels);
+    let loader = vpr::image::Loader {
+        max_pixels: cli.max_pixels,
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| vpr::Error::invalid(format!("cannot start {threads} threads: {e}")))?;
+        .map_err(|e| vpr::Error::caused(format!("cannot start {threads} threads"), e))?;
     pool.install(|| match cli.command {
-        Command::Eval(a) => eval::run(a),
-        Command::Vocab(a) => vocab::run(a),
-        Command::Map(a) => map::run(a),
-        Command::Query(a) => query::run(a),
-        Command::Features(a) => features::run(a),
-        Command::Audit(a) => audit::run(a),
-        Command::Bench(a) => bench::run(a),
+        Command::Eval(a) => eval::run(a, loader),
+        Command::Vocab(a) => vocab::run(a, loader),
+        Command::Map(a) => map::run(a, loader),
+        Command::Query(a) => query::run(a, loader),
+        Command::Features(a) => features::run(a, loader),
+        Command::Audit(a) => audit::run(a, loader),
+        Command::Bench(a) => bench::run(a, loader),
         Command::BenchMap(a) => bench_map::run(a),
-        Command::Bag(a) => bag::run(a),
-        Command::Study(a) => study::run(a),
+        Command::Bag(a) => bag::run(a, loader),
+        Command::Study(a) => study::run(a, loader),
     })
 }

@@ -2,7 +2,7 @@
 
 use serde_json::json;
 use std::path::PathBuf;
-use vpr::image::load_gray;
+use vpr::image::Loader;
 use vpr::map::{Localisation, Map};
 
 /// Arguments of `vpr query`.
@@ -42,12 +42,12 @@ fn to_json(image: &std::path::Path, loc: &Localisation) -> serde_json::Value {
 }
 
 /// Runs `vpr query`.
-pub fn run(args: QueryArgs) -> vpr::Result<()> {
+pub fn run(args: QueryArgs, loader: Loader) -> vpr::Result<()> {
     let map = Map::load(&args.map)?;
     let detector = map.detector()?;
     let mut out = Vec::new();
     for path in &args.images {
-        let image = load_gray(path)?;
+        let image = loader.load(path)?;
         let loc = map.query(detector.as_ref(), &image, args.top)?;
         if args.json {
             out.push(to_json(path, &loc));
@@ -74,7 +74,7 @@ pub fn run(args: QueryArgs) -> vpr::Result<()> {
     }
     if args.json {
         let text = serde_json::to_string_pretty(&out)
-            .map_err(|e| vpr::Error::invalid(format!("cannot print JSON: {e}")))?;
+            .map_err(|e| vpr::Error::caused("cannot print JSON", e))?;
         println!("{text}");
     }
     Ok(())

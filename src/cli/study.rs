@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use vpr::dataset::config::DatasetsFile;
 use vpr::error::{Error, Result};
 use vpr::features::registry::DetectorSpec;
+use vpr::image::Loader;
 use vpr::study::{self, StudyOptions};
 
 /// Default catalogue, read when it exists in the working directory.
@@ -43,7 +44,7 @@ pub struct StudyArgs {
 }
 
 /// Runs `vpr study`.
-pub fn run(args: StudyArgs) -> Result<()> {
+pub fn run(args: StudyArgs, loader: Loader) -> Result<()> {
     let catalogue = match &args.datasets {
         Some(path) => DatasetsFile::read(path)?,
         None if std::path::Path::new(DATASETS_FILE).is_file() => {
@@ -71,6 +72,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
         seeds: args.seeds,
         quick: args.quick,
         out: args.out.clone(),
+        loader,
     })?;
     for (name, why) in &outcome.skipped {
         println!("skipped {name}: {why}");

@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 use vpr::dataset::FolderSource;
 use vpr::features;
+use vpr::image::Loader;
 use vpr::map::{self, MapParams};
 use vpr::vocab::BinaryMode;
 
@@ -80,10 +81,10 @@ pub struct VocabArgs {
 }
 
 /// Runs `vpr vocab`.
-pub fn run(args: VocabArgs) -> vpr::Result<()> {
+pub fn run(args: VocabArgs, loader: Loader) -> vpr::Result<()> {
     let params = args.train.params(&args.detector)?;
     let detector = features::detector(&params.detector)?;
-    let images = FolderSource::open(&args.images)?;
+    let images = FolderSource::open(&args.images)?.with_loader(loader);
     let vocab = map::train_vocabulary(&params, detector.as_ref(), &images)?;
     map::save_vocabulary(&args.out, &params, &vocab)?;
     println!(

@@ -18,8 +18,9 @@
 use super::ground_truth::{from_tolerance, read_csv};
 use super::synthetic::{self, SyntheticParams};
 use super::{Dataset, FolderSource, GroundTruth, ImageSource, QuerySequence};
-use crate::bag::BagSource;
+use crate::bag::{BagSource, FrameOptions};
 use crate::error::{Error, Result};
+use crate::image::Loader;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -182,6 +183,8 @@ pub struct OpenOptions {
     pub data_root: Option<PathBuf>,
     /// Overrides the synthetic entry's `half_size` (`--half-size`/`--full-size`).
     pub half_size: Option<bool>,
+    /// How folder and bag images are decoded (the CLI's `--max-pixels`).
+    pub loader: Loader,
 }
 
 impl OpenOptions {
@@ -191,6 +194,7 @@ impl OpenOptions {
         OpenOptions {
             data_root,
             half_size: None,
+            loader: Loader::default(),
         }
     }
 }
@@ -247,18 +251,20 @@ impl DatasetsFile {
     pub fn parse(text: &str, path: &Path) -> Result<DatasetsFile> {
         let doc: Document = toml::from_str(text).map_err(|e| {
             let mut message = e.message().trim().to_string();
-            let Some(span) = e.span() else {
-                return Error::format(path, message);
-            };
-            let line = line_of(text, span.start);
-            if message.starts_with("wanted exactly 1 element") {
-                message = one_of(text, line).unwrap_or(message);
-            }
-            match entry_at(text, span.start) {
-                Some(name) => {
-                    Error::format(path, format!("line {line}: dataset `{name}`: {message}"))
+            if let Some(span) = e.span() {
+                let line = line_of(text, span.start);
+                if message.starts_with("wanted exactly 1 element") {
+                    message = one_of(text, line).unwrap_or(message);
                 }
-                None => Error::format(path, format!("line {line}: {message}")),
+                message = match entry_at(text, span.start) {
+                    Some(name) => format!("line {line}: dataset `{name}`: {message}"),
+                    None => format!("line {line}: {message}"),
+                };
+            }
+            Error::Format {
+                path: path.to_path_buf(),
+                message,
+                source: Some(Box::new(e)),
             }
         })?;
         let file = DatasetsFile {
@@ -454,6 +460,7 @@ impl DatasetsFile {
         let open_folder = |path: &str, what: String| -> Result<FolderSource> {
             let dir = resolve(path, &what)?;
             FolderSource::open(&dir)
+                .map(|f| f.with_loader(options.loader))
                 .map_err(|err| in_context(err, &format!("dataset `{}`, {what}", e.name)))
         };
         let open_sequence = |seq: &Sequence| -> Result<Box<dyn ImageSource + Send>> {
@@ -465,7 +472,12 @@ impl DatasetsFile {
                 SequenceSource::Bag(BagSequence { bag, topic, every }) => {
                     let context = format!("dataset `{}`, {what}", e.name);
                     let file = resolve(bag, &what)?;
-                    let source = BagSource::open(&file, topic, every.unwrap_or(1))
+                    let frames = FrameOptions {
+                        every: every.unwrap_or(1),
+                        loader: options.loader,
+                        ..FrameOptions::default()
+                    };
+                    let source = BagSource::open(&file, topic, &frames)
                         .map_err(|err| in_context(err, &context))?;
                     // An evaluation on the intact part of a truncated bag
                     // would silently mismatch its ground truth.
@@ -531,19 +543,24 @@ pub(crate) fn in_context(err: Error, context: &str) -> Error {
 
 /// An ad-hoc dataset: a reference folder, a query folder and its
 /// ground-truth CSV; the dictionary is trained on `training`, or on the
-/// reference folder when `None`.
+/// reference folder when `None`. Images are decoded by `loader`.
 pub fn adhoc(
     reference: &Path,
     query: &Path,
     ground_truth: &Path,
     training: Option<&Path>,
+    loader: Loader,
 ) -> Result<Dataset> {
-    let reference_source =
-        FolderSource::open(reference).map_err(|e| in_context(e, "--reference"))?;
-    let images = FolderSource::open(query).map_err(|e| in_context(e, "--query"))?;
+    let open = |dir: &Path, flag: &str| {
+        FolderSource::open(dir)
+            .map(|f| f.with_loader(loader))
+            .map_err(|e| in_context(e, flag))
+    };
+    let reference_source = open(reference, "--reference")?;
+    let images = open(query, "--query")?;
     let truth: GroundTruth = read_csv(ground_truth, &names(&images), &names(&reference_source))?;
     let training: Box<dyn ImageSource + Send> = match training {
-        Some(dir) => Box::new(FolderSource::open(dir).map_err(|e| in_context(e, "--training"))?),
+        Some(dir) => Box::new(open(dir, "--training")?),
         None => Box::new(reference_source.clone()),
     };
     let name = query
@@ -639,10 +656,7 @@ angle_deg = 30.0
             write_png(&root.path().join("q"), &format!("{i}.png"));
         }
         let file = DatasetsFile::parse(FOLDER, Path::new("d.toml")).unwrap();
-        let options = OpenOptions {
-            data_root: Some(root.path().to_path_buf()),
-            half_size: None,
-        };
+        let options = OpenOptions::with_data_root(Some(root.path().to_path_buf()));
         let data = file.open("tiny", &options).unwrap();
         assert_eq!(data.reference.len(), 3);
         assert_eq!(data.queries.len(), 1);
@@ -660,10 +674,7 @@ angle_deg = 30.0
             .to_string();
         assert!(err.contains("tiny") && err.contains(DATA_ROOT_ENV), "{err}");
         let root = tempfile::tempdir().unwrap();
-        let options = OpenOptions {
-            data_root: Some(root.path().to_path_buf()),
-            half_size: None,
-        };
+        let options = OpenOptions::with_data_root(Some(root.path().to_path_buf()));
         let err = file.open("tiny", &options).unwrap_err().to_string();
         assert!(
             err.contains("sequence `ref`")
@@ -777,7 +788,7 @@ angle_deg = 30.0
         }
         let gt = dir.path().join("gt.csv");
         std::fs::write(&gt, "query,refs\nq0.png,r0.png\nq1.png,r1.png;r0.png\n").unwrap();
-        let data = adhoc(&r, &q, &gt, None).unwrap();
+        let data = adhoc(&r, &q, &gt, None, Loader::default()).unwrap();
         assert_eq!(data.name, ADHOC_NAME);
         assert_eq!(data.queries[0].name, "qry");
         assert_eq!(
@@ -785,11 +796,15 @@ angle_deg = 30.0
             vec![vec![0], vec![0, 1]]
         );
         std::fs::write(&gt, "q0.png,r7.png\n").unwrap();
-        let err = adhoc(&r, &q, &gt, None).unwrap_err().to_string();
+        let err = adhoc(&r, &q, &gt, None, Loader::default())
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("gt.csv") && err.contains("line 1"), "{err}");
         let empty = dir.path().join("empty");
         std::fs::create_dir(&empty).unwrap();
-        let err = adhoc(&r, &empty, &gt, None).unwrap_err().to_string();
+        let err = adhoc(&r, &empty, &gt, None, Loader::default())
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("--query") && err.contains("empty"), "{err}");
     }
 }

@@ -173,7 +173,7 @@ pub fn png(image: &RgbImage) -> Result<Vec<u8>> {
     let mut bytes = std::io::Cursor::new(Vec::new());
     image
         .write_to(&mut bytes, image::ImageFormat::Png)
-        .map_err(|e| Error::invalid(format!("cannot encode PNG: {e}")))?;
+        .map_err(|e| Error::caused("cannot encode PNG", e))?;
     Ok(bytes.into_inner())
 }
 

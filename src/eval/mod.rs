@@ -1,18 +1,17 @@
 //! Evaluation: per-query records, precision-recall, recall@N, timing, reports.
 //!
-//! The runner ([`run`]) trains the dictionary, builds the map and localises
-//! every query image, producing one [`QueryRecord`] per query; [`metrics`]
+//! The pipeline runner ([`crate::pipeline`]) trains the dictionary, builds the
+//! map and localises every query image, producing one [`QueryRecord`] per
+//! query; [`metrics`]
 //! turns the records of a query sequence into AUC-PR, Recall@N and time per
 //! query (VPR-Bench's convention, stated there exactly); [`report`] writes
 //! them as JSON, CSV and an SVG plot (`plot`).
 
 pub mod chart;
-#[cfg(feature = "study")]
 pub mod draw;
 pub mod metrics;
 pub(crate) mod plot;
 pub mod report;
-pub mod run;
 
 /// The outcome of localising one query image against a map.
 #[derive(Clone, Debug, PartialEq)]
@@ -31,7 +30,7 @@ pub struct QueryRecord {
     pub extract_ms: f64,
     /// VLAD encoding time, ms.
     pub vlad_ms: f64,
-    /// Search time (ball tree or flat scan), ms.
+    /// Search time (the map's exact k-NN search), ms.
     pub search_ms: f64,
 }
 

@@ -26,9 +26,9 @@
 
 use super::metrics::{evaluate, Metrics, RECALL_AT};
 use super::plot::{self, Curve, Plot};
-use super::run::SequenceRun;
 use super::QueryRecord;
 use crate::error::{Error, Result};
+use crate::pipeline::SequenceRun;
 use crate::util::write_atomic;
 use serde::Serialize;
 use std::fmt::Write as _;

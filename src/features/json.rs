@@ -123,7 +123,7 @@ impl FeatureFile {
     /// Parses feature JSON; `name` is used in error messages.
     pub fn from_json(text: &str, name: &Path) -> Result<FeatureFile> {
         let f: JsonFile = serde_json::from_str(text)
-            .map_err(|e| Error::format(name, format!("not feature JSON: {e}")))?;
+            .map_err(|e| Error::format_caused(name, "not feature JSON", e))?;
         let bad = |m: String| Error::format(name, m);
         // Earlier files of keypoint-only detectors: zero rows and zero columns.
         let Some(d) = f.descriptors.filter(|d| !(d.rows == 0 && d.cols == 0)) else {
@@ -219,7 +219,7 @@ pub fn read_text_maybe_gz(path: &Path) -> Result<String> {
         let mut text = String::new();
         flate2::read::GzDecoder::new(&bytes[..])
             .read_to_string(&mut text)
-            .map_err(|e| Error::format(path, format!("not valid gzip text: {e}")))?;
+            .map_err(|e| Error::format_caused(path, "not valid gzip text", e))?;
         Ok(text)
     } else {
         String::from_utf8(bytes).map_err(|_| Error::format(path, "not UTF-8 text"))

@@ -11,6 +11,7 @@ pub mod agast;
 pub mod akaze;
 pub mod brisk;
 pub mod fast;
+#[cfg(feature = "json")]
 pub mod json;
 pub(crate) mod keypoint_filter;
 pub(crate) mod nth_element;

@@ -83,7 +83,6 @@ pub use view::{Rect, View};
 
 use crate::error::{Error, Result};
 use std::path::Path;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 /// An 8-bit single-channel image.
 #[derive(Clone, PartialEq, Eq)]
@@ -179,7 +178,8 @@ pub fn rgb_to_gray(r: u8, g: u8, b: u8) -> u8 {
     ((B2Y * b as u32 + G2Y * g as u32 + R2Y * r as u32 + (1 << (SHIFT - 1))) >> SHIFT) as u8
 }
 
-/// Default of [`max_pixels`]: 100 megapixels, ten times a 4K aerial frame.
+/// Default of [`Loader::max_pixels`]: 100 megapixels, ten times a 4K
+/// aerial frame.
 pub const DEFAULT_MAX_PIXELS: u64 = 100_000_000;
 
 /// Bytes per pixel of the widest layout a decoder may produce (RGBA, 16 bits
@@ -190,36 +190,52 @@ const MAX_DECODED_BYTES_PER_PIXEL: u64 = 8;
 /// Huffman tables, the inflate window).
 const DECODER_SCRATCH_BYTES: u64 = 64 << 20;
 
-static MAX_PIXELS: AtomicU64 = AtomicU64::new(DEFAULT_MAX_PIXELS);
-
-/// Sets the largest image, in pixels (width × height), that [`decode_gray`]
-/// and [`load_gray`] accept, for the whole process (the CLI's global
-/// `--max-pixels`). A larger image, or a decompression bomb declaring one,
-/// is an [`Error::Image`] raised from its header, before anything is
-/// allocated for its pixels. Values below 1 are taken as 1.
-pub fn set_max_pixels(pixels: u64) {
-    MAX_PIXELS.store(pixels.max(1), Ordering::Relaxed);
-}
-
-/// The limit [`set_max_pixels`] set; [`DEFAULT_MAX_PIXELS`] until then.
-pub fn max_pixels() -> u64 {
-    MAX_PIXELS.load(Ordering::Relaxed)
-}
-
-/// Decodes an encoded image (PNG, JPEG) held in memory and converts it to gray.
+/// How encoded images (PNG, JPEG) are decoded to gray: the one loader that
+/// folders, bags and the command line read images through.
 ///
 /// 16-bit images are reduced to 8 bits as OpenCV's `imread` does (`>> 8`);
-/// alpha is ignored. The header is read first: an image of more than
-/// [`max_pixels`] pixels is refused before decoding, and the decoder runs
-/// under `image`'s [`Limits`](image::Limits): the declared dimensions, and
-/// an allocation budget of the output buffer at 8 bytes per pixel plus
-/// 64 MiB, so a file whose header lies cannot make it allocate more.
-pub fn decode_gray(bytes: &[u8], name: &Path) -> Result<GrayImage> {
-    decode_gray_limited(bytes, name, max_pixels())
+/// alpha is ignored; colour becomes gray by [`rgb_to_gray`]. The header is
+/// read first: an image of more than [`Loader::max_pixels`] pixels, or a
+/// decompression bomb declaring one, is an [`Error::Image`] before anything
+/// is allocated for its pixels, and the decoder then runs under `image`'s
+/// [`Limits`](image::Limits): the declared dimensions, and an allocation
+/// budget of the output buffer at 8 bytes per pixel plus 64 MiB, so a file
+/// whose header lies cannot make it allocate more.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Loader {
+    /// Largest image accepted, in pixels (width × height); ≥ 1. Default
+    /// [`DEFAULT_MAX_PIXELS`] (the CLI's global `--max-pixels`).
+    pub max_pixels: u64,
 }
 
-/// [`decode_gray`] with an explicit pixel limit instead of the process's.
-pub fn decode_gray_limited(bytes: &[u8], name: &Path, max_pixels: u64) -> Result<GrayImage> {
+impl Default for Loader {
+    fn default() -> Self {
+        Loader {
+            max_pixels: DEFAULT_MAX_PIXELS,
+        }
+    }
+}
+
+impl Loader {
+    /// Decodes an image held in memory; `name` names it in errors.
+    pub fn decode(&self, bytes: &[u8], name: &Path) -> Result<GrayImage> {
+        decode_limited(bytes, name, self.max_pixels.max(1))
+    }
+
+    /// Reads and decodes an image file.
+    pub fn load(&self, path: impl AsRef<Path>) -> Result<GrayImage> {
+        let path = path.as_ref();
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        self.decode(&bytes, path)
+    }
+}
+
+/// Decodes an encoded image with the default [`Loader`].
+pub fn decode_gray(bytes: &[u8], name: &Path) -> Result<GrayImage> {
+    Loader::default().decode(bytes, name)
+}
+
+fn decode_limited(bytes: &[u8], name: &Path, max_pixels: u64) -> Result<GrayImage> {
     let image_err = |e: image::ImageError| Error::Image {
         path: name.to_path_buf(),
         message: e.to_string(),
@@ -276,11 +292,9 @@ pub fn decode_gray_limited(bytes: &[u8], name: &Path, max_pixels: u64) -> Result
     GrayImage::from_vec(w, h, data)
 }
 
-/// Reads an image file and converts it to gray (see [`decode_gray`]).
+/// Reads an image file and converts it to gray, with the default [`Loader`].
 pub fn load_gray(path: impl AsRef<Path>) -> Result<GrayImage> {
-    let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    decode_gray(&bytes, path)
+    Loader::default().load(path)
 }
 
 /// Writes `img` as an 8-bit gray PNG, atomically ([`crate::util::write_atomic`]).
@@ -433,10 +447,16 @@ mod tests {
             .unwrap();
         let name = Path::new("ten.png");
         assert_eq!(
-            decode_gray_limited(&png, name, 100).unwrap().data(),
+            Loader { max_pixels: 100 }
+                .decode(&png, name)
+                .unwrap()
+                .data(),
             &[7u8; 100]
         );
-        let err = decode_gray_limited(&png, name, 99).unwrap_err().to_string();
+        let err = Loader { max_pixels: 99 }
+            .decode(&png, name)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("exceeds the limit of 99 pixels"), "{err}");
     }
 }

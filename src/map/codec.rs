@@ -262,7 +262,7 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
         }
         (StoredRows::Dense(vlads), kind) => {
             super::index_of(&vlads, &empty, dim, params.leaf_size, kind)
-                .map_err(|e| r.error(e.to_string()))?
+                .map_err(|e| r.caused("index", e))?
         }
         (StoredRows::Sparse { .. }, _) => {
             return Err(r.error("sparse rows with a dense search"));
@@ -322,7 +322,7 @@ pub fn load_vocabulary(path: impl AsRef<Path>) -> Result<(MapParams, Vocabulary)
 
 pub(super) fn write_params(w: &mut Writer, params: &MapParams) -> Result<()> {
     let json = serde_json::to_string(params)
-        .map_err(|e| Error::invalid(format!("cannot serialise map parameters: {e}")))?;
+        .map_err(|e| Error::caused("cannot serialise map parameters", e))?;
     w.str(&json);
     Ok(())
 }
@@ -330,7 +330,7 @@ pub(super) fn write_params(w: &mut Writer, params: &MapParams) -> Result<()> {
 fn read_params(r: &mut Reader) -> Result<MapParams> {
     let json = r.str("parameters")?;
     let mut params: MapParams =
-        serde_json::from_str(&json).map_err(|e| r.error(format!("bad parameters: {e}")))?;
+        serde_json::from_str(&json).map_err(|e| r.caused("bad parameters", e))?;
     // Format 1 stored a bare name, meaning OpenCV's defaults; both formats
     // come out as the canonical spec. A detector this build does not know
     // (one defined outside the registry) keeps its text, and only querying
@@ -338,7 +338,7 @@ fn read_params(r: &mut Reader) -> Result<MapParams> {
     if let Ok(canonical) = features::registry::canonical(&params.detector) {
         params.detector = canonical;
     }
-    params.check().map_err(|e| r.error(e.to_string()))?;
+    params.check().map_err(|e| r.caused("parameters", e))?;
     Ok(params)
 }
 
@@ -350,7 +350,8 @@ pub(super) fn write_vocab(w: &mut Writer, vocab: &Vocabulary) {
 fn read_vocab(r: &mut Reader, params: &MapParams) -> Result<Vocabulary> {
     let dim = r.usize("vocabulary dimensions")?;
     let centroids = r.f32s("vocabulary")?;
-    let vocab = Vocabulary::from_centroids(centroids, dim).map_err(|e| r.error(e.to_string()))?;
+    let vocab =
+        Vocabulary::from_centroids(centroids, dim).map_err(|e| r.caused("vocabulary", e))?;
     if vocab.words() != params.words {
         return Err(r.error(format!(
             "the vocabulary has {} words, the parameters say {}",

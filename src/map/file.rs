@@ -219,6 +219,11 @@ impl Reader {
         Error::format(&self.path, message)
     }
 
+    /// An [`Error::Format`] about this file, caused by `source`.
+    pub(crate) fn caused(&self, what: &str, source: impl Into<crate::error::Cause>) -> Error {
+        Error::format_caused(&self.path, what, source)
+    }
+
     fn take(&mut self, n: usize, what: &str) -> Result<&[u8]> {
         if self.end - self.pos < n {
             return Err(self.error(format!("payload ends inside {what}")));

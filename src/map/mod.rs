@@ -33,7 +33,8 @@
 //!
 //! # Example
 //! ```
-//! use vpr::dataset::{synthetic::TrainingSource, ImageSource, MemorySource};
+//! use vpr::dataset::synthetic::TrainingSource;
+//! use vpr::source::{ImageSource, MemorySource};
 //! use vpr::map::{train_vocabulary, Map, MapParams};
 //!
 //! let detector = vpr::features::detector("orb:nfeatures=200")?;
@@ -87,14 +88,13 @@ pub use codec::{load_vocabulary, save_vocabulary};
 pub use file::{FORMAT_VERSION, MAP_MAGIC, VOCAB_MAGIC};
 
 use crate::compact::{self, Codes, CompactParams, Projection, Storage};
-use crate::dataset::ImageSource;
 use crate::error::{Error, Result};
 use crate::features::{self, Descriptors, Detector, Features};
 use crate::image::GrayImage;
 use crate::index::{Search, SearchKind, SparseRows, LEAF_SIZE};
+use crate::source::ImageSource;
 use crate::vlad::{self, Vlad, VladParams};
 use crate::vocab::{self, BinaryMode, KMeansParams, Vocabulary};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::path::Path;
@@ -219,20 +219,12 @@ pub fn extract_all(
     source: &dyn ImageSource,
     what: &str,
 ) -> Result<Vec<Features>> {
-    let bar = crate::util::progress(source.len() as u64, what);
-    let results: Vec<Result<Features>> = (0..source.len())
-        .into_par_iter()
-        .map(|i| {
-            let image = source.load(i)?;
-            let f = detector
-                .detect_and_compute(&image)
-                .map_err(|e| Error::invalid(format!("{}: {e}", source.name(i))));
-            bar.inc(1);
-            f
-        })
-        .collect();
-    bar.finish_and_clear();
-    results.into_iter().collect()
+    crate::util::par_indexed(source.len(), what, |i| {
+        let image = source.load(i)?;
+        detector
+            .detect_and_compute(&image)
+            .map_err(|e| e.context(source.name(i)))
+    })
 }
 
 /// Trains the dictionary of `params` on the features of `training`.
@@ -417,19 +409,12 @@ impl Map {
         let vp = params.vlad();
         let n = reference.len();
         let encode_all = |indices: &[usize], what: &str| -> Result<Vec<Vlad>> {
-            let bar = crate::util::progress(indices.len() as u64, what);
-            let encoded: Vec<Result<Vlad>> = indices
-                .par_iter()
-                .map(|&i| {
-                    let image = reference.load(i)?;
-                    let f = detector.detect_and_compute(&image)?;
-                    let v = vlad::encode(&vocab, &f.descriptors, &vp);
-                    bar.inc(1);
-                    v.map_err(|e| Error::invalid(format!("{}: {e}", reference.name(i))))
-                })
-                .collect();
-            bar.finish_and_clear();
-            encoded.into_iter().collect()
+            crate::util::par_indexed(indices.len(), what, |j| {
+                let i = indices[j];
+                let image = reference.load(i)?;
+                let f = detector.detect_and_compute(&image)?;
+                vlad::encode(&vocab, &f.descriptors, &vp).map_err(|e| e.context(reference.name(i)))
+            })
         };
         let c = &params.compact;
         // The PCA sample is encoded first; when it is the whole map its

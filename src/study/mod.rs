@@ -116,6 +116,8 @@ pub struct StudyOptions {
     pub quick: bool,
     /// Output folder.
     pub out: PathBuf,
+    /// How the datasets' images are decoded (the pixel limit).
+    pub loader: crate::image::Loader,
 }
 
 /// What a study produced.
@@ -147,8 +149,11 @@ fn open(opts: &StudyOptions, name: &str) -> Result<Dataset> {
         params.match_radius_px = QUICK_MATCH_RADIUS_PX;
         return synthetic::dataset(name, &params);
     }
-    opts.catalogue
-        .open(name, &OpenOptions::with_data_root(opts.data_root.clone()))
+    let options = OpenOptions {
+        loader: opts.loader,
+        ..OpenOptions::with_data_root(opts.data_root.clone())
+    };
+    opts.catalogue.open(name, &options)
 }
 
 /// Runs the study and writes every file into `opts.out`.

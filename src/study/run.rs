@@ -30,12 +30,12 @@ use super::correlation::{self, Correlation};
 use crate::dataset::{Dataset, ImageSource};
 use crate::error::{Error, Result};
 use crate::eval::metrics::{evaluate, Metrics};
-use crate::eval::run::TOP;
 use crate::eval::QueryRecord;
 use crate::features::{self, Features};
 use crate::image::GrayImage;
 use crate::map::{self, Map, MapParams};
-use rayon::prelude::*;
+use crate::pipeline::{self, QueryThread, TOP};
+use crate::util::par_indexed;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -136,20 +136,9 @@ pub struct DatasetRun {
     pub cache: CacheStats,
 }
 
-/// Loads every image of `source` (in parallel), with a progress bar.
+/// Loads the first `limit` images of `source`, in parallel.
 fn load_all(source: &dyn ImageSource, what: &str, limit: usize) -> Result<Vec<GrayImage>> {
-    let n = source.len().min(limit);
-    let bar = crate::util::progress(n as u64, what);
-    let images: Vec<Result<GrayImage>> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            let image = source.load(i);
-            bar.inc(1);
-            image
-        })
-        .collect();
-    bar.finish_and_clear();
-    images.into_iter().collect()
+    par_indexed(source.len().min(limit), what, |i| source.load(i))
 }
 
 /// Images in memory under their names (the `ImageSource` the map builder reads).
@@ -216,26 +205,16 @@ pub fn run_dataset(
             "the study needs at least one seed and one detector",
         ));
     }
-    let one_thread = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .map_err(|e| Error::invalid(format!("cannot start the timing thread: {e}")))?;
+    pipeline::check_dataset(dataset)?;
+    let queries = QueryThread::new()?;
     let training_limit = opts.training_limit.unwrap_or(usize::MAX);
     let training_images = load_all(dataset.training.as_ref(), "training", training_limit)?;
     let reference_images = load_all(dataset.reference.as_ref(), "reference", usize::MAX)?;
-    let mut query_images = Vec::new();
-    for seq in &dataset.queries {
-        if seq.ground_truth.matches.len() != seq.images.len() {
-            return Err(Error::invalid(format!(
-                "{}: query sequence `{}` has {} images but ground truth for {}",
-                dataset.name,
-                seq.name,
-                seq.images.len(),
-                seq.ground_truth.matches.len()
-            )));
-        }
-        query_images.push(load_all(seq.images.as_ref(), &seq.name, usize::MAX)?);
-    }
+    let query_images = dataset
+        .queries
+        .iter()
+        .map(|seq| load_all(seq.images.as_ref(), &seq.name, usize::MAX))
+        .collect::<Result<Vec<_>>>()?;
     let mut out = DatasetRun {
         name: dataset.name.clone(),
         queries: dataset.queries.iter().map(|q| q.name.clone()).collect(),
@@ -268,37 +247,19 @@ pub fn run_dataset(
         let cached = CachedDetector::new(detector.as_ref(), opts.cache_dir);
         eprintln!("vpr study: {} on `{}`", short, dataset.name);
         let extract = |images: &[GrayImage], what: &str| -> Result<Vec<Arc<Features>>> {
-            let bar = crate::util::progress(images.len() as u64, what);
-            let f: Vec<Result<Arc<Features>>> = images
-                .par_iter()
-                .map(|im| {
-                    let f = cached.features(im);
-                    bar.inc(1);
-                    f
-                })
-                .collect();
-            bar.finish_and_clear();
-            f.into_iter().collect()
+            par_indexed(images.len(), what, |i| cached.features(&images[i]))
         };
         let training_features = extract(&training_images, "training")?;
         let reference_features = extract(reference_images, "reference")?;
-        // Step 2.2: the queries, timed one at a time on one thread.
+        // Step 2.2: the queries, timed one at a time on the query thread.
         let mut query_features: Vec<Vec<(Features, f64)>> = Vec::new();
         for (seq, images) in dataset.queries.iter().zip(query_images) {
-            let bar = crate::util::progress(images.len() as u64, &format!("{} extract", seq.name));
-            let timed: Result<Vec<(Features, f64)>> = one_thread.install(|| {
-                images
-                    .iter()
-                    .map(|im| {
-                        let t = Instant::now();
-                        let f = detector.detect_and_compute(im)?;
-                        bar.inc(1);
-                        Ok((f, millis(t)))
-                    })
-                    .collect()
-            });
-            bar.finish_and_clear();
-            query_features.push(timed?);
+            let what = format!("{} extract", seq.name);
+            query_features.push(queries.run(images.len(), &what, |i| {
+                let t = Instant::now();
+                let f = detector.detect_and_compute(&images[i])?;
+                Ok((f, millis(t)))
+            })?);
         }
         let mut base = MapParams::for_detector(spec)?;
         base.words = (base.words / opts.words_divisor.max(1)).max(1);
@@ -337,24 +298,17 @@ pub fn run_dataset(
                 let _ = std::fs::remove_file(&scratch);
                 for (qi, seq) in dataset.queries.iter().enumerate() {
                     let label = format!("{} {} s{seed} {}", short, training.name(), seq.name);
-                    let bar = crate::util::progress(seq.images.len() as u64, &label);
-                    let records: Result<Vec<QueryRecord>> = one_thread.install(|| {
-                        query_features[qi]
-                            .iter()
-                            .zip(&seq.ground_truth.matches)
-                            .enumerate()
-                            .map(|(i, ((f, extract_ms), truth))| {
-                                let loc = map.query_descriptors(&f.descriptors, TOP)?;
-                                bar.inc(1);
-                                Ok(QueryRecord {
-                                    keypoints: f.keypoints.len(),
-                                    extract_ms: *extract_ms,
-                                    ..QueryRecord::new(seq.images.name(i), truth.clone(), &loc)
-                                })
-                            })
-                            .collect()
+                    let features = &query_features[qi];
+                    let records = queries.run(features.len(), &label, |i| {
+                        let (f, extract_ms) = &features[i];
+                        let loc = map.query_descriptors(&f.descriptors, TOP)?;
+                        let truth = seq.ground_truth.matches[i].clone();
+                        Ok(QueryRecord {
+                            keypoints: f.keypoints.len(),
+                            extract_ms: *extract_ms,
+                            ..QueryRecord::new(seq.images.name(i), truth, &loc)
+                        })
                     });
-                    bar.finish_and_clear();
                     let records = records?;
                     if training == TrainingSet::Unrelated && seed == opts.seeds[0] {
                         let mid = records.len() / 2;

@@ -1,0 +1,175 @@
+//! The pipeline at flight scale (`vpr bench-map`).
+//!
+//! 1. A long synthetic flight of `references` map frames
+//!    ([`SyntheticParams::long_flight`]: the embedded generator, strip
+//!    variants laid end to end, the default 26 px spacing) and one query pass
+//!    yawed by 15° and offset by half a step (the offset pass), rendered
+//!    with `supersample` sub-samples per pixel and axis.
+//! 2. The dictionary is trained on the embedded training photographs, and
+//!    the map built from the frames with the first compact option, on every
+//!    core (`build_s`: extraction, encoding, PCA and coding of the
+//!    references). Several compact options derive each map from one full map
+//!    ([`Map::compacted`]; `build_s` then adds the compaction to the full
+//!    build).
+//! 3. `queries` frames of the offset pass, evenly spaced along it, are
+//!    rendered (not timed) and localised one after another on the
+//!    [`QueryThread`] (`query_ms_median`: extraction + VLAD + projection +
+//!    search; `search_ms_median`: the search alone).
+//! 4. Recall@1 and AUC-PR of those queries (the metrics of `vpr eval`).
+
+use super::QueryThread;
+use crate::compact::{self, CompactParams};
+use crate::dataset::synthetic::{self, SyntheticParams};
+use crate::error::{Error, Result};
+use crate::eval::metrics;
+use crate::features;
+use crate::map::{self, Map, MapParams};
+use serde::Serialize;
+use std::time::Instant;
+
+/// What to measure.
+#[derive(Clone, Debug)]
+pub struct FlightBench {
+    /// The map's parameters; `compact` is ignored (see `compact`).
+    pub params: MapParams,
+    /// Map frames (≥ 2; at most about 7,700).
+    pub references: usize,
+    /// Compact options, one report each (at least one).
+    pub compact: Vec<CompactParams>,
+    /// Query frames, evenly spaced along the offset pass (≥ 1).
+    pub queries: usize,
+    /// Render at half size, 376×240.
+    pub half_size: bool,
+    /// Renderer sub-samples per pixel and axis.
+    pub supersample: usize,
+}
+
+/// One compact option's figures.
+#[derive(Clone, Debug, Serialize)]
+pub struct FlightReport {
+    /// Detector spec, short form.
+    pub detector: String,
+    /// Map frames.
+    pub references: usize,
+    /// VLAD dimension.
+    pub dim: usize,
+    /// Compact option ([`CompactParams::spec`]).
+    pub compact: String,
+    /// [`Map::heap_bytes`].
+    pub map_bytes: usize,
+    /// Map build time, s.
+    pub build_s: f64,
+    /// Median query time (extraction + VLAD + search), ms.
+    pub query_ms_median: f64,
+    /// Median search time, ms.
+    pub search_ms_median: f64,
+    /// Recall@1 of the queries.
+    pub recall_at_1: Option<f64>,
+    /// AUC-PR of the queries.
+    pub auc_pr: Option<f64>,
+    /// Dimension the search runs in.
+    pub index_dim: usize,
+    /// Vocabulary size.
+    pub words: usize,
+    /// Queries timed.
+    pub queries: usize,
+    /// Rendered at half size.
+    pub half_size: bool,
+    /// Dictionary training time, s.
+    pub train_s: f64,
+    /// Median extraction time, ms.
+    pub extract_ms_median: f64,
+    /// Median VLAD encoding time, ms.
+    pub vlad_ms_median: f64,
+    /// The process's peak resident memory after this option, bytes (Linux).
+    pub peak_rss_bytes: Option<u64>,
+}
+
+/// The process's peak resident set (`VmHWM`), where /proc tells it.
+fn peak_rss() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Runs the measurement; `say` receives progress lines.
+pub fn bench(b: &FlightBench, say: &dyn Fn(String)) -> Result<Vec<FlightReport>> {
+    if b.queries == 0 || b.compact.is_empty() {
+        return Err(Error::invalid(
+            "bench-map needs at least one query and one compact option",
+        ));
+    }
+    let mut params = b.params.clone();
+    // One option is built directly (a compact map never holds the full
+    // VLADs); several are derived from one full map.
+    params.compact = match b.compact.as_slice() {
+        [one] => one.clone(),
+        _ => CompactParams::default(),
+    };
+    let detector = features::detector(&params.detector)?;
+    let flight = SyntheticParams {
+        supersample: b.supersample,
+        ..SyntheticParams::long_flight(b.references, b.half_size)?
+    };
+    let data = synthetic::dataset("flight", &flight)?;
+    say(format!(
+        "{} · {} references ({} strip variants) · {} words",
+        params.detector, b.references, flight.strip_variants, params.words
+    ));
+    let t = Instant::now();
+    let vocab = map::train_vocabulary(&params, detector.as_ref(), data.training.as_ref())?;
+    let train_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let built = Map::build(&params, vocab, detector.as_ref(), data.reference.as_ref())?;
+    let build_s = t.elapsed().as_secs_f64();
+    say(format!("map built in {build_s:.1} s"));
+    let seq = &data.queries[0];
+    let picks = compact::sample_positions(seq.images.len(), b.queries);
+    let thread = QueryThread::new()?;
+    let measure = |map: &Map, build_s: f64| -> Result<FlightReport> {
+        let records = thread.localise(
+            map,
+            detector.as_ref(),
+            seq.images.as_ref(),
+            &picks,
+            &seq.ground_truth,
+            "queries",
+        )?;
+        let m = metrics::evaluate(&records);
+        Ok(FlightReport {
+            detector: features::registry::short(&map.params().detector),
+            references: map.len(),
+            dim: map.vlad_dim(),
+            compact: map.params().compact.spec(),
+            map_bytes: map.heap_bytes(),
+            build_s,
+            query_ms_median: m.timing.query.median,
+            search_ms_median: m.timing.search.median,
+            recall_at_1: m.recall(1),
+            auc_pr: m.auc_pr,
+            index_dim: map.index_dim(),
+            words: map.params().words,
+            queries: records.len(),
+            half_size: b.half_size,
+            train_s,
+            extract_ms_median: m.timing.extract.median,
+            vlad_ms_median: m.timing.vlad.median,
+            peak_rss_bytes: peak_rss(),
+        })
+    };
+    if b.compact.len() == 1 {
+        return Ok(vec![measure(&built, build_s)?]);
+    }
+    b.compact
+        .iter()
+        .map(|c| {
+            if c.is_none() {
+                return measure(&built, build_s);
+            }
+            let t = Instant::now();
+            let map = built.compacted(c)?;
+            measure(&map, build_s + t.elapsed().as_secs_f64())
+        })
+        .collect()
+}

@@ -1,0 +1,227 @@
+//! The pipeline runner: dictionary → map → queries, the one loop that
+//! `vpr eval`, `vpr study` and `vpr bench-map` run.
+//!
+//! # Steps
+//! 1. **Check** the dataset ([`check_dataset`]): every query sequence has
+//!    one ground-truth entry per image, and names only references the map
+//!    will hold. Nothing is extracted before this passes.
+//! 2. **Train** the dictionary on the training set
+//!    ([`crate::map::train_vocabulary`]) and **build** the map on the
+//!    reference sequence ([`Map::build`]). Both extract their images in
+//!    parallel on every core, one image per task, results in image order,
+//!    so the map is the same on any thread count.
+//! 3. **Query** on the [`QueryThread`]: every query image, in sequence
+//!    order, is answered alone on a one-thread pool. A detector's
+//!    intra-image parallelism is then off, no other query shares the cores,
+//!    and the times recorded are those of one query on one core, as on a
+//!    drone that localises one frame at a time. Loading (or rendering) a
+//!    query image is not timed.
+//!
+//! [`run`] is the whole of it for one detector on one dataset (`vpr eval`).
+//! `vpr study` and `vpr bench-map` call the steps themselves, because they
+//! share extracted features across several maps (the study) or time a
+//! sample of a long flight (bench-map), but through the same three calls.
+//!
+//! # Example
+//! ```
+//! use vpr::dataset::synthetic::{self, SyntheticParams};
+//! use vpr::map::MapParams;
+//!
+//! let small = SyntheticParams {
+//!     frames: 6,
+//!     query_angles_deg: vec![15.0],
+//!     half_size: true,
+//!     supersample: 1,
+//!     ..SyntheticParams::default()
+//! };
+//! let data = synthetic::dataset("tiny", &small)?;
+//! let detector = vpr::features::detector("orb:nfeatures=200")?;
+//! let params = MapParams { words: 16, ..MapParams::for_detector(&detector.spec())? };
+//! let runs = vpr::pipeline::run(&data, &params, detector.as_ref())?;
+//! assert_eq!(runs.len(), data.queries.len());
+//! assert_eq!(runs[0].records.len(), data.queries[0].images.len());
+//! # Ok::<(), vpr::Error>(())
+//! ```
+
+pub mod flight;
+
+use crate::dataset::{Dataset, GroundTruth};
+use crate::error::{Error, Result};
+use crate::eval::QueryRecord;
+use crate::features::{self, Detector};
+use crate::map::{self, Map, MapParams};
+use crate::source::ImageSource;
+
+/// References ranked per query (enough for Recall@10).
+pub const TOP: usize = 10;
+
+/// The per-query records of one query sequence against the dataset's map.
+#[derive(Clone, Debug)]
+pub struct SequenceRun {
+    /// Detector spec, short form: the name and any non-default parameter
+    /// ([`registry::short`](crate::features::registry::short)).
+    pub detector: String,
+    /// Query sequence name.
+    pub query: String,
+    /// Vocabulary size used.
+    pub words: usize,
+    /// Number of reference images in the map.
+    pub references: usize,
+    /// One record per query image, in sequence order.
+    pub records: Vec<QueryRecord>,
+}
+
+/// Step 1: fails, naming the dataset and the sequence, if a query
+/// sequence's ground truth does not have one entry per query image, or names
+/// a reference index outside the reference sequence.
+pub fn check_dataset(dataset: &Dataset) -> Result<()> {
+    let references = dataset.reference.len();
+    for seq in &dataset.queries {
+        let truth = &seq.ground_truth.matches;
+        if truth.len() != seq.images.len() {
+            return Err(Error::invalid(format!(
+                "{}: query sequence `{}` has {} images but ground truth for {}",
+                dataset.name,
+                seq.name,
+                seq.images.len(),
+                truth.len()
+            )));
+        }
+        if let Some(bad) = truth.iter().flatten().find(|&&r| r >= references) {
+            return Err(Error::invalid(format!(
+                "{}: ground truth of `{}` names reference {bad}, the map has {references}",
+                dataset.name, seq.name
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Step 3's thread: a one-thread rayon pool on which queries are answered
+/// one after another (see the module docs).
+pub struct QueryThread {
+    pool: rayon::ThreadPool,
+}
+
+impl QueryThread {
+    /// Starts the thread.
+    pub fn new() -> Result<QueryThread> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .map_err(|e| Error::caused("cannot start the query thread", e))?;
+        Ok(QueryThread { pool })
+    }
+
+    /// `f(0)`, …, `f(n − 1)`, in order, on the query thread, with a
+    /// progress bar labelled `what`; stops at the first error.
+    pub fn run<T: Send>(
+        &self,
+        n: usize,
+        what: &str,
+        mut f: impl FnMut(usize) -> Result<T> + Send,
+    ) -> Result<Vec<T>> {
+        let bar = crate::util::progress(n as u64, what);
+        let out = self.pool.install(|| {
+            (0..n)
+                .map(|i| {
+                    let r = f(i);
+                    bar.inc(1);
+                    r
+                })
+                .collect()
+        });
+        bar.finish_and_clear();
+        out
+    }
+
+    /// Localises the images `picks` of `images` against `map`, in that
+    /// order ([`Map::query`], keeping the [`TOP`] best references), and
+    /// records each answer with its ground truth `truth.matches[i]`.
+    pub fn localise(
+        &self,
+        map: &Map,
+        detector: &dyn Detector,
+        images: &dyn ImageSource,
+        picks: &[usize],
+        truth: &GroundTruth,
+        what: &str,
+    ) -> Result<Vec<QueryRecord>> {
+        self.run(picks.len(), what, |j| {
+            let i = picks[j];
+            let image = images.load(i)?;
+            let loc = map
+                .query(detector, &image, TOP)
+                .map_err(|e| e.context(images.name(i)))?;
+            let matches = truth.matches.get(i).cloned().unwrap_or_default();
+            Ok(QueryRecord::new(images.name(i), matches, &loc))
+        })
+    }
+}
+
+/// The whole pipeline for one detector on one dataset: checks the dataset,
+/// trains the dictionary on `dataset.training`, builds the map from
+/// `dataset.reference` and localises every image of every query sequence on
+/// the [`QueryThread`]. `detector`'s spec must be `params.detector`.
+pub fn run(
+    dataset: &Dataset,
+    params: &MapParams,
+    detector: &dyn Detector,
+) -> Result<Vec<SequenceRun>> {
+    check_dataset(dataset)?;
+    let vocab = map::train_vocabulary(params, detector, dataset.training.as_ref())?;
+    let map = Map::build(params, vocab, detector, dataset.reference.as_ref())?;
+    let thread = QueryThread::new()?;
+    dataset
+        .queries
+        .iter()
+        .map(|seq| {
+            let picks: Vec<usize> = (0..seq.images.len()).collect();
+            let records = thread.localise(
+                &map,
+                detector,
+                seq.images.as_ref(),
+                &picks,
+                &seq.ground_truth,
+                &seq.name,
+            )?;
+            Ok(SequenceRun {
+                detector: features::registry::short(&params.detector),
+                query: seq.name.clone(),
+                words: params.words,
+                references: map.len(),
+                records,
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn queries_run_in_order_on_one_thread_whatever_the_calling_pool() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        let thread = QueryThread::new().unwrap();
+        let seen = pool
+            .install(|| thread.run(5, "t", |i| Ok((i, rayon::current_num_threads()))))
+            .unwrap();
+        assert_eq!(seen, (0..5).map(|i| (i, 1)).collect::<Vec<_>>());
+        let mut calls = 0;
+        let e = thread
+            .run(5, "t", |i| {
+                calls += 1;
+                if i == 2 {
+                    Err(Error::invalid("bad"))
+                } else {
+                    Ok(i)
+                }
+            })
+            .unwrap_err();
+        assert_eq!((e.to_string().as_str(), calls), ("bad", 3));
+    }
+}
