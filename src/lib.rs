@@ -41,6 +41,13 @@
 //! The default features are `cli` and `synthetic`: the full binary. The
 //! `vpr` command is a thin shell over this library; its argument types are
 //! not part of it.
+//!
+//! # Stability
+//! These pages are the public API. Items hidden from them (the image
+//! primitives' modules, the stage modules of the detectors, the study's
+//! internals, tuning constants) are reachable only so that the crate's own
+//! parity tests, benches, examples and the `vpr` binary can check and drive
+//! them: they are not a stable API and may change in any release.
 #![deny(missing_docs)]
 
 #[cfg(feature = "data")]

@@ -143,6 +143,7 @@ fn octaves_agree(rule: OctaveRule, a: i32, b: i32) -> bool {
 
 /// One-to-one pairs `(reference index, candidate index)`, nearest first
 /// (step 1 of the module docs).
+#[doc(hidden)]
 pub fn pair_keypoints(
     reference: &[KeyPoint],
     candidate: &[KeyPoint],
@@ -193,6 +194,7 @@ pub fn pair_keypoints(
 /// Distance between descriptor row `i` of `a` and row `j` of `b`: Hamming
 /// bits for binary descriptors, L2 relative to row `i`'s norm for float ones.
 /// `None` when the kinds or widths differ or a row is missing.
+#[doc(hidden)]
 pub fn descriptor_distance(a: &Descriptors, i: usize, b: &Descriptors, j: usize) -> Option<f64> {
     match (a, b) {
         (

@@ -27,6 +27,7 @@ pub trait ImageSource: Sync {
 }
 
 /// File extensions (lower case) that [`FolderSource`] picks up.
+#[doc(hidden)]
 pub const IMAGE_EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
 
 /// The image files of one folder (not recursive), sorted by file name.

@@ -128,6 +128,7 @@ pub fn encode(vocab: &Vocabulary, descriptors: &Descriptors, params: &VladParams
 ///
 /// # Panics
 /// If `x.len()` is not a multiple of `vocab.dim()`.
+#[doc(hidden)]
 pub fn encode_matrix(vocab: &Vocabulary, x: &[f32], intra_normalize: bool) -> Vlad {
     let dim = vocab.dim();
     assert_eq!(

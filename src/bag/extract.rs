@@ -29,6 +29,7 @@ pub struct ExtractSummary {
 }
 
 /// The file name of frame `index`.
+#[doc(hidden)]
 pub fn frame_file_name(index: usize) -> String {
     format!("frame_{index:06}.png")
 }

@@ -89,17 +89,22 @@
 //! warning ([`Bag::warnings`], [`Frames::warnings`]) and what is intact is
 //! read.
 
+#[doc(hidden)]
 pub mod chunk;
+#[doc(hidden)]
 pub mod extract;
 mod frames;
 mod lz4frame;
+#[doc(hidden)]
 pub mod message;
 mod record;
 mod source;
 
 pub use chunk::Compression;
+pub use extract::{extract, ExtractSummary};
 pub use frames::{Frame, FrameOptions, Frames};
 pub use message::ImageType;
+#[doc(hidden)]
 pub use record::{MAX_CHUNK_SIZE, MAX_HEADER_LEN};
 pub use source::BagSource;
 

@@ -65,8 +65,10 @@ use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 
 /// Default PCA components of `pca` and `flight`.
+#[doc(hidden)]
 pub const DEFAULT_PCA_DIMS: usize = 256;
 /// Default number of references the PCA is trained on.
+#[doc(hidden)]
 pub const DEFAULT_PCA_SAMPLE: usize = 512;
 
 /// Compact-map options (see the module docs). `Default` is `none`.
@@ -211,6 +213,7 @@ impl CompactParams {
 
 /// The evenly spaced positions of a `sample`-element subset of `0..n`:
 /// `⌊i·n/sample⌋`, every position when `sample ≥ n`.
+#[doc(hidden)]
 pub fn sample_positions(n: usize, sample: usize) -> Vec<usize> {
     if sample >= n {
         return (0..n).collect();

@@ -44,12 +44,15 @@
 //! dataset, the sequence and the path; a malformed datasets.toml or CSV is an
 //! [`crate::Error::Format`] naming the file and line.
 
+#[doc(hidden)]
 pub mod config;
+#[doc(hidden)]
 pub mod ground_truth;
 pub mod synthetic;
 
 pub use crate::source::{FolderSource, ImageSource, MemorySource};
-pub use config::{adhoc, DatasetsFile, OpenOptions};
+pub use config::{adhoc, DatasetsFile, OpenOptions, DEFAULT_DATASET};
+pub use ground_truth::{read_csv, to_csv};
 
 /// For each query image (by index), the indices of the reference images that
 /// show the same place. An empty list means the query has no true match in

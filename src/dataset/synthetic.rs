@@ -100,12 +100,15 @@ use std::sync::Arc;
 mod flight;
 mod render;
 
+#[doc(hidden)]
 pub use flight::MAX_STRIP_VARIANTS;
 use render::{homography, render};
+#[doc(hidden)]
 pub use render::{Camera, Pose, V4RL_CAMERA};
 
 /// Every view ray must make at least this angle (degrees) with the plane;
 /// closer to grazing, the texture would be sampled at a vanishing point.
+#[doc(hidden)]
 pub const MIN_GRAZING_DEG: f64 = 5.0;
 
 #[cfg(feature = "synthetic")]
@@ -173,6 +176,7 @@ impl Default for SyntheticParams {
 /// Map-frame spacing, strip pixels, of the long flight: that of the
 /// default 100-frame flight (2586.8 / 99.5 ≈ 26.0 px, see the module docs),
 /// so a long flight has the default's overlap and ground truth.
+#[doc(hidden)]
 pub const LONG_FLIGHT_STEP_PX: f64 = 26.0;
 
 /// Largest supersampling factor accepted.
@@ -309,6 +313,7 @@ impl SyntheticParams {
 }
 
 /// The scene strip: the strip photos resized to `height` rows, side by side.
+#[doc(hidden)]
 pub fn strip(height: usize) -> Result<GrayImage> {
     strip_variants(height, 1)
 }
@@ -330,6 +335,7 @@ fn strip_photos() -> Result<Vec<GrayImage>> {
 /// The long strip: variants `0 … variants − 1` of the strip photos (see
 /// the `flight` submodule), each the five photos side by side, end to end.
 /// Variant 0 is [`strip`].
+#[doc(hidden)]
 pub fn strip_variants(height: usize, variants: usize) -> Result<GrayImage> {
     let photos = strip_photos()?;
     let parts: Vec<GrayImage> = (0..variants.min(MAX_STRIP_VARIANTS))
@@ -416,6 +422,7 @@ impl ImageSource for TrainingSource {
 }
 
 /// Name of a pass yawed by `angle` degrees, e.g. `15deg`.
+#[doc(hidden)]
 pub fn sequence_name(angle: f64) -> String {
     format!("{angle}deg")
 }
@@ -466,6 +473,7 @@ fn path_layout(params: &SyntheticParams, camera: &Camera, strip: &GrayImage) -> 
 }
 
 /// Ground truth by optical-axis distance: query `q` matches references within `radius`.
+#[doc(hidden)]
 pub fn ground_truth(queries: &[Pose], references: &[Pose], radius: f64) -> GroundTruth {
     GroundTruth {
         matches: queries

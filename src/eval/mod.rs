@@ -7,11 +7,18 @@
 //! query (VPR-Bench's convention, stated there exactly); [`report`] writes
 //! them as JSON, CSV and an SVG plot (`plot`).
 
+#[doc(hidden)]
 pub mod chart;
+#[doc(hidden)]
 pub mod draw;
+#[doc(hidden)]
 pub mod metrics;
 pub(crate) mod plot;
+#[doc(hidden)]
 pub mod report;
+
+pub use metrics::{evaluate, Metrics, PrPoint, Stat, Timing};
+pub use report::{Report, SequenceResult};
 
 /// The outcome of localising one query image against a map.
 #[derive(Clone, Debug, PartialEq)]

@@ -60,25 +60,43 @@
 //! 4. No hash-map iteration order reaches an output; ties are broken by index.
 //! 5. Randomness is a seeded `ChaCha8Rng`, specified bit for bit.
 
+#[doc(hidden)]
 pub mod border;
+#[doc(hidden)]
 pub mod deriv;
+#[doc(hidden)]
 pub mod fastmath;
+#[doc(hidden)]
 pub mod fastmath_hal;
+#[doc(hidden)]
 pub mod filter;
+#[doc(hidden)]
 pub mod filter_f32;
+#[doc(hidden)]
 pub mod float;
+#[doc(hidden)]
 pub mod integral;
+#[doc(hidden)]
 pub mod kernel;
+#[doc(hidden)]
 pub mod resize;
+#[doc(hidden)]
 pub mod resize_area;
+#[doc(hidden)]
 pub mod resize_f32;
+#[doc(hidden)]
 pub mod sep_filter;
+#[doc(hidden)]
 pub mod sep_filter_sparse;
 pub(crate) mod simd;
+#[doc(hidden)]
 pub mod sincosf;
+#[doc(hidden)]
 pub mod solve;
+#[doc(hidden)]
 pub mod view;
 
+#[doc(hidden)]
 pub use view::{Rect, View};
 
 use crate::error::{Error, Result};

@@ -76,6 +76,7 @@
 
 mod sparse;
 
+#[doc(hidden)]
 pub use sparse::{SparseRows, SparseScan};
 
 use crate::distance::{sq_dist, sq_dist_wide};
@@ -86,6 +87,7 @@ pub const LEAF_SIZE: usize = 40;
 
 /// Relative slack of the pruning test (see the module docs); far above the
 /// few-ulp rounding of `f32` norms, far below any gap that matters.
+#[doc(hidden)]
 pub const PRUNE_SLACK: f32 = 1e-4;
 
 /// Marks a leaf in [`Node::left`].
@@ -117,6 +119,7 @@ pub struct Neighbor {
 }
 
 /// A ball tree over `n` points of `dim` dimensions (immutable once built).
+#[doc(hidden)]
 #[derive(Clone, Debug, PartialEq)]
 pub struct BallTree {
     dim: usize,
@@ -298,6 +301,7 @@ impl BallTree {
 }
 
 /// The mutable state of a search: candidates and the node stack.
+#[doc(hidden)]
 #[derive(Clone, Debug, Default)]
 pub struct Searcher {
     /// (squared distance, original index), sorted, at most `k`.
@@ -391,6 +395,7 @@ fn neighbours(best: &[(f32, usize)]) -> Vec<Neighbor> {
 }
 
 /// Exact k-NN by scanning every point (immutable once built).
+#[doc(hidden)]
 #[derive(Clone, Debug, PartialEq)]
 pub struct FlatScan {
     dim: usize,
@@ -471,14 +476,17 @@ pub enum SearchKind {
 
 /// Probe queries [`Search::auto`] runs through the tree: points spread
 /// evenly over the input order.
+#[doc(hidden)]
 pub const PROBES: usize = 16;
 
 /// [`Search::auto`] keeps the tree when its probes evaluate at most this
 /// fraction of the `n` distances a flat scan evaluates (see there).
+#[doc(hidden)]
 pub const TREE_MAX_COST: f64 = 0.8;
 
 /// [`Search::auto_sparse`] keeps the block-sparse scan when at most this
 /// fraction of all blocks is stored (see there).
+#[doc(hidden)]
 pub const SPARSE_MAX_DENSITY: f64 = 0.5;
 
 /// Neighbours per probe query (the evaluation's ten).

@@ -85,7 +85,9 @@ mod compact_part;
 mod file;
 
 pub use codec::{load_vocabulary, save_vocabulary};
-pub use file::{FORMAT_VERSION, MAP_MAGIC, VOCAB_MAGIC};
+pub use file::FORMAT_VERSION;
+#[doc(hidden)]
+pub use file::{MAP_MAGIC, VOCAB_MAGIC};
 
 use crate::compact::{self, Codes, CompactParams, Projection, Storage};
 use crate::error::{Error, Result};
@@ -104,9 +106,11 @@ use std::time::Instant;
 /// this many rows keeps dictionary training to seconds (k-means costs
 /// rows × words × dims per iteration) while leaving hundreds of rows per
 /// word for 256 words.
+#[doc(hidden)]
 pub const DEFAULT_MAX_TRAINING: usize = 100_000;
 
 /// Default k-means seed.
+#[doc(hidden)]
 pub const DEFAULT_SEED: u64 = 0;
 
 /// Parameters of a map: the detector, the dictionary and the encoding.
@@ -214,6 +218,7 @@ impl MapParams {
 /// Extracts the features of every image of `source`, in parallel (one
 /// image per task), returned in image order. `what` labels the progress bar.
 /// On failure the error of the lowest-numbered failing image is returned.
+#[doc(hidden)]
 pub fn extract_all(
     detector: &dyn Detector,
     source: &dyn ImageSource,

@@ -55,12 +55,19 @@
 //! # Ok::<(), vpr::Error>(())
 //! ```
 
+#[doc(hidden)]
 pub mod cache;
+#[doc(hidden)]
 pub mod claims;
+#[doc(hidden)]
 pub mod correlation;
+#[doc(hidden)]
 pub mod figures;
+#[doc(hidden)]
 pub mod report;
+#[doc(hidden)]
 pub mod results;
+#[doc(hidden)]
 pub mod run;
 
 use crate::dataset::config::{DatasetsFile, Kind, OpenOptions, DEFAULT_DATASET};
@@ -77,26 +84,36 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// The V4RL datasets of the study, tried when no dataset is named.
+#[doc(hidden)]
 pub const V4RL_DATASETS: [&str; 3] = ["lagout", "corvin", "oldcity"];
 /// Default seeds.
+#[doc(hidden)]
 pub const DEFAULT_SEEDS: [u64; 3] = [0, 1, 2];
 /// Frames per pass of the synthetic dataset in quick mode.
+#[doc(hidden)]
 pub const QUICK_FRAMES: usize = 24;
 /// Ground-truth radius of the quick synthetic dataset, strip pixels: with
 /// fewer frames the step between frames grows, and the default radius (100)
 /// would leave the queries, half a step from the map frames, without a true match.
+#[doc(hidden)]
 pub const QUICK_MATCH_RADIUS_PX: f64 = 150.0;
 /// Vocabulary sizes are divided by this in quick mode.
+#[doc(hidden)]
 pub const QUICK_WORDS_DIVISOR: usize = 16;
 /// Training images used in quick mode (the first ones).
+#[doc(hidden)]
 pub const QUICK_TRAINING_IMAGES: usize = 8;
 /// Seeds kept in quick mode.
+#[doc(hidden)]
 pub const QUICK_SEEDS: usize = 2;
 /// Report file names.
+#[doc(hidden)]
 pub const REPORT_MD: &str = "report.md";
 /// The HTML report.
+#[doc(hidden)]
 pub const REPORT_HTML: &str = "report.html";
 /// The correlation table.
+#[doc(hidden)]
 pub const CORRELATION_CSV: &str = "correlation.csv";
 
 /// What to run.
@@ -583,6 +600,7 @@ fn file_safe(s: &str) -> String {
 }
 
 /// The default output folder.
+#[doc(hidden)]
 pub fn default_out() -> &'static Path {
     Path::new("target/vpr-study")
 }

@@ -114,6 +114,7 @@ use lloyd::lloyd;
 /// Rows per block of the deterministic parallel sums. Any fixed value gives
 /// thread-count-independent results; this one keeps blocks big enough to
 /// amortise scheduling and small enough to balance two to sixteen cores.
+#[doc(hidden)]
 pub const CHUNK_ROWS: usize = 1024;
 
 /// How binary descriptors become vectors for k-means and VLAD.
