@@ -8,7 +8,10 @@
 #    compact, map, source, error, the localiser);
 # 2. lists the distinct crates of its normal dependency tree
 #    (`cargo tree --no-default-features -e normal`) and fails, naming them,
-#    if any is not in scripts/core-deps.allow, one crate name per line.
+#    if any is not in scripts/core-deps.allow, one crate name per line;
+# 3. builds examples/flight.rs on the core alone and runs it on the fixture
+#    photographs (dictionary, map and frames all from fixtures/images): every
+#    textured frame must find itself first.
 #
 # A crate that leaves the tree only needs its line removed; one that joins it
 # must be added to the allow-list on purpose, in the same commit that says why.
@@ -26,3 +29,15 @@ if [ -n "$extra" ]; then
     exit 1
 fi
 echo "core-deps: $count distinct crates, all in $allow"
+cargo build --release --no-default-features --example flight
+imgs=fixtures/images
+out=$(target/release/examples/flight orb "$imgs" "$imgs" "$imgs")
+echo "$out"
+# blank.png has no keypoints; every other frame is in the map.
+wrong=$(echo "$out" | awk '$2 != "no" && $1 != $2')
+if [ -n "$wrong" ]; then
+    echo "core-deps: frames not localised to themselves:" >&2
+    echo "$wrong" >&2
+    exit 1
+fi
+echo "core-deps: the core-only flight example localised every frame to itself"
