@@ -27,7 +27,15 @@
 //! SIFT packs `octave | layer << 8 | scale << 16` into `octave`; the scale
 //! byte may differ by one between builds, so SIFT pairs compare only the low
 //! 16 bits ([`OctaveRule::Low16`]).
+//!
+//! # Rules per detector
+//! [`compare_options`] gives the options the parity tests and `vpr audit`
+//! use for each registry detector: [`CompareOptions::default`] for all but
+//! SIFT, which pairs under [`OctaveRule::Low16`]. The rules live here, not
+//! in the detector registry, so that `features` does not depend on this
+//! module.
 
+use crate::error::{Error, Result};
 use crate::features::json::FeatureFile;
 use crate::features::{Descriptors, Features, KeyPoint};
 use serde::Serialize;
@@ -56,13 +64,52 @@ pub struct CompareOptions {
 
 impl Default for CompareOptions {
     fn default() -> Self {
-        CompareOptions {
-            radius: 0.5,
-            octave: OctaveRule::Exact,
-            binary_bits: 8,
-            float_relative: 0.02,
-        }
+        EXACT_OCTAVE
     }
+}
+
+/// [`CompareOptions::default`], as a constant for [`DETECTOR_OPTIONS`].
+const EXACT_OCTAVE: CompareOptions = CompareOptions {
+    radius: 0.5,
+    octave: OctaveRule::Exact,
+    binary_bits: 8,
+    float_relative: 0.02,
+};
+
+/// The comparison rules of every registry detector, by registry name.
+pub const DETECTOR_OPTIONS: &[(&str, CompareOptions)] = &[
+    ("orb", EXACT_OCTAVE),
+    ("brisk", EXACT_OCTAVE),
+    ("akaze", EXACT_OCTAVE),
+    // The scale byte of SIFT's packed octave may differ by one between
+    // OpenCV builds; octave and layer must agree.
+    (
+        "sift",
+        CompareOptions {
+            octave: OctaveRule::Low16,
+            ..EXACT_OCTAVE
+        },
+    ),
+    ("surf", EXACT_OCTAVE),
+    ("fast", EXACT_OCTAVE),
+    ("agast", EXACT_OCTAVE),
+];
+
+/// How the output of the detector of `spec` (a registry name, or a spec
+/// whose name is one) is paired with OpenCV's.
+pub fn compare_options(spec: &str) -> Result<CompareOptions> {
+    let name = spec.split(':').next().unwrap_or(spec).trim();
+    DETECTOR_OPTIONS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|&(_, o)| o)
+        .ok_or_else(|| {
+            let known: Vec<&str> = DETECTOR_OPTIONS.iter().map(|(n, _)| *n).collect();
+            Error::invalid(format!(
+                "no comparison rule for detector `{name}` (known: {})",
+                known.join(", ")
+            ))
+        })
 }
 
 /// The result of [`compare`].
@@ -450,5 +497,21 @@ mod tests {
     #[test]
     fn angles_compare_on_the_circle() {
         assert!((angle_difference(359.9, 0.1) - 0.2).abs() < 1e-4);
+    }
+
+    #[test]
+    fn every_registry_detector_has_one_rule_and_nothing_else_does() {
+        let registry: Vec<&str> = crate::features::registry::REGISTRY
+            .iter()
+            .map(|d| d.name)
+            .collect();
+        let ours: Vec<&str> = DETECTOR_OPTIONS.iter().map(|(n, _)| *n).collect();
+        assert_eq!(ours, registry);
+        assert_eq!(
+            compare_options("sift:nfeatures=5").unwrap().octave,
+            OctaveRule::Low16
+        );
+        assert_eq!(compare_options("orb").unwrap(), CompareOptions::default());
+        assert!(compare_options("patch").is_err());
     }
 }

@@ -10,9 +10,9 @@
 use super::frames::{decode_at, Location};
 use super::record::Op;
 use super::{Bag, BagFile, FrameOptions};
-use crate::dataset::ImageSource;
 use crate::error::{Error, Result};
 use crate::image::GrayImage;
+use crate::source::ImageSource;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 

@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 use vpr::features::json::FeatureFile;
 use vpr::image::load_gray;
-use vpr::parity::{compare, CompareOptions, ParityReport};
+use vpr::parity::{compare, compare_options, CompareOptions, ParityReport};
 
 /// Arguments of `vpr audit`.
 #[derive(clap::Args, Debug)]
@@ -50,7 +50,7 @@ pub fn run(args: AuditArgs) -> vpr::Result<()> {
     let ours = FeatureFile::extract(detector.as_ref(), &img)?;
     let options = CompareOptions {
         radius: args.radius,
-        ..spec.info().compare
+        ..compare_options(spec.name())?
     };
     let report = compare(&reference, &ours, &options);
     if args.json {

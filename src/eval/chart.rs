@@ -30,28 +30,26 @@
 //! ```
 
 use super::plot::{escape, frame};
+use crate::features::registry::STUDY_DETECTORS;
 use std::fmt::Write as _;
 
-/// The colour of each study detector (Okabe-Ito, distinguishable with
-/// colour blindness), by registry name.
-pub const DETECTOR_COLOURS: [(&str, &str); 5] = [
-    ("orb", "#0072B2"),
-    ("brisk", "#E69F00"),
-    ("akaze", "#009E73"),
-    ("sift", "#D55E00"),
-    ("surf", "#CC79A7"),
-];
+/// The colours of the study's detectors (Okabe-Ito, distinguishable with
+/// colour blindness), in the registry's study order
+/// ([`STUDY_DETECTORS`]: ORB, BRISK, AKAZE, SIFT, SURF).
+pub const STUDY_COLOURS: [&str; STUDY_DETECTORS.len()] =
+    ["#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7"];
 
 /// Colour of detectors outside the study's five.
 const OTHER_COLOUR: &str = "#555555";
 
-/// The colour of a detector spec (its name before any `:`).
+/// The colour of a detector spec: its name (before any `:`) looked up in
+/// the registry's study order.
 pub fn detector_colour(spec: &str) -> &'static str {
-    let name = spec.split(':').next().unwrap_or(spec);
-    DETECTOR_COLOURS
+    let name = spec.split(':').next().unwrap_or(spec).trim();
+    STUDY_DETECTORS
         .iter()
-        .find(|(n, _)| *n == name)
-        .map_or(OTHER_COLOUR, |(_, c)| c)
+        .position(|n| *n == name)
+        .map_or(OTHER_COLOUR, |i| STUDY_COLOURS[i])
 }
 
 /// One curve of a panel.

@@ -60,9 +60,9 @@
 //! # Ok::<(), vpr::error::Error>(())
 //! ```
 
-use super::registry::{canonical_spec, parse_bool, parse_choice, parse_int, unknown_key, Params};
+use super::params::{Access, Param, Params};
 use super::{keypoints_only, DescriptorKind, Detector, Features, KeyPoint};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::image::GrayImage;
 
 /// The AGAST mask (`AgastFeatureDetector::DetectorType`).
@@ -87,14 +87,12 @@ impl AgastType {
         AgastType::Oast9_16,
     ];
 
+    /// The names used in detector specs, in the order of [`AgastType::ALL`].
+    pub const NAMES: [&'static str; 4] = ["agast_5_8", "agast_7_12d", "agast_7_12s", "oast_9_16"];
+
     /// The lower-case name used in detector specs (`agast_5_8`, …, `oast_9_16`).
     pub fn name(self) -> &'static str {
-        match self {
-            AgastType::Agast5_8 => "agast_5_8",
-            AgastType::Agast7_12d => "agast_7_12d",
-            AgastType::Agast7_12s => "agast_7_12s",
-            AgastType::Oast9_16 => "oast_9_16",
-        }
+        AgastType::NAMES[self as usize]
     }
 
     /// The ring as (dx, dy) in OpenCV's `makeAgastOffsets` order.
@@ -216,19 +214,6 @@ impl Default for AgastParams {
     }
 }
 
-impl AgastParams {
-    /// Checks the ranges documented on the fields.
-    pub fn validate(&self) -> Result<()> {
-        if !(0..=255).contains(&self.threshold) {
-            return Err(Error::invalid(format!(
-                "agast threshold must be in 0..=255, got {}",
-                self.threshold
-            )));
-        }
-        Ok(())
-    }
-}
-
 /// Detects AGAST corners like `cv::AgastFeatureDetector::detect`.
 pub fn detect_agast(img: &GrayImage, params: &AgastParams) -> Result<Vec<KeyPoint>> {
     params.validate()?;
@@ -256,28 +241,40 @@ pub fn detect_agast(img: &GrayImage, params: &AgastParams) -> Result<Vec<KeyPoin
 }
 
 impl Params for AgastParams {
-    const KEYS: &'static [&'static str] = &["threshold", "nonmax_suppression", "type"];
+    const DETECTOR: &'static str = "agast";
 
-    fn set(&mut self, key: &str, value: &str) -> Result<()> {
-        match key {
-            "threshold" => self.threshold = parse_int(key, value, 0, 255)? as i32,
-            "nonmax_suppression" => self.nonmax_suppression = parse_bool(key, value)?,
-            "type" => {
-                let names = AgastType::ALL.map(AgastType::name);
-                self.kind = AgastType::ALL[parse_choice(key, value, &names)?];
-            }
-            _ => return Err(unknown_key(key, Self::KEYS)),
-        }
-        Ok(())
-    }
-
-    fn values(&self) -> Vec<String> {
-        vec![
-            self.threshold.to_string(),
-            self.nonmax_suppression.to_string(),
-            self.kind.name().to_string(),
-        ]
-    }
+    const TABLE: &'static [Param<Self>] = &[
+        Param {
+            key: "threshold",
+            opencv: "threshold",
+            doc: "intensity difference the arc pixels must exceed, in gray levels",
+            access: Access::Int {
+                min: 0,
+                max: 255,
+                get: |p| i64::from(p.threshold),
+                set: |p, v| p.threshold = v as i32,
+            },
+        },
+        Param {
+            key: "nonmax_suppression",
+            opencv: "nonmaxSuppression",
+            doc: "keep only the maximum of each block of touching corners",
+            access: Access::Bool {
+                get: |p| p.nonmax_suppression,
+                set: |p, v| p.nonmax_suppression = v,
+            },
+        },
+        Param {
+            key: "type",
+            opencv: "type",
+            doc: "the mask: AGAST 5/8, 7/12 diamond, 7/12 square or OAST 9/16",
+            access: Access::Choice {
+                choices: &AgastType::NAMES,
+                get: |p| p.kind as usize,
+                set: |p, i| p.kind = AgastType::ALL[i],
+            },
+        },
+    ];
 }
 
 /// AGAST as a keypoint-only [`Detector`] (registry name `agast`).
@@ -300,7 +297,7 @@ impl Detector for Agast {
     }
 
     fn spec(&self) -> String {
-        canonical_spec(self.name(), &self.params)
+        self.params.canonical()
     }
 
     fn descriptor(&self) -> Option<DescriptorKind> {

@@ -83,7 +83,7 @@
 //! }
 //! ```
 
-use super::registry::{canonical_spec, parse_bool, parse_choice, parse_int, unknown_key, Params};
+use super::params::{Access, Param, Params};
 use super::{keypoints_only, DescriptorKind, Detector, Features, KeyPoint};
 use crate::error::Result;
 use crate::image::{GrayImage, View};
@@ -227,33 +227,42 @@ pub fn detect_fast(img: &GrayImage, params: &FastParams) -> Vec<KeyPoint> {
 }
 
 impl Params for FastParams {
-    const KEYS: &'static [&'static str] = &["threshold", "nonmax_suppression", "type"];
+    const DETECTOR: &'static str = "fast";
 
-    fn set(&mut self, key: &str, value: &str) -> Result<()> {
-        match key {
-            "threshold" => self.threshold = parse_int(key, value, 0, 255)? as i32,
-            "nonmax_suppression" => self.nonmax_suppression = parse_bool(key, value)?,
-            "type" => {
-                self.r#type = [FastType::Type5_8, FastType::Type7_12, FastType::Type9_16]
-                    [parse_choice(key, value, &FAST_TYPE_NAMES)?]
-            }
-            _ => return Err(unknown_key(key, Self::KEYS)),
-        }
-        Ok(())
-    }
-
-    fn values(&self) -> Vec<String> {
-        let t = match self.r#type {
-            FastType::Type5_8 => 0,
-            FastType::Type7_12 => 1,
-            FastType::Type9_16 => 2,
-        };
-        vec![
-            self.threshold.to_string(),
-            self.nonmax_suppression.to_string(),
-            FAST_TYPE_NAMES[t].to_string(),
-        ]
-    }
+    const TABLE: &'static [Param<Self>] = &[
+        Param {
+            key: "threshold",
+            opencv: "threshold",
+            doc: "intensity difference a circle pixel must exceed, in gray levels",
+            access: Access::Int {
+                min: 0,
+                max: 255,
+                get: |p| i64::from(p.threshold),
+                set: |p, v| p.threshold = v as i32,
+            },
+        },
+        Param {
+            key: "nonmax_suppression",
+            opencv: "nonmaxSuppression",
+            doc: "keep only strict local maxima of the score",
+            access: Access::Bool {
+                get: |p| p.nonmax_suppression,
+                set: |p, v| p.nonmax_suppression = v,
+            },
+        },
+        Param {
+            key: "type",
+            opencv: "type",
+            doc: "the circle: 5 of 8, 7 of 12 or 9 of 16 contiguous pixels",
+            access: Access::Choice {
+                choices: &FAST_TYPE_NAMES,
+                get: |p| p.r#type as usize,
+                set: |p, i| {
+                    p.r#type = [FastType::Type5_8, FastType::Type7_12, FastType::Type9_16][i]
+                },
+            },
+        },
+    ];
 }
 
 /// The spec names of [`FastType`]'s variants, in declaration order.
@@ -266,8 +275,10 @@ pub struct Fast {
 }
 
 impl Fast {
-    /// A FAST detector with the given parameters (every value is valid).
+    /// A FAST detector with the given parameters; fails on a threshold
+    /// outside 0..=255 ([`detect_fast`] itself clamps it, as OpenCV does).
     pub fn new(params: FastParams) -> Result<Fast> {
+        params.validate()?;
         Ok(Fast { params })
     }
 }
@@ -278,7 +289,7 @@ impl Detector for Fast {
     }
 
     fn spec(&self) -> String {
-        canonical_spec(self.name(), &self.params)
+        self.params.canonical()
     }
 
     fn descriptor(&self) -> Option<DescriptorKind> {

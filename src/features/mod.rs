@@ -1,11 +1,20 @@
-//! Local features: keypoints, descriptors, the [`Detector`] trait and the
-//! [`registry`] that names and configures every detector.
+//! Local features: keypoints, descriptors, the [`Detector`] trait, the
+//! parameter tables ([`params`]) and the [`registry`] that names and
+//! configures every detector.
 //!
 //! Each detector lives in a module of its own, named for it, and reproduces
 //! OpenCV 4.10's `detect`, `detectAndCompute` and `compute` for any
 //! parameters its spec accepts. Their outputs are exchanged as [`Features`],
 //! whose fields mean exactly what the fields of `cv::KeyPoint` and the
 //! descriptor `cv::Mat` mean for that detector.
+//!
+//! # Layering
+//! This module's own items (the types below) and [`params`] import no
+//! detector; each detector imports them; [`registry`] imports every
+//! detector, and nothing in `features` imports the registry back (the
+//! re-export below is for users). Inside each detector's folder the files
+//! form a hierarchy too: the folder's `mod.rs` orchestrates its stages, and
+//! no stage imports the `mod.rs`. `tests/layering.rs` checks all of this.
 
 pub mod agast;
 pub mod akaze;
@@ -15,6 +24,7 @@ pub mod json;
 pub(crate) mod keypoint_filter;
 pub(crate) mod nth_element;
 pub mod orb;
+pub mod params;
 pub mod registry;
 pub mod sift;
 pub mod surf;
@@ -142,7 +152,10 @@ impl DescriptorKind {
 /// A local feature detector, as OpenCV's `Feature2D`.
 ///
 /// Implementations are immutable after construction and may be shared across
-/// threads; per-call buffers are allocated inside each call. Keypoint-only
+/// threads. Working buffers are allocated inside each call, except AKAZE's:
+/// an `Akaze` keeps its last scale space's buffers for the next image
+/// (behind a lock, so concurrent calls stay correct; each takes its own) —
+/// [`akaze::Akaze::with_buffer_pool`] turns this off. Keypoint-only
 /// detectors (FAST) have no [`Detector::descriptor`]; their
 /// [`Detector::detect_and_compute`] and [`Detector::compute`] fail.
 pub trait Detector: Send + Sync {
@@ -150,7 +163,7 @@ pub trait Detector: Send + Sync {
     fn name(&self) -> &'static str;
 
     /// The canonical detector spec: the name and every parameter
-    /// ([`registry::canonical_spec`]).
+    /// ([`params::Params::canonical`]).
     fn spec(&self) -> String;
 
     /// The descriptors this detector computes, or `None` for a

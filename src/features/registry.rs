@@ -3,11 +3,19 @@
 //!
 //! # The table
 //! [`REGISTRY`] has one [`DetectorInfo`] per detector: its name, the OpenCV
-//! factory it reproduces, its parameter keys, the study's vocabulary size,
-//! the options the parity comparison uses, and a constructor. Nothing else in
-//! the crate matches detector names: the pipeline, the CLI, the map files
-//! and the parity harness all ask this table. Adding a detector means adding
-//! one entry here and one module.
+//! factory it reproduces, its parameter table (from [`super::params`]), the
+//! study's vocabulary size and a constructor. The pipeline, the CLI, the map
+//! files, the presets and the charts (colours in [`STUDY_DETECTORS`] order)
+//! look detectors up here. Two tables outside `features` are keyed by
+//! detector name, because what they hold is not a property of the detector
+//! but of a tool: the parity harness's comparison rules
+//! (`parity::compare_options`) and the presets' measured dictionary sizes
+//! (`preset::PRESETS`); their tests check that every name they hold is a
+//! registry name. Adding a detector means one module, one entry here and
+//! one comparison rule.
+//!
+//! Nothing inside `features` imports this module: the detectors import the
+//! parameter machinery ([`super::params`]), and this table imports them.
 //!
 //! # Detector specs
 //! A spec is `NAME[:KEY=VALUE[,KEY=VALUE…]]`, for example
@@ -16,8 +24,9 @@
 //! that is not given keeps OpenCV's default. Values are text: integers in
 //! decimal, reals in any form Rust parses (written back in the shortest form
 //! that round-trips), booleans `true`/`false`, enumerations by lower-case
-//! name. An unknown key, a value of the wrong type or one outside OpenCV's
-//! range is an error that lists the valid keys.
+//! name. An unknown key is an error that lists the valid keys; a value of
+//! the wrong type or outside its range (the table's, which OpenCV accepts
+//! and this crate can run) is an error that names the key and the range.
 //!
 //! The **canonical spec** ([`Detector::spec`]) lists every key, in OpenCV's
 //! argument order, with its value. Map and vocabulary files store it, so a
@@ -34,116 +43,26 @@
 //! # Ok::<(), vpr::Error>(())
 //! ```
 
+use super::params::{keys, ParamInfo, Params};
 use super::{agast, akaze, brisk, fast, orb, sift, surf, Detector};
 use crate::error::{Error, Result};
-use crate::parity::{CompareOptions, OctaveRule};
-
-/// The parameters of a detector, settable by key from text.
-///
-/// Implemented by each detector's parameter struct, whose `Default` is
-/// OpenCV's `create()` defaults.
-pub trait Params: Default + Clone + std::fmt::Debug + PartialEq + Send + Sync + 'static {
-    /// Parameter keys: OpenCV's `create()` argument names in snake_case, in
-    /// OpenCV's argument order.
-    const KEYS: &'static [&'static str];
-
-    /// Sets the parameter `key` (one of [`Params::KEYS`]) from its text.
-    ///
-    /// Fails on a value of the wrong type or outside OpenCV's range, naming
-    /// the key and the range, and on a key not in [`Params::KEYS`]
-    /// ([`unknown_key`]).
-    fn set(&mut self, key: &str, value: &str) -> Result<()>;
-
-    /// The current values as text, in [`Params::KEYS`] order; each
-    /// round-trips through [`Params::set`].
-    fn values(&self) -> Vec<String>;
-}
-
-/// `name:k1=v1,k2=v2,…` with every parameter of `params`.
-pub fn canonical_spec<P: Params>(name: &str, params: &P) -> String {
-    let pairs: Vec<String> = P::KEYS
-        .iter()
-        .zip(params.values())
-        .map(|(k, v)| format!("{k}={v}"))
-        .collect();
-    if pairs.is_empty() {
-        name.to_string()
-    } else {
-        format!("{name}:{}", pairs.join(","))
-    }
-}
-
-/// The error for a key that is not one of `keys`.
-pub fn unknown_key(key: &str, keys: &[&str]) -> Error {
-    Error::invalid(format!(
-        "unknown parameter `{key}` (valid keys: {})",
-        keys.join(", ")
-    ))
-}
-
-fn bad_value(key: &str, value: &str, expected: &str) -> Error {
-    Error::invalid(format!("`{key}={value}`: expected {expected}"))
-}
-
-/// An integer in `min..=max`.
-pub fn parse_int(key: &str, value: &str, min: i64, max: i64) -> Result<i64> {
-    let expected = format!("an integer in {min}..={max}");
-    let v: i64 = value
-        .trim()
-        .parse()
-        .map_err(|_| bad_value(key, value, &expected))?;
-    if (min..=max).contains(&v) {
-        Ok(v)
-    } else {
-        Err(bad_value(key, value, &expected))
-    }
-}
-
-/// A finite real in `min..=max`.
-pub fn parse_float(key: &str, value: &str, min: f64, max: f64) -> Result<f64> {
-    let expected = format!("a number in [{min}, {max}]");
-    let v: f64 = value
-        .trim()
-        .parse()
-        .map_err(|_| bad_value(key, value, &expected))?;
-    if v.is_finite() && (min..=max).contains(&v) {
-        Ok(v)
-    } else {
-        Err(bad_value(key, value, &expected))
-    }
-}
-
-/// `true` or `false`.
-pub fn parse_bool(key: &str, value: &str) -> Result<bool> {
-    match value.trim() {
-        "true" => Ok(true),
-        "false" => Ok(false),
-        _ => Err(bad_value(key, value, "true or false")),
-    }
-}
-
-/// One of `choices` (case-insensitive); returns its index.
-pub fn parse_choice(key: &str, value: &str, choices: &[&str]) -> Result<usize> {
-    let v = value.trim().to_ascii_lowercase();
-    choices
-        .iter()
-        .position(|c| *c == v)
-        .ok_or_else(|| bad_value(key, value, &format!("one of {}", choices.join(", "))))
-}
 
 /// What the crate knows about one detector.
 pub struct DetectorInfo {
     /// Registry name, as in specs (`orb`, `sift`, …).
     pub name: &'static str,
-    /// One line naming the OpenCV factory it reproduces.
+    /// The OpenCV factory it reproduces (`cv2.ORB_create`).
+    pub factory: &'static str,
+    /// One line: what it is and the OpenCV source it follows.
     pub summary: &'static str,
-    /// Parameter keys, in OpenCV's argument order.
-    pub keys: &'static [&'static str],
+    /// Spec keys, in OpenCV's argument order (from the parameter table).
+    pub keys: fn() -> Vec<&'static str>,
+    /// The parameter table for people: keys, types, ranges, OpenCV names,
+    /// defaults ([`Params::describe`]).
+    pub params: fn() -> Vec<ParamInfo>,
     /// The study's vocabulary size; `None` for keypoint-only detectors,
     /// which cannot feed a dictionary.
     pub default_words: Option<usize>,
-    /// How the parity comparison pairs and judges this detector's output.
-    pub compare: CompareOptions,
     /// Builds the detector a spec describes (keys already checked).
     pub build: fn(&DetectorSpec) -> Result<Box<dyn Detector>>,
 }
@@ -156,74 +75,73 @@ impl std::fmt::Debug for DetectorInfo {
     }
 }
 
-const EXACT_OCTAVE: CompareOptions = CompareOptions {
-    radius: 0.5,
-    octave: OctaveRule::Exact,
-    binary_bits: 8,
-    float_relative: 0.02,
-};
-
 /// Every detector, keypoint-only ones last.
 pub static REGISTRY: &[DetectorInfo] = &[
     DetectorInfo {
         name: "orb",
-        summary: "ORB, as cv2.ORB_create (features2d/src/orb.cpp)",
-        keys: <orb::OrbParams as Params>::KEYS,
+        factory: "cv2.ORB_create",
+        summary: "ORB: oriented FAST and rotated BRIEF (features2d/src/orb.cpp)",
+        keys: keys::<orb::OrbParams>,
+        params: orb::OrbParams::describe,
         default_words: Some(256),
-        compare: EXACT_OCTAVE,
         build: |s| s.build_with(orb::Orb::new),
     },
     DetectorInfo {
         name: "brisk",
-        summary: "BRISK, as cv2.BRISK_create (features2d/src/brisk.cpp, agast.cpp)",
-        keys: <brisk::BriskParams as Params>::KEYS,
+        factory: "cv2.BRISK_create",
+        summary: "BRISK: AGAST corners in scale space, ring-pattern binary descriptor \
+                  (features2d/src/brisk.cpp, agast.cpp)",
+        keys: keys::<brisk::BriskParams>,
+        params: brisk::BriskParams::describe,
         default_words: Some(1024),
-        compare: EXACT_OCTAVE,
         build: |s| s.build_with(brisk::Brisk::new),
     },
     DetectorInfo {
         name: "akaze",
-        summary: "AKAZE, as cv2.AKAZE_create (features2d/src/kaze/AKAZEFeatures.cpp)",
-        keys: <akaze::AkazeParams as Params>::KEYS,
+        factory: "cv2.AKAZE_create",
+        summary: "AKAZE: nonlinear scale space, M-LDB binary descriptor \
+                  (features2d/src/kaze/AKAZEFeatures.cpp)",
+        keys: keys::<akaze::AkazeParams>,
+        params: akaze::AkazeParams::describe,
         default_words: Some(1024),
-        compare: EXACT_OCTAVE,
         build: |s| s.build_with(akaze::Akaze::new),
     },
     DetectorInfo {
         name: "sift",
-        summary: "SIFT, as cv2.SIFT_create (features2d/src/sift.dispatch.cpp)",
-        keys: <sift::SiftParams as Params>::KEYS,
+        factory: "cv2.SIFT_create",
+        summary: "SIFT: DoG extrema, gradient-histogram float descriptor \
+                  (features2d/src/sift.dispatch.cpp)",
+        keys: keys::<sift::SiftParams>,
+        params: sift::SiftParams::describe,
         default_words: Some(2048),
-        // The scale byte of SIFT's packed octave may differ by one between
-        // OpenCV builds; octave and layer must agree.
-        compare: CompareOptions {
-            octave: OctaveRule::Low16,
-            ..EXACT_OCTAVE
-        },
         build: |s| s.build_with(sift::Sift::new),
     },
     DetectorInfo {
         name: "surf",
-        summary: "SURF, as cv2.xfeatures2d.SURF_create (opencv_contrib xfeatures2d/src/surf.cpp, nonfree)",
-        keys: <surf::SurfParams as Params>::KEYS,
+        factory: "cv2.xfeatures2d.SURF_create",
+        summary: "SURF: box-filter Hessian, Haar-wavelet float descriptor \
+                  (opencv_contrib xfeatures2d/src/surf.cpp, nonfree)",
+        keys: keys::<surf::SurfParams>,
+        params: surf::SurfParams::describe,
         default_words: Some(2048),
-        compare: EXACT_OCTAVE,
         build: |s| s.build_with(surf::Surf::new),
     },
     DetectorInfo {
         name: "fast",
-        summary: "FAST corners alone (keypoints only), as cv2.FastFeatureDetector_create (features2d/src/fast.cpp)",
-        keys: <fast::FastParams as Params>::KEYS,
+        factory: "cv2.FastFeatureDetector_create",
+        summary: "FAST corners alone, keypoints only (features2d/src/fast.cpp)",
+        keys: keys::<fast::FastParams>,
+        params: fast::FastParams::describe,
         default_words: None,
-        compare: EXACT_OCTAVE,
         build: |s| s.build_with(fast::Fast::new),
     },
     DetectorInfo {
         name: "agast",
-        summary: "AGAST corners alone (keypoints only), as cv2.AgastFeatureDetector_create (features2d/src/agast.cpp)",
-        keys: <agast::AgastParams as Params>::KEYS,
+        factory: "cv2.AgastFeatureDetector_create",
+        summary: "AGAST corners alone, keypoints only (features2d/src/agast.cpp)",
+        keys: keys::<agast::AgastParams>,
+        params: agast::AgastParams::describe,
         default_words: None,
-        compare: EXACT_OCTAVE,
         build: |s| s.build_with(agast::Agast::new),
     },
 ];
@@ -294,7 +212,7 @@ impl DetectorSpec {
                 )));
             };
             let k = k.trim();
-            if !info.keys.contains(&k) {
+            if !(info.keys)().contains(&k) {
                 return Err(Error::invalid(format!(
                     "detector spec `{text}`: unknown key `{k}` ({})",
                     valid_keys(info)
@@ -349,36 +267,26 @@ impl DetectorSpec {
 
     /// Builds a detector from parameters `P`, starting at OpenCV's defaults
     /// and applying the given keys in order; for [`DetectorInfo::build`].
+    /// Errors name the detector, the key and its range ([`Params::set`],
+    /// [`Params::validate`]).
     pub fn build_with<P: Params, D: Detector + 'static>(
         &self,
         new: fn(P) -> Result<D>,
     ) -> Result<Box<dyn Detector>> {
         let mut params = P::default();
         for (k, v) in &self.pairs {
-            params.set(k, v).map_err(|e| {
-                Error::invalid(format!(
-                    "detector `{}`: {e} ({})",
-                    self.info.name,
-                    valid_keys(self.info)
-                ))
-            })?;
+            params.set(k, v)?;
         }
-        let detector = new(params).map_err(|e| {
-            Error::invalid(format!(
-                "detector `{}`: {e} ({})",
-                self.info.name,
-                valid_keys(self.info)
-            ))
-        })?;
-        Ok(Box::new(detector))
+        Ok(Box::new(new(params)?))
     }
 }
 
 fn valid_keys(info: &DetectorInfo) -> String {
-    if info.keys.is_empty() {
+    let keys = (info.keys)();
+    if keys.is_empty() {
         format!("`{}` takes no parameters", info.name)
     } else {
-        format!("valid keys of `{}`: {}", info.name, info.keys.join(", "))
+        format!("valid keys of `{}`: {}", info.name, keys.join(", "))
     }
 }
 

@@ -43,9 +43,8 @@
 //! are added in block order, so the result does not depend on the thread
 //! count.
 
-use super::yinyang::{Work, Yinyang, GROUP_SIZE};
+use super::yinyang::{assign_plain, Work, Yinyang, GROUP_SIZE};
 use super::{det_sum, KMeansParams, CHUNK_ROWS};
-use crate::distance::Words;
 use rayon::prelude::*;
 
 /// Fewest words for which the iterations use the bounds (see the module
@@ -114,27 +113,6 @@ fn iterate(
         relocated += update(x, dim, &labels, &dists, centroids);
     }
     unreachable!("the loop returns at iter == max_iter ≥ 1");
-}
-
-/// Every row's nearest centre and its distance by the blocked kernel alone,
-/// rows in blocks of [`CHUNK_ROWS`]; the work is every row–word score.
-pub(super) fn assign_plain(
-    x: &[f32],
-    dim: usize,
-    centroids: &[f32],
-    labels: &mut [usize],
-    dists: &mut [f32],
-) -> Work {
-    let words = Words::new(centroids.to_vec(), dim);
-    labels
-        .par_chunks_mut(CHUNK_ROWS)
-        .zip(dists.par_chunks_mut(CHUNK_ROWS))
-        .zip(x.par_chunks(CHUNK_ROWS * dim))
-        .for_each(|((l, d), rows)| words.assign(rows, l, d));
-    Work {
-        rows: labels.len(),
-        scores: labels.len() * (centroids.len() / dim),
-    }
 }
 
 /// Moves each centre to the mean of its rows, relocating empty clusters

@@ -73,7 +73,7 @@
 
 use super::scores::{Panels, Slabs, BLOCK};
 use super::CHUNK_ROWS;
-use crate::distance::{gamma, nearest, sq_dist, UNDERFLOW_SLACK};
+use crate::distance::{gamma, nearest, sq_dist, Words, UNDERFLOW_SLACK};
 use rayon::prelude::*;
 
 /// Centres per group: Ding et al.'s `G = k / 10`.
@@ -183,7 +183,7 @@ impl Yinyang {
         let fits = 2.0 * (self.max_row_norm + panels.max_norm) < f64::from(f32::MAX) / 2.0;
         if !fits {
             self.prev = None;
-            return super::lloyd::assign_plain(x, dim, centroids, labels, dists);
+            return assign_plain(x, dim, centroids, labels, dists);
         }
         let drift = self
             .prev
@@ -383,6 +383,29 @@ impl Step<'_> {
             lower[gi] = bound(near, xx, slack);
         }
         best
+    }
+}
+
+/// Every row's nearest centre and its distance by the blocked kernel alone,
+/// rows in blocks of [`CHUNK_ROWS`]; the work is every row–word score. The
+/// plain Lloyd iteration (`lloyd`) and the overflow fallback above both
+/// use it.
+pub(super) fn assign_plain(
+    x: &[f32],
+    dim: usize,
+    centroids: &[f32],
+    labels: &mut [usize],
+    dists: &mut [f32],
+) -> Work {
+    let words = Words::new(centroids.to_vec(), dim);
+    labels
+        .par_chunks_mut(CHUNK_ROWS)
+        .zip(dists.par_chunks_mut(CHUNK_ROWS))
+        .zip(x.par_chunks(CHUNK_ROWS * dim))
+        .for_each(|((l, d), rows)| words.assign(rows, l, d));
+    Work {
+        rows: labels.len(),
+        scores: labels.len() * (centroids.len() / dim),
     }
 }
 

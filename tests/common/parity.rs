@@ -21,7 +21,7 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use vpr::features::json::FeatureFile;
 use vpr::features::{Descriptors, Detector, DetectorSpec, KeyPoint};
-use vpr::parity::{compare, ParityReport};
+use vpr::parity::{compare, compare_options, ParityReport};
 
 /// What a case runs.
 #[derive(Clone, Debug)]
@@ -255,7 +255,8 @@ pub fn run(title: &str, cases: &[Case]) {
         };
         let spec = DetectorSpec::parse(&case.spec)
             .unwrap_or_else(|e| panic!("bad spec `{}`: {e}", case.spec));
-        let info = spec.info();
+        let options = compare_options(spec.name())
+            .unwrap_or_else(|e| panic!("no comparison rule for `{}`: {e}", case.spec));
         let detector = spec
             .build()
             .unwrap_or_else(|e| panic!("bad spec `{}`: {e}", case.spec));
@@ -277,7 +278,7 @@ pub fn run(title: &str, cases: &[Case]) {
                     continue;
                 }
             };
-            let report = compare(&reference, &ours, &info.compare);
+            let report = compare(&reference, &ours, &options);
             let diff = first_difference(&reference, &ours);
             let _ = writeln!(
                 table,

@@ -16,7 +16,7 @@
 //! 4. `k = h_max·b/nbins` for the first bin `b ≥ 1` at which the running
 //!    count of bins `1..b−1` reaches the threshold, 0.03 if none does.
 
-use super::scale_space::scharr_rows;
+use super::evolution::scharr_rows;
 use crate::image::sep_filter_sparse::for_row_bands;
 
 /// `kcontrast_percentile`: the percentile of gradient magnitudes taken as `k`.

@@ -33,7 +33,7 @@
 //! sample positions and channel formulas from the full descriptor, as in
 //! OpenCV — and sets bit `i` when the pick's first value exceeds its second.
 
-use super::scale_space::Level;
+use super::evolution::Level;
 use crate::features::KeyPoint;
 use crate::image::fastmath::cv_round;
 use crate::image::sincosf;

@@ -25,7 +25,7 @@
 //!    `size = 2·1.5·esigma`, `response = Ldet`, `octave` the octave,
 //!    `class_id` the level index; output is level by level, raster order.
 
-use super::scale_space::Level;
+use super::evolution::Level;
 use crate::features::KeyPoint;
 use crate::image::solve::solve_2x2;
 

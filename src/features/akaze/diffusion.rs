@@ -26,10 +26,22 @@
 //! above in the last; right, left, below in the first row; right, left,
 //! above in the last.
 
-use super::scale_space::scharr_rows;
-use super::Diffusivity;
+use super::evolution::scharr_rows;
 use crate::image::fastmath_hal::exp32f;
 use crate::image::sep_filter_sparse::for_row_bands;
+
+/// `KAZE::DiffusivityType`: the conductivity `g(s)`, `s = |∇L_σ|²/k²`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Diffusivity {
+    /// `DIFF_PM_G1` (0): `exp(−s)`, favours high-contrast edges.
+    PmG1,
+    /// `DIFF_PM_G2` (1): `1/(1 + s)`, favours wide regions.
+    PmG2,
+    /// `DIFF_WEICKERT` (2): `1 − exp(−3.315/s⁴)`, smooths inside regions.
+    Weickert,
+    /// `DIFF_CHARBONNIER` (3): `1/√(1 + s)`.
+    Charbonnier,
+}
 
 /// Weickert's constant `3.315` (`weickert_diffusivity`), which makes the
 /// flux `g(s)·√s` peak at `s = 1`.

@@ -21,7 +21,7 @@
 //! (OpenCV's `sepFilter2D` bits, zero taps skipped); the second
 //! derivatives are consumed row by row.
 
-use super::scale_space::BufferPool;
+use super::evolution::BufferPool;
 use crate::image::border::BorderMode;
 use crate::image::float::FloatImage;
 use crate::image::sep_filter_sparse::{for_row_bands, SparseRows};

@@ -65,7 +65,8 @@
 //! response computed before the next (the response alongside the FED
 //! cycle); the FED steps run out of place between the level's `Lt` and one
 //! scratch image, so no level is copied; and the detector keeps its last
-//! scale space's buffers for the next image ([`scale_space::BufferPool`]).
+//! scale space's buffers for the next image ([`evolution::BufferPool`]; a
+//! small-memory target turns this off with [`Akaze::with_buffer_pool`]).
 //! M-LDB samples each of its 21×21 positions once for the three grids.
 //! With more than one thread the filters, the FED steps, the per-level
 //! maxima, orientations and descriptors run in parallel (bands of rows,
@@ -112,20 +113,22 @@ pub mod contrast;
 pub mod descriptor;
 pub mod detect;
 pub mod diffusion;
+pub mod evolution;
 pub mod fed;
 pub mod hessian;
 pub mod orientation;
 pub mod scale_space;
 
 use crate::error::{Error, Result};
-use crate::features::registry::{
-    canonical_spec, parse_choice, parse_float, parse_int, unknown_key, Params,
-};
+use crate::features::params::{Access, Bounds, Param, Params};
 use crate::features::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};
 use crate::image::GrayImage;
 use descriptor::{generate_subsample, Subsample, FULL_BITS_PER_CHANNEL};
+use evolution::{BufferPool, Level};
 use rayon::prelude::*;
-use scale_space::{BufferPool, Level, LevelSpec};
+use scale_space::LevelSpec;
+
+pub use diffusion::Diffusivity;
 
 /// `AKAZE::DescriptorType` (the binary ones).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -134,19 +137,6 @@ pub enum DescriptorType {
     MldbUpright,
     /// `DESCRIPTOR_MLDB` (5): M-LDB in the keypoint's orientation.
     Mldb,
-}
-
-/// `KAZE::DiffusivityType`: the conductivity `g(s)`, `s = |∇L_σ|²/k²`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Diffusivity {
-    /// `DIFF_PM_G1` (0): `exp(−s)`, favours high-contrast edges.
-    PmG1,
-    /// `DIFF_PM_G2` (1): `1/(1 + s)`, favours wide regions.
-    PmG2,
-    /// `DIFF_WEICKERT` (2): `1 − exp(−3.315/s⁴)`, smooths inside regions.
-    Weickert,
-    /// `DIFF_CHARBONNIER` (3): `1/√(1 + s)`.
-    Charbonnier,
 }
 
 /// AKAZE parameters; `Default` equals `cv2.AKAZE_create()`.
@@ -191,81 +181,127 @@ impl Default for AkazeParams {
     }
 }
 
-/// `descriptor_type` names in spec order of [`DescriptorType`].
+/// `descriptor_type` names, in the order of [`DescriptorType`].
 const DESCRIPTOR_TYPES: [&str; 2] = ["mldb_upright", "mldb"];
-/// `diffusivity` names in the order of [`Diffusivity`].
+/// `diffusivity` names, in the order of [`Diffusivity`].
 const DIFFUSIVITIES: [&str; 4] = ["pm_g1", "pm_g2", "weickert", "charbonnier"];
 
 impl Params for AkazeParams {
-    const KEYS: &'static [&'static str] = &[
-        "descriptor_type",
-        "descriptor_size",
-        "descriptor_channels",
-        "threshold",
-        "n_octaves",
-        "n_octave_layers",
-        "diffusivity",
-        "max_points",
+    const DETECTOR: &'static str = "akaze";
+
+    const TABLE: &'static [Param<Self>] = &[
+        Param {
+            key: "descriptor_type",
+            opencv: "descriptor_type",
+            doc: "M-LDB in the keypoint's orientation, or upright",
+            access: Access::Choice {
+                choices: &DESCRIPTOR_TYPES,
+                get: |p| p.descriptor_type as usize,
+                set: |p, i| {
+                    p.descriptor_type = [DescriptorType::MldbUpright, DescriptorType::Mldb][i]
+                },
+            },
+        },
+        Param {
+            key: "descriptor_size",
+            opencv: "descriptor_size",
+            doc: "bits of OpenCV's random selection (at most 162 per channel); 0 keeps all",
+            access: Access::Int {
+                min: 0,
+                max: 3 * FULL_BITS_PER_CHANNEL as i64,
+                get: |p| p.descriptor_size as i64,
+                set: |p, v| p.descriptor_size = v as usize,
+            },
+        },
+        Param {
+            key: "descriptor_channels",
+            opencv: "descriptor_channels",
+            doc: "1: intensity, 2: + gradient magnitude, 3: + both gradient components",
+            access: Access::Int {
+                min: 1,
+                max: 3,
+                get: |p| p.descriptor_channels as i64,
+                set: |p, v| p.descriptor_channels = v as usize,
+            },
+        },
+        Param {
+            key: "threshold",
+            opencv: "threshold",
+            doc: "minimum detector response (of the image scaled to 0..1)",
+            access: Access::F32 {
+                bounds: Bounds::FINITE,
+                get: |p| p.threshold,
+                set: |p, v| p.threshold = v,
+            },
+        },
+        Param {
+            key: "n_octaves",
+            opencv: "nOctaves",
+            doc: "maximum octaves (fewer when the image gets smaller than 80x40)",
+            access: Access::Int {
+                min: 1,
+                max: MAX_LEVELS_PER_AXIS as i64,
+                get: |p| p.n_octaves as i64,
+                set: |p, v| p.n_octaves = v as usize,
+            },
+        },
+        Param {
+            key: "n_octave_layers",
+            opencv: "nOctaveLayers",
+            doc: "sublevels per octave",
+            access: Access::Int {
+                min: 1,
+                max: MAX_LEVELS_PER_AXIS as i64,
+                get: |p| p.n_octave_layers as i64,
+                set: |p, v| p.n_octave_layers = v as usize,
+            },
+        },
+        Param {
+            key: "diffusivity",
+            opencv: "diffusivity",
+            doc: "conductivity function of the nonlinear diffusion",
+            access: Access::Choice {
+                choices: &DIFFUSIVITIES,
+                get: |p| p.diffusivity as usize,
+                set: |p, i| {
+                    p.diffusivity = [
+                        Diffusivity::PmG1,
+                        Diffusivity::PmG2,
+                        Diffusivity::Weickert,
+                        Diffusivity::Charbonnier,
+                    ][i]
+                },
+            },
+        },
+        Param {
+            key: "max_points",
+            opencv: "max_points",
+            doc: "keep at most this many keypoints, strongest first; <= 0 keeps all",
+            access: Access::Int {
+                min: i32::MIN as i64,
+                max: i32::MAX as i64,
+                get: |p| i64::from(p.max_points),
+                set: |p, v| p.max_points = v as i32,
+            },
+        },
     ];
 
-    fn set(&mut self, key: &str, value: &str) -> Result<()> {
-        let levels = MAX_LEVELS_PER_AXIS as i64;
-        match key {
-            "descriptor_type" => {
-                self.descriptor_type = [DescriptorType::MldbUpright, DescriptorType::Mldb]
-                    [parse_choice(key, value, &DESCRIPTOR_TYPES)?]
-            }
-            "descriptor_size" => {
-                self.descriptor_size =
-                    parse_int(key, value, 0, (3 * FULL_BITS_PER_CHANNEL) as i64)? as usize
-            }
-            "descriptor_channels" => {
-                self.descriptor_channels = parse_int(key, value, 1, 3)? as usize
-            }
-            "threshold" => {
-                self.threshold =
-                    parse_float(key, value, f64::from(f32::MIN), f64::from(f32::MAX))? as f32
-            }
-            "n_octaves" => self.n_octaves = parse_int(key, value, 1, levels)? as usize,
-            "n_octave_layers" => self.n_octave_layers = parse_int(key, value, 1, levels)? as usize,
-            "diffusivity" => {
-                self.diffusivity = [
-                    Diffusivity::PmG1,
-                    Diffusivity::PmG2,
-                    Diffusivity::Weickert,
-                    Diffusivity::Charbonnier,
-                ][parse_choice(key, value, &DIFFUSIVITIES)?]
-            }
-            "max_points" => {
-                self.max_points =
-                    parse_int(key, value, i64::from(i32::MIN), i64::from(i32::MAX))? as i32
-            }
-            _ => return Err(unknown_key(key, Self::KEYS)),
+    fn check_combination(&self) -> std::result::Result<(), String> {
+        let full = FULL_BITS_PER_CHANNEL * self.descriptor_channels;
+        if self.descriptor_size > full {
+            return Err(format!(
+                "descriptor_size={} exceeds the {full} bits of {} channels",
+                self.descriptor_size, self.descriptor_channels
+            ));
+        }
+        if self.descriptor_size == 0 && self.descriptor_channels != 3 {
+            return Err(format!(
+                "descriptor_channels={} needs descriptor_size > 0 (OpenCV 4.10's full \
+                 descriptor supports 3 channels only and fails otherwise)",
+                self.descriptor_channels
+            ));
         }
         Ok(())
-    }
-
-    fn values(&self) -> Vec<String> {
-        vec![
-            match self.descriptor_type {
-                DescriptorType::MldbUpright => "mldb_upright",
-                DescriptorType::Mldb => "mldb",
-            }
-            .to_string(),
-            self.descriptor_size.to_string(),
-            self.descriptor_channels.to_string(),
-            self.threshold.to_string(),
-            self.n_octaves.to_string(),
-            self.n_octave_layers.to_string(),
-            match self.diffusivity {
-                Diffusivity::PmG1 => "pm_g1",
-                Diffusivity::PmG2 => "pm_g2",
-                Diffusivity::Weickert => "weickert",
-                Diffusivity::Charbonnier => "charbonnier",
-            }
-            .to_string(),
-            self.max_points.to_string(),
-        ]
     }
 }
 
@@ -280,7 +316,7 @@ const MIN_SIDE: usize = 3;
 pub struct Akaze {
     params: AkazeParams,
     subsample: Option<Subsample>,
-    /// The last scale space's image buffers ([`scale_space::BufferPool`]).
+    /// The last scale space's image buffers ([`evolution::BufferPool`]).
     pool: BufferPool,
 }
 
@@ -289,40 +325,8 @@ impl Akaze {
     ///
     /// Fails if a parameter is outside its documented range.
     pub fn new(params: AkazeParams) -> Result<Self> {
+        params.validate()?;
         let p = &params;
-        if !(1..=3).contains(&p.descriptor_channels) {
-            return Err(Error::invalid(format!(
-                "AKAZE descriptor_channels must be 1, 2 or 3 (got {})",
-                p.descriptor_channels
-            )));
-        }
-        let full = FULL_BITS_PER_CHANNEL * p.descriptor_channels;
-        if p.descriptor_size > full {
-            return Err(Error::invalid(format!(
-                "AKAZE descriptor_size must be 0..={full} for {} channels (got {})",
-                p.descriptor_channels, p.descriptor_size
-            )));
-        }
-        if p.descriptor_size == 0 && p.descriptor_channels != 3 {
-            return Err(Error::invalid(format!(
-                "AKAZE with descriptor_channels {} needs descriptor_size > 0 (OpenCV 4.10's full \
-                 descriptor supports 3 channels only and fails otherwise)",
-                p.descriptor_channels
-            )));
-        }
-        for (name, v) in [
-            ("n_octaves", p.n_octaves),
-            ("n_octave_layers", p.n_octave_layers),
-        ] {
-            if !(1..=MAX_LEVELS_PER_AXIS).contains(&v) {
-                return Err(Error::invalid(format!(
-                    "AKAZE {name} must be 1..={MAX_LEVELS_PER_AXIS} (got {v})"
-                )));
-            }
-        }
-        if !p.threshold.is_finite() {
-            return Err(Error::invalid("AKAZE threshold must be finite"));
-        }
         let subsample = (p.descriptor_size > 0)
             .then(|| generate_subsample(p.descriptor_size, p.descriptor_channels));
         Ok(Akaze {
@@ -330,6 +334,38 @@ impl Akaze {
             subsample,
             pool: BufferPool::default(),
         })
+    }
+
+    /// The same detector, keeping (`true`, the default of [`Akaze::new`])
+    /// or not keeping (`false`) the last scale space's image buffers for
+    /// the next image.
+    ///
+    /// Kept buffers save the page faults of fresh memory (a quarter of the
+    /// time on 320×240 images) but hold about 97 bytes per input pixel
+    /// while the detector is idle (30 MB for 640×480); without them each
+    /// call allocates its own and frees them on return. Features are
+    /// identical either way. Not a parameter of the spec: it changes no
+    /// output, so maps do not record it.
+    ///
+    /// ```
+    /// use vpr::features::akaze::{Akaze, AkazeParams};
+    /// let lean = Akaze::new(AkazeParams::default())?.with_buffer_pool(false);
+    /// assert!(!lean.keeps_buffers());
+    /// # Ok::<(), vpr::Error>(())
+    /// ```
+    pub fn with_buffer_pool(mut self, keep: bool) -> Self {
+        self.pool = if keep {
+            BufferPool::default()
+        } else {
+            BufferPool::disabled()
+        };
+        self
+    }
+
+    /// `true` when the detector keeps its buffers between images
+    /// ([`Akaze::with_buffer_pool`]).
+    pub fn keeps_buffers(&self) -> bool {
+        self.pool.is_enabled()
     }
 
     /// The parameters.
@@ -425,7 +461,7 @@ impl Detector for Akaze {
     }
 
     fn spec(&self) -> String {
-        canonical_spec(self.name(), &self.params)
+        self.params.canonical()
     }
 
     fn descriptor(&self) -> Option<DescriptorKind> {
@@ -561,6 +597,29 @@ mod tests {
             assert!(f.keypoints.is_empty());
             assert_eq!(f.descriptors.rows(), 0);
         }
+    }
+
+    #[test]
+    fn features_do_not_depend_on_the_buffer_pool() {
+        let (w, h) = (160usize, 120usize);
+        let img = crate::image::test_noise(w, h, 7);
+        let kept = Akaze::new(AkazeParams::default()).unwrap();
+        let lean = kept.clone().with_buffer_pool(false);
+        assert!(kept.keeps_buffers() && !lean.keeps_buffers());
+        assert!(!lean.clone().keeps_buffers());
+        // Twice each: the second call of `kept` runs on reused buffers.
+        let first = kept.detect_and_compute(&img).unwrap();
+        assert!(!first.keypoints.is_empty());
+        for _ in 0..2 {
+            assert_eq!(kept.detect_and_compute(&img).unwrap(), first);
+            assert_eq!(lean.detect_and_compute(&img).unwrap(), first);
+        }
+        assert_eq!(lean.detect(&img).unwrap(), first.keypoints);
+        assert_eq!(
+            lean.compute(&img, &first.keypoints).unwrap(),
+            kept.compute(&img, &first.keypoints).unwrap()
+        );
+        assert!(format!("{:?}", lean.pool).contains("disabled"));
     }
 
     #[test]

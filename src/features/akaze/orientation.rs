@@ -14,7 +14,7 @@
 //!    `fastAtan2(ΣY, ΣX)` in degrees. Windows whose content did not change
 //!    are skipped, which changes nothing but the work.
 
-use super::scale_space::Level;
+use super::evolution::Level;
 use crate::features::KeyPoint;
 use crate::image::fastmath::{cv_round, fast_atan2};
 use crate::image::fastmath_hal::fast_atan2_slice;

@@ -24,17 +24,17 @@
 //! 4. every level's response from its `L_σ` ([`hessian`](super::hessian)).
 
 use super::contrast::{compute_kcontrast_smoothed, KCONTRAST_NBINS, KCONTRAST_PERCENTILE};
+use super::diffusion::Diffusivity;
 use super::diffusion::{conductivity_into, diffusion_step_into};
+use super::evolution::{BufferPool, Level};
 use super::fed::{fed_tau_by_process_time, TAU_MAX};
 use super::hessian::hessian_response;
-use super::Diffusivity;
 use crate::image::border::BorderMode;
 use crate::image::float::FloatImage;
 use crate::image::kernel::gaussian_kernel_f32;
 use crate::image::resize_area::resize_area_f32;
-use crate::image::sep_filter_sparse::{sep_filter2d_sparse_into, SparseRows};
+use crate::image::sep_filter_sparse::sep_filter2d_sparse_into;
 use crate::image::GrayImage;
-use std::sync::{Mutex, PoisonError};
 
 /// `soffset`: the base scale of level 0, σ in pixels (`1.6f`).
 pub(crate) const SOFFSET: f32 = 1.6;
@@ -46,10 +46,6 @@ const DERIVATIVE_BLUR_KSIZE: usize = 5;
 const MIN_OCTAVE_WIDTH: usize = 80;
 /// Smallest height of an octave beyond the first.
 const MIN_OCTAVE_HEIGHT: usize = 40;
-/// Scharr's difference kernel (`getScharrKernels`, order 1, unnormalised).
-const SCHARR_DIFF: [f32; 3] = [-1.0, 0.0, 1.0];
-/// Scharr's smoothing kernel (order 0, unnormalised, as `cv::Scharr` uses it).
-const SCHARR_SMOOTH: [f32; 3] = [3.0, 10.0, 3.0];
 /// `kcontrast *= 0.75f` at each new octave.
 const KCONTRAST_OCTAVE_FACTOR: f32 = 0.75;
 
@@ -78,33 +74,6 @@ pub struct LevelSpec {
     pub octave_ratio: f32,
     /// Rows and columns skipped by the detector at each edge.
     pub border: usize,
-}
-
-/// One evolution level (`MEvolution`): the diffused image `lt`, the
-/// scaled first derivatives `lx`, `ly` and the response `ldet`.
-pub struct Level {
-    /// Level width, pixels.
-    pub width: usize,
-    /// Level height, pixels.
-    pub height: usize,
-    /// The level's scale σ in input pixels.
-    pub esigma: f32,
-    /// The derivative scale in level pixels.
-    pub sigma_size: usize,
-    /// Octave index.
-    pub octave: usize,
-    /// `2ᵒ`.
-    pub octave_ratio: f32,
-    /// Detector border, level pixels.
-    pub border: usize,
-    /// `Lt`: the evolution image (intensity 0..1).
-    pub lt: FloatImage,
-    /// `Lx`: first x derivative at `sigma_size` (of `L_σ`).
-    pub lx: FloatImage,
-    /// `Ly`: first y derivative at `sigma_size`.
-    pub ly: FloatImage,
-    /// `Ldet`: the scale-normalised Hessian determinant.
-    pub ldet: FloatImage,
 }
 
 /// `Allocate_Memory_Evolution`: the level schedule for a `w × h` image,
@@ -156,21 +125,6 @@ fn blur_replicate_into(src: (&[f32], usize, usize), n: usize, sigma: f32, dst: &
     sep_filter2d_sparse_into(src, &k, &k, BorderMode::Replicate, dst).expect("a non-empty image");
 }
 
-/// `Scharr(src, CV_32F, 1, 0)` and `Scharr(src, CV_32F, 0, 1)` (scale 1,
-/// `BORDER_DEFAULT`) of the row-major `(data, w, h)` image `src`, as row
-/// streams from row `y0`: `sepFilter2D` with Scharr's kernels, as
-/// `cv::Scharr` runs it (`image::deriv::scharr_f32` gives the same bits).
-pub(crate) fn scharr_rows(
-    src: (&[f32], usize, usize),
-    y0: usize,
-) -> (SparseRows<'_>, SparseRows<'_>) {
-    let (d, s) = (SCHARR_DIFF, SCHARR_SMOOTH);
-    let f = |kx: &[f32], ky: &[f32]| {
-        SparseRows::new(src, kx, ky, BorderMode::Reflect101, y0).expect("a non-empty image")
-    };
-    (f(&d, &s), f(&s, &d))
-}
-
 /// `getGaussianKernelSize(soffset)`: `ceil(2(1 + (σ − 0.8)/0.3)) | 1`.
 fn gaussian_kernel_size(sigma: f32) -> usize {
     let v = 2.0f32 * (1.0f32 + (sigma - 0.8f32) / 0.3f32);
@@ -191,79 +145,6 @@ fn input_into(image: &GrayImage, dst: &mut [f32]) {
         *d = f32::from(v) * a + 0.0;
     }
 }
-
-/// The image buffers of finished scale spaces, for the next one to reuse.
-///
-/// A scale space holds about `85·W·H` bytes of images (`Lt`, `Lx`, `Ly`,
-/// `Ldet` of every level) and `12·W·H` of scratch. Fresh memory of that
-/// size is mapped and zeroed by the kernel page by page on every image (and
-/// the C allocator returns it to the system when the scale space is freed),
-/// which cost a quarter of the time on 320×240 images; an [`Akaze`](super::Akaze)
-/// therefore keeps the buffers of its last scale space and hands them to
-/// the next one (buffers are matched by length, so images of another size
-/// allocate anew and evict the old buffers). At most one scale space's
-/// buffers are kept; every pixel of a reused buffer is overwritten, so
-/// reuse changes no output.
-#[derive(Default)]
-pub struct BufferPool(Mutex<Vec<Vec<f32>>>);
-
-impl BufferPool {
-    fn lock(&self) -> std::sync::MutexGuard<'_, Vec<Vec<f32>>> {
-        self.0.lock().unwrap_or_else(PoisonError::into_inner)
-    }
-
-    /// A buffer of `n` values, reused when one of that length is kept (its
-    /// contents are stale: callers overwrite every value).
-    pub(crate) fn take(&self, n: usize) -> Vec<f32> {
-        let mut pool = self.lock();
-        match pool.iter().rposition(|v| v.len() == n) {
-            Some(i) => pool.swap_remove(i),
-            None => {
-                drop(pool);
-                vec![0.0f32; n]
-            }
-        }
-    }
-
-    /// Keeps `buffers` for the next scale space, and at most `keep` buffers
-    /// in all (the oldest are dropped).
-    pub(crate) fn give(&self, buffers: impl IntoIterator<Item = Vec<f32>>, keep: usize) {
-        let mut pool = self.lock();
-        pool.extend(buffers);
-        let excess = pool.len().saturating_sub(keep);
-        pool.drain(..excess);
-    }
-
-    /// Keeps the images of `levels` (see [`give`](Self::give)), and at
-    /// most one scale space's buffers in all.
-    pub(crate) fn recycle(&self, levels: Vec<Level>) {
-        let keep = IMAGES_PER_LEVEL * levels.len() + SCRATCH_IMAGES;
-        self.give(
-            levels
-                .into_iter()
-                .flat_map(|l| [l.lt, l.lx, l.ly, l.ldet].map(FloatImage::into_vec)),
-            keep,
-        );
-    }
-}
-
-impl Clone for BufferPool {
-    /// An empty pool: buffers are not shared between detectors.
-    fn clone(&self) -> Self {
-        BufferPool::default()
-    }
-}
-
-impl std::fmt::Debug for BufferPool {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "BufferPool({} buffers)", self.lock().len())
-    }
-}
-
-/// Images kept per level: `Lt`, `Lx`, `Ly`, `Ldet`.
-const IMAGES_PER_LEVEL: usize = 4;
-/// Scratch images of the construction: `L_σ`, the conductivity, the FED scratch.
-const SCRATCH_IMAGES: usize = 3;
 
 /// What the construction observed, for the stage tests.
 #[derive(Clone, Debug, PartialEq)]

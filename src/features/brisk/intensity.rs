@@ -20,8 +20,6 @@
 //! 0.65) the bilinear interpolation gives the `(x, y+1)` pixel the weight
 //! of `(x+1, y+1)` and vice versa.
 
-use super::pattern::PatternPoint;
-
 /// `4194304.0` = 2²²: fixed-point weight of the whole box.
 const SCALING_NUMERATOR: f64 = 4194304.0;
 
@@ -52,6 +50,14 @@ impl Smoothing {
             scaling2,
         }
     }
+}
+
+/// A pattern point: position relative to the keypoint and its smoothing box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct PatternPoint {
+    pub x: f32,
+    pub y: f32,
+    pub smoothing: Smoothing,
 }
 
 /// The image and its integral image (`(w+1) × (h+1)` sums, `cv::integral`).

@@ -81,7 +81,7 @@ pub(crate) mod pattern;
 pub(crate) mod refine;
 pub(crate) mod scale_space;
 
-use super::registry::{canonical_spec, parse_float, parse_int, unknown_key, Params};
+use super::params::{Access, Bounds, Param, Params};
 use super::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};
 use crate::error::{Error, Result};
 use crate::image::integral::Integral;
@@ -89,7 +89,9 @@ use crate::image::GrayImage;
 use intensity::Sampler;
 use pattern::Pattern;
 
-/// `BRISK::create(thresh, octaves, patternScale)` parameters.
+/// `BRISK::create(thresh, octaves, patternScale)` parameters; `Default`
+/// equals `cv2.BRISK_create()`. The ranges are those of [`Params::TABLE`],
+/// checked by [`Brisk::new`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BriskParams {
     /// AGAST detection threshold and minimum refined score (`thresh`, gray
@@ -119,31 +121,6 @@ const MAX_OCTAVES: i32 = 8;
 /// Largest `pattern_scale` accepted: 16 times the standard pattern (which
 /// then spans ±147 px at scale 1, ±4400 px at the largest scale).
 const MAX_PATTERN_SCALE: f32 = 16.0;
-
-impl BriskParams {
-    /// Checks the ranges documented on the fields.
-    pub fn validate(&self) -> Result<()> {
-        if !(0..=255).contains(&self.thresh) {
-            return Err(Error::invalid(format!(
-                "brisk thresh must be in 0..=255, got {}",
-                self.thresh
-            )));
-        }
-        if !(0..=MAX_OCTAVES).contains(&self.octaves) {
-            return Err(Error::invalid(format!(
-                "brisk octaves must be in 0..={MAX_OCTAVES}, got {}",
-                self.octaves
-            )));
-        }
-        if !(self.pattern_scale > 0.0 && self.pattern_scale <= MAX_PATTERN_SCALE) {
-            return Err(Error::invalid(format!(
-                "brisk pattern_scale must be in (0, {MAX_PATTERN_SCALE}], got {}",
-                self.pattern_scale
-            )));
-        }
-        Ok(())
-    }
-}
 
 /// A configured BRISK detector and descriptor (immutable, `Send + Sync`).
 #[derive(Clone, Debug)]
@@ -243,33 +220,42 @@ impl Brisk {
 }
 
 impl Params for BriskParams {
-    const KEYS: &'static [&'static str] = &["thresh", "octaves", "pattern_scale"];
+    const DETECTOR: &'static str = "brisk";
 
-    fn set(&mut self, key: &str, value: &str) -> Result<()> {
-        match key {
-            "thresh" => self.thresh = parse_int(key, value, 0, 255)? as i32,
-            "octaves" => self.octaves = parse_int(key, value, 0, MAX_OCTAVES as i64)? as i32,
-            "pattern_scale" => {
-                let v = parse_float(key, value, 0.0, MAX_PATTERN_SCALE as f64)? as f32;
-                if v <= 0.0 {
-                    return Err(Error::invalid(format!(
-                        "`pattern_scale={value}`: expected a number in (0, {MAX_PATTERN_SCALE}]"
-                    )));
-                }
-                self.pattern_scale = v;
-            }
-            _ => return Err(unknown_key(key, Self::KEYS)),
-        }
-        Ok(())
-    }
-
-    fn values(&self) -> Vec<String> {
-        vec![
-            self.thresh.to_string(),
-            self.octaves.to_string(),
-            format!("{}", self.pattern_scale),
-        ]
-    }
+    const TABLE: &'static [Param<Self>] = &[
+        Param {
+            key: "thresh",
+            opencv: "thresh",
+            doc: "AGAST threshold and minimum refined score, in gray levels",
+            access: Access::Int {
+                min: 0,
+                max: 255,
+                get: |p| i64::from(p.thresh),
+                set: |p, v| p.thresh = v as i32,
+            },
+        },
+        Param {
+            key: "octaves",
+            opencv: "octaves",
+            doc: "detection octaves (0: the image alone; n: 2n layers)",
+            access: Access::Int {
+                min: 0,
+                max: MAX_OCTAVES as i64,
+                get: |p| i64::from(p.octaves),
+                set: |p, v| p.octaves = v as i32,
+            },
+        },
+        Param {
+            key: "pattern_scale",
+            opencv: "patternScale",
+            doc: "scale of the sampling pattern",
+            access: Access::F32 {
+                bounds: Bounds::above(0.0, MAX_PATTERN_SCALE as f64),
+                get: |p| p.pattern_scale,
+                set: |p, v| p.pattern_scale = v,
+            },
+        },
+    ];
 }
 
 impl Detector for Brisk {
@@ -278,7 +264,7 @@ impl Detector for Brisk {
     }
 
     fn spec(&self) -> String {
-        canonical_spec(self.name(), &self.params)
+        self.params.canonical()
     }
 
     fn descriptor(&self) -> Option<DescriptorKind> {

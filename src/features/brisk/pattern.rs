@@ -28,7 +28,7 @@
 //! per-ring, per-scale and per-rotation factors (about 20 kB) and computes
 //! a point when it is needed, with the same operations, hence the same bits.
 
-use super::intensity::Smoothing;
+use super::intensity::{PatternPoint, Smoothing};
 use crate::image::fastmath::cv_ceil;
 
 /// `BRISK_Impl::scales_`: scale discretisation.
@@ -85,14 +85,6 @@ pub(crate) struct Pattern {
     pub short_pairs: Vec<ShortPair>,
     /// Long pairs.
     pub long_pairs: Vec<LongPair>,
-}
-
-/// A pattern point: position relative to the keypoint and its smoothing box.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct PatternPoint {
-    pub x: f32,
-    pub y: f32,
-    pub smoothing: Smoothing,
 }
 
 impl Pattern {

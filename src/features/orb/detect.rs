@@ -22,8 +22,8 @@
 //! 5. Level coordinates are multiplied by the level scale (`f32`); size is
 //!    `patchSize·scale`, octave the level, class_id −1.
 
+use super::params::{OrbParams, ScoreType};
 use super::pyramid::Level;
-use super::{OrbParams, ScoreType};
 use crate::features::fast::detect_corners;
 use crate::features::keypoint_filter::{retain_best, run_by_image_border};
 use crate::features::KeyPoint;
@@ -31,6 +31,10 @@ use crate::image::deriv::sobel_3x3;
 use crate::image::fastmath::{cv_ceil, cv_floor, cv_round, cv_round_f64, fast_atan2};
 use crate::image::View;
 use rayon::prelude::*;
+#[cfg(feature = "profile")]
+use std::sync::atomic::{AtomicU64, Ordering};
+#[cfg(feature = "profile")]
+use std::time::Instant;
 
 /// `HARRIS_K`.
 const HARRIS_K: f32 = 0.04;
@@ -86,6 +90,26 @@ pub(crate) fn umax_table(half_patch: usize) -> Vec<usize> {
     umax
 }
 
+/// Nanoseconds in FAST (with `runByImageBorder` and the first `retainBest`).
+/// This and the next two counters are read by `profile` (feature `profile`
+/// only); they live in the stage they time, which does not import `profile`.
+#[cfg(feature = "profile")]
+pub(crate) static FAST_NS: AtomicU64 = AtomicU64::new(0);
+/// Nanoseconds in the Harris responses and the second `retainBest`.
+#[cfg(feature = "profile")]
+pub(crate) static HARRIS_NS: AtomicU64 = AtomicU64::new(0);
+/// Nanoseconds in the intensity-centroid orientation.
+#[cfg(feature = "profile")]
+pub(crate) static ANGLE_NS: AtomicU64 = AtomicU64::new(0);
+
+/// Adds the time since `t` to `counter`; returns now.
+#[cfg(feature = "profile")]
+fn lap(counter: &AtomicU64, t: Instant) -> Instant {
+    let now = Instant::now();
+    counter.fetch_add((now - t).as_nanos() as u64, Ordering::Relaxed);
+    now
+}
+
 /// Keypoints of every level, in level order, with level coordinates
 /// already scaled to the input image.
 pub(crate) fn compute_keypoints(levels: &[Level], border: usize, p: &OrbParams) -> Vec<KeyPoint> {
@@ -104,12 +128,12 @@ pub(crate) fn compute_keypoints(levels: &[Level], border: usize, p: &OrbParams) 
             let stride = level.padded.width();
             let data = level.padded.data();
             #[cfg(feature = "profile")]
-            let t = std::time::Instant::now();
+            let t = Instant::now();
             let mut kps = fast_on_level(level, border, edge, p.fast_threshold);
             run_by_image_border(&mut kps, w, h, edge);
             retain_best(&mut kps, if harris { 2 * budget[l] } else { budget[l] });
             #[cfg(feature = "profile")]
-            let t = super::profile::lap(&super::profile::FAST_NS, t);
+            let t = lap(&FAST_NS, t);
             let size = p.patch_size as f32 * level.scale;
             for k in &mut kps {
                 k.octave = l as i32;
@@ -123,7 +147,7 @@ pub(crate) fn compute_keypoints(levels: &[Level], border: usize, p: &OrbParams) 
                 retain_best(&mut kps, budget[l]);
             }
             #[cfg(feature = "profile")]
-            let t = super::profile::lap(&super::profile::HARRIS_NS, t);
+            let t = lap(&HARRIS_NS, t);
             for k in &mut kps {
                 let c = centre(k, border, stride);
                 k.angle = ic_angle(data, c, stride, &umax, half_patch);
@@ -131,7 +155,7 @@ pub(crate) fn compute_keypoints(levels: &[Level], border: usize, p: &OrbParams) 
                 k.y *= level.scale;
             }
             #[cfg(feature = "profile")]
-            super::profile::lap(&super::profile::ANGLE_NS, t);
+            lap(&ANGLE_NS, t);
             kps
         })
         .collect();

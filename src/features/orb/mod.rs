@@ -53,125 +53,20 @@
 
 pub(crate) mod describe;
 pub(crate) mod detect;
+mod params;
 pub(crate) mod pattern;
 #[cfg(feature = "profile")]
 mod profile;
 pub(crate) mod pyramid;
 
-use super::registry::{canonical_spec, parse_choice, parse_float, parse_int, unknown_key, Params};
+pub use params::{OrbParams, ScoreType};
+
+use super::params::Params;
 use super::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};
 use crate::error::{Error, Result};
 use crate::image::fastmath::{cv_ceil, cv_round};
 use crate::image::GrayImage;
 use rayon::prelude::*;
-
-/// How ORB ranks FAST corners (`ORB::ScoreType`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ScoreType {
-    /// `ORB::HARRIS_SCORE` (default): Harris corner measure.
-    Harris,
-    /// `ORB::FAST_SCORE`: the FAST score itself.
-    Fast,
-}
-
-/// `cv::ORB::create` parameters; `Default` equals `cv2.ORB_create()`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct OrbParams {
-    /// Maximum number of keypoints kept (`nfeatures`, ≥ 0; default 500).
-    pub nfeatures: usize,
-    /// Ratio between pyramid levels (`scaleFactor`, > 1; default 1.2 as `f32`).
-    pub scale_factor: f32,
-    /// Number of pyramid levels (`nlevels`, ≥ 1; default 8).
-    pub nlevels: usize,
-    /// Margin in pixels where no keypoint is detected (`edgeThreshold`,
-    /// ≥ 0; default 31). Should be at least `patch_size / 2`.
-    pub edge_threshold: i32,
-    /// Level holding the input image (`firstLevel`, 0..nlevels; default 0);
-    /// lower levels are upsampled.
-    pub first_level: usize,
-    /// Points per descriptor test (`WTA_K`: 2, 3 or 4; default 2).
-    pub wta_k: usize,
-    /// Corner ranking (`scoreType`; default [`ScoreType::Harris`]).
-    pub score_type: ScoreType,
-    /// Side of the oriented patch (`patchSize`, ≥ 2; default 31).
-    pub patch_size: usize,
-    /// FAST threshold in gray levels (`fastThreshold`, 0..=255; default 20).
-    pub fast_threshold: i32,
-}
-
-impl Default for OrbParams {
-    fn default() -> Self {
-        OrbParams {
-            nfeatures: 500,
-            scale_factor: 1.2,
-            nlevels: 8,
-            edge_threshold: 31,
-            first_level: 0,
-            wta_k: 2,
-            score_type: ScoreType::Harris,
-            patch_size: 31,
-            fast_threshold: 20,
-        }
-    }
-}
-
-impl Params for OrbParams {
-    const KEYS: &'static [&'static str] = &[
-        "nfeatures",
-        "scale_factor",
-        "nlevels",
-        "edge_threshold",
-        "first_level",
-        "wta_k",
-        "score_type",
-        "patch_size",
-        "fast_threshold",
-    ];
-
-    fn set(&mut self, key: &str, value: &str) -> Result<()> {
-        match key {
-            "nfeatures" => self.nfeatures = parse_int(key, value, 0, MAX_FEATURES)? as usize,
-            "scale_factor" => self.scale_factor = parse_float(key, value, 1.0, 16.0)? as f32,
-            "nlevels" => self.nlevels = parse_int(key, value, 1, MAX_LEVELS)? as usize,
-            "edge_threshold" => self.edge_threshold = parse_int(key, value, 0, 1024)? as i32,
-            "first_level" => self.first_level = parse_int(key, value, 0, MAX_LEVELS - 1)? as usize,
-            "wta_k" => self.wta_k = parse_int(key, value, 2, 4)? as usize,
-            "score_type" => {
-                self.score_type = [ScoreType::Harris, ScoreType::Fast]
-                    [parse_choice(key, value, &["harris", "fast"])?]
-            }
-            "patch_size" => self.patch_size = parse_int(key, value, 2, 1024)? as usize,
-            "fast_threshold" => self.fast_threshold = parse_int(key, value, 0, 255)? as i32,
-            _ => return Err(unknown_key(key, Self::KEYS)),
-        }
-        Ok(())
-    }
-
-    fn values(&self) -> Vec<String> {
-        vec![
-            self.nfeatures.to_string(),
-            self.scale_factor.to_string(),
-            self.nlevels.to_string(),
-            self.edge_threshold.to_string(),
-            self.first_level.to_string(),
-            self.wta_k.to_string(),
-            match self.score_type {
-                ScoreType::Harris => "harris",
-                ScoreType::Fast => "fast",
-            }
-            .to_string(),
-            self.patch_size.to_string(),
-            self.fast_threshold.to_string(),
-        ]
-    }
-}
-
-/// Largest `nfeatures` a spec accepts: far above any image's corner count,
-/// small enough that per-level budgets cannot overflow.
-const MAX_FEATURES: i64 = 10_000_000;
-/// Largest `nlevels` a spec accepts: at 32 levels of the smallest factor
-/// a spec accepts every image has shrunk below ORB's border long before.
-const MAX_LEVELS: i64 = 32;
 
 /// `HARRIS_BLOCK_SIZE` of `detectAndCompute` (9), which only sizes the
 /// pyramid border; the Harris responses themselves use a 7×7 block (the
@@ -191,37 +86,8 @@ impl Orb {
     /// An ORB with the given parameters; fails on values OpenCV rejects or
     /// cannot run with.
     pub fn new(params: OrbParams) -> Result<Orb> {
+        params.validate()?;
         let p = &params;
-        if !(2..=4).contains(&p.wta_k) {
-            return Err(Error::invalid(format!(
-                "ORB WTA_K must be 2, 3 or 4, got {}",
-                p.wta_k
-            )));
-        }
-        if p.patch_size < 2 {
-            return Err(Error::invalid(format!(
-                "ORB patchSize must be ≥ 2, got {}",
-                p.patch_size
-            )));
-        }
-        if p.nlevels == 0 || p.first_level >= p.nlevels {
-            return Err(Error::invalid(format!(
-                "ORB needs nlevels ≥ 1 and firstLevel < nlevels, got {} and {}",
-                p.nlevels, p.first_level
-            )));
-        }
-        if !(p.scale_factor > 1.0 && p.scale_factor.is_finite()) {
-            return Err(Error::invalid(format!(
-                "ORB scaleFactor must be > 1, got {}",
-                p.scale_factor
-            )));
-        }
-        if p.edge_threshold < 0 {
-            return Err(Error::invalid(format!(
-                "ORB edgeThreshold must be ≥ 0, got {}",
-                p.edge_threshold
-            )));
-        }
         let points = describe::pattern(p.patch_size, p.wta_k);
         Ok(Orb {
             pattern: describe::PatternF32::new(&points),
@@ -317,7 +183,7 @@ impl Detector for Orb {
     }
 
     fn spec(&self) -> String {
-        canonical_spec(self.name(), &self.params)
+        self.params.canonical()
     }
 
     fn descriptor(&self) -> Option<DescriptorKind> {

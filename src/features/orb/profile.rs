@@ -4,30 +4,18 @@
 //! The stages run as in [`Detector::detect_and_compute`]. FAST (with the
 //! border cut and first budget), Harris and the orientation run level by
 //! level inside `compute_keypoints`; there each is timed into its counter
-//! and the counters are read here (run the profile on a 1-thread pool for
+//! and the counters (kept in `detect`, which does not import this module)
+//! are read here (run the profile on a 1-thread pool for
 //! wall times; with more threads they sum the threads' time). Without the
 //! feature none of this is compiled.
 
+use super::detect::{ANGLE_NS, FAST_NS, HARRIS_NS};
 use super::{describe, detect, pyramid, Orb};
 use crate::error::Result;
 use crate::features::Detector;
 use crate::image::GrayImage;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Instant;
-
-/// Nanoseconds in FAST (with `runByImageBorder` and the first `retainBest`).
-pub(crate) static FAST_NS: AtomicU64 = AtomicU64::new(0);
-/// Nanoseconds in the Harris responses and the second `retainBest`.
-pub(crate) static HARRIS_NS: AtomicU64 = AtomicU64::new(0);
-/// Nanoseconds in the intensity-centroid orientation.
-pub(crate) static ANGLE_NS: AtomicU64 = AtomicU64::new(0);
-
-/// Adds the time since `t` to `counter`; returns now.
-pub(crate) fn lap(counter: &AtomicU64, t: Instant) -> Instant {
-    let now = Instant::now();
-    counter.fetch_add((now - t).as_nanos() as u64, Ordering::Relaxed);
-    now
-}
 
 /// Milliseconds since `t`.
 fn ms(t: Instant) -> f64 {

@@ -30,6 +30,13 @@ use crate::image::fastmath::{cv_floor, cv_round};
 use crate::image::float::FloatImage;
 use rayon::prelude::*;
 
+/// Nanoseconds spent in `orientation_histogram` and `peak_angles` by the
+/// scan since the last reset, read by `profile` (feature `profile` only;
+/// kept here, in the stage it times, which does not import `profile`).
+#[cfg(feature = "profile")]
+pub(crate) static ORIENTATION_NS: std::sync::atomic::AtomicU64 =
+    std::sync::atomic::AtomicU64::new(0);
+
 /// `cvFloor(0.5·contrast_threshold/n_layers·255·SIFT_FIXPT_SCALE)`.
 pub(crate) fn dog_threshold(contrast_threshold: f64, n_layers: usize) -> f32 {
     cv_floor(0.5 * contrast_threshold / n_layers as f64 * 255.0) as f32
@@ -339,7 +346,7 @@ fn scan_band(
                 );
                 let angles = peak_angles(&hist, omax);
                 #[cfg(feature = "profile")]
-                super::profile::ORIENTATION_NS.fetch_add(
+                ORIENTATION_NS.fetch_add(
                     t.elapsed().as_nanos() as u64,
                     std::sync::atomic::Ordering::Relaxed,
                 );

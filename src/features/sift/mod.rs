@@ -82,7 +82,7 @@ pub(crate) mod pyramid;
 pub(crate) mod refine;
 
 use crate::error::{Error, Result};
-use crate::features::registry::{canonical_spec, parse_float, parse_int, unknown_key, Params};
+use crate::features::params::{Access, Bounds, Param, Params};
 use crate::features::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};
 use crate::image::float::FloatImage;
 use crate::image::GrayImage;
@@ -95,18 +95,18 @@ use refine::RefineParams;
 #[derive(Clone, Debug, PartialEq)]
 pub struct SiftParams {
     /// `nfeatures`: keep the best this many keypoints by response (ties kept);
-    /// 0 keeps all. Default 0.
+    /// 0 keeps all; at most 10⁷. Default 0.
     pub n_features: usize,
-    /// `nOctaveLayers`: DoG layers searched per octave, ≥ 1. Default 3.
+    /// `nOctaveLayers`: DoG layers searched per octave, 1..=32. Default 3.
     pub n_octave_layers: usize,
     /// `contrastThreshold`: minimum |DoG| (0..1 intensity scale) times
-    /// `n_octave_layers`, > 0. Default 0.04.
+    /// `n_octave_layers`, in (0, 10⁶]. Default 0.04.
     pub contrast_threshold: f64,
     /// `edgeThreshold`: maximum principal-curvature ratio `r` of the
-    /// `tr²/det < (r+1)²/r` test, > 0. Default 10.
+    /// `tr²/det < (r+1)²/r` test, in (0, 10⁶]. Default 10.
     pub edge_threshold: f64,
-    /// `sigma`: blur of octave 0's first image, in pixels of that octave, > 0.
-    /// Default 1.6.
+    /// `sigma`: blur of octave 0's first image, in pixels of that octave, in
+    /// (0, 100]. Default 1.6.
     pub sigma: f64,
 }
 
@@ -123,39 +123,62 @@ impl Default for SiftParams {
 }
 
 impl Params for SiftParams {
-    const KEYS: &'static [&'static str] = &[
-        "nfeatures",
-        "n_octave_layers",
-        "contrast_threshold",
-        "edge_threshold",
-        "sigma",
+    const DETECTOR: &'static str = "sift";
+
+    const TABLE: &'static [Param<Self>] = &[
+        Param {
+            key: "nfeatures",
+            opencv: "nfeatures",
+            doc: "keep the best this many keypoints by response (ties kept); 0 keeps all",
+            access: Access::Int {
+                min: 0,
+                max: 10_000_000,
+                get: |p| p.n_features as i64,
+                set: |p, v| p.n_features = v as usize,
+            },
+        },
+        Param {
+            key: "n_octave_layers",
+            opencv: "nOctaveLayers",
+            doc: "DoG layers searched per octave",
+            access: Access::Int {
+                min: 1,
+                max: 32,
+                get: |p| p.n_octave_layers as i64,
+                set: |p, v| p.n_octave_layers = v as usize,
+            },
+        },
+        Param {
+            key: "contrast_threshold",
+            opencv: "contrastThreshold",
+            doc: "minimum |DoG| (intensity 0..1) times n_octave_layers",
+            access: Access::F64 {
+                bounds: Bounds::above(0.0, 1e6),
+                get: |p| p.contrast_threshold,
+                set: |p, v| p.contrast_threshold = v,
+            },
+        },
+        Param {
+            key: "edge_threshold",
+            opencv: "edgeThreshold",
+            doc: "largest principal-curvature ratio kept",
+            access: Access::F64 {
+                bounds: Bounds::above(0.0, 1e6),
+                get: |p| p.edge_threshold,
+                set: |p, v| p.edge_threshold = v,
+            },
+        },
+        Param {
+            key: "sigma",
+            opencv: "sigma",
+            doc: "blur of the first octave's first image, in its pixels",
+            access: Access::F64 {
+                bounds: Bounds::above(0.0, 100.0),
+                get: |p| p.sigma,
+                set: |p, v| p.sigma = v,
+            },
+        },
     ];
-
-    fn set(&mut self, key: &str, value: &str) -> Result<()> {
-        match key {
-            "nfeatures" => self.n_features = parse_int(key, value, 0, 10_000_000)? as usize,
-            "n_octave_layers" => self.n_octave_layers = parse_int(key, value, 1, 32)? as usize,
-            "contrast_threshold" => {
-                self.contrast_threshold = parse_float(key, value, f64::MIN_POSITIVE, 1e6)?
-            }
-            "edge_threshold" => {
-                self.edge_threshold = parse_float(key, value, f64::MIN_POSITIVE, 1e6)?
-            }
-            "sigma" => self.sigma = parse_float(key, value, f64::MIN_POSITIVE, 100.0)?,
-            _ => return Err(unknown_key(key, Self::KEYS)),
-        }
-        Ok(())
-    }
-
-    fn values(&self) -> Vec<String> {
-        vec![
-            self.n_features.to_string(),
-            self.n_octave_layers.to_string(),
-            self.contrast_threshold.to_string(),
-            self.edge_threshold.to_string(),
-            self.sigma.to_string(),
-        ]
-    }
 }
 
 /// The SIFT detector and descriptor.
@@ -169,17 +192,7 @@ impl Sift {
     ///
     /// Fails if a parameter is outside its documented range.
     pub fn new(params: SiftParams) -> Result<Self> {
-        let positive = |v: f64| v > 0.0 && v.is_finite();
-        if params.n_octave_layers == 0
-            || params.n_octave_layers > 32
-            || !positive(params.contrast_threshold)
-            || !positive(params.edge_threshold)
-            || !positive(params.sigma)
-        {
-            return Err(Error::invalid(format!(
-                "invalid SIFT parameters: {params:?}"
-            )));
-        }
+        params.validate()?;
         Ok(Sift { params })
     }
 
@@ -269,7 +282,7 @@ impl Detector for Sift {
     }
 
     fn spec(&self) -> String {
-        canonical_spec(self.name(), &self.params)
+        self.params.canonical()
     }
 
     fn descriptor(&self) -> Option<DescriptorKind> {

@@ -4,19 +4,16 @@
 //! The stages run exactly as in [`Detector::detect_and_compute`], one after
 //! another, each timed on its own. Orientation histograms are computed
 //! inside the extrema scan (as in OpenCV); their time is summed there by
-//! [`ORIENTATION_NS`] and subtracted from the scan's, so the two figures
+//! `extrema::ORIENTATION_NS` and subtracted from the scan's, so the two figures
 //! are apart. Without the feature none of this is compiled.
 
+use super::extrema::ORIENTATION_NS;
 use super::{base, extrema, keypoints, pyramid, Sift};
 use crate::error::Result;
 use crate::features::Detector;
 use crate::image::GrayImage;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Instant;
-
-/// Nanoseconds spent in `orientation_histogram` and `peak_angles` by the
-/// extrema scan since the last reset.
-pub(crate) static ORIENTATION_NS: AtomicU64 = AtomicU64::new(0);
 
 /// Milliseconds since `t`.
 fn ms(t: Instant) -> f64 {

@@ -24,8 +24,8 @@
 //! The differences are in `f32`, in OpenCV's order: `−(N₅ − N₃)/2`,
 //! `N₃ − 2N₄ + N₅`, `(N₈ − N₆ − N₂ + N₀)/4`.
 
+use super::haar::Integral;
 use super::hessian::{trace_sign, Layer};
-use super::Integral;
 use crate::features::KeyPoint;
 use rayon::prelude::*;
 use std::cmp::Ordering;

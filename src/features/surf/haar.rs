@@ -14,7 +14,34 @@
 //!    products are summed in `f64` before one cast to `f32`.
 //!
 //! The box corners are stored as offsets from the pattern's top-left corner
-//! in the integral image, whose rows have `W + 1` entries.
+//! in the integral image ([`Integral`]), whose rows have `W + 1` entries.
+
+use crate::image::GrayImage;
+
+/// The integral image as SURF reads it: `(H + 1) × (W + 1)` sums, row-major.
+pub(crate) struct Integral {
+    sums: crate::image::integral::Integral,
+    /// `H + 1`.
+    pub(crate) rows: usize,
+    /// `W + 1`, the row stride.
+    pub(crate) cols: usize,
+}
+
+impl Integral {
+    /// `integral(img, sum, CV_32S)`.
+    pub(crate) fn new(img: &GrayImage) -> Integral {
+        Integral {
+            sums: crate::image::integral::Integral::new(img),
+            rows: img.height() + 1,
+            cols: img.width() + 1,
+        }
+    }
+
+    /// The sums, row-major.
+    pub(crate) fn data(&self) -> &[i32] {
+        self.sums.sums()
+    }
+}
 
 /// One box of a scaled pattern (`SurfHF`): integral-image offsets of its
 /// corners (top-left, bottom-left, top-right, bottom-right) and its weight.

@@ -33,8 +33,8 @@
 //! OpenCV leaves the margin of each layer (where the filter leaves the
 //! image) uninitialised and never reads it; here it is zero.
 
+use super::haar::Integral;
 use super::haar::{haar_sum, resize_haar_pattern, HaarBox};
-use super::Integral;
 use rayon::prelude::*;
 
 /// `SURF_HAAR_SIZE0`: filter size of layer 0 of octave 0.

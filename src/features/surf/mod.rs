@@ -103,12 +103,11 @@ pub(crate) mod orientation;
 pub(crate) mod window;
 
 use crate::error::{Error, Result};
-use crate::features::registry::{
-    canonical_spec, parse_bool, parse_float, parse_int, unknown_key, Params,
-};
+use crate::features::params::{Access, Bounds, Param, Params};
 use crate::features::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};
 use crate::image::GrayImage;
 use descriptor::{DescScratch, Rotation, SURF_DESC_LEN, SURF_DESC_LEN_EXTENDED};
+use haar::Integral;
 use hessian::{layer_size, Layer, SAMPLE_STEP0};
 use orientation::{OriSamples, OriScratch};
 use rayon::prelude::*;
@@ -157,64 +156,60 @@ impl Default for SurfParams {
 const MAX_HESSIAN_THRESHOLD: f64 = 1e12;
 
 impl Params for SurfParams {
-    const KEYS: &'static [&'static str] = &[
-        "hessian_threshold",
-        "n_octaves",
-        "n_octave_layers",
-        "extended",
-        "upright",
+    const DETECTOR: &'static str = "surf";
+
+    const TABLE: &'static [Param<Self>] = &[
+        Param {
+            key: "hessian_threshold",
+            opencv: "hessianThreshold",
+            doc: "minimum Hessian determinant of a keypoint",
+            access: Access::F64 {
+                bounds: Bounds::closed(0.0, MAX_HESSIAN_THRESHOLD),
+                get: |p| p.hessian_threshold,
+                set: |p, v| p.hessian_threshold = v,
+            },
+        },
+        Param {
+            key: "n_octaves",
+            opencv: "nOctaves",
+            doc: "octaves of the scale space",
+            access: Access::Int {
+                min: 1,
+                max: MAX_OCTAVES as i64,
+                get: |p| p.n_octaves as i64,
+                set: |p, v| p.n_octaves = v as usize,
+            },
+        },
+        Param {
+            key: "n_octave_layers",
+            opencv: "nOctaveLayers",
+            doc: "layers searched per octave (each octave computes two more)",
+            access: Access::Int {
+                min: 1,
+                max: MAX_OCTAVE_LAYERS as i64,
+                get: |p| p.n_octave_layers as i64,
+                set: |p, v| p.n_octave_layers = v as usize,
+            },
+        },
+        Param {
+            key: "extended",
+            opencv: "extended",
+            doc: "128-value descriptors instead of 64",
+            access: Access::Bool {
+                get: |p| p.extended,
+                set: |p, v| p.extended = v,
+            },
+        },
+        Param {
+            key: "upright",
+            opencv: "upright",
+            doc: "no orientation (every angle 270°), axis-aligned descriptors",
+            access: Access::Bool {
+                get: |p| p.upright,
+                set: |p, v| p.upright = v,
+            },
+        },
     ];
-
-    fn set(&mut self, key: &str, value: &str) -> Result<()> {
-        match key {
-            "hessian_threshold" => {
-                self.hessian_threshold = parse_float(key, value, 0.0, MAX_HESSIAN_THRESHOLD)?
-            }
-            "n_octaves" => self.n_octaves = parse_int(key, value, 1, MAX_OCTAVES as i64)? as usize,
-            "n_octave_layers" => {
-                self.n_octave_layers = parse_int(key, value, 1, MAX_OCTAVE_LAYERS as i64)? as usize
-            }
-            "extended" => self.extended = parse_bool(key, value)?,
-            "upright" => self.upright = parse_bool(key, value)?,
-            _ => return Err(unknown_key(key, Self::KEYS)),
-        }
-        Ok(())
-    }
-
-    fn values(&self) -> Vec<String> {
-        vec![
-            self.hessian_threshold.to_string(),
-            self.n_octaves.to_string(),
-            self.n_octave_layers.to_string(),
-            self.extended.to_string(),
-            self.upright.to_string(),
-        ]
-    }
-}
-
-/// The integral image as SURF reads it: `(H + 1) × (W + 1)` sums, row-major.
-pub(crate) struct Integral {
-    sums: crate::image::integral::Integral,
-    /// `H + 1`.
-    pub(crate) rows: usize,
-    /// `W + 1`, the row stride.
-    pub(crate) cols: usize,
-}
-
-impl Integral {
-    /// `integral(img, sum, CV_32S)`.
-    pub(crate) fn new(img: &GrayImage) -> Integral {
-        Integral {
-            sums: crate::image::integral::Integral::new(img),
-            rows: img.height() + 1,
-            cols: img.width() + 1,
-        }
-    }
-
-    /// The sums, row-major.
-    pub(crate) fn data(&self) -> &[i32] {
-        self.sums.sums()
-    }
 }
 
 /// The SURF detector and descriptor.
@@ -236,25 +231,7 @@ impl Surf {
     ///
     /// Fails if a parameter is outside its documented range.
     pub fn new(params: SurfParams) -> Result<Self> {
-        let p = &params;
-        if !(0.0..=MAX_HESSIAN_THRESHOLD).contains(&p.hessian_threshold) {
-            return Err(Error::invalid(format!(
-                "SURF hessian_threshold must be in [0, {MAX_HESSIAN_THRESHOLD}], got {}",
-                p.hessian_threshold
-            )));
-        }
-        if !(1..=MAX_OCTAVES).contains(&p.n_octaves) {
-            return Err(Error::invalid(format!(
-                "SURF n_octaves must be in 1..={MAX_OCTAVES}, got {}",
-                p.n_octaves
-            )));
-        }
-        if !(1..=MAX_OCTAVE_LAYERS).contains(&p.n_octave_layers) {
-            return Err(Error::invalid(format!(
-                "SURF n_octave_layers must be in 1..={MAX_OCTAVE_LAYERS}, got {}",
-                p.n_octave_layers
-            )));
-        }
+        params.validate()?;
         Ok(Surf {
             params,
             ori_samples: OriSamples::new(),
@@ -412,7 +389,7 @@ impl Detector for Surf {
     }
 
     fn spec(&self) -> String {
-        canonical_spec(self.name(), &self.params)
+        self.params.canonical()
     }
 
     fn descriptor(&self) -> Option<DescriptorKind> {

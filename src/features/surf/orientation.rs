@@ -27,8 +27,8 @@
 //! the summed gradient measured from the x axis towards y (down), in
 //! [0, 360), as OpenCV reports it.
 
+use super::haar::Integral;
 use super::haar::{haar_sum, resize_haar_pattern};
-use super::Integral;
 use crate::image::fastmath::{cv_round, fast_atan2};
 use crate::image::fastmath_hal::fast_atan2_slice;
 use crate::image::kernel::gaussian_kernel_f32;
