@@ -6,6 +6,7 @@ mod audit;
 mod bag;
 mod bench;
 mod bench_map;
+mod detectors;
 mod eval;
 mod features;
 mod map;
@@ -55,6 +56,8 @@ pub enum Command {
     Bag(bag::BagArgs),
     /// Regenerate the reference study: figures, tables, report and claims.
     Study(study::StudyArgs),
+    /// List every detector with its parameters, defaults, ranges and OpenCV factory.
+    Detectors(detectors::DetectorsArgs),
 }
 
 /// Parses the process arguments, runs the subcommand and returns the exit status.
@@ -88,5 +91,6 @@ pub fn run(cli: Cli) -> vpr::Result<()> {
         Command::BenchMap(a) => bench_map::run(a),
         Command::Bag(a) => bag::run(a),
         Command::Study(a) => study::run(a),
+        Command::Detectors(a) => detectors::run(a),
     })
 }

@@ -290,7 +290,7 @@ impl Params for AkazeParams {
         let full = FULL_BITS_PER_CHANNEL * self.descriptor_channels;
         if self.descriptor_size > full {
             return Err(format!(
-                "descriptor_size={} exceeds the {full} bits of {} channels",
+                "descriptor_size={} is above {full}, the 162 bits of each of descriptor_channels={}",
                 self.descriptor_size, self.descriptor_channels
             ));
         }
