@@ -603,6 +603,18 @@ fn listing(g: &Graph, keep: &dyn Fn(&ModPath) -> bool) -> String {
     out
 }
 
+/// The modules that `from` accepts and that import a module `to` accepts.
+fn importers(
+    g: &Graph,
+    from: &dyn Fn(&ModPath) -> bool,
+    to: &dyn Fn(&ModPath) -> bool,
+) -> Vec<String> {
+    g.iter()
+        .filter(|(m, deps)| from(m) && deps.iter().any(|d| to(d)))
+        .map(|(m, _)| show(m))
+        .collect()
+}
+
 #[test]
 fn features_form_no_cycle_and_do_not_import_parity() {
     let g = crate_graph();
@@ -620,20 +632,11 @@ fn features_form_no_cycle_and_do_not_import_parity() {
             .map(|c| c.iter().map(show).collect::<Vec<_>>())
             .collect::<Vec<_>>()
     );
-    let parity = vec!["parity".to_string()];
-    let up: Vec<String> = g
-        .iter()
-        .filter(|(m, deps)| features(m) && deps.contains(&parity))
-        .map(|(m, _)| show(m))
-        .collect();
+    let up = importers(&g, &features, &under(&["parity"]));
     assert!(up.is_empty(), "features files importing parity: {up:?}");
     // Nothing in features imports the registry back.
     let registry = vec!["features".to_string(), "registry".to_string()];
-    let back: Vec<String> = g
-        .iter()
-        .filter(|(m, deps)| features(m) && deps.contains(&registry))
-        .map(|(m, _)| show(m))
-        .collect();
+    let back = importers(&g, &features, &|m| *m == registry);
     assert!(
         back.is_empty(),
         "features files importing the registry: {back:?}"
@@ -665,12 +668,7 @@ fn vocab_stages_and_bag_are_untied() {
     let bag = under(&["bag"]);
     println!("Module dependencies of bag/:");
     print!("{}", listing(&g, &bag));
-    let dataset = under(&["dataset"]);
-    let into: Vec<String> = g
-        .iter()
-        .filter(|(m, deps)| bag(m) && deps.iter().any(|d| dataset(d)))
-        .map(|(m, _)| show(m))
-        .collect();
+    let into = importers(&g, &bag, &under(&["dataset"]));
     assert!(into.is_empty(), "bag files importing dataset: {into:?}");
     assert!(
         g[&vec!["bag".to_string(), "source".to_string()]].contains(&vec!["source".to_string()]),
