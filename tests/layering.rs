@@ -610,7 +610,7 @@ fn importers(
     to: &dyn Fn(&ModPath) -> bool,
 ) -> Vec<String> {
     g.iter()
-        .filter(|(m, deps)| from(m) && deps.iter().any(|d| to(d)))
+        .filter(|(m, deps)| from(m) && deps.iter().any(to))
         .map(|(m, _)| show(m))
         .collect()
 }
