@@ -191,7 +191,9 @@ const OFFSETS_8: [(isize, isize); 8] = [
 /// `KeyPoint::size` of an AGAST keypoint (`KeyPoint(Point2f(x, y), 7.0f)`).
 const AGAST_KEYPOINT_SIZE: f32 = 7.0;
 
-/// `AgastFeatureDetector::create()` parameters.
+/// `AgastFeatureDetector::create()` parameters; `Default` equals
+/// `cv2.AgastFeatureDetector_create()`. The ranges are those of
+/// [`Params::TABLE`], checked by [`Agast::new`] and [`detect_agast`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct AgastParams {
     /// Intensity difference the arc pixels must exceed (`threshold`, gray

@@ -111,11 +111,14 @@ impl FastType {
     }
 }
 
-/// `FastFeatureDetector::create()` parameters.
+/// `FastFeatureDetector::create()` parameters; `Default` equals
+/// `cv2.FastFeatureDetector_create()`. The ranges are those of
+/// [`Params::TABLE`], checked by [`Fast::new`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FastParams {
     /// Intensity difference a circle pixel must exceed (`threshold`,
-    /// gray levels, clamped to 0..=255; default 10).
+    /// gray levels, 0..=255; default 10). [`detect_fast`] clamps other
+    /// values, as OpenCV does.
     pub threshold: i32,
     /// Keep only strict local maxima of the score (`nonmaxSuppression`,
     /// default `true`).

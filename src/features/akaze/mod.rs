@@ -139,7 +139,9 @@ pub enum DescriptorType {
     Mldb,
 }
 
-/// AKAZE parameters; `Default` equals `cv2.AKAZE_create()`.
+/// AKAZE parameters; `Default` equals `cv2.AKAZE_create()`. The ranges are
+/// those of [`Params::TABLE`], checked by [`Akaze::new`] with the rules
+/// between `descriptor_size` and `descriptor_channels`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AkazeParams {
     /// `descriptor_type`: rotated or upright M-LDB. Default `Mldb`.

@@ -91,7 +91,8 @@ use keypoints::unpack_octave;
 use rayon::prelude::*;
 use refine::RefineParams;
 
-/// SIFT parameters; `Default` equals `cv2.SIFT_create()`.
+/// SIFT parameters; `Default` equals `cv2.SIFT_create()`. The ranges are
+/// those of [`Params::TABLE`], checked by [`Sift::new`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct SiftParams {
     /// `nfeatures`: keep the best this many keypoints by response (ties kept);

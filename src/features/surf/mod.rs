@@ -121,7 +121,8 @@ const UPRIGHT_ANGLE: f32 = 360.0 - 90.0;
 /// `1.2/9`: the σ per unit of filter size (a 9×9 filter approximates σ = 1.2).
 const SCALE_PER_SIZE: (f32, f32) = (1.2, 9.0);
 
-/// SURF parameters; `Default` equals `cv2.xfeatures2d.SURF_create()`.
+/// SURF parameters; `Default` equals `cv2.xfeatures2d.SURF_create()`. The
+/// ranges are those of [`Params::TABLE`], checked by [`Surf::new`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct SurfParams {
     /// `hessianThreshold`: minimum determinant of a keypoint (compared in
