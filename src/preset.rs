@@ -165,7 +165,7 @@ mod tests {
     #[test]
     fn study_is_the_default_and_changes_nothing() {
         assert_eq!(PRESETS[0].name, "study");
-        for d in registry::implemented() {
+        for d in registry::STUDY_DETECTORS {
             let mut p = MapParams::for_detector(d).unwrap();
             let before = p.clone();
             find("study").unwrap().apply(&mut p).unwrap();

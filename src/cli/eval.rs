@@ -110,7 +110,7 @@ fn open_dataset(args: &DatasetArgs, loader: Loader) -> Result<Dataset> {
 /// The detector specs to evaluate, in canonical form.
 fn detectors(args: &EvalArgs) -> Result<Vec<String>> {
     let specs: Vec<String> = if args.detector.is_empty() {
-        registry::implemented()
+        registry::STUDY_DETECTORS
             .into_iter()
             .map(String::from)
             .collect()

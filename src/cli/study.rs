@@ -77,9 +77,6 @@ pub fn run(args: StudyArgs, loader: Loader) -> Result<()> {
     for (name, why) in &outcome.skipped {
         println!("skipped {name}: {why}");
     }
-    if !outcome.missing_detectors.is_empty() {
-        println!("not implemented: {}", outcome.missing_detectors.join(", "));
-    }
     println!("| claim | measurement | verdict |\n|---|---|---|");
     for c in &outcome.claims {
         println!("| {} | {} | {} |", c.claim, c.measurement, c.verdict.text());

@@ -146,40 +146,19 @@ pub static REGISTRY: &[DetectorInfo] = &[
     },
 ];
 
-/// The names the study compares, in its order; those not in [`REGISTRY`]
-/// are not implemented in this build.
+/// The detectors the study compares, in its order (every one is in
+/// [`REGISTRY`]; the registry's tests check it).
 pub const STUDY_DETECTORS: [&str; 5] = ["orb", "brisk", "akaze", "sift", "surf"];
 
 /// The registry entry called `name`.
 pub fn info(name: &str) -> Result<&'static DetectorInfo> {
     REGISTRY.iter().find(|d| d.name == name).ok_or_else(|| {
         let known: Vec<&str> = REGISTRY.iter().map(|d| d.name).collect();
-        let missing: Vec<&str> = STUDY_DETECTORS
-            .iter()
-            .copied()
-            .filter(|n| !known.contains(n))
-            .collect();
-        if missing.contains(&name) {
-            Error::invalid(format!(
-                "detector `{name}` is not implemented yet (implemented: {})",
-                known.join(", ")
-            ))
-        } else {
-            Error::invalid(format!(
-                "unknown detector `{name}` (known: {})",
-                known.join(", ")
-            ))
-        }
+        Error::invalid(format!(
+            "unknown detector `{name}` (known: {})",
+            known.join(", ")
+        ))
     })
-}
-
-/// The study's detectors that this build implements, in the study's order.
-pub fn implemented() -> Vec<&'static str> {
-    STUDY_DETECTORS
-        .iter()
-        .copied()
-        .filter(|n| info(n).is_ok())
-        .collect()
 }
 
 /// A parsed detector spec: a registry entry and the parameters given.
@@ -339,6 +318,9 @@ mod tests {
             let spec = d.spec();
             assert_eq!(canonical(&spec).unwrap(), spec, "{}", info.name);
             assert_eq!(d.descriptor().is_some(), info.default_words.is_some());
+        }
+        for name in STUDY_DETECTORS {
+            assert!(info(name).unwrap().default_words.is_some(), "{name}");
         }
     }
 

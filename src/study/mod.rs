@@ -146,8 +146,6 @@ pub struct Outcome {
     pub datasets: Vec<String>,
     /// Datasets skipped, with the reason.
     pub skipped: Vec<(String, String)>,
-    /// Study detectors not implemented in this build.
-    pub missing_detectors: Vec<String>,
     /// The claims table.
     pub claims: Vec<Claim>,
     /// Wall time, s.
@@ -177,7 +175,7 @@ fn open(opts: &StudyOptions, name: &str) -> Result<Dataset> {
 pub fn run(opts: &StudyOptions) -> Result<Outcome> {
     let start = Instant::now();
     let detectors: Vec<String> = if opts.detectors.is_empty() {
-        registry::implemented()
+        STUDY_DETECTORS
             .into_iter()
             .map(registry::canonical)
             .collect::<Result<_>>()?
@@ -185,7 +183,7 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
         opts.detectors.clone()
     };
     if detectors.is_empty() {
-        return Err(Error::invalid("no detector is implemented in this build"));
+        return Err(Error::invalid("the study needs at least one detector"));
     }
     let mut seeds = if opts.seeds.is_empty() {
         DEFAULT_SEEDS.to_vec()
@@ -195,11 +193,6 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
     if opts.quick {
         seeds.truncate(QUICK_SEEDS);
     }
-    let missing_detectors: Vec<String> = STUDY_DETECTORS
-        .iter()
-        .filter(|d| !registry::implemented().contains(d))
-        .map(|d| d.to_string())
-        .collect();
     let mut datasets = Vec::new();
     let mut skipped = Vec::new();
     if opts.datasets.is_empty() {
@@ -234,7 +227,6 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
         seeds: &seeds,
         quick: opts.quick,
         skipped: &skipped,
-        missing_detectors: &missing_detectors,
         start,
     };
     for (k, d) in datasets.iter().enumerate() {
@@ -253,7 +245,6 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
         written,
         datasets: runs.iter().map(|r| r.name.clone()).collect(),
         skipped,
-        missing_detectors,
         claims,
         wall_s: start.elapsed().as_secs_f64(),
         cache: runs
@@ -272,7 +263,6 @@ struct Context<'a> {
     seeds: &'a [u64],
     quick: bool,
     skipped: &'a [(String, String)],
-    missing_detectors: &'a [String],
     start: Instant,
 }
 
@@ -286,7 +276,6 @@ fn write_files(
     let out = ctx.out;
     let seeds = ctx.seeds;
     let skipped = ctx.skipped;
-    let missing_detectors = ctx.missing_detectors;
     let claims = claims::claims(runs);
     let mut written = Vec::new();
     let mut write = |name: &str, bytes: &[u8]| -> Result<()> {
@@ -318,12 +307,6 @@ fn write_files(
     blocks.push(Block::Para(header));
     for (name, why) in skipped {
         blocks.push(Block::Para(format!("Skipped `{name}`: {why}")));
-    }
-    if !missing_detectors.is_empty() {
-        blocks.push(Block::Para(format!(
-            "Detectors of the study not implemented in this build: {}.",
-            missing_detectors.join(", ")
-        )));
     }
     let rows = results::rows(
         runs.iter()
