@@ -56,8 +56,8 @@
 #                 grows with its data set runs a smaller data set with the same
 #                 assertions and thresholds: parity tests check a documented
 #                 subset of the fixture images (at least one textured
-#                 640x480 photograph plus the edge cases blank/tiny24/noise;
-#                 never `large`), pipeline and CLI end-to-end tests use a
+#                 640x480 photograph plus the edge cases blank/tiny24/noise),
+#                 pipeline and CLI end-to-end tests use a
 #                 smaller synthetic dataset (fewer frames, half size, fewer
 #                 words). No test is skipped and no tolerance changes.
 #                 Unset, empty or 0 means full workloads.
@@ -385,7 +385,7 @@ compare_features() {
     local images=("$ROOT"/fixtures/images/*.png)
     [ -e "${images[0]}" ] || die "no fixture images in fixtures/images (git merge main?)"
     # Reduced mode (the default under the script): one photograph per size
-    # class and the edge cases, as the reduced parity tests; never `large`.
+    # class and the edge cases, as the reduced parity tests.
     if [ "${VPR_REDUCED:-1}" = 1 ]; then
         images=()
         for name in aero1 graf1 box blank tiny24 noise; do

@@ -1,8 +1,8 @@
 //! AGAST against OpenCV 4.10's `cv2.AgastFeatureDetector_create()`, bit for bit.
 //!
-//! References: `fixtures/opencv/agast/<image>.json.gz` (defaults: threshold
+//! References: `fixtures/opencv/agast/<image>.vprf.gz` (defaults: threshold
 //! 10, suppression on, OAST-9/16) on every fixture image, and
-//! `fixtures/opencv/params/agast_*/graf1.json.gz` for the three AGAST masks,
+//! `fixtures/opencv/params/agast_*/graf1.vprf.gz` for the three AGAST masks,
 //! no suppression and other thresholds, all written by
 //! `tools/opencv_reference.py`. A missing reference is a failure.
 //!

@@ -14,7 +14,7 @@
 //! module does better, so every case is [`Expect::Exact`]: the same keypoint
 //! count, every keypoint field bit-equal in OpenCV's order, every descriptor
 //! byte equal — including the edge cases (blank and tiny24 give no keypoint;
-//! noise; the 2048×1536 image).
+//! noise; every size class, listed at `tests/common`'s `FIXTURE_IMAGES`).
 //!
 //! The non-default cases cover every diffusivity (PM_G1 and WEICKERT go
 //! through OpenCV's table `cv::exp`), the upright descriptor, the random bit

@@ -2,13 +2,13 @@
 //!
 //! References, all written by `tools/opencv_reference.py` on OpenCV's
 //! portable path (its optimised path gives the same BRISK output):
-//! - `fixtures/opencv/brisk/<image>.json.gz`: `detectAndCompute` with the
+//! - `fixtures/opencv/brisk/<image>.vprf.gz`: `detectAndCompute` with the
 //!   defaults, on every fixture image, edge cases included (blank and tiny24
-//!   give no keypoint; noise; the 2048×1536 upscale);
-//! - `fixtures/opencv/compute/brisk/<image>.json.gz`: `compute` on the
+//!   give no keypoint; noise);
+//! - `fixtures/opencv/compute/brisk/<image>.vprf.gz`: `compute` on the
 //!   keypoints of the default reference, so that a detector difference
 //!   cannot hide a descriptor bug;
-//! - `fixtures/opencv/params/brisk_*/graf1.json.gz`: non-default `thresh`
+//! - `fixtures/opencv/params/brisk_*/graf1.vprf.gz`: non-default `thresh`
 //!   (10, 60), `octaves` (0, 1, 5) and `pattern_scale` (0.7, 1.5), given
 //!   through detector specs.
 //!

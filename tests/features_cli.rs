@@ -13,6 +13,23 @@ fn vpr(args: &[&str]) -> Output {
         .expect("vpr runs")
 }
 
+/// OpenCV's reference for `detector` on `image`, written as feature JSON
+/// (what `tools/opencv_reference.py --json` writes for an auditor) to `dir`.
+fn json_reference(dir: &std::path::Path, detector: &str, image: &str) -> String {
+    let r = common::reference(detector, image);
+    let path = dir.join(format!("{image}.json.gz"));
+    vpr::features::json::FeatureFile {
+        detector: r.detector,
+        width: r.width,
+        height: r.height,
+        keypoints: r.keypoints,
+        descriptors: r.descriptors,
+    }
+    .write(&path)
+    .unwrap();
+    path.display().to_string()
+}
+
 fn fixture(rel: &str) -> String {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("fixtures")
@@ -79,20 +96,19 @@ fn features_gz_output_reads_back_as_the_same_features() {
         String::from_utf8_lossy(&out.stderr)
     );
     let ours = vpr::features::json::FeatureFile::read(&out_path).unwrap();
-    let reference =
-        vpr::features::json::FeatureFile::read(fixture("opencv/fast/box.json.gz")).unwrap();
-    assert_eq!(ours.keypoints, reference.keypoints);
+    assert_eq!(ours.keypoints, common::reference("fast", "box").keypoints);
 }
 
 #[test]
 fn audit_prints_the_report_and_exits_zero() {
+    let dir = tempfile::tempdir().unwrap();
     let out = vpr(&[
         "audit",
         &fixture("images/box.png"),
         "--detector",
         "orb",
         "--reference",
-        &fixture("opencv/orb/box.json.gz"),
+        &json_reference(dir.path(), "orb", "box"),
         "--json",
     ]);
     assert!(
@@ -107,13 +123,14 @@ fn audit_prints_the_report_and_exits_zero() {
 
 #[test]
 fn audit_against_a_reference_of_another_image_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
     let out = vpr(&[
         "audit",
         &fixture("images/aero1.png"),
         "--detector",
         "orb",
         "--reference",
-        &fixture("opencv/orb/box.json.gz"),
+        &json_reference(dir.path(), "orb", "box"),
     ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);

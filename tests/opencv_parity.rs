@@ -1,16 +1,17 @@
 //! FAST, ORB and SIFT against OpenCV 4.10, bit for bit, on every fixture image.
 //!
-//! References are `fixtures/opencv/<detector>/<image>.json.gz`, written by
+//! References are `fixtures/opencv/<detector>/<image>.vprf.gz`, written by
 //! `tools/opencv_reference.py` from `fixtures/images/*.png` on OpenCV's
 //! portable code path (`setNumThreads(1)`, `setUseOptimized(False)`), and
 //! `fixtures/opencv/params/<spec>/` for non-default parameters
 //! (`tools/opencv_reference.py --spec …`). A missing reference is a failure.
 //!
-//! README claims these three detectors are identical to OpenCV, so every case
-//! is [`Expect::Exact`]: the same keypoint count, every keypoint field
-//! bit-equal in OpenCV's output order, and every descriptor byte (ORB) or
-//! `f32` (SIFT) bit-equal. That includes the edge cases (blank and tiny24
-//! give no keypoint; noise; the 2048×1536 upscale), `compute` on OpenCV's
+//! README claims all seven detectors are identical to OpenCV; this file
+//! checks these three (AGAST, BRISK, AKAZE and SURF have their own
+//! `*_parity.rs`). Every case is [`Expect::Exact`]: the same keypoint count,
+//! every keypoint field bit-equal in OpenCV's output order, and every
+//! descriptor byte (ORB) or `f32` (SIFT) bit-equal. That includes the edge
+//! cases (blank and tiny24 give no keypoint; noise), `compute` on OpenCV's
 //! own keypoints (so that a detector difference cannot hide a descriptor
 //! bug), and non-default parameters given through detector specs.
 //!

@@ -1,6 +1,6 @@
 //! Stage tests of FAST and ORB on OpenCV 4.10's own outputs.
 //!
-//! The references in `fixtures/opencv/{fast,orb}/*.json.gz` were made by
+//! The references in `fixtures/opencv/{fast,orb}/*.vprf.gz` were made by
 //! `tools/opencv_reference.py` with `cv2.setNumThreads(1)` and
 //! `cv2.setUseOptimized(False)` on the gray PNGs of `fixtures/images/`.
 //! A missing fixture is a failure, never a skip.
@@ -14,7 +14,6 @@ mod common;
 
 use common::parity::first_difference;
 use std::path::{Path, PathBuf};
-use vpr::features::json::FeatureFile;
 use vpr::features::orb::{Orb, OrbParams, ScoreType};
 use vpr::features::{Descriptors, Detector, KeyPoint};
 use vpr::image::load_gray;
@@ -94,15 +93,13 @@ fn orb_parameter_variants_are_identical() {
     ];
     let img = image("box");
     for (name, params) in variants {
-        let p = root().join(format!("fixtures/opencv/primitives/orb_{name}_box.json.gz"));
-        assert!(p.exists(), "missing fixture {}", p.display());
-        let want = FeatureFile::read(&p).unwrap();
+        let want = common::reference("primitives", &format!("orb_{name}_box"));
         assert!(
             !want.keypoints.is_empty(),
             "{name}: the reference has keypoints"
         );
         let orb = Orb::new(params).unwrap();
-        let got = FeatureFile::extract(&orb, &img).unwrap();
+        let got = orb.detect_and_compute(&img).unwrap();
         assert_eq!(
             first_difference(&want, &got),
             None,

@@ -8,6 +8,8 @@
 //! pixel), large ones by the CRC-32 of each row (a failure names the row).
 //! A missing fixture is a failure, never a skip.
 
+mod common;
+
 use serde_json::Value;
 use std::path::PathBuf;
 use vpr::image::border::BorderMode;
@@ -317,11 +319,7 @@ fn fast_circles_match_opencv() {
     ];
     for (dir, params, images) in sets {
         for image in images {
-            let p = root.join(format!("fixtures/opencv/params/{dir}/{image}.json.gz"));
-            assert!(p.exists(), "missing fixture {}", p.display());
-            let want = vpr::features::json::FeatureFile::read(&p)
-                .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-                .keypoints;
+            let want = common::reference(&format!("params/{dir}"), image).keypoints;
             let img = load_gray(root.join(format!("fixtures/images/{image}.png"))).unwrap();
             let got = detect_fast(&img, &params);
             assert_eq!(got.len(), want.len(), "{dir}/{image}: keypoint count");

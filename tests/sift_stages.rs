@@ -1,6 +1,6 @@
 //! SIFT against OpenCV 4.10, stage by stage.
 //!
-//! References: `fixtures/opencv/sift/*.json.gz` (`cv2.SIFT_create()` with
+//! References: `fixtures/opencv/sift/*.vprf.gz` (`cv2.SIFT_create()` with
 //! `setNumThreads(1)`, `setUseOptimized(False)`), and for the early stages
 //! CRC-32s of OpenCV's own intermediate images on `box.png`, computed with
 //! the same settings:

@@ -1,7 +1,7 @@
 //! SURF against OpenCV 4.10's nonfree `cv2.xfeatures2d.SURF_create()`, bit
 //! for bit, on every fixture image.
 //!
-//! References: `fixtures/opencv/surf/<image>.json.gz`, written by
+//! References: `fixtures/opencv/surf/<image>.vprf.gz`, written by
 //! `tools/opencv_reference.py --detectors surf` with the nonfree build of
 //! `tools/build_opencv_nonfree.sh` (`setNumThreads(1)`,
 //! `setUseOptimized(False)`; `fixtures/opencv/VERSION`, block `[nonfree]`,
@@ -20,8 +20,8 @@
 //! ([`Expect::Exact`]): the same keypoint count, every keypoint field
 //! bit-equal in OpenCV's output order, every descriptor value bit-equal —
 //! on every image including the edge cases (blank and tiny24 give no
-//! keypoint; noise; the 2048×1536 `large`), for `compute` on OpenCV's own
-//! keypoints (so that a detector difference cannot hide a descriptor bug),
+//! keypoint; noise), for `compute` on OpenCV's own keypoints (so that a
+//! detector difference cannot hide a descriptor bug),
 //! and for `extended` (128 values) and `upright`.
 //!
 //! The table goes straight to stderr (the harness's [`run`]), so that it

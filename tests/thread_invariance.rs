@@ -6,9 +6,10 @@
 //! The detectors split one image's work across the pool (blur rows and
 //! bands, pyramid levels, extrema rows, keypoint blocks for orientation and
 //! descriptors, ORB levels); each piece's arithmetic is fixed, so the
-//! thread count must not show in the output. The 2048×1536 `large` image
-//! is left out to keep the test quick (it has no code path the 640×480
-//! photographs lack); under `VPR_REDUCED=1` the reduced image set is used.
+//! thread count must not show in the output. Every fixture image is used:
+//! sizes from 24×24 to 868×600 (the size classes and odd widths listed at
+//! `tests/common`'s `FIXTURE_IMAGES`), so bands and blocks of every shape
+//! are split; under `VPR_REDUCED=1` the reduced image set is used.
 
 mod common;
 
@@ -36,7 +37,7 @@ fn extract_in_pool(threads: usize, spec: &str, image: &vpr::image::GrayImage) ->
 #[test]
 fn one_and_two_threads_give_the_same_bits() {
     for spec in ["orb", "sift", "brisk", "akaze", "surf"] {
-        for name in fixture_images().iter().filter(|&&n| n != "large") {
+        for name in fixture_images() {
             let img = fixture_image(name);
             let one = extract_in_pool(1, spec, &img);
             let two = extract_in_pool(2, spec, &img);

@@ -2,14 +2,32 @@
 //! of them, hence `allow(dead_code)`.
 
 pub mod parity;
+pub mod vprf;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Every fixture image (`fixtures/images/<name>.png`); listed, not globbed,
 /// so that a missing file fails.
+///
+/// Sizes: 324×223 (`box`), 320×240 (`noise`), 512×384, 512×512, 640×480,
+/// 751×563, 800×640 and 868×600; odd widths (`box`, `leuvenA`) leave SIMD
+/// tails. SIFT builds 5 (`tiny24`), 8 (`box`, `noise`) or 9 octaves (the
+/// rest), and every detector has keypoints in its top octave on some image
+/// (SIFT octave 5 on `basketball1`, AKAZE octave 3 on `graf1` and `graf3`,
+/// SURF octave 3 and BRISK layer 5 on most photographs).
+///
+/// A 2048×1536 upscale of `aero1` (`large`) was dropped from the set with
+/// its references (issue 23 §6: 9 MB of the fixtures, most of it SURF's).
+/// It exercised no code the kept images miss: no detector branches on the
+/// image size (the bands, tiles and pools are size-independent, and
+/// tested across the sizes above), its integral-image sums (≤ 8·10⁸) were
+/// in the range the 640×480 sums (≤ 7.8·10⁷, already past f32's exact
+/// 2²⁴) share, and its extra SIFT octaves (11; keypoints up to octave 6)
+/// run the octave loop the other images run. `tools/bench_bag.py` builds
+/// the same upscale itself when it needs large frames.
 #[allow(dead_code)]
-pub const FIXTURE_IMAGES: [&str; 14] = [
+pub const FIXTURE_IMAGES: [&str; 13] = [
     "aero1",
     "aero3",
     "graf1",
@@ -23,12 +41,11 @@ pub const FIXTURE_IMAGES: [&str; 14] = [
     "blank",
     "tiny24",
     "noise",
-    "large",
 ];
 
 /// The images of the reduced mode (`VPR_REDUCED=1`, set by
 /// `scripts/cross-test.sh` under emulation, where the full set is slow): one
-/// textured photograph per size class and every edge case but `large`.
+/// textured photograph per size class and every edge case.
 #[allow(dead_code)]
 pub const REDUCED_IMAGES: [&str; 5] = ["aero1", "box", "blank", "tiny24", "noise"];
 
@@ -56,15 +73,17 @@ pub fn fixture_image(name: &str) -> vpr::image::GrayImage {
     vpr::image::load_gray(&path).unwrap_or_else(|e| panic!("fixture image missing: {e}"))
 }
 
-/// An OpenCV reference, `fixtures/opencv/<dir>/<image>.json.gz`; missing is a failure.
+/// An OpenCV reference, `fixtures/opencv/<dir>/<image>.vprf.gz` (format:
+/// [`vprf`]); missing or damaged is a failure.
 #[allow(dead_code)]
-pub fn reference(dir: &str, image: &str) -> vpr::features::json::FeatureFile {
+pub fn reference(dir: &str, image: &str) -> vprf::Reference {
     let path = fixtures()
         .join("opencv")
         .join(dir)
-        .join(format!("{image}.json.gz"));
-    vpr::features::json::FeatureFile::read(&path)
-        .unwrap_or_else(|e| panic!("reference missing (run tools/opencv_reference.py): {e}"))
+        .join(format!("{image}.vprf.gz"));
+    vprf::read(&path).unwrap_or_else(|e| {
+        panic!("reference missing or unreadable (run tools/opencv_reference.py): {e}")
+    })
 }
 
 /// A command that runs the `vpr` binary under test.

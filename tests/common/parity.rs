@@ -5,23 +5,27 @@
 //! `compute` on OpenCV's keypoints) and what is expected:
 //! - [`Expect::Exact`]: the same number of keypoints, every keypoint field
 //!   bit-equal in OpenCV's output order, and every descriptor value
-//!   bit-equal. This is what README claims for ORB, FAST and SIFT.
-//! - [`Expect::Within`]: measured tolerances, for detectors that are not
-//!   (yet) exact; the calling test's docs give the measured figures and the
-//!   reason for each bound.
+//!   bit-equal. README claims this for all seven detectors, and every
+//!   default-parameter case of every parity test asserts it: ORB, FAST and
+//!   SIFT (`tests/opencv_parity.rs`), AGAST (`tests/agast_parity.rs`),
+//!   BRISK (`tests/brisk_parity.rs`), AKAZE (`tests/akaze_parity.rs`) and
+//!   SURF (`tests/surf_parity.rs`).
+//! - [`Expect::Within`]: measured tolerances, for a configuration that is
+//!   not exact; the calling test's docs give the measured figures and the
+//!   reason for each bound. No case uses it today.
 //!
 //! [`run`] prints one table for all cases straight to stderr (not through
 //! `eprintln!`, which the harness captures), so that it shows in every CI
 //! log, then fails with every failure listed. Each image is detected once
-//! per case; a missing fixture is a failure, never a skip.
+//! per case; a missing fixture is a failure, never a skip. References are
+//! read by [`super::vprf`].
 
 #![allow(dead_code)]
 
 use std::fmt::Write as _;
 use std::io::Write as _;
-use vpr::features::json::FeatureFile;
 use vpr::features::{Descriptors, Detector, DetectorSpec, KeyPoint};
-use vpr::parity::{compare, ParityReport};
+use vpr::parity::{compare, FeatureRef, ParityReport};
 
 /// What a case runs.
 #[derive(Clone, Debug)]
@@ -140,8 +144,12 @@ fn descriptor_row_bits(d: &Descriptors, i: usize) -> Vec<u32> {
 }
 
 /// The first difference between `ours` and `reference`, bit for bit, or `None`.
-pub fn first_difference(reference: &FeatureFile, ours: &FeatureFile) -> Option<String> {
-    let (rk, ok) = (&reference.keypoints, &ours.keypoints);
+pub fn first_difference<'a, 'b>(
+    reference: impl Into<FeatureRef<'a>>,
+    ours: impl Into<FeatureRef<'b>>,
+) -> Option<String> {
+    let (reference, ours) = (reference.into(), ours.into());
+    let (rk, ok) = (reference.keypoints, ours.keypoints);
     if rk.len() != ok.len() {
         return Some(format!("{} keypoints, OpenCV has {}", ok.len(), rk.len()));
     }
@@ -151,7 +159,7 @@ pub fn first_difference(reference: &FeatureFile, ours: &FeatureFile) -> Option<S
             ok[i], rk[i]
         ));
     }
-    match (&reference.descriptors, &ours.descriptors) {
+    match (reference.descriptors, ours.descriptors) {
         (None, None) => None,
         (Some(rd), Some(od)) => {
             if rd.is_binary() != od.is_binary() || rd.cols() != od.cols() {
@@ -224,21 +232,30 @@ fn tolerance_failures(t: &Tolerance, r: &ParityReport) -> Vec<String> {
     f
 }
 
-/// Runs our detector for one case and image.
-fn ours(case: &Case, detector: &dyn Detector, image: &str) -> Result<FeatureFile, String> {
+/// Our output for one case and image: keypoints and, unless the detector
+/// is keypoint-only, descriptors.
+fn ours(
+    case: &Case,
+    detector: &dyn Detector,
+    image: &str,
+) -> Result<(Vec<KeyPoint>, Option<Descriptors>), String> {
     let img = super::fixture_image(image);
+    let with_descriptors = |f: vpr::features::Features| (f.keypoints, Some(f.descriptors));
     match &case.mode {
-        Mode::Detect => FeatureFile::extract(detector, &img).map_err(|e| e.to_string()),
+        Mode::Detect if detector.descriptor().is_none() => detector
+            .detect(&img)
+            .map(|k| (k, None))
+            .map_err(|e| e.to_string()),
+        Mode::Detect => detector
+            .detect_and_compute(&img)
+            .map(with_descriptors)
+            .map_err(|e| e.to_string()),
         Mode::Compute { input } => {
             let kps = super::reference(input, image).keypoints;
-            let f = detector.compute(&img, &kps).map_err(|e| e.to_string())?;
-            Ok(FeatureFile {
-                detector: detector.spec(),
-                width: img.width(),
-                height: img.height(),
-                keypoints: f.keypoints,
-                descriptors: Some(f.descriptors),
-            })
+            detector
+                .compute(&img, &kps)
+                .map(with_descriptors)
+                .map_err(|e| e.to_string())
         }
     }
 }
@@ -270,15 +287,19 @@ pub fn run(title: &str, cases: &[Case]) {
         );
         for &image in &case.images {
             let reference = super::reference(&case.reference, image);
-            let ours = match ours(case, detector.as_ref(), image) {
+            let (keypoints, descriptors) = match ours(case, detector.as_ref(), image) {
                 Ok(f) => f,
                 Err(e) => {
                     failures.push(format!("{} on {image}: {e}", case.spec));
                     continue;
                 }
             };
-            let report = compare(&reference, &ours, &info.compare);
-            let diff = first_difference(&reference, &ours);
+            let ours = FeatureRef {
+                keypoints: &keypoints,
+                descriptors: descriptors.as_ref(),
+            };
+            let report = compare(&reference, ours, &info.compare);
+            let diff = first_difference(&reference, ours);
             let _ = writeln!(
                 table,
                 "{image:<13} {} {:>6}",
