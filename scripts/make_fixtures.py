@@ -10,7 +10,7 @@ Writes (all 8-bit grayscale PNG, so that no JPEG decoder difference enters
 the parity tests):
   fixtures/images/           the parity images: ten photographs as
                              cv2.imread(path, IMREAD_GRAYSCALE) decodes them,
-                             plus generated edge cases (blank, tiny24, noise, large)
+                             plus generated edge cases (blank, tiny24, noise)
   fixtures/synthetic/strip/  the photographs assembled into the scene strip of
                              the embedded synthetic aerial dataset
   fixtures/synthetic/training/
@@ -19,6 +19,12 @@ the parity tests):
 
 The output is deterministic: the noise image comes from a seeded generator and
 PNGs are written by OpenCV's encoder with fixed settings.
+
+The OpenCV references of these images (fixtures/opencv/) are written by
+tools/opencv_reference.py, in the format of tools/fixture_io.py. A
+2048x1536 upscale of aero1 (`large`) is no longer a fixture: it exercised
+no code the other sizes miss (tests/common/mod.rs, FIXTURE_IMAGES), and
+tools/bench_bag.py makes the same upscale itself.
 """
 import os
 import sys
@@ -72,9 +78,6 @@ def main():
     rng = np.random.default_rng(NOISE_SEED)
     write(os.path.join(root, "images", "noise.png"),
           rng.integers(0, 256, size=(240, 320), dtype=np.uint8))
-    aero = gray(src, "aero1.jpg")
-    large = cv2.resize(aero, (2048, 1536), interpolation=cv2.INTER_CUBIC)
-    write(os.path.join(root, "images", "large.png"), large)
 
     for name in STRIP:
         write(os.path.join(root, "synthetic", "strip", stem(name) + ".png"), gray(src, name))

@@ -2,7 +2,8 @@
 """Reading speed of `vpr bag extract --dry-run` against rosbags, same run.
 
 Writes three V4RL-like bags (752x480 mono8 sensor_msgs/Image on
-/cam0/image_raw, crops sliding over fixtures/images/large.png) with the
+/cam0/image_raw, crops sliding over a 2048x1536 INTER_CUBIC upscale of
+fixtures/images/aero1.png) with the
 rosbags writer: chunk compression none, bz2 and lz4. Then, alternating the
 two readers, `--repeat` times each:
 
@@ -45,7 +46,8 @@ Time = TS.types["builtin_interfaces/msg/Time"]
 
 def write_bag(path, compression, frames, w=None, h=None):
     W_, H_ = w or W, h or H
-    src = cv2.imread(os.path.join(ROOT, "fixtures", "images", "large.png"), cv2.IMREAD_GRAYSCALE)
+    aero = cv2.imread(os.path.join(ROOT, "fixtures", "images", "aero1.png"), cv2.IMREAD_GRAYSCALE)
+    src = cv2.resize(aero, (2048, 1536), interpolation=cv2.INTER_CUBIC)
     w = Writer(path)
     if compression != "none":
         w.set_compression({"bz2": Writer.CompressionFormat.BZ2, "lz4": Writer.CompressionFormat.LZ4}[compression])

@@ -10,22 +10,24 @@ Into fixtures/opencv/primitives/:
   OpenCV switches to INTER_AREA;
 - gaussian_kernels.json: cv2.getGaussianKernel(n, sigma, cv2.CV_64F) as exact
   float64 bit patterns (hex), for the kernels the detectors use;
-- orb_<variant>_box.json.gz: cv2.ORB_create(<non-default parameters>)
-  .detectAndCompute on box.png, in vpr's feature JSON (the format of
-  tools/opencv_reference.py), one file per parameter variant.
+- orb_<variant>_box.vprf.gz: cv2.ORB_create(<non-default parameters>)
+  .detectAndCompute on box.png, in the reference feature format of
+  tools/fixture_io.py (as tools/opencv_reference.py), one file per
+  parameter variant.
 
 OpenCV runs single-threaded on its portable path (cv2.setNumThreads(1),
 cv2.setUseOptimized(False)), as for the other references. The gzip streams
 carry no time stamp, so re-running reproduces the files byte for byte.
 """
-import gzip
-import io
 import json
 import os
 import struct
 import sys
 
 import cv2
+import numpy as np
+
+import fixture_io
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 OUT = os.path.join(ROOT, "fixtures", "opencv", "primitives")
@@ -39,14 +41,6 @@ ORB_VARIANTS = {
     "firstlevel2": dict(nfeatures=100, firstLevel=2),
     "levels3sf15": dict(nfeatures=100, nlevels=3, scaleFactor=1.5, fastThreshold=12),
 }
-
-
-def write_gz(path, text):
-    buf = io.BytesIO()
-    with gzip.GzipFile(filename="", mode="wb", fileobj=buf, mtime=0, compresslevel=9) as gz:
-        gz.write(text.encode())
-    with open(path, "wb") as f:
-        f.write(buf.getvalue())
 
 
 def main():
@@ -71,15 +65,9 @@ def main():
         f.write("\n")
     for name, params in ORB_VARIANTS.items():
         kps, desc = cv2.ORB_create(**params).detectAndCompute(box, None)
-        rows = [] if desc is None else [[int(v) for v in r] for r in desc]
-        doc = {
-            "detector": "orb", "width": int(box.shape[1]), "height": int(box.shape[0]),
-            "keypoints": [{"x": float(k.pt[0]), "y": float(k.pt[1]), "size": float(k.size),
-                           "angle": float(k.angle), "response": float(k.response),
-                           "octave": int(k.octave), "class_id": int(k.class_id)} for k in kps],
-            "descriptors": {"type": "u8", "rows": len(rows), "cols": 32, "data": rows},
-        }
-        write_gz(os.path.join(OUT, f"orb_{name}_box.json.gz"), json.dumps(doc, separators=(",", ":")))
+        desc = np.zeros((0, 32), np.uint8) if desc is None else desc
+        fixture_io.write(os.path.join(OUT, f"orb_{name}_box{fixture_io.EXTENSION}"), "orb",
+                         int(box.shape[1]), int(box.shape[0]), fixture_io.from_opencv(kps), desc)
 
 
 if __name__ == "__main__":

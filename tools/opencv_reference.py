@@ -7,6 +7,7 @@ Usage:
     python3 tools/opencv_reference.py --compare-optimized
     python3 tools/opencv_reference.py --spec orb:nfeatures=100 [--only graf1,aero1]
     python3 tools/opencv_reference.py --compute --detectors brisk
+    python3 tools/opencv_reference.py --images my_images/ --out my_refs/ --json
 
 --spec writes the features of one non-default configuration, given as a vpr
 detector spec (NAME:KEY=VALUE,...; keys are the snake_case of the
@@ -18,15 +19,17 @@ reference of each image and writes fixtures/opencv/compute/<detector>/, so
 that a descriptor is checked on OpenCV's own keypoints.
 
 For each detector and each PNG of fixtures/images/ this writes
-fixtures/opencv/<detector>/<image>.json.gz in vpr's feature JSON format
-(see src/features/json.rs), with the default parameters of each
-cv2.*_create(). OpenCV runs single-threaded on its portable code path
+fixtures/opencv/<detector>/<image>.vprf.gz, the reference feature format of
+tools/fixture_io.py (specified in fixtures/opencv/README.md: OpenCV's f32
+and u8 values as little-endian binary, gzip), with the default parameters
+of each cv2.*_create(). --json writes <image>.json.gz in vpr's feature JSON
+instead (src/features/json.rs), the format `vpr audit --reference` reads. OpenCV runs single-threaded on its portable code path
 (cv2.setNumThreads(1), cv2.setUseOptimized(False)): that is what a build
 without IPP/AVX, as on ARM, runs. SURF needs cv2.xfeatures2d from a nonfree
 build; without it SURF is skipped with a message.
 
-The gzip streams carry no time stamp and no file name, so re-running the
-script reproduces the committed files byte for byte.
+The gzip streams carry no time stamp and no file name (level 9), so
+re-running the script reproduces the committed files byte for byte.
 
 --compare-optimized instead runs every detector both on the portable path and
 on the default optimised path (setUseOptimized(True)) and prints how far the
@@ -41,6 +44,8 @@ import sys
 
 import cv2
 import numpy as np
+
+import fixture_io
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 DETECTORS = ["fast", "orb", "brisk", "akaze", "sift", "surf", "agast"]
@@ -133,6 +138,27 @@ def run(name, detector, img):
     return detector.detectAndCompute(img, None)
 
 
+def descriptor_array(name, descriptors):
+    """OpenCV's descriptors as an (n, width) array; None for a keypoint-only detector.
+    OpenCV returns None when it found no keypoint: then zero rows of the default width."""
+    kind, cols = DESCRIPTOR_SHAPE[name]
+    if kind is None:
+        return None
+    if descriptors is None or descriptors.ndim != 2:
+        return np.zeros((0, cols), np.uint8 if kind == "u8" else np.float32)
+    return descriptors
+
+
+def write_features(path, name, img, keypoints, descriptors, as_json):
+    """One reference: .vprf.gz, or vpr's feature JSON with --json."""
+    if as_json:
+        text = json.dumps(to_json(name, img, keypoints, descriptors), separators=(",", ":"))
+        write_gz(path + ".json.gz", text)
+    else:
+        fixture_io.write(path + fixture_io.EXTENSION, name, int(img.shape[1]), int(img.shape[0]),
+                         fixture_io.from_opencv(keypoints), descriptor_array(name, descriptors))
+
+
 def to_json(name, img, keypoints, descriptors):
     kind, cols = DESCRIPTOR_SHAPE[name]
     if descriptors is not None and descriptors.ndim == 2 and len(descriptors):
@@ -196,16 +222,17 @@ def generate_spec(args):
         if args.only and stem not in args.only:
             continue
         kps, desc = run(name, det, img)
-        text = json.dumps(to_json(name, img, kps, desc), separators=(",", ":"))
-        write_gz(os.path.join(args.out, "params", spec_dir(args.spec), stem + ".json.gz"), text)
+        write_features(os.path.join(args.out, "params", spec_dir(args.spec), stem), name, img, kps,
+                       desc, args.json)
         print(f"{args.spec} {stem:14} {len(kps):6} keypoints")
 
 
 def read_reference_keypoints(path):
-    with gzip.open(path, "rt") as f:
-        doc = json.load(f)
-    return [cv2.KeyPoint(k["x"], k["y"], k["size"], k["angle"], k["response"], k["octave"],
-                         k["class_id"]) for k in doc["keypoints"]]
+    """The keypoints of a reference, as cv2.KeyPoint (float32 fields, exactly)."""
+    k = fixture_io.read(path + fixture_io.EXTENSION)[3]
+    return [cv2.KeyPoint(*(k[f][i].item() for f in ("x", "y", "size", "angle", "response")),
+                         k["octave"][i].item(), k["class_id"][i].item())
+            for i in range(len(k["x"]))]
 
 
 def generate_compute(args):
@@ -218,10 +245,10 @@ def generate_compute(args):
         for stem, img in images(args.images):
             if args.only and stem not in args.only:
                 continue
-            kps = read_reference_keypoints(os.path.join(args.out, name, stem + ".json.gz"))
+            kps = read_reference_keypoints(os.path.join(args.out, name, stem))
             kps, desc = det.compute(img, kps)
-            text = json.dumps(to_json(name, img, kps, desc), separators=(",", ":"))
-            write_gz(os.path.join(args.out, "compute", name, stem + ".json.gz"), text)
+            write_features(os.path.join(args.out, "compute", name, stem), name, img, kps, desc,
+                           args.json)
             print(f"compute {name:6} {stem:14} {len(kps):6} keypoints")
 
 
@@ -238,8 +265,7 @@ def generate(args):
             continue
         for stem, img in images(args.images):
             kps, desc = run(name, det, img)
-            text = json.dumps(to_json(name, img, kps, desc), separators=(",", ":"))
-            write_gz(os.path.join(out, name, stem + ".json.gz"), text)
+            write_features(os.path.join(out, name, stem), name, img, kps, desc, args.json)
             print(f"{name:6} {stem:14} {len(kps):6} keypoints")
         done.append(name)
     if done:
@@ -381,6 +407,8 @@ def main():
     p.add_argument("--spec", help="one non-default configuration, NAME:KEY=VALUE,...")
     p.add_argument("--compute", action="store_true", help="compute() on the reference keypoints")
     p.add_argument("--only", default="", help="comma-separated image stems (with --spec or --compute)")
+    p.add_argument("--json", action="store_true",
+                   help="write vpr's feature JSON (.json.gz, for `vpr audit`) instead of .vprf.gz")
     args = p.parse_args()
     args.only = [s for s in args.only.split(",") if s]
     args.detectors = [d for d in args.detectors.split(",") if d]
