@@ -1,4 +1,4 @@
-//! Integration tests of the pipeline core: dictionary, VLAD, ball tree, map
+//! Integration tests of the pipeline core: dictionary, VLAD, search, map
 //! files and the evaluation runner, on crops of the fixture photographs.
 //!
 //! The registry detectors are tested elsewhere; here a small test-only

@@ -15,7 +15,7 @@ mod vocab;
 
 use clap::{Parser, Subcommand};
 
-/// Visual place recognition for small drones: local features, VLAD, ball tree.
+/// Visual place recognition for small drones: local features, VLAD, exact search.
 #[derive(Parser, Debug)]
 #[command(name = "vpr", version, about, long_about = None)]
 pub struct Cli {
@@ -39,7 +39,7 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Train a visual dictionary (k-means) from a folder of images.
     Vocab(vocab::VocabArgs),
-    /// Build a map file (dictionary + reference VLADs + ball tree) from a folder.
+    /// Build a map file (dictionary + reference VLADs + their search) from a folder.
     Map(map::MapArgs),
     /// Rank the reference images of a map for one or more query images.
     Query(query::QueryArgs),

@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Storage {
-    /// `f32`, searched by the map's index (ball tree or flat scan).
+    /// `f32`, searched by the map's index (ball tree, flat or block-sparse scan).
     #[default]
     F32,
     /// IEEE binary16, searched by a decoding scan.

@@ -1,4 +1,4 @@
-//! The squared Euclidean distance shared by k-means, VLAD and the ball tree.
+//! The squared Euclidean distance shared by k-means, VLAD and the index's searches.
 //!
 //! It sits below both the dictionary (`vocab`, and VLAD through it) and the
 //! index (`index`), so that neither depends on the other; one function for

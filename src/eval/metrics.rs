@@ -77,7 +77,7 @@ pub struct Timing {
     pub extract: Stat,
     /// VLAD encoding.
     pub vlad: Stat,
-    /// Ball-tree search.
+    /// k-NN search (ball tree, flat or block-sparse scan).
     pub search: Stat,
     /// Extraction + VLAD + search, per query.
     pub query: Stat,

@@ -31,7 +31,7 @@ pub struct QueryRecord {
     pub extract_ms: f64,
     /// VLAD encoding time, ms.
     pub vlad_ms: f64,
-    /// Search time (ball tree or flat scan), ms.
+    /// Search time (ball tree, flat or block-sparse scan), ms.
     pub search_ms: f64,
 }
 

@@ -1,8 +1,9 @@
-//! A ball tree for exact k-nearest-neighbour search over the reference VLADs.
+//! Exact k-nearest-neighbour search over the reference VLADs: a ball tree,
+//! a flat scan and a block-sparse scan, one chosen per map ([`Search`]).
 //!
 //! The map answers "which reference images look most like this query?" by
 //! exact Euclidean k-NN among the reference VLADs. The reference study used
-//! scikit-learn's `BallTree(leaf_size=40)`; this is the same structure and
+//! scikit-learn's `BallTree(leaf_size=40)`; [`BallTree`] is the same structure and
 //! returns the same neighbours as brute force (property-tested).
 //!
 //! # Overview

@@ -795,3 +795,10 @@ fn index_of(
         .collect();
     Ok((Search::build(rows, dim, leaf_size, kind, 0)?, searchable))
 }
+
+/// The user guide's Rust examples (`docs/guide.md`, "Using the library":
+/// build, save, load and query a map), compiled and run by `cargo test --doc`
+/// so the guide cannot drift from this API.
+#[cfg(doctest)]
+#[doc = include_str!("../../docs/guide.md")]
+struct GuideExamples;

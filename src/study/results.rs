@@ -17,9 +17,9 @@
 //! | `extract_mean_ms`, `vlad_mean_ms`, `search_mean_ms`, `query_mean_ms` | the same means |
 //! | `query_keypoints_mean` | mean keypoints per query image |
 //! | `reference_keypoints_mean`, `training_keypoints_mean` | mean keypoints per reference / dictionary training image |
-//! | `map_bytes` | size of the saved map file (dictionary, VLADs, ball tree) |
+//! | `map_bytes` | size of the saved map file (dictionary, VLADs, their search) |
 //! | `train_ms` | dictionary training (k-means on cached features), ms |
-//! | `build_ms` | map build (reference VLADs and ball tree on cached features), ms |
+//! | `build_ms` | map build (reference VLADs and their search, on cached features), ms |
 //!
 //! `results.json` is `{"columns": [...], "rows": [{column: value}, ...]}`;
 //! `columns` gives the order (JSON objects have none). Undefined figures

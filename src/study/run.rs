@@ -22,7 +22,7 @@
 //!       correlation coefficients ([`super::correlation`]).
 //!
 //! `train_ms` is the dictionary's k-means time and `build_ms` the map's
-//! VLAD encoding and ball tree, both with features already extracted (from
+//! VLAD encoding and search, both with features already extracted (from
 //! the cache); extraction is measured per query instead.
 
 use super::cache::{CacheStats, CachedDetector};
@@ -89,7 +89,7 @@ pub struct Cell {
     pub map_bytes: u64,
     /// Dictionary training (k-means) time, ms.
     pub train_ms: f64,
-    /// Map build time (VLAD encoding and ball tree), ms.
+    /// Map build time (VLAD encoding and building the search), ms.
     pub build_ms: f64,
 }
 
