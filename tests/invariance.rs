@@ -40,8 +40,9 @@
 //!   rate is inliers over the described keypoints.
 //!
 //! # Thresholds and why
-//! The measured minimum over the transforms is printed beside each bound
-//! (the table goes to stderr, straight, so that it shows in CI logs). Every
+//! The measured minimum and maximum over the transforms a bound applies to
+//! are printed beside it (the table goes to stderr, straight, so that it
+//! shows in CI logs). Every
 //! detector's output is bit-identical to OpenCV's and the transforms are
 //! bit-identical across platforms, so the figures are the same everywhere;
 //! each bound sits a little below the measured minimum (about 0.05, see
@@ -51,10 +52,15 @@
 //! invariant sit a little above its measured maximum.
 //!
 //! # Not invariant by design
-//! - **Upright variants** (`surf:upright=true`, `akaze:descriptor_type=mldb_upright`):
-//!   the detector still finds the same points, but the angle is fixed and
-//!   the descriptor is not rotated, so angle consistency and descriptor
-//!   match rates under 90°–270° rotations are asserted to be *low*.
+//! - **Upright variants** (`surf:upright=true`,
+//!   `akaze:descriptor_type=mldb_upright`): the detector finds the same
+//!   points as the oriented variant, but the descriptor is not rotated, so
+//!   its match rate under rotations of 30° and more is asserted to be *low*
+//!   (both still match at 15°: 0.94 and 0.79, upright descriptors tolerate
+//!   small rotations). SURF's upright keypoints also all carry one fixed
+//!   angle, so their angle consistency is asserted low; AKAZE computes the
+//!   angle even for its upright descriptor (as OpenCV does), so its angle
+//!   consistency stays high.
 //! - **FAST and AGAST** are single-scale corner detectors without
 //!   orientation or descriptor: only rotation repeatability is tested (their
 //!   keypoints all have size 7, so OpenCV's overlap criterion cannot match
@@ -79,6 +85,9 @@
 //!
 //! Under `VPR_REDUCED=1` (emulated ARM runs) a subset of the transforms is
 //! used (90°, 40°, 200°, scale 1/2) with the same bounds.
+//!
+//! Cost: one test per detector spec, 18 s of CPU in all in release on the
+//! 2-core AMD EPYC host (61 s wall at a load average of 16).
 
 mod common;
 
@@ -718,32 +727,34 @@ fn check(spec: &str) {
             }
             for (k, bound) in bounds.iter().enumerate() {
                 let Some(bound) = bound else { continue };
-                let values: Vec<f64> = rows
+                // Upright descriptors tolerate small rotations: "not
+                // invariant" is asserted from 30° on.
+                let checked: Vec<(&String, f64)> = rows
                     .iter()
-                    .filter_map(|(_, f)| match k {
-                        0 => Some(f.repeatability),
-                        1 => f.consistency,
-                        _ => f.descriptors,
+                    .filter(|(_, f)| !(f.small_rotation && matches!(bound, AtMost(_))))
+                    .filter_map(|(label, f)| {
+                        let v = match k {
+                            0 => Some(f.repeatability),
+                            1 => f.consistency,
+                            _ => f.descriptors,
+                        };
+                        v.map(|v| (label, v))
                     })
                     .collect();
-                let (lo, hi) = values
+                let (lo, hi) = checked
                     .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(_, v)| {
                         (a.min(v), b.max(v))
                     });
                 let _ = writeln!(
                     table,
-                    "  {:<18} min {lo:.3} max {hi:.3}  bound {}",
+                    "  {:<18} min {lo:.3} max {hi:.3}  bound {} (over {} transforms)",
                     names[k],
-                    bound.text()
+                    bound.text(),
+                    checked.len()
                 );
-                // Upright descriptors tolerate small rotations: "not
-                // invariant" is asserted from 30° on.
-                let applies = rows
-                    .iter()
-                    .map(|(_, f)| !(f.small_rotation && matches!(bound, AtMost(_))));
-                for (((label, _), v), applies) in rows.iter().zip(&values).zip(applies) {
-                    if applies && !bound.holds(*v) {
+                for (label, v) in &checked {
+                    if !bound.holds(*v) {
                         failures.push(format!(
                             "{} {label}: {} {v:.3}, bound {}",
                             e.spec,
