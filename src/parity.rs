@@ -77,6 +77,7 @@ const EXACT_OCTAVE: CompareOptions = CompareOptions {
 };
 
 /// The comparison rules of every registry detector, by registry name.
+#[doc(hidden)]
 pub const DETECTOR_OPTIONS: &[(&str, CompareOptions)] = &[
     ("orb", EXACT_OCTAVE),
     ("brisk", EXACT_OCTAVE),

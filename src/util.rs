@@ -27,6 +27,7 @@ use std::path::Path;
 /// wins, and a save whose temporary file the other swept away fails with an
 /// error instead of writing anything partial. `tests/crash_safety.rs`
 /// kills `vpr map` mid-save and checks these promises.
+#[doc(hidden)]
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,

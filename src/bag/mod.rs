@@ -100,9 +100,11 @@ pub mod message;
 mod record;
 mod source;
 
+#[doc(hidden)]
 pub use chunk::Compression;
 pub use extract::{extract, ExtractSummary};
 pub use frames::{Frame, FrameOptions, Frames};
+#[doc(hidden)]
 pub use message::ImageType;
 #[doc(hidden)]
 pub use record::{MAX_CHUNK_SIZE, MAX_HEADER_LEN};
@@ -121,6 +123,7 @@ const MAGIC: &[u8; 13] = b"#ROSBAG V2.0\n";
 const BAG_HEADER_POS: u64 = MAGIC.len() as u64;
 
 /// One connection: a topic published with one message type.
+#[doc(hidden)]
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Connection {
     /// The `conn` id.

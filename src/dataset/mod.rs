@@ -52,7 +52,6 @@ pub mod synthetic;
 
 pub use crate::source::{FolderSource, ImageSource, MemorySource};
 pub use config::{adhoc, DatasetsFile, OpenOptions, DEFAULT_DATASET};
-pub use ground_truth::{read_csv, to_csv};
 
 /// For each query image (by index), the indices of the reference images that
 /// show the same place. An empty list means the query has no true match in

@@ -358,6 +358,7 @@ pub fn strip_variants(height: usize, variants: usize) -> Result<GrayImage> {
 }
 
 /// Frames rendered on demand from the shared strip.
+#[doc(hidden)]
 pub struct SyntheticSource {
     strip: Arc<GrayImage>,
     camera: Camera,

@@ -17,7 +17,7 @@ pub(crate) mod plot;
 #[doc(hidden)]
 pub mod report;
 
-pub use metrics::{evaluate, Metrics, PrPoint, Stat, Timing};
+pub use metrics::{evaluate, Metrics};
 pub use report::{Report, SequenceResult};
 
 /// The outcome of localising one query image against a map.

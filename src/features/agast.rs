@@ -217,6 +217,7 @@ impl Default for AgastParams {
 }
 
 /// Detects AGAST corners like `cv::AgastFeatureDetector::detect`.
+#[doc(hidden)]
 pub fn detect_agast(img: &GrayImage, params: &AgastParams) -> Result<Vec<KeyPoint>> {
     params.validate()?;
     let mut map = LazyScores::new(img, params.kind);

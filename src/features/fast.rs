@@ -207,6 +207,7 @@ pub(crate) struct Corner {
 }
 
 /// Detects FAST corners like `cv::FastFeatureDetector::detect`.
+#[doc(hidden)]
 pub fn detect_fast(img: &GrayImage, params: &FastParams) -> Vec<KeyPoint> {
     let (w, h) = (img.width(), img.height());
     detect_corners_of_type(

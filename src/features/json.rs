@@ -213,6 +213,7 @@ impl FeatureFile {
 }
 
 /// Reads a text file, gunzipping it when its name ends in `.gz`.
+#[doc(hidden)]
 pub fn read_text_maybe_gz(path: &Path) -> Result<String> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     if path.extension().is_some_and(|e| e == "gz") {

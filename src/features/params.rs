@@ -40,6 +40,7 @@ use crate::error::{Error, Result};
 
 /// Bounds of a real parameter: `min < v` (or `min ≤ v`) and `v ≤ max`,
 /// `v` finite. Infinite bounds leave that side open.
+#[doc(hidden)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bounds {
     /// Smallest value (or infimum when `min_open`).
@@ -96,6 +97,7 @@ impl Bounds {
 }
 
 /// The type of a parameter and the values it accepts.
+#[doc(hidden)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Kind {
     /// An integer in `min..=max`, written in decimal.
@@ -152,6 +154,7 @@ impl Kind {
 }
 
 /// How a table entry reads and writes its field, by type.
+#[doc(hidden)]
 pub enum Access<P> {
     /// An integer field (read and written as `i64`).
     Int {
@@ -201,6 +204,7 @@ pub enum Access<P> {
 }
 
 /// One parameter of a detector: one row of its table.
+#[doc(hidden)]
 pub struct Param<P> {
     /// Spec key: OpenCV's argument name in snake_case.
     pub key: &'static str,
@@ -395,6 +399,7 @@ pub trait Params: Default + Clone + std::fmt::Debug + PartialEq + Send + Sync + 
 }
 
 /// The spec keys of `P`, in table order.
+#[doc(hidden)]
 pub fn keys<P: Params>() -> Vec<&'static str> {
     P::TABLE.iter().map(|p| p.key).collect()
 }

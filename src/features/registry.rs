@@ -148,9 +148,11 @@ pub static REGISTRY: &[DetectorInfo] = &[
 
 /// The detectors the study compares, in its order (every one is in
 /// [`REGISTRY`]; the registry's tests check it).
+#[doc(hidden)]
 pub const STUDY_DETECTORS: [&str; 5] = ["orb", "brisk", "akaze", "sift", "surf"];
 
 /// The registry entry called `name`.
+#[doc(hidden)]
 pub fn info(name: &str) -> Result<&'static DetectorInfo> {
     REGISTRY.iter().find(|d| d.name == name).ok_or_else(|| {
         let known: Vec<&str> = REGISTRY.iter().map(|d| d.name).collect();
@@ -275,6 +277,7 @@ pub fn detector(spec: &str) -> Result<Box<dyn Detector>> {
 }
 
 /// The canonical form of a spec: every parameter with its value.
+#[doc(hidden)]
 pub fn canonical(spec: &str) -> Result<String> {
     DetectorSpec::parse(spec)?.canonical()
 }
@@ -282,6 +285,7 @@ pub fn canonical(spec: &str) -> Result<String> {
 /// The short form of a spec: the name and only the parameters that differ
 /// from OpenCV's defaults (`orb` for the defaults), for tables and reports.
 /// A spec that does not parse is returned as it is.
+#[doc(hidden)]
 pub fn short(spec: &str) -> String {
     let (Ok(full), Some(name)) = (canonical(spec), spec.split(':').next()) else {
         return spec.to_string();

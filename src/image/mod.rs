@@ -249,6 +249,7 @@ impl Loader {
 }
 
 /// Decodes an encoded image with the default [`Loader`].
+#[doc(hidden)]
 pub fn decode_gray(bytes: &[u8], name: &Path) -> Result<GrayImage> {
     Loader::default().decode(bytes, name)
 }

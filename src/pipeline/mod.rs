@@ -43,6 +43,7 @@
 //! # Ok::<(), vpr::Error>(())
 //! ```
 
+#[doc(hidden)]
 pub mod flight;
 
 use crate::dataset::{Dataset, GroundTruth};

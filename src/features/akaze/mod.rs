@@ -109,14 +109,23 @@
 //! # Ok::<(), vpr::Error>(())
 //! ```
 
+#[doc(hidden)]
 pub mod contrast;
+#[doc(hidden)]
 pub mod descriptor;
+#[doc(hidden)]
 pub mod detect;
+#[doc(hidden)]
 pub mod diffusion;
+#[doc(hidden)]
 pub mod evolution;
+#[doc(hidden)]
 pub mod fed;
+#[doc(hidden)]
 pub mod hessian;
+#[doc(hidden)]
 pub mod orientation;
+#[doc(hidden)]
 pub mod scale_space;
 
 use crate::error::{Error, Result};

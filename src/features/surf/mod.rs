@@ -113,8 +113,10 @@ use orientation::{OriSamples, OriScratch};
 use rayon::prelude::*;
 
 /// Largest `n_octaves` accepted: filter sizes stay far inside `i32`.
+#[doc(hidden)]
 pub const MAX_OCTAVES: usize = 24;
 /// Largest `n_octave_layers` accepted.
+#[doc(hidden)]
 pub const MAX_OCTAVE_LAYERS: usize = 32;
 /// `360 − 90`: the angle OpenCV gives every keypoint with `upright`.
 const UPRIGHT_ANGLE: f32 = 360.0 - 90.0;
