@@ -48,6 +48,7 @@
 //!     seeds: vec![0, 1, 2],
 //!     quick: true,
 //!     out: "target/vpr-study".into(),
+//!     loader: vpr::image::Loader::default(),
 //! })?;
 //! for c in &outcome.claims {
 //!     println!("{}: {}", c.claim, c.verdict.text());
