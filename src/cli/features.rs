@@ -19,14 +19,20 @@ pub struct FeaturesArgs {
     /// keypoint's size and a tick for its orientation.
     #[arg(long, value_name = "OUT.png")]
     pub draw: Option<PathBuf>,
+    /// Detection mask, an image of the input's size read as gray: keypoints
+    /// are found only where it is nonzero, with OpenCV's semantics for each
+    /// detector (the `mask` of `detect` / `detectAndCompute`).
+    #[arg(long, value_name = "FILE")]
+    pub mask: Option<PathBuf>,
 }
 
 /// Runs `vpr features`.
 pub fn run(args: FeaturesArgs) -> vpr::Result<()> {
     let detector = vpr::features::detector(&args.detector)?;
     let img = load_gray(&args.image)?;
+    let mask = args.mask.as_ref().map(load_gray).transpose()?;
     let start = std::time::Instant::now();
-    let file = FeatureFile::extract(detector.as_ref(), &img)?;
+    let file = FeatureFile::extract_masked(detector.as_ref(), &img, mask.as_ref())?;
     let ms = start.elapsed().as_secs_f64() * 1e3;
     if let Some(out) = &args.draw {
         use vpr::eval::{chart::detector_colour, draw};

@@ -289,6 +289,18 @@ impl Detector for Fast {
         Ok(detect_fast(image, &self.params))
     }
 
+    /// OpenCV's `detect(img, kps, mask)`: every corner is detected and
+    /// suppressed unmasked, then `runByPixelsMask` drops the masked ones,
+    /// so a masked-out corner can still suppress an unmasked neighbour.
+    fn detect_masked(&self, image: &GrayImage, mask: Option<&GrayImage>) -> Result<Vec<KeyPoint>> {
+        crate::features::check_mask(image, mask)?;
+        let mut kps = detect_fast(image, &self.params);
+        if let Some(m) = mask {
+            crate::features::keypoint_filter::run_by_pixels_mask(&mut kps, m);
+        }
+        Ok(kps)
+    }
+
     fn detect_and_compute(&self, _image: &GrayImage) -> Result<Features> {
         Err(keypoints_only(self.name()))
     }

@@ -92,12 +92,22 @@ impl FeatureFile {
     /// The output of `detector` on `image`: keypoints and descriptors, or
     /// keypoints alone for a keypoint-only detector.
     pub fn extract(detector: &dyn Detector, image: &GrayImage) -> Result<FeatureFile> {
+        Self::extract_masked(detector, image, None)
+    }
+
+    /// [`FeatureFile::extract`] with OpenCV's detection mask
+    /// ([`Detector::detect_masked`]).
+    pub fn extract_masked(
+        detector: &dyn Detector,
+        image: &GrayImage,
+        mask: Option<&GrayImage>,
+    ) -> Result<FeatureFile> {
         let (keypoints, descriptors) = match detector.descriptor() {
             Some(_) => {
-                let f = detector.detect_and_compute(image)?;
+                let f = detector.detect_and_compute_masked(image, mask)?;
                 (f.keypoints, Some(f.descriptors))
             }
-            None => (detector.detect(image)?, None),
+            None => (detector.detect_masked(image, mask)?, None),
         };
         Ok(FeatureFile {
             detector: detector.spec(),

@@ -4,6 +4,7 @@
 use super::nth_element::{nth_element, partition};
 use crate::features::KeyPoint;
 use crate::image::fastmath::cv_round;
+use crate::image::GrayImage;
 
 /// `KeyPointsFilter::retainBest(keypoints, n)`: keeps every keypoint whose
 /// response is at least the `n`-th largest response.
@@ -54,6 +55,36 @@ pub(crate) fn run_by_image_border(
     });
 }
 
+/// `KeyPointsFilter::runByPixelsMask(keypoints, mask)`: drops, keeping the
+/// order of the rest, every keypoint whose mask pixel is 0. The pixel is
+/// `mask.at<uchar>((int)(y + 0.5f), (int)(x + 0.5f))`: `f32` sums truncated
+/// toward zero, so not `cvRound`.
+///
+/// OpenCV does not bound-check that read: a column of `width` reads the
+/// first pixel of the next row of its continuous buffer, which is what the
+/// row-major index below reads too; a pixel outside the whole buffer (never
+/// produced by a detector, whose keypoints keep off the border) drops the
+/// keypoint where OpenCV would read foreign memory.
+pub(crate) fn run_by_pixels_mask(keypoints: &mut Vec<KeyPoint>, mask: &GrayImage) {
+    let (w, data) = (mask.width() as i64, mask.data());
+    keypoints.retain(|k| {
+        let (x, y) = ((k.x + 0.5) as i64, (k.y + 0.5) as i64);
+        let at = y.saturating_mul(w).saturating_add(x);
+        at >= 0 && (at as u64) < data.len() as u64 && data[at as usize] != 0
+    });
+}
+
+/// The mask pixel under `Point(pt)`, `cvRound` of each coordinate, read as
+/// [`run_by_pixels_mask`] reads (SURF's own mask loop uses this rounding).
+pub(crate) fn run_by_rounded_mask(keypoints: &mut Vec<KeyPoint>, mask: &GrayImage) {
+    let (w, data) = (mask.width() as i64, mask.data());
+    keypoints.retain(|k| {
+        let (x, y) = (cv_round(k.x) as i64, cv_round(k.y) as i64);
+        let at = y.saturating_mul(w).saturating_add(x);
+        at >= 0 && (at as u64) < data.len() as u64 && data[at as usize] != 0
+    });
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -100,6 +131,28 @@ mod tests {
         let mut k = vec![kp(31.0, 31.0, 1.0)];
         run_by_image_border(&mut k, 62, 100, 31);
         assert!(k.is_empty());
+    }
+
+    #[test]
+    fn pixel_mask_truncates_half_up_sums() {
+        let mut m = GrayImage::filled(4, 3, 0);
+        m.data_mut()[4 + 2] = 255; // (x 2, y 1)
+        m.data_mut()[8] = 1; // (x 0, y 2): any nonzero value keeps
+        let mut k = vec![
+            kp(1.5, 0.5, 1.0),  // (2, 1): kept
+            kp(2.49, 1.4, 2.0), // (2, 1): kept
+            kp(2.5, 1.0, 3.0),  // (3, 1): dropped
+            kp(0.2, 2.3, 4.0),  // (0, 2): kept
+            kp(3.7, 2.0, 5.0),  // (4, 2): past the buffer, dropped
+        ];
+        run_by_pixels_mask(&mut k, &m);
+        let r: Vec<f32> = k.iter().map(|k| k.response).collect();
+        assert_eq!(r, vec![1.0, 2.0, 4.0]);
+        // cvRound instead: 1.5 → 2 and 0.5 → 0 (ties to even), 2.5 → 2.
+        let mut k = vec![kp(1.5, 0.5, 1.0), kp(2.5, 1.0, 3.0)];
+        run_by_rounded_mask(&mut k, &m);
+        let r: Vec<f32> = k.iter().map(|k| k.response).collect();
+        assert_eq!(r, vec![3.0]);
     }
 
     proptest! {

@@ -169,11 +169,64 @@ pub trait Detector: Send + Sync {
     /// An image without keypoints gives empty [`Features`], not an error.
     fn detect_and_compute(&self, image: &GrayImage) -> Result<Features>;
 
+    /// [`Detector::detect`] with OpenCV's detection `mask`
+    /// (`detect(img, kps, mask)`): `None` is no mask; otherwise a mask of the
+    /// image's size whose zero pixels may hold no keypoint. Each detector
+    /// applies it where and how its OpenCV code does (see its module docs),
+    /// so the output is OpenCV's, not merely `detect` filtered afterwards.
+    ///
+    /// The default supports no mask (a detector of outside this crate that
+    /// does not implement it fails rather than silently ignore the mask);
+    /// every detector of the [`registry`] implements it.
+    fn detect_masked(&self, image: &GrayImage, mask: Option<&GrayImage>) -> Result<Vec<KeyPoint>> {
+        match mask {
+            None => self.detect(image),
+            Some(_) => Err(masks_unsupported(self.name())),
+        }
+    }
+
+    /// [`Detector::detect_and_compute`] with OpenCV's detection `mask`
+    /// (`detectAndCompute(img, mask, kps, desc)`), as
+    /// [`Detector::detect_masked`].
+    fn detect_and_compute_masked(
+        &self,
+        image: &GrayImage,
+        mask: Option<&GrayImage>,
+    ) -> Result<Features> {
+        match mask {
+            None => self.detect_and_compute(image),
+            Some(_) => Err(masks_unsupported(self.name())),
+        }
+    }
+
     /// Describes the given keypoints (OpenCV's `compute`). As in OpenCV, the
     /// detector may drop keypoints it cannot describe (too close to the
     /// border) and may rewrite fields it recomputes; the returned keypoints
     /// are the ones described.
     fn compute(&self, image: &GrayImage, keypoints: &[KeyPoint]) -> Result<Features>;
+}
+
+fn masks_unsupported(name: &str) -> Error {
+    Error::invalid(format!(
+        "detector `{name}` does not support detection masks"
+    ))
+}
+
+/// Checks a detection mask against its image: OpenCV requires a `CV_8UC1`
+/// mask of the image's size (a [`GrayImage`] is always 8-bit, one channel).
+pub(crate) fn check_mask(image: &GrayImage, mask: Option<&GrayImage>) -> Result<()> {
+    match mask {
+        Some(m) if (m.width(), m.height()) != (image.width(), image.height()) => {
+            Err(Error::invalid(format!(
+                "mask is {}x{} but the image is {}x{}; a detection mask must have the image's size",
+                m.width(),
+                m.height(),
+                image.width(),
+                image.height()
+            )))
+        }
+        _ => Ok(()),
+    }
 }
 
 /// The error of [`Detector::detect_and_compute`] and [`Detector::compute`]

@@ -373,10 +373,16 @@ impl Akaze {
         scale_space::build_with(image, specs, self.params.diffusivity, &self.pool).0
     }
 
-    /// `Feature_Detection` plus the `max_points` cut.
-    fn find(&self, levels: &[Level]) -> Vec<KeyPoint> {
+    /// `Feature_Detection`, the detection mask (`runByPixelsMask`, before
+    /// the cut, as OpenCV's `detectAndCompute`), and the `max_points` cut.
+    /// Orientation depends on each keypoint alone, so masking before it
+    /// changes nothing but the work.
+    fn find(&self, levels: &[Level], mask: Option<&GrayImage>) -> Vec<KeyPoint> {
         let masks = detect::find_scale_space_extrema(levels, self.params.threshold);
         let mut kpts = detect::subpixel_refinement(levels, &masks);
+        if let Some(m) = mask {
+            crate::features::keypoint_filter::run_by_pixels_mask(&mut kpts, m);
+        }
         let angles: Vec<Option<f32>> = kpts
             .par_iter()
             .map(|k| orientation::main_orientation(k, &levels[k.class_id as usize]))
@@ -436,22 +442,36 @@ impl Detector for Akaze {
 
     /// Detected keypoints (OpenCV's `detect`).
     fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
-        let Some(specs) = self.specs(image) else {
-            return Ok(Vec::new());
-        };
-        let levels = self.build(image, &specs);
-        let kpts = self.find(&levels);
-        self.pool.recycle(levels);
-        Ok(kpts)
+        self.detect_masked(image, None)
     }
 
     /// Keypoints and descriptors (OpenCV's `detectAndCompute`).
     fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
+        self.detect_and_compute_masked(image, None)
+    }
+
+    fn detect_masked(&self, image: &GrayImage, mask: Option<&GrayImage>) -> Result<Vec<KeyPoint>> {
+        crate::features::check_mask(image, mask)?;
+        let Some(specs) = self.specs(image) else {
+            return Ok(Vec::new());
+        };
+        let levels = self.build(image, &specs);
+        let kpts = self.find(&levels, mask);
+        self.pool.recycle(levels);
+        Ok(kpts)
+    }
+
+    fn detect_and_compute_masked(
+        &self,
+        image: &GrayImage,
+        mask: Option<&GrayImage>,
+    ) -> Result<Features> {
+        crate::features::check_mask(image, mask)?;
         let Some(specs) = self.specs(image) else {
             return Ok(self.empty());
         };
         let levels = self.build(image, &specs);
-        let keypoints = self.find(&levels);
+        let keypoints = self.find(&levels, mask);
         let data = self.describe(&levels, &keypoints);
         self.pool.recycle(levels);
         Ok(Features {

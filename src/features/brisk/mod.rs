@@ -175,14 +175,37 @@ impl Brisk {
     /// Keypoints with their orientation (`detect`): border keypoints
     /// dropped, angles in `[0, 360)`.
     pub fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
-        let mut kps = self.keypoints_without_orientation(image);
+        self.detect_masked(image, None)
+    }
+
+    /// [`Brisk::detect`] with OpenCV's detection mask: `runByPixelsMask`
+    /// after the scale-space detection, before the border filter and the
+    /// orientation (`computeKeypointsNoOrientation`).
+    pub fn detect_masked(
+        &self,
+        image: &GrayImage,
+        mask: Option<&GrayImage>,
+    ) -> Result<Vec<KeyPoint>> {
+        crate::features::check_mask(image, mask)?;
+        let mut kps = self.keypoints_without_orientation(image, mask);
         self.run(image, &mut kps, false);
         Ok(kps)
     }
 
     /// Keypoints and descriptors (`detectAndCompute`).
     pub fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
-        let mut kps = self.keypoints_without_orientation(image);
+        self.detect_and_compute_masked(image, None)
+    }
+
+    /// [`Brisk::detect_and_compute`] with OpenCV's detection mask, applied
+    /// as in [`Brisk::detect_masked`].
+    pub fn detect_and_compute_masked(
+        &self,
+        image: &GrayImage,
+        mask: Option<&GrayImage>,
+    ) -> Result<Features> {
+        crate::features::check_mask(image, mask)?;
+        let mut kps = self.keypoints_without_orientation(image, mask);
         let data = self.run(image, &mut kps, true);
         Ok(self.features(kps, data))
     }
@@ -214,14 +237,22 @@ impl Brisk {
     }
 
     /// `computeKeypointsNoOrientation`.
-    fn keypoints_without_orientation(&self, image: &GrayImage) -> Vec<KeyPoint> {
+    fn keypoints_without_orientation(
+        &self,
+        image: &GrayImage,
+        mask: Option<&GrayImage>,
+    ) -> Vec<KeyPoint> {
         let layers = if self.params.octaves == 0 {
             1
         } else {
             2 * self.params.octaves as usize
         };
         let mut pyr = scale_space::build_pyramid(image, layers);
-        refine::get_keypoints(&mut pyr, self.params.thresh)
+        let mut kps = refine::get_keypoints(&mut pyr, self.params.thresh);
+        if let Some(m) = mask {
+            crate::features::keypoint_filter::run_by_pixels_mask(&mut kps, m);
+        }
+        kps
     }
 
     /// `computeDescriptorsAndOrOrientation` on `kps`: drops border
@@ -293,6 +324,18 @@ impl Detector for Brisk {
 
     fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
         Brisk::detect_and_compute(self, image)
+    }
+
+    fn detect_masked(&self, image: &GrayImage, mask: Option<&GrayImage>) -> Result<Vec<KeyPoint>> {
+        Brisk::detect_masked(self, image, mask)
+    }
+
+    fn detect_and_compute_masked(
+        &self,
+        image: &GrayImage,
+        mask: Option<&GrayImage>,
+    ) -> Result<Features> {
+        Brisk::detect_and_compute_masked(self, image, mask)
     }
 
     fn compute(&self, image: &GrayImage, keypoints: &[KeyPoint]) -> Result<Features> {

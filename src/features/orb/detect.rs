@@ -25,11 +25,11 @@
 use super::pyramid::Level;
 use super::{OrbParams, ScoreType};
 use crate::features::fast::detect_corners;
-use crate::features::keypoint_filter::{retain_best, run_by_image_border};
+use crate::features::keypoint_filter::{retain_best, run_by_image_border, run_by_pixels_mask};
 use crate::features::KeyPoint;
 use crate::image::deriv::sobel_3x3;
 use crate::image::fastmath::{cv_ceil, cv_floor, cv_round, cv_round_f64, fast_atan2};
-use crate::image::View;
+use crate::image::{GrayImage, View};
 use rayon::prelude::*;
 
 /// `HARRIS_K`.
@@ -87,8 +87,16 @@ pub(crate) fn umax_table(half_patch: usize) -> Vec<usize> {
 }
 
 /// Keypoints of every level, in level order, with level coordinates
-/// already scaled to the input image.
-pub(crate) fn compute_keypoints(levels: &[Level], border: usize, p: &OrbParams) -> Vec<KeyPoint> {
+/// already scaled to the input image. With `masks` (one per level,
+/// [`super::pyramid::build_masks`]), FAST's corners are filtered by their
+/// level's mask (`FastFeatureDetector::detect(img, kps, mask)`: after its
+/// non-maximum suppression, before the border filter and `retainBest`).
+pub(crate) fn compute_keypoints(
+    levels: &[Level],
+    masks: Option<&[GrayImage]>,
+    border: usize,
+    p: &OrbParams,
+) -> Vec<KeyPoint> {
     let budget = features_per_level(p.nfeatures, p.scale_factor as f64, p.nlevels);
     let edge = p.edge_threshold.max(0) as usize;
     let harris = p.score_type == ScoreType::Harris;
@@ -106,6 +114,9 @@ pub(crate) fn compute_keypoints(levels: &[Level], border: usize, p: &OrbParams) 
             #[cfg(feature = "profile")]
             let t = std::time::Instant::now();
             let mut kps = fast_on_level(level, border, edge, p.fast_threshold);
+            if let Some(m) = masks {
+                run_by_pixels_mask(&mut kps, &m[l]);
+            }
             run_by_image_border(&mut kps, w, h, edge);
             retain_best(&mut kps, if harris { 2 * budget[l] } else { budget[l] });
             #[cfg(feature = "profile")]

@@ -35,7 +35,10 @@
 //! OpenCV leaves inside a level comes from libstdc++'s `nth_element`, which
 //! `features::nth_element` reproduces (OpenCV's Linux wheels are GCC builds; a
 //! build with another C++ library could order ties differently, never
-//! change the set). Masks are not supported (the `Detector` trait has none).
+//! change the set). A detection mask ([`Detector::detect_masked`]) is
+//! resized down the pyramid as OpenCV does (`pyramid`) and each level's
+//! FAST corners are filtered by their level's mask before the per-level
+//! cuts, so a mask changes which corners compete for each level's budget.
 //!
 //! # Performance
 //! Levels are detected (FAST, Harris, orientation) and blurred in parallel
@@ -300,6 +303,30 @@ impl Orb {
         data
     }
 
+    /// The padded pyramid of `image` (all `nlevels`) and its border.
+    fn pyramid(&self, image: &GrayImage) -> (Vec<pyramid::Level>, usize) {
+        let p = &self.params;
+        let border = self.border();
+        let levels = pyramid::build(
+            image,
+            p.nlevels,
+            p.first_level,
+            p.scale_factor as f64,
+            border,
+        );
+        (levels, border)
+    }
+
+    /// The mask pyramid of `levels`, if there is a mask.
+    fn mask_pyramid(
+        &self,
+        levels: &[pyramid::Level],
+        mask: Option<&GrayImage>,
+    ) -> Option<Vec<GrayImage>> {
+        let sizes: Vec<(usize, usize)> = levels.iter().map(|l| (l.width, l.height)).collect();
+        mask.map(|m| pyramid::build_masks(m, &sizes, self.params.first_level))
+    }
+
     fn empty() -> Features {
         Features {
             keypoints: Vec::new(),
@@ -327,35 +354,40 @@ impl Detector for Orb {
     }
 
     fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
-        if image.width() == 0 || image.height() == 0 {
-            return Ok(Vec::new());
-        }
-        let p = &self.params;
-        let border = self.border();
-        let levels = pyramid::build(
-            image,
-            p.nlevels,
-            p.first_level,
-            p.scale_factor as f64,
-            border,
-        );
-        Ok(detect::compute_keypoints(&levels, border, p))
+        self.detect_masked(image, None)
     }
 
     fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
+        self.detect_and_compute_masked(image, None)
+    }
+
+    fn detect_masked(&self, image: &GrayImage, mask: Option<&GrayImage>) -> Result<Vec<KeyPoint>> {
+        crate::features::check_mask(image, mask)?;
+        if image.width() == 0 || image.height() == 0 {
+            return Ok(Vec::new());
+        }
+        let (levels, border) = self.pyramid(image);
+        let masks = self.mask_pyramid(&levels, mask);
+        Ok(detect::compute_keypoints(
+            &levels,
+            masks.as_deref(),
+            border,
+            &self.params,
+        ))
+    }
+
+    fn detect_and_compute_masked(
+        &self,
+        image: &GrayImage,
+        mask: Option<&GrayImage>,
+    ) -> Result<Features> {
+        crate::features::check_mask(image, mask)?;
         if image.width() == 0 || image.height() == 0 {
             return Ok(Orb::empty());
         }
-        let p = &self.params;
-        let border = self.border();
-        let mut levels = pyramid::build(
-            image,
-            p.nlevels,
-            p.first_level,
-            p.scale_factor as f64,
-            border,
-        );
-        let keypoints = detect::compute_keypoints(&levels, border, p);
+        let (mut levels, border) = self.pyramid(image);
+        let masks = self.mask_pyramid(&levels, mask);
+        let keypoints = detect::compute_keypoints(&levels, masks.as_deref(), border, &self.params);
         if keypoints.is_empty() {
             return Ok(Orb::empty());
         }

@@ -52,7 +52,7 @@ impl Orb {
         for c in [&FAST_NS, &HARRIS_NS, &ANGLE_NS] {
             c.store(0, Ordering::Relaxed);
         }
-        let keypoints = detect::compute_keypoints(&levels, border, p);
+        let keypoints = detect::compute_keypoints(&levels, None, border, p);
         for (name, c) in [
             ("FAST", &FAST_NS),
             ("Harris", &HARRIS_NS),

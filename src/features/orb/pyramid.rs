@@ -13,6 +13,13 @@
 //! 4. each level is padded by `border` pixels with `BORDER_REFLECT_101`
 //!    (`copyMakeBorder`). OpenCV packs all padded levels into one buffer;
 //!    nothing reads across a padded level, so separate images are equivalent.
+//!
+//! A detection mask gets its own pyramid ([`build_masks`]): the same
+//! resizes from the same predecessors, and above `first_level` each resized
+//! mask is thresholded to zero below 255 (`threshold(…, 254, 0,
+//! THRESH_TOZERO)`), so a level keeps only what is fully inside the mask
+//! below it. Level `first_level` is the mask itself, where any nonzero
+//! value counts. (OpenCV pads the masks with zeros; nothing reads the pad.)
 
 use crate::image::border::{copy_make_border, BorderMode};
 use crate::image::fastmath::cv_round;
@@ -83,4 +90,32 @@ pub(crate) fn build(
         });
     }
     levels
+}
+
+/// The mask of every level of a pyramid whose levels have the unpadded
+/// sizes `sizes` (as [`build`] returned them), `mask` being the input's.
+pub(crate) fn build_masks(
+    mask: &GrayImage,
+    sizes: &[(usize, usize)],
+    first_level: usize,
+) -> Vec<GrayImage> {
+    let mut masks = Vec::with_capacity(sizes.len());
+    let mut prev: Option<GrayImage> = None;
+    for (l, &(w, h)) in sizes.iter().enumerate() {
+        if l == first_level {
+            masks.push(mask.clone());
+            continue;
+        }
+        let mut m = resize_linear_exact(prev.as_ref().unwrap_or(mask), w, h);
+        if l > first_level {
+            for v in m.data_mut() {
+                if *v <= 254 {
+                    *v = 0;
+                }
+            }
+            prev = Some(m.clone());
+        }
+        masks.push(m);
+    }
+    masks
 }

@@ -198,7 +198,16 @@ impl Sift {
     }
 
     /// Detected keypoints (input coordinates) and the Gaussian pyramid.
-    fn detect_with_pyramid(&self, image: &GrayImage) -> Result<(Vec<KeyPoint>, Vec<FloatImage>)> {
+    ///
+    /// A `mask` is applied as OpenCV applies it: `runByPixelsMask` last,
+    /// after `retainBest` and the rescaling to input coordinates, so with
+    /// `nfeatures > 0` fewer than `nfeatures` keypoints may remain.
+    fn detect_with_pyramid(
+        &self,
+        image: &GrayImage,
+        mask: Option<&GrayImage>,
+    ) -> Result<(Vec<KeyPoint>, Vec<FloatImage>)> {
+        crate::features::check_mask(image, mask)?;
         let p = &self.params;
         let first_octave = -1;
         let base = base::initial_image(image, true, p.sigma as f32);
@@ -211,6 +220,9 @@ impl Sift {
             crate::features::keypoint_filter::retain_best(&mut kpts, p.n_features);
         }
         keypoints::to_input_coordinates(&mut kpts, first_octave);
+        if let Some(m) = mask {
+            crate::features::keypoint_filter::run_by_pixels_mask(&mut kpts, m);
+        }
         Ok((kpts, gpyr))
     }
 
@@ -279,11 +291,23 @@ impl Detector for Sift {
     }
 
     fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
-        Ok(self.detect_with_pyramid(image)?.0)
+        self.detect_masked(image, None)
     }
 
     fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
-        let (keypoints, gpyr) = self.detect_with_pyramid(image)?;
+        self.detect_and_compute_masked(image, None)
+    }
+
+    fn detect_masked(&self, image: &GrayImage, mask: Option<&GrayImage>) -> Result<Vec<KeyPoint>> {
+        Ok(self.detect_with_pyramid(image, mask)?.0)
+    }
+
+    fn detect_and_compute_masked(
+        &self,
+        image: &GrayImage,
+        mask: Option<&GrayImage>,
+    ) -> Result<Features> {
+        let (keypoints, gpyr) = self.detect_with_pyramid(image, mask)?;
         let data = self.describe(&gpyr, &keypoints, -1)?;
         Ok(Features {
             keypoints,

@@ -21,14 +21,24 @@
 //!    response stays the sample's `det` (not the interpolated peak);
 //! 4. all keypoints are sorted by response ↓, size ↓, octave ↓, y ↓, x ↑.
 //!
+//! A detection mask enters twice, as in `SURF_Impl::detectAndCompute`: in
+//! step 1 a sample whose filter box is less than half inside the mask is
+//! skipped (before the maximum test, which changes nothing: both must
+//! pass), and after step 4 a keypoint is dropped if the mask is 0 at
+//! `Point(pt)`, its position rounded with `cvRound`.
+//!
 //! The differences are in `f32`, in OpenCV's order: `−(N₅ − N₃)/2`,
 //! `N₃ − 2N₄ + N₅`, `(N₈ − N₆ − N₂ + N₀)/4`.
 
+use super::haar::{haar_sum, resize_haar_pattern};
 use super::hessian::{trace_sign, Layer};
 use super::Integral;
 use crate::features::KeyPoint;
 use rayon::prelude::*;
 use std::cmp::Ordering;
+
+/// `dm`, the mask's one-box pattern at the base size 9.
+const MASK_BOX: [[i32; 5]; 1] = [[0, 0, 9, 9, 1]];
 
 /// The 3×3×3 neighbourhood `N9[layer][3·di + dj]` (layer below, own, above;
 /// rows then columns), OpenCV's layout.
@@ -36,8 +46,13 @@ type N9 = [[f32; 9]; 3];
 
 /// `findMaximaInLayer` for the middle layer `mid`, appending its
 /// interpolated keypoints in OpenCV's raster order.
+///
+/// With `mask_sum`, the integral of `min(mask, 1)`, a sample is skipped
+/// unless the mean of that 0/1 mask over its filter's `S × S` box (the
+/// Haar box `(0, 0, 9, 9)` scaled to `S`) is at least 0.5.
 pub(crate) fn find_maxima_in_layer(
     sum: &Integral,
+    mask_sum: Option<&Integral>,
     layers: [&Layer; 3],
     octave: usize,
     hessian_threshold: f32,
@@ -50,6 +65,7 @@ pub(crate) fn find_maxima_in_layer(
         return;
     }
     let half = ((size / 2) / step) as usize;
+    let mask_box = mask_sum.map(|m| (m, resize_haar_pattern(&MASK_BOX, 9, size, m.cols)));
     let rows: Vec<Vec<KeyPoint>> = (margin..mid.rows - margin)
         .into_par_iter()
         .map(|i| {
@@ -62,9 +78,14 @@ pub(crate) fn find_maxima_in_layer(
                 if !is_local_maximum(layers, i, j, val0) {
                     continue;
                 }
-                let n9 = neighbourhood(layers, i, j);
                 let x0 = step as usize * (j - half);
                 let y0 = step as usize * (i - half);
+                if let Some((m, b)) = &mask_box {
+                    if haar_sum(m.data(), y0 * m.cols + x0, b) < 0.5 {
+                        continue;
+                    }
+                }
+                let n9 = neighbourhood(layers, i, j);
                 let centre = (size - 1) as f32 * 0.5;
                 let mut kpt = KeyPoint {
                     x: x0 as f32 + centre,

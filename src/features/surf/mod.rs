@@ -292,10 +292,19 @@ impl Surf {
     /// two next to it, so each octave keeps three layers at a time; the
     /// keypoints come out in OpenCV's order (octave, layer, row, column)
     /// before the sort.
-    fn fast_hessian(&self, sum: &Integral) -> Vec<KeyPoint> {
+    ///
+    /// With a `mask` (checked against the image by the caller), samples
+    /// mostly outside it are skipped and keypoints on its zero pixels
+    /// dropped, see [`extrema`].
+    fn fast_hessian(&self, sum: &Integral, mask: Option<&GrayImage>) -> Vec<KeyPoint> {
         let p = &self.params;
         let threshold = p.hessian_threshold as f32;
         let min_side = (sum.rows - 1).min(sum.cols - 1) as i64;
+        // `cv::min(mask, 1, mask1); integral(mask1, msum, CV_32S)`.
+        let mask_sum = mask.map(|m| {
+            let ones: Vec<u8> = m.data().iter().map(|&v| v.min(1)).collect();
+            Integral::new(&GrayImage::from_vec(m.width(), m.height(), ones).expect("same size"))
+        });
         let mut kpts = Vec::new();
         for octave in 0..p.n_octaves {
             // No filter of this octave fits: neither here nor above can a
@@ -310,6 +319,7 @@ impl Surf {
                 let above = Layer::compute(sum, layer_size(octave, layer + 1), step);
                 extrema::find_maxima_in_layer(
                     sum,
+                    mask_sum.as_ref(),
                     [&below, &mid, &above],
                     octave,
                     threshold,
@@ -319,6 +329,9 @@ impl Surf {
             }
         }
         extrema::sort_keypoints(&mut kpts);
+        if let Some(m) = mask {
+            crate::features::keypoint_filter::run_by_rounded_mask(&mut kpts, m);
+        }
         kpts
     }
 
@@ -424,14 +437,28 @@ impl Detector for Surf {
     /// Keypoints with their orientation (OpenCV's `detect`, which runs the
     /// orientation stage too and drops what it cannot orient).
     fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
-        let sum = Integral::new(image);
-        let kpts = self.fast_hessian(&sum);
-        Ok(self.orient_and_describe(image, &sum, kpts, false)?.0)
+        self.detect_masked(image, None)
     }
 
     fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
+        self.detect_and_compute_masked(image, None)
+    }
+
+    fn detect_masked(&self, image: &GrayImage, mask: Option<&GrayImage>) -> Result<Vec<KeyPoint>> {
+        crate::features::check_mask(image, mask)?;
         let sum = Integral::new(image);
-        let kpts = self.fast_hessian(&sum);
+        let kpts = self.fast_hessian(&sum, mask);
+        Ok(self.orient_and_describe(image, &sum, kpts, false)?.0)
+    }
+
+    fn detect_and_compute_masked(
+        &self,
+        image: &GrayImage,
+        mask: Option<&GrayImage>,
+    ) -> Result<Features> {
+        crate::features::check_mask(image, mask)?;
+        let sum = Integral::new(image);
+        let kpts = self.fast_hessian(&sum, mask);
         let (keypoints, data) = self.orient_and_describe(image, &sum, kpts, true)?;
         Ok(self.features(keypoints, data))
     }
