@@ -208,6 +208,10 @@ impl Sift {
         mask: Option<&GrayImage>,
     ) -> Result<(Vec<KeyPoint>, Vec<FloatImage>)> {
         crate::features::check_mask(image, mask)?;
+        if image.width() == 0 || image.height() == 0 {
+            // `Feature2D::detect` returns no keypoint for an empty image.
+            return Ok((Vec::new(), Vec::new()));
+        }
         let p = &self.params;
         let first_octave = -1;
         let base = base::initial_image(image, true, p.sigma as f32);
@@ -333,6 +337,10 @@ impl Detector for Sift {
         if keypoints.is_empty() {
             return Ok(empty);
         }
+        if image.width() == 0 || image.height() == 0 {
+            // OpenCV: "image is empty or has incorrect depth (!=CV_8U)".
+            return Err(Error::invalid("SIFT compute: the image is empty"));
+        }
         let mut first_octave = 0;
         let mut max_octave = i32::MIN;
         let mut n_layers = 0;
@@ -385,13 +393,23 @@ mod tests {
     #[test]
     fn blank_and_tiny_images_give_no_keypoints() {
         let sift = Sift::default();
-        for (w, h) in [(1, 1), (3, 2), (40, 30)] {
+        for (w, h) in [(0, 0), (0, 5), (5, 0), (1, 1), (3, 2), (40, 30)] {
             let f = sift
                 .detect_and_compute(&GrayImage::filled(w, h, 128))
                 .unwrap();
             assert!(f.keypoints.is_empty());
             assert_eq!(f.descriptors.rows(), 0);
         }
+        let k = KeyPoint {
+            x: 1.0,
+            y: 1.0,
+            size: 2.0,
+            angle: 0.0,
+            response: 0.0,
+            octave: 0,
+            class_id: -1,
+        };
+        assert!(sift.compute(&GrayImage::filled(0, 0, 0), &[k]).is_err());
     }
 
     #[test]
