@@ -99,3 +99,34 @@ fn a_full_mask_changes_nothing_and_an_empty_one_finds_nothing() {
         );
     }
 }
+
+#[test]
+fn the_cli_takes_a_mask_file() {
+    let f = common::fixtures();
+    let out = common::vpr_command()
+        .args(["features", "-d", "brisk", "--json", "-", "--mask"])
+        .arg(f.join("masks/box.png"))
+        .arg(f.join("images/box.png"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ours = FeatureFile::from_json(
+        &String::from_utf8(out.stdout).unwrap(),
+        std::path::Path::new("stdout"),
+    )
+    .unwrap();
+    let reference = common::reference("masked/brisk", "box");
+    assert_eq!(first_difference(&reference, &ours), None);
+    let bad = common::vpr_command()
+        .args(["features", "-d", "orb", "--mask"])
+        .arg(f.join("images/tiny24.png"))
+        .arg(f.join("images/box.png"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("mask"));
+}

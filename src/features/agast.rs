@@ -35,6 +35,10 @@
 //! module evaluates by arc minima and maxima instead. Integer arithmetic
 //! only: the corners and scores are exact (`tests/agast_parity.rs`).
 //!
+//! A detection mask ([`Detector::detect_masked`]) is applied as
+//! `AgastFeatureDetector::detect` applies it: `runByPixelsMask` after the
+//! non-maximum suppression.
+//!
 //! # Speed
 //! Scores are computed in chunks of 32 pixels of a row, 16 or 32 lanes at a
 //! time (`u8` saturating arithmetic, which compiles to SSE2 / NEON / AVX2),

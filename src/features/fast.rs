@@ -57,6 +57,11 @@
 //! one side. This is what OpenCV detects, so it is reproduced, and the
 //! module's tests check it against `FastFeatureDetector_create(type=…)`.
 //!
+//! A detection mask ([`Detector::detect_masked`]) is applied as
+//! `FastFeatureDetector::detect` applies it: `runByPixelsMask` after the
+//! non-maximum suppression, so a masked-out corner still suppresses its
+//! neighbours.
+//!
 //! # Speed
 //! The 9/16 segment test and score run on 16 pixels at a time in portable
 //! lane loops that compile to SSE2 / NEON, and on 32 at a time in an AVX2

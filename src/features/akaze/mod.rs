@@ -53,6 +53,10 @@
 //! index, `class_id` the evolution level index (which `compute` needs to
 //! find the keypoint's level).
 //!
+//! A detection mask ([`Detector::detect_masked`]) is applied as
+//! `AKAZE_Impl::detectAndCompute` applies it: `runByPixelsMask` after the
+//! detection, before the `max_points` cut.
+//!
 //! # Performance
 //! The Hessian's derivative kernels of size `2s + 1` have two or three
 //! non-zero taps; they, the 5×5 blurs and Scharr run through

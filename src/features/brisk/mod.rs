@@ -49,6 +49,10 @@
 //! that a layer would be empty gives no keypoints on it (OpenCV throws).
 //! `sin`, `cos`, `atan2`, `pow` and `logf` come from `libm`.
 //!
+//! A detection mask ([`Brisk::detect_masked`]) is applied as
+//! `computeKeypointsNoOrientation` applies it: `runByPixelsMask` on the
+//! scale-space keypoints, before the border filter and the orientation.
+//!
 //! # Conventions
 //! Angles in degrees in `[0, 360)`, measured from the x axis towards y
 //! (clockwise on screen, y down), as `cv::KeyPoint::angle`. Descriptor bit

@@ -48,6 +48,11 @@
 //! descriptors, also when describing OpenCV's keypoints with
 //! [`Detector::compute`].
 //!
+//! A detection mask ([`Detector::detect_masked`]) is applied last, as in
+//! `SIFT_Impl::detectAndCompute`: `runByPixelsMask` after `retainBest` and
+//! the rescaling to input coordinates (so `nfeatures` counts unmasked
+//! keypoints).
+//!
 //! # Performance
 //! Blurs run in parallel bands with register-blocked loops, their two
 //! passes fused through a ring of rows; extrema are scanned in parallel

@@ -55,6 +55,11 @@
 //! same order, every field and every descriptor value equal, also for
 //! `compute`, `extended` and `upright` (`tests/surf_parity.rs`).
 //!
+//! A detection mask ([`Detector::detect_masked`]) enters where
+//! `SURF_Impl::detectAndCompute` uses it: maxima whose filter box is less
+//! than half inside the mask are skipped, then keypoints on zero mask
+//! pixels (at `cvRound` of their position) dropped (`extrema`).
+//!
 //! # Conventions
 //! Keypoint coordinates are input pixels; `size` is the filter size (the
 //! blob's diameter is about `size·1.2/9·2`); `angle` in degrees [0, 360),
