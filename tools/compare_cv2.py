@@ -21,6 +21,10 @@ and the outputs are compared bit for bit:
 passed straight in) against cv2's compute(), and --optimized leaves cv2 on
 its default optimised path instead of the portable one vpr reproduces
 (cv2.setUseOptimized(False); SIFT's AVX2 path differs in the last bits).
+cv2 runs single-threaded (cv2.setNumThreads(1)), as for the committed
+references: measured here, multi-threaded cv2 4.10 returns other AKAZE and
+SIFT keypoints (86% and 98.6% of the set on fixtures/images), so the
+comparison is against its one-thread output; --cv2-threads N changes that.
 SURF is compared when cv2 has xfeatures2d (a nonfree build). The exit status
 is 1 if any image is not exact.
 """
@@ -93,8 +97,11 @@ def main():
     p.add_argument("--compute", action="store_true", help="also compare compute() on cv2's keypoints")
     p.add_argument("--optimized", action="store_true", help="cv2 on its default optimised path")
     p.add_argument("--max-side", type=int, default=0, help="skip images with a longer side")
+    p.add_argument("--cv2-threads", type=int, default=1,
+                   help="cv2.setNumThreads (default 1, as the committed references)")
     args = p.parse_args()
     cv2.setUseOptimized(args.optimized)
+    cv2.setNumThreads(args.cv2_threads)
     names = [n for n in sorted(os.listdir(args.folder))
              if n.lower().endswith((".png", ".jpg", ".jpeg"))]
     images = []
@@ -105,8 +112,8 @@ def main():
         images.append((n, img))
     if not images:
         sys.exit(f"no readable image in {args.folder}")
-    print(f"cv2 {cv2.__version__} ({'optimised' if args.optimized else 'portable'} path), "
-          f"{len(images)} images of {args.folder}")
+    print(f"cv2 {cv2.__version__} ({'optimised' if args.optimized else 'portable'} path, "
+          f"{args.cv2_threads} thread(s)), {len(images)} images of {args.folder}")
     print(f"{'detector':18} {'exact':>9} {'cv2 kps':>9} {'kp set':>8} {'desc':>8}")
     all_exact = True
     for name in [d for d in args.detectors.split(",") if d]:

@@ -17,8 +17,8 @@ use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArray
 use pyo3::exceptions::{PyException, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
-use std::path::PathBuf;
 use std::cell::RefCell;
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use vpr::features::{Descriptors, Detector, KeyPoint};
@@ -76,10 +76,7 @@ fn local_pool() -> Result<Option<Arc<rayon::ThreadPool>>, String> {
 }
 
 /// Runs `f` with the GIL released, in the pool `setNumThreads` chose.
-fn run_detached<T: Send>(
-    py: Python<'_>,
-    f: impl FnOnce() -> vpr::Result<T> + Send,
-) -> PyResult<T> {
+fn run_detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> vpr::Result<T> + Send) -> PyResult<T> {
     py.allow_threads(move || match local_pool() {
         Ok(Some(p)) => p.install(f).map_err(|e| e.to_string()),
         Ok(None) => f().map_err(|e| e.to_string()),
@@ -210,7 +207,15 @@ impl PyKeyPoint {
     /// `cv2.KeyPoint(x, y, size, angle=-1, response=0, octave=0, class_id=-1)`.
     #[new]
     #[pyo3(signature = (x=0.0, y=0.0, size=0.0, angle=-1.0, response=0.0, octave=0, class_id=-1))]
-    fn new(x: f32, y: f32, size: f32, angle: f32, response: f32, octave: i32, class_id: i32) -> Self {
+    fn new(
+        x: f32,
+        y: f32,
+        size: f32,
+        angle: f32,
+        response: f32,
+        octave: i32,
+        class_id: i32,
+    ) -> Self {
         PyKeyPoint(KeyPoint {
             x,
             y,
@@ -278,11 +283,13 @@ impl PyKeyPoint {
     }
 
     /// The same keypoint as a `cv2.KeyPoint` (needs cv2 importable).
+    // The name for it; pyo3 methods take `&self`.
+    #[allow(clippy::wrong_self_convention)]
     fn to_cv2<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let k = &self.0;
-        py.import("cv2")?.getattr("KeyPoint")?.call1((
-            k.x, k.y, k.size, k.angle, k.response, k.octave, k.class_id,
-        ))
+        py.import("cv2")?
+            .getattr("KeyPoint")?
+            .call1((k.x, k.y, k.size, k.angle, k.response, k.octave, k.class_id))
     }
 
     /// A `vpr.KeyPoint` from a `cv2.KeyPoint` (or any object with its fields).
@@ -795,7 +802,12 @@ impl Map {
 
     /// Localises `image` (gray or BGR uint8): its `top` nearest references.
     #[pyo3(signature = (image, top=5))]
-    fn query(&self, py: Python<'_>, image: &Bound<'_, PyAny>, top: usize) -> PyResult<Localisation> {
+    fn query(
+        &self,
+        py: Python<'_>,
+        image: &Bound<'_, PyAny>,
+        top: usize,
+    ) -> PyResult<Localisation> {
         let img = gray_image(image, "image")?;
         let loc = run_detached(py, || self.map.query(self.detector.as_ref(), &img, top))?;
         let t = loc.timing;
