@@ -35,6 +35,10 @@
 //! module evaluates by arc minima and maxima instead. Integer arithmetic
 //! only: the corners and scores are exact (`tests/agast_parity.rs`).
 //!
+//! A detection mask ([`Detector::detect_masked`]) is applied as
+//! `AgastFeatureDetector::detect` applies it: `runByPixelsMask` after the
+//! non-maximum suppression.
+//!
 //! # Speed
 //! Scores are computed in chunks of 32 pixels of a row, 16 or 32 lanes at a
 //! time (`u8` saturating arithmetic, which compiles to SSE2 / NEON / AVX2),
@@ -309,6 +313,18 @@ impl Detector for Agast {
 
     fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
         detect_agast(image, &self.params)
+    }
+
+    /// OpenCV's `detect(img, kps, mask)`: every corner is detected and
+    /// suppressed unmasked, then `runByPixelsMask` drops the masked ones,
+    /// so a masked-out corner can still suppress an unmasked neighbour.
+    fn detect_masked(&self, image: &GrayImage, mask: Option<&GrayImage>) -> Result<Vec<KeyPoint>> {
+        crate::features::check_mask(image, mask)?;
+        let mut kps = detect_agast(image, &self.params)?;
+        if let Some(m) = mask {
+            crate::features::keypoint_filter::run_by_pixels_mask(&mut kps, m);
+        }
+        Ok(kps)
     }
 
     fn detect_and_compute(&self, _image: &GrayImage) -> Result<Features> {

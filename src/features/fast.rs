@@ -57,6 +57,11 @@
 //! one side. This is what OpenCV detects, so it is reproduced, and the
 //! module's tests check it against `FastFeatureDetector_create(type=…)`.
 //!
+//! A detection mask ([`Detector::detect_masked`]) is applied as
+//! `FastFeatureDetector::detect` applies it: `runByPixelsMask` after the
+//! non-maximum suppression, so a masked-out corner still suppresses its
+//! neighbours.
+//!
 //! # Speed
 //! The 9/16 segment test and score run on 16 pixels at a time in portable
 //! lane loops that compile to SSE2 / NEON, and on 32 at a time in an AVX2
@@ -302,6 +307,18 @@ impl Detector for Fast {
 
     fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
         Ok(detect_fast(image, &self.params))
+    }
+
+    /// OpenCV's `detect(img, kps, mask)`: every corner is detected and
+    /// suppressed unmasked, then `runByPixelsMask` drops the masked ones,
+    /// so a masked-out corner can still suppress an unmasked neighbour.
+    fn detect_masked(&self, image: &GrayImage, mask: Option<&GrayImage>) -> Result<Vec<KeyPoint>> {
+        crate::features::check_mask(image, mask)?;
+        let mut kps = detect_fast(image, &self.params);
+        if let Some(m) = mask {
+            crate::features::keypoint_filter::run_by_pixels_mask(&mut kps, m);
+        }
+        Ok(kps)
     }
 
     fn detect_and_compute(&self, _image: &GrayImage) -> Result<Features> {

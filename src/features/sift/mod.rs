@@ -48,6 +48,11 @@
 //! descriptors, also when describing OpenCV's keypoints with
 //! [`Detector::compute`].
 //!
+//! A detection mask ([`Detector::detect_masked`]) is applied last, as in
+//! `SIFT_Impl::detectAndCompute`: `runByPixelsMask` after `retainBest` and
+//! the rescaling to input coordinates (so `nfeatures` counts unmasked
+//! keypoints).
+//!
 //! # Performance
 //! Blurs run in parallel bands with register-blocked loops, their two
 //! passes fused through a ring of rows; extrema are scanned in parallel
@@ -212,7 +217,20 @@ impl Sift {
     }
 
     /// Detected keypoints (input coordinates) and the Gaussian pyramid.
-    fn detect_with_pyramid(&self, image: &GrayImage) -> Result<(Vec<KeyPoint>, Vec<FloatImage>)> {
+    ///
+    /// A `mask` is applied as OpenCV applies it: `runByPixelsMask` last,
+    /// after `retainBest` and the rescaling to input coordinates, so with
+    /// `nfeatures > 0` fewer than `nfeatures` keypoints may remain.
+    fn detect_with_pyramid(
+        &self,
+        image: &GrayImage,
+        mask: Option<&GrayImage>,
+    ) -> Result<(Vec<KeyPoint>, Vec<FloatImage>)> {
+        crate::features::check_mask(image, mask)?;
+        if image.width() == 0 || image.height() == 0 {
+            // `Feature2D::detect` returns no keypoint for an empty image.
+            return Ok((Vec::new(), Vec::new()));
+        }
         let p = &self.params;
         let first_octave = -1;
         let base = base::initial_image(image, true, p.sigma as f32);
@@ -225,6 +243,9 @@ impl Sift {
             crate::features::keypoint_filter::retain_best(&mut kpts, p.n_features);
         }
         keypoints::to_input_coordinates(&mut kpts, first_octave);
+        if let Some(m) = mask {
+            crate::features::keypoint_filter::run_by_pixels_mask(&mut kpts, m);
+        }
         Ok((kpts, gpyr))
     }
 
@@ -293,11 +314,23 @@ impl Detector for Sift {
     }
 
     fn detect(&self, image: &GrayImage) -> Result<Vec<KeyPoint>> {
-        Ok(self.detect_with_pyramid(image)?.0)
+        self.detect_masked(image, None)
     }
 
     fn detect_and_compute(&self, image: &GrayImage) -> Result<Features> {
-        let (keypoints, gpyr) = self.detect_with_pyramid(image)?;
+        self.detect_and_compute_masked(image, None)
+    }
+
+    fn detect_masked(&self, image: &GrayImage, mask: Option<&GrayImage>) -> Result<Vec<KeyPoint>> {
+        Ok(self.detect_with_pyramid(image, mask)?.0)
+    }
+
+    fn detect_and_compute_masked(
+        &self,
+        image: &GrayImage,
+        mask: Option<&GrayImage>,
+    ) -> Result<Features> {
+        let (keypoints, gpyr) = self.detect_with_pyramid(image, mask)?;
         let data = self.describe(&gpyr, &keypoints, -1)?;
         Ok(Features {
             keypoints,
@@ -322,6 +355,10 @@ impl Detector for Sift {
         };
         if keypoints.is_empty() {
             return Ok(empty);
+        }
+        if image.width() == 0 || image.height() == 0 {
+            // OpenCV: "image is empty or has incorrect depth (!=CV_8U)".
+            return Err(Error::invalid("SIFT compute: the image is empty"));
         }
         let mut first_octave = 0;
         let mut max_octave = i32::MIN;
@@ -375,13 +412,23 @@ mod tests {
     #[test]
     fn blank_and_tiny_images_give_no_keypoints() {
         let sift = Sift::default();
-        for (w, h) in [(1, 1), (3, 2), (40, 30)] {
+        for (w, h) in [(0, 0), (0, 5), (5, 0), (1, 1), (3, 2), (40, 30)] {
             let f = sift
                 .detect_and_compute(&GrayImage::filled(w, h, 128))
                 .unwrap();
             assert!(f.keypoints.is_empty());
             assert_eq!(f.descriptors.rows(), 0);
         }
+        let k = KeyPoint {
+            x: 1.0,
+            y: 1.0,
+            size: 2.0,
+            angle: 0.0,
+            response: 0.0,
+            octave: 0,
+            class_id: -1,
+        };
+        assert!(sift.compute(&GrayImage::filled(0, 0, 0), &[k]).is_err());
     }
 
     #[test]
