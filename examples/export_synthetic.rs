@@ -1,7 +1,8 @@
 //! Writes the embedded synthetic default to disk as a folder dataset, so
 //! that it can be evaluated at other image sizes or read by other tools.
 //!
-//! `cargo run --release --example export_synthetic -- OUT [--half-size] [--shrink K]`
+//! `cargo run --release --example export_synthetic -- OUT [--half-size] [--shrink K]
+//! [--frames N] [--angle DEG] [--match-radius PX] [--no-training]`
 //! renders the default flight (752×480, or 376×240 with `--half-size`) and
 //! writes `OUT/ref/`, one folder per query pass (`OUT/15deg/`, …) with its
 //! ground truth `OUT/15deg.csv`, the dictionary's training photographs
@@ -9,7 +10,12 @@
 //! `OUT/datasets.toml` naming it all as the dataset `exported`. With
 //! `--shrink K` every frame is area-resized to ⌊w/K⌋×⌊h/K⌋ (the same
 //! resize as OpenCV's `INTER_AREA`), e.g. `--half-size --shrink 2` gives
-//! 188×120 frames. Then:
+//! 188×120 frames. `--frames N` flies N frames instead of the default's,
+//! `--angle DEG` renders only that query pass, `--match-radius PX` sets
+//! the ground truth's radius (strip pixels; fewer frames lie further
+//! apart), and `--no-training` leaves
+//! the training photographs out (the dictionary is then trained on `ref/`);
+//! `scripts/make_folder_fixture.sh` makes `fixtures/folder/` so. Then:
 //!
 //! `vpr eval --datasets OUT/datasets.toml --data-root OUT --dataset exported`
 
@@ -21,15 +27,21 @@ use vpr::image::{resize_area::resize_area, save_png};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: export_synthetic OUT [--half-size] [--shrink K]";
+    let usage = "usage: export_synthetic OUT [--half-size] [--shrink K] [--frames N] \
+                 [--angle DEG] [--match-radius PX] [--no-training]";
     let out = Path::new(args.first().ok_or(usage)?);
     let mut params = SyntheticParams::default();
     let mut shrink = 1;
+    let mut training = true;
     let mut rest = args[1..].iter();
     while let Some(a) = rest.next() {
         match a.as_str() {
             "--half-size" => params.half_size = true,
             "--shrink" => shrink = rest.next().ok_or(usage)?.parse()?,
+            "--frames" => params.frames = rest.next().ok_or(usage)?.parse()?,
+            "--angle" => params.query_angles_deg = vec![rest.next().ok_or(usage)?.parse()?],
+            "--match-radius" => params.match_radius_px = rest.next().ok_or(usage)?.parse()?,
+            "--no-training" => training = false,
             _ => return Err(usage.into()),
         }
     }
@@ -51,13 +63,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
             Ok(())
         };
-    write(ds.training.as_ref(), "train", 1)?;
+    if training {
+        write(ds.training.as_ref(), "train", 1)?;
+    }
     write(ds.reference.as_ref(), "ref", shrink)?;
     let mut toml = String::from(
         "[[dataset]]\nname = \"exported\"\ncitation = \"vpr's embedded synthetic default\"\n\
-         kind = \"folder\"\nreference = \"ref\"\ntraining = { path = \"train\" }\n\n\
-         [[dataset.sequence]]\nname = \"ref\"\npath = \"ref\"\n",
+         kind = \"folder\"\nreference = \"ref\"\n",
     );
+    if training {
+        toml.push_str("training = { path = \"train\" }\n");
+    }
+    toml.push_str("\n[[dataset.sequence]]\nname = \"ref\"\npath = \"ref\"\n");
     for q in &ds.queries {
         write(q.images.as_ref(), &q.name, shrink)?;
         let mut csv = String::from("query,refs\n");

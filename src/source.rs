@@ -126,6 +126,74 @@ impl ImageSource for MemorySource {
     }
 }
 
+/// An image left out of a batch because it could not be read
+/// (`--skip-bad`), with the reason.
+#[derive(Debug)]
+pub struct Skipped {
+    /// The image's name in its source ([`ImageSource::name`]).
+    pub name: String,
+    /// Why it could not be loaded.
+    pub error: Error,
+}
+
+/// The images of another source that load: what a batch run with
+/// `--skip-bad` extracts. Indices are renumbered `0 … len − 1` in the inner
+/// order, so a map or ground truth built on the subset refers to its own
+/// images only; [`Subset::kept`] maps them back.
+pub struct Subset {
+    inner: Box<dyn ImageSource + Send>,
+    kept: Vec<usize>,
+}
+
+impl Subset {
+    /// Decodes every image of `inner` once, in parallel, and keeps those
+    /// that load; returns the others, in index order, with their errors.
+    /// Fails, naming `what`, if none loads.
+    pub fn readable(
+        inner: Box<dyn ImageSource + Send>,
+        what: &str,
+    ) -> Result<(Subset, Vec<Skipped>)> {
+        let errors = crate::util::par_indexed(inner.len(), what, |i| Ok(inner.load(i).err()))?;
+        let mut kept = Vec::new();
+        let mut skipped = Vec::new();
+        for (i, error) in errors.into_iter().enumerate() {
+            match error {
+                None => kept.push(i),
+                Some(error) => skipped.push(Skipped {
+                    name: inner.name(i),
+                    error,
+                }),
+            }
+        }
+        if kept.is_empty() && !skipped.is_empty() {
+            return Err(Error::invalid(format!(
+                "{what}: none of its {} images can be read",
+                skipped.len()
+            )));
+        }
+        Ok((Subset { inner, kept }, skipped))
+    }
+
+    /// The inner index of each image of the subset, ascending.
+    pub fn kept(&self) -> &[usize] {
+        &self.kept
+    }
+}
+
+impl ImageSource for Subset {
+    fn len(&self) -> usize {
+        self.kept.len()
+    }
+
+    fn name(&self, i: usize) -> String {
+        self.inner.name(self.kept[i])
+    }
+
+    fn load(&self, i: usize) -> Result<GrayImage> {
+        self.inner.load(self.kept[i])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -135,6 +203,34 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let err = FolderSource::open(dir.path()).unwrap_err();
         assert!(err.to_string().contains("no image"), "{err}");
+    }
+
+    #[test]
+    fn subset_keeps_the_readable_images_in_order_and_names_the_others() {
+        let dir = tempfile::tempdir().unwrap();
+        for name in ["a.png", "c.png"] {
+            crate::image::save_png(&GrayImage::filled(8, 8, 7), dir.path().join(name)).unwrap();
+        }
+        std::fs::write(dir.path().join("b.png"), b"not a png").unwrap();
+        let folder = FolderSource::open(dir.path()).unwrap();
+        let (subset, skipped) = Subset::readable(Box::new(folder), "t").unwrap();
+        assert_eq!(subset.kept(), &[0, 2]);
+        assert_eq!(
+            (subset.name(0), subset.name(1)),
+            ("a.png".into(), "c.png".into())
+        );
+        assert_eq!(skipped.len(), 1);
+        assert_eq!(skipped[0].name, "b.png");
+        assert!(
+            skipped[0].error.to_string().contains("b.png"),
+            "{}",
+            skipped[0].error
+        );
+        std::fs::write(dir.path().join("a.png"), b"").unwrap();
+        std::fs::write(dir.path().join("c.png"), b"").unwrap();
+        let folder = FolderSource::open(dir.path()).unwrap();
+        let err = Subset::readable(Box::new(folder), "refs").err().unwrap();
+        assert!(err.to_string().contains("none of its 3 images"), "{err}");
     }
 
     #[test]

@@ -24,7 +24,7 @@ use vpr::image::Loader;
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
     /// Detector spec, `NAME[:KEY=VALUE,…]` (e.g. `orb` or `sift:nfeatures=500`).
-    #[arg(long)]
+    #[arg(long, short)]
     pub detector: String,
     /// Timed extractions per image; the median is reported (≥ 1).
     #[arg(long, default_value_t = 10)]

@@ -16,16 +16,15 @@ use vpr::pipeline::flight::{self, FlightBench};
 #[derive(clap::Args, Debug)]
 pub struct BenchMapArgs {
     /// Detector spec, `NAME[:KEY=VALUE,…]`.
-    #[arg(long)]
+    #[arg(long, short)]
     pub detector: String,
     /// Map frames (≥ 2; at most about 7,700).
     #[arg(long)]
     pub references: usize,
     /// Compact-map options, `;`-separated: `none`, `f16`, `int8`,
     /// `pca[:dims=N,…]`, `whiten[:…]`, `flight`. One option builds that map
-    /// directly; several derive each from one full map
-    /// ([`Map::compacted`]; `build_s` then adds the compaction to the full
-    /// build) and print one row each.
+    /// directly; several derive each from one full map (`build_s` then adds
+    /// the compaction to the full build) and print one row each.
     #[arg(long, default_value = "none")]
     pub compact: String,
     /// Query frames, evenly spaced along the offset pass (≥ 1).

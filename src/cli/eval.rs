@@ -5,11 +5,13 @@
 //! (`--reference`, `--query`, `--ground-truth`, optional `--training`), a
 //! datasets.toml entry (`--dataset NAME`), or the embedded synthetic default.
 //! The catalogue is `--datasets FILE`, else ./datasets.toml if it exists,
-//! else the copy embedded in the binary.
+//! else the copy embedded in the binary. Its relative paths resolve against
+//! `--data-root`, else the folder of `--datasets FILE` when given, else
+//! `$VPR_DATA_ROOT` ([`data_root`]).
 
 use super::map::EncodeArgs;
 use super::vocab::TrainArgs;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use vpr::dataset::config::{DatasetsFile, OpenOptions, DEFAULT_DATASET};
 use vpr::dataset::{adhoc, Dataset};
 use vpr::error::{Error, Result};
@@ -17,6 +19,7 @@ use vpr::eval::report::{Report, SequenceResult};
 use vpr::features;
 use vpr::features::registry::{self, DetectorSpec};
 use vpr::image::Loader;
+use vpr::study::Folders;
 
 /// Default catalogue, read when it exists in the working directory.
 const DATASETS_FILE: &str = "datasets.toml";
@@ -30,7 +33,7 @@ pub struct EvalArgs {
     data: Box<DatasetArgs>,
     /// Detector specs to evaluate, comma-separated or repeated, e.g.
     /// `orb:nfeatures=1000,sift` (default: every implemented detector).
-    #[arg(long, value_name = "SPECS")]
+    #[arg(long, short, value_name = "SPECS")]
     detector: Vec<String>,
     /// Dictionary options and the preset.
     #[command(flatten)]
@@ -44,6 +47,12 @@ pub struct EvalArgs {
     /// Print the JSON summary to stdout instead of the table.
     #[arg(long)]
     json: bool,
+    /// Skip images that cannot be read (training, reference or query; listed
+    /// on stderr and in the summary) instead of stopping at the first. The
+    /// ground truth follows: a skipped reference is dropped from the truth of
+    /// every query, a skipped query from its sequence.
+    #[arg(long)]
+    skip_bad: bool,
 }
 
 /// Which dataset `vpr eval` runs (boxed: it is most of the arguments' size).
@@ -55,21 +64,13 @@ struct DatasetArgs {
     /// Catalogue of datasets (default: ./datasets.toml, else the embedded copy).
     #[arg(long, value_name = "FILE")]
     datasets: Option<PathBuf>,
-    /// Root folder of the datasets' files (default: $VPR_DATA_ROOT).
+    /// Root folder of the datasets' relative paths (default: the folder of
+    /// --datasets FILE when given, else $VPR_DATA_ROOT).
     #[arg(long, value_name = "DIR")]
     data_root: Option<PathBuf>,
-    /// Ad-hoc dataset: folder of reference (map) images.
-    #[arg(long, value_name = "DIR", requires_all = ["query", "ground_truth"])]
-    reference: Option<PathBuf>,
-    /// Ad-hoc dataset: folder of query images.
-    #[arg(long, value_name = "DIR", requires_all = ["reference", "ground_truth"])]
-    query: Option<PathBuf>,
-    /// Ad-hoc dataset: ground-truth CSV, lines `query,refs` (refs separated by `;`).
-    #[arg(long, value_name = "CSV", requires_all = ["reference", "query"])]
-    ground_truth: Option<PathBuf>,
-    /// Ad-hoc dataset: folder of dictionary training images (default: the reference folder).
-    #[arg(long, value_name = "DIR", requires = "reference")]
-    training: Option<PathBuf>,
+    /// The ad-hoc dataset's folders.
+    #[command(flatten)]
+    folders: FolderArgs,
     /// Synthetic datasets: render at half size, 376×240 (overrides datasets.toml).
     #[arg(long, conflicts_with = "full_size")]
     half_size: bool,
@@ -78,25 +79,82 @@ struct DatasetArgs {
     full_size: bool,
 }
 
+/// An ad-hoc dataset given as folders (`vpr eval` and `vpr study`).
+#[derive(clap::Args, Debug)]
+pub(crate) struct FolderArgs {
+    /// Ad-hoc dataset: folder of reference (map) images.
+    #[arg(long, value_name = "DIR", requires_all = ["query", "ground_truth"])]
+    pub reference: Option<PathBuf>,
+    /// Ad-hoc dataset: folder of query images.
+    #[arg(long, value_name = "DIR", requires_all = ["reference", "ground_truth"])]
+    pub query: Option<PathBuf>,
+    /// Ad-hoc dataset: ground-truth CSV, lines `query,refs` (refs separated by `;`).
+    #[arg(long, value_name = "CSV", requires_all = ["reference", "query"])]
+    pub ground_truth: Option<PathBuf>,
+    /// Ad-hoc dataset: folder of dictionary training images (default: the reference folder).
+    #[arg(long, value_name = "DIR", requires = "reference")]
+    pub training: Option<PathBuf>,
+}
+
+impl FolderArgs {
+    /// The ad-hoc dataset's folders, when they are given.
+    pub(crate) fn folders(&self) -> Option<Folders> {
+        let (Some(r), Some(q), Some(g)) = (&self.reference, &self.query, &self.ground_truth) else {
+            return None;
+        };
+        Some(Folders {
+            reference: r.clone(),
+            query: q.clone(),
+            ground_truth: g.clone(),
+            training: self.training.clone(),
+        })
+    }
+}
+
+/// The catalogue: `--datasets FILE`, else ./datasets.toml if it exists,
+/// else the embedded copy.
+pub(crate) fn catalogue(datasets: Option<&Path>) -> Result<DatasetsFile> {
+    match datasets {
+        Some(path) => DatasetsFile::read(path),
+        None if Path::new(DATASETS_FILE).is_file() => DatasetsFile::read(Path::new(DATASETS_FILE)),
+        None => DatasetsFile::embedded(),
+    }
+}
+
+/// The data root: `--data-root`; else, for a catalogue given with
+/// `--datasets FILE`, the folder holding FILE (its relative paths are the
+/// user's, written beside it); else `$VPR_DATA_ROOT` (`None` here).
+pub(crate) fn data_root(datasets: Option<&Path>, data_root: Option<&Path>) -> Option<PathBuf> {
+    data_root.map(Path::to_path_buf).or_else(|| {
+        datasets.map(|file| match file.parent() {
+            Some(dir) if !dir.as_os_str().is_empty() => dir.to_path_buf(),
+            _ => PathBuf::from("."),
+        })
+    })
+}
+
 fn open_dataset(args: &DatasetArgs, loader: Loader) -> Result<Dataset> {
-    if let (Some(r), Some(q), Some(g)) = (&args.reference, &args.query, &args.ground_truth) {
+    if let Some(f) = args.folders.folders() {
         if args.half_size || args.full_size {
             return Err(Error::invalid(
                 "--half-size and --full-size apply to synthetic datasets only, not to --reference/--query folders",
             ));
         }
-        return adhoc(r, q, g, args.training.as_deref(), loader);
+        return adhoc(
+            &f.reference,
+            &f.query,
+            &f.ground_truth,
+            f.training.as_deref(),
+            loader,
+        );
     }
-    let catalogue = match &args.datasets {
-        Some(path) => DatasetsFile::read(path)?,
-        None if std::path::Path::new(DATASETS_FILE).is_file() => {
-            DatasetsFile::read(std::path::Path::new(DATASETS_FILE))?
-        }
-        None => DatasetsFile::embedded()?,
-    };
+    let catalogue = catalogue(args.datasets.as_deref())?;
     let mut options = OpenOptions {
         loader,
-        ..OpenOptions::with_data_root(args.data_root.clone())
+        ..OpenOptions::with_data_root(data_root(
+            args.datasets.as_deref(),
+            args.data_root.as_deref(),
+        ))
     };
     options.half_size = match (args.half_size, args.full_size) {
         (true, _) => Some(true),
@@ -131,7 +189,14 @@ fn detectors(args: &EvalArgs) -> Result<Vec<String>> {
 
 /// Runs `vpr eval`.
 pub fn run(args: EvalArgs, loader: Loader) -> Result<()> {
-    let dataset = open_dataset(&args.data, loader)?;
+    let mut dataset = open_dataset(&args.data, loader)?;
+    let mut skipped = Vec::new();
+    if args.skip_bad {
+        vpr::pipeline::check_dataset(&dataset)?;
+        let (kept, bad) = dataset.skip_unreadable()?;
+        dataset = kept;
+        skipped = super::map::report_skipped(bad.iter().map(|(seq, s)| (seq.as_str(), s)));
+    }
     let detectors = detectors(&args)?;
     let mut report = Report {
         dataset: dataset.name.clone(),
@@ -145,8 +210,8 @@ pub fn run(args: EvalArgs, loader: Loader) -> Result<()> {
         args.encode.apply(&mut params)?;
         if !args.json {
             eprintln!(
-                "vpr eval: {} on `{}` ({} words{}, compact {}, {} references, {} query sequences)",
-                detector,
+                "vpr eval: {} on `{}` ({} words{}, compact {}, {} references, {} query {})",
+                registry::short(detector),
                 dataset.name,
                 params.words,
                 if params.intra_normalize {
@@ -156,7 +221,12 @@ pub fn run(args: EvalArgs, loader: Loader) -> Result<()> {
                 },
                 params.compact.spec(),
                 dataset.reference.len(),
-                dataset.queries.len()
+                dataset.queries.len(),
+                if dataset.queries.len() == 1 {
+                    "sequence"
+                } else {
+                    "sequences"
+                }
             );
         }
         let runs = vpr::pipeline::run(&dataset, &params, features::detector(detector)?.as_ref())?;
@@ -169,6 +239,12 @@ pub fn run(args: EvalArgs, loader: Loader) -> Result<()> {
         print!("{}", report.summary_json(false));
     } else {
         print!("{}", report.table());
+        if !skipped.is_empty() {
+            println!(
+                "{}",
+                super::map::skipped_note(&skipped).trim_start_matches("; ")
+            );
+        }
         let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
         eprintln!("vpr eval: wrote {}", names.join(", "));
     }

@@ -19,12 +19,28 @@ pub struct FeaturesArgs {
     /// keypoint's size and a tick for its orientation.
     #[arg(long, value_name = "OUT.png")]
     pub draw: Option<PathBuf>,
+    /// An unreadable image is skipped, as in a batch of `vpr map
+    /// --skip-bad`: reported on stderr and in the summary, nothing written,
+    /// exit status 0.
+    #[arg(long)]
+    pub skip_bad: bool,
 }
 
 /// Runs `vpr features`.
 pub fn run(args: FeaturesArgs, loader: Loader) -> vpr::Result<()> {
     let detector = vpr::features::detector(&args.detector)?;
-    let img = loader.load(&args.image)?;
+    let json_to_stdout = args.json.as_ref().is_some_and(|p| p.as_os_str() == "-");
+    let img = match loader.load(&args.image) {
+        Ok(img) => img,
+        Err(e) if args.skip_bad => {
+            eprintln!("vpr: skipped {}: {e}", args.image.display());
+            if !json_to_stdout {
+                println!("{}: skipped 1 unreadable", args.image.display());
+            }
+            return Ok(());
+        }
+        Err(e) => return Err(e),
+    };
     let start = std::time::Instant::now();
     let file = FeatureFile::extract(detector.as_ref(), &img)?;
     let ms = start.elapsed().as_secs_f64() * 1e3;
@@ -39,7 +55,7 @@ pub fn run(args: FeaturesArgs, loader: Loader) -> vpr::Result<()> {
         Some(p) => file.write(p)?,
         None => {}
     }
-    if args.json.as_ref().is_none_or(|p| p.as_os_str() != "-") {
+    if !json_to_stdout {
         println!(
             "{}: {} {}x{}: {} keypoints, {:.2} ms",
             args.image.display(),

@@ -1,8 +1,8 @@
 //! `vpr map`: build a map file from a folder of reference images.
 
 use super::vocab::TrainArgs;
-use std::path::PathBuf;
-use vpr::dataset::FolderSource;
+use std::path::{Path, PathBuf};
+use vpr::dataset::{FolderSource, ImageSource, Skipped, Subset};
 use vpr::error::Error;
 use vpr::features;
 use vpr::image::Loader;
@@ -14,7 +14,7 @@ use vpr::map::{self, Map, MapParams};
 pub struct MapArgs {
     /// Detector spec, `NAME[:KEY=VALUE,…]`; optional with --vocab (taken
     /// from the file, and checked against it, parameters included, when given).
-    #[arg(long, required_unless_present = "vocab")]
+    #[arg(long, short, required_unless_present = "vocab")]
     pub detector: Option<String>,
     /// Folder of reference images (the map), in file-name order.
     #[arg(long)]
@@ -37,6 +37,53 @@ pub struct MapArgs {
     /// Dictionary options (with --training).
     #[command(flatten)]
     pub train: TrainArgs,
+    /// Skip images that cannot be read (listed on stderr and in the
+    /// summary, and recorded in the map) instead of stopping at the first.
+    #[arg(long)]
+    pub skip_bad: bool,
+}
+
+/// The images of folder `dir`: all of them, or with `skip_bad` those that
+/// load, each one left out reported on stderr. Returns the names left out.
+pub(crate) fn open_images(
+    dir: &Path,
+    loader: Loader,
+    skip_bad: bool,
+) -> vpr::Result<(Box<dyn ImageSource + Send>, Vec<String>)> {
+    let folder = FolderSource::open(dir)?.with_loader(loader);
+    if !skip_bad {
+        return Ok((Box::new(folder), Vec::new()));
+    }
+    let (subset, skipped) = Subset::readable(Box::new(folder), &dir.display().to_string())?;
+    Ok((
+        Box::new(subset),
+        report_skipped(skipped.iter().map(|s| ("", s))),
+    ))
+}
+
+/// Prints each skipped image and its error on stderr (`vpr: skipped …`,
+/// under `sequence/` when it is not empty); returns their names.
+pub(crate) fn report_skipped<'a>(
+    skipped: impl Iterator<Item = (&'a str, &'a Skipped)>,
+) -> Vec<String> {
+    skipped
+        .map(|(sequence, s)| {
+            let name = match sequence {
+                "" => s.name.clone(),
+                seq => format!("{seq}/{}", s.name),
+            };
+            eprintln!("vpr: skipped {name}: {}", s.error);
+            name
+        })
+        .collect()
+}
+
+/// The summary's note of the images skipped (empty when none was).
+pub(crate) fn skipped_note(names: &[String]) -> String {
+    match names.len() {
+        0 => String::new(),
+        n => format!("; skipped {n} unreadable: {}", names.join(", ")),
+    }
 }
 
 /// VLAD and compact-map options shared by `vpr map` and `vpr eval`.
@@ -93,8 +140,14 @@ pub fn run(args: MapArgs, loader: Loader) -> vpr::Result<()> {
             let detector = args.detector.as_deref().unwrap_or_default();
             let params = args.train.params(detector)?;
             let det = features::detector(&params.detector)?;
-            let training = FolderSource::open(dir)?.with_loader(loader);
-            let vocab = map::train_vocabulary(&params, det.as_ref(), &training)?;
+            let (training, skipped) = open_images(dir, loader, args.skip_bad)?;
+            let vocab = map::train_vocabulary(&params, det.as_ref(), training.as_ref())?;
+            if !skipped.is_empty() {
+                eprintln!(
+                    "vpr map: dictionary trained without {} unreadable images",
+                    skipped.len()
+                );
+            }
             (params, vocab)
         }
         (None, None) => return Err(Error::invalid("give --vocab or --training")),
@@ -102,13 +155,14 @@ pub fn run(args: MapArgs, loader: Loader) -> vpr::Result<()> {
     args.encode.apply(&mut params)?;
     params.leaf_size = args.leaf_size;
     let detector = features::detector(&params.detector)?;
-    let images = FolderSource::open(&args.images)?.with_loader(loader);
-    let map = Map::build(&params, vocab, detector.as_ref(), &images)?;
+    let (images, skipped) = open_images(&args.images, loader, args.skip_bad)?;
+    params.skipped = skipped;
+    let map = Map::build(&params, vocab, detector.as_ref(), images.as_ref())?;
     map.save(&args.out)?;
     let empty = map.empty_flags().iter().filter(|&&e| e).count();
     println!(
         "{}: {} reference images ({} without descriptors), {} words, VLAD of {} dims, \
-         compact {} ({} dims searched, {:.1} MB in memory)",
+         compact {} ({} dims searched, {:.1} MB in memory){}",
         args.out.display(),
         map.len(),
         empty,
@@ -116,7 +170,8 @@ pub fn run(args: MapArgs, loader: Loader) -> vpr::Result<()> {
         map.vlad_dim(),
         params.compact.spec(),
         map.index_dim(),
-        map.heap_bytes() as f64 / 1e6
+        map.heap_bytes() as f64 / 1e6,
+        skipped_note(&params.skipped)
     );
     Ok(())
 }

@@ -15,17 +15,20 @@ mod vocab;
 
 use clap::{Parser, Subcommand};
 
+/// The help heading of the options every subcommand takes.
+const GLOBAL: &str = "Global options";
+
 /// Visual place recognition for small drones: local features, VLAD, ball tree.
 #[derive(Parser, Debug)]
 #[command(name = "vpr", version, about, long_about = None)]
 pub struct Cli {
     /// Worker threads (rayon pool); 1 runs everything on one thread.
     /// Defaults to the number of cores. Results do not depend on it.
-    #[arg(long, global = true)]
+    #[arg(long, global = true, help_heading = GLOBAL)]
     pub threads: Option<usize>,
     /// Largest image accepted, in pixels (width × height); a larger one, or
     /// a decompression bomb declaring one, is refused from its header.
-    #[arg(long, global = true, default_value_t = vpr::image::DEFAULT_MAX_PIXELS)]
+    #[arg(long, global = true, help_heading = GLOBAL, default_value_t = vpr::image::DEFAULT_MAX_PIXELS)]
     pub max_pixels: u64,
     /// The subcommand.
     #[command(subcommand)]

@@ -1,7 +1,7 @@
 //! `vpr query`: rank the reference images of a map for query images.
 
 use serde_json::json;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use vpr::image::Loader;
 use vpr::map::{Localisation, Map};
 
@@ -10,7 +10,9 @@ use vpr::map::{Localisation, Map};
 pub struct QueryArgs {
     /// Map file (from `vpr map`).
     pub map: PathBuf,
-    /// Query images.
+    /// Query images. One that cannot be read or localised is reported (on
+    /// stderr, and in its table row or JSON object) and the others still
+    /// run; the exit status is then 1.
     #[arg(required = true)]
     pub images: Vec<PathBuf>,
     /// Number of reference images to list per query.
@@ -41,14 +43,49 @@ fn to_json(image: &std::path::Path, loc: &Localisation) -> serde_json::Value {
     })
 }
 
+/// Loads and localises one query image; a folder is refused with a hint.
+fn localise(
+    map: &Map,
+    detector: &dyn vpr::features::Detector,
+    loader: Loader,
+    path: &Path,
+    top: usize,
+) -> vpr::Result<Localisation> {
+    if path.is_dir() {
+        return Err(vpr::Error::invalid(format!(
+            "{}: is a folder; pass its images instead (e.g. `{}/*.png`)",
+            path.display(),
+            path.display()
+        )));
+    }
+    let image = loader.load(path)?;
+    map.query(detector, &image, top)
+        .map_err(|e| e.context(&path.display().to_string()))
+}
+
 /// Runs `vpr query`.
 pub fn run(args: QueryArgs, loader: Loader) -> vpr::Result<()> {
     let map = Map::load(&args.map)?;
     let detector = map.detector()?;
     let mut out = Vec::new();
+    let mut failed = 0;
     for path in &args.images {
-        let image = loader.load(path)?;
-        let loc = map.query(detector.as_ref(), &image, args.top)?;
+        let loc = match localise(&map, detector.as_ref(), loader, path, args.top) {
+            Ok(loc) => loc,
+            Err(e) => {
+                failed += 1;
+                eprintln!("vpr: error: {e}");
+                if args.json {
+                    out.push(json!({
+                        "query": path.display().to_string(),
+                        "error": e.to_string(),
+                    }));
+                } else {
+                    println!("{}: error: {e}", path.display());
+                }
+                continue;
+            }
+        };
         if args.json {
             out.push(to_json(path, &loc));
             continue;
@@ -76,6 +113,12 @@ pub fn run(args: QueryArgs, loader: Loader) -> vpr::Result<()> {
         let text = serde_json::to_string_pretty(&out)
             .map_err(|e| vpr::Error::caused("cannot print JSON", e))?;
         println!("{text}");
+    }
+    if failed > 0 {
+        return Err(vpr::Error::invalid(format!(
+            "{failed} of {} query images failed (named above)",
+            args.images.len()
+        )));
     }
     Ok(())
 }

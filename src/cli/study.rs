@@ -2,14 +2,10 @@
 //! (the library's [`vpr::study`]).
 
 use std::path::PathBuf;
-use vpr::dataset::config::DatasetsFile;
 use vpr::error::{Error, Result};
 use vpr::features::registry::DetectorSpec;
 use vpr::image::Loader;
 use vpr::study::{self, StudyOptions};
-
-/// Default catalogue, read when it exists in the working directory.
-const DATASETS_FILE: &str = "datasets.toml";
 
 /// Arguments of `vpr study`.
 #[derive(clap::Args, Debug)]
@@ -21,11 +17,16 @@ pub struct StudyArgs {
     /// Catalogue of datasets (default: ./datasets.toml, else the embedded copy).
     #[arg(long, value_name = "FILE")]
     datasets: Option<PathBuf>,
-    /// Root folder of the datasets' files (default: $VPR_DATA_ROOT).
+    /// Root folder of the datasets' relative paths (default: the folder of
+    /// --datasets FILE when given, else $VPR_DATA_ROOT).
     #[arg(long, value_name = "DIR")]
     data_root: Option<PathBuf>,
+    /// An ad-hoc dataset of your own folders, as `vpr eval` takes it (run
+    /// alone unless --dataset names others).
+    #[command(flatten)]
+    folders: super::eval::FolderArgs,
     /// Detector specs, comma-separated or repeated (default: every implemented study detector).
-    #[arg(long, value_name = "SPECS")]
+    #[arg(long, short, value_name = "SPECS")]
     detector: Vec<String>,
     /// k-means seeds, comma-separated.
     #[arg(
@@ -45,13 +46,8 @@ pub struct StudyArgs {
 
 /// Runs `vpr study`.
 pub fn run(args: StudyArgs, loader: Loader) -> Result<()> {
-    let catalogue = match &args.datasets {
-        Some(path) => DatasetsFile::read(path)?,
-        None if std::path::Path::new(DATASETS_FILE).is_file() => {
-            DatasetsFile::read(std::path::Path::new(DATASETS_FILE))?
-        }
-        None => DatasetsFile::embedded()?,
-    };
+    let catalogue = super::eval::catalogue(args.datasets.as_deref())?;
+    let folders = args.folders.folders();
     let mut detectors = Vec::new();
     for list in &args.detector {
         for spec in DetectorSpec::parse_list(list)? {
@@ -67,12 +63,13 @@ pub fn run(args: StudyArgs, loader: Loader) -> Result<()> {
     let outcome = study::run(&StudyOptions {
         datasets: args.dataset,
         catalogue,
-        data_root: args.data_root,
+        data_root: super::eval::data_root(args.datasets.as_deref(), args.data_root.as_deref()),
         detectors,
         seeds: args.seeds,
         quick: args.quick,
         out: args.out.clone(),
         loader,
+        folders,
     })?;
     for (name, why) in &outcome.skipped {
         println!("skipped {name}: {why}");

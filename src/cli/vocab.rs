@@ -1,7 +1,6 @@
 //! `vpr vocab`: train a visual dictionary from a folder of images.
 
 use std::path::PathBuf;
-use vpr::dataset::FolderSource;
 use vpr::features;
 use vpr::image::Loader;
 use vpr::map::{self, MapParams};
@@ -66,8 +65,8 @@ impl TrainArgs {
 /// Arguments of `vpr vocab`.
 #[derive(clap::Args, Debug)]
 pub struct VocabArgs {
-    /// Detector registry name (orb, brisk, akaze, sift, surf).
-    #[arg(long)]
+    /// Detector spec, `NAME[:KEY=VALUE,…]` (e.g. `orb` or `orb:nfeatures=1000`).
+    #[arg(long, short)]
     pub detector: String,
     /// Folder of training images (png, jpg; not recursive).
     #[arg(long)]
@@ -78,21 +77,27 @@ pub struct VocabArgs {
     /// Dictionary options.
     #[command(flatten)]
     pub train: TrainArgs,
+    /// Skip images that cannot be read (listed on stderr and in the
+    /// summary, and recorded in the file) instead of stopping at the first.
+    #[arg(long)]
+    pub skip_bad: bool,
 }
 
 /// Runs `vpr vocab`.
 pub fn run(args: VocabArgs, loader: Loader) -> vpr::Result<()> {
-    let params = args.train.params(&args.detector)?;
+    let mut params = args.train.params(&args.detector)?;
     let detector = features::detector(&params.detector)?;
-    let images = FolderSource::open(&args.images)?.with_loader(loader);
-    let vocab = map::train_vocabulary(&params, detector.as_ref(), &images)?;
+    let (images, skipped) = super::map::open_images(&args.images, loader, args.skip_bad)?;
+    params.skipped = skipped;
+    let vocab = map::train_vocabulary(&params, detector.as_ref(), images.as_ref())?;
     map::save_vocabulary(&args.out, &params, &vocab)?;
     println!(
-        "{}: {} words of {} dims from {} images",
+        "{}: {} words of {} dims from {} images{}",
         args.out.display(),
         vocab.words(),
         vocab.dim(),
-        images.files().len()
+        images.len(),
+        super::map::skipped_note(&params.skipped)
     );
     Ok(())
 }

@@ -248,25 +248,41 @@ impl Report {
         out
     }
 
-    /// The text table `vpr eval` prints.
+    /// The text table `vpr eval` prints: the columns of README's results
+    /// table, times as medians in ms (extraction, VLAD, search, the query).
     pub fn table(&self) -> String {
         let mut out = format!(
-            "{:<8} {:<12} {:>6} {:>7} {:>6} {:>6} {:>9}\n",
-            "detector", "query", "words", "AUC-PR", "R@1", "R@5", "ms/query"
+            "{:<8} {:<12} {:>6} {:>7} {:>6} {:>6} {:>6} {:>8} {:>8} {:>8} {:>9}\n",
+            "detector",
+            "query",
+            "words",
+            "AUC-PR",
+            "R@1",
+            "R@5",
+            "R@10",
+            "extract",
+            "VLAD",
+            "search",
+            "ms/query"
         );
         let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.3}"));
         for r in &self.results {
             let m = &r.metrics;
+            let t = &m.timing;
             let _ = writeln!(
                 out,
-                "{:<8} {:<12} {:>6} {:>7} {:>6} {:>6} {:>9.1}",
+                "{:<8} {:<12} {:>6} {:>7} {:>6} {:>6} {:>6} {:>8.1} {:>8.1} {:>8.1} {:>9.1}",
                 r.detector,
                 r.query,
                 r.words,
                 f(m.auc_pr),
-                f(m.recall(1)),
-                f(m.recall(5)),
-                m.timing.query.median
+                f(m.recall(RECALL_AT[0])),
+                f(m.recall(RECALL_AT[1])),
+                f(m.recall(RECALL_AT[2])),
+                t.extract.median,
+                t.vlad.median,
+                t.search.median,
+                t.query.median
             );
         }
         out
@@ -488,6 +504,14 @@ mod tests {
     fn table_has_one_row_per_result() {
         let t = sample().table();
         assert_eq!(t.lines().count(), 2);
+        let header: Vec<&str> = t.lines().next().unwrap().split_whitespace().collect();
+        assert_eq!(
+            header,
+            [
+                "detector", "query", "words", "AUC-PR", "R@1", "R@5", "R@10", "extract", "VLAD",
+                "search", "ms/query"
+            ]
+        );
         assert!(
             t.lines().nth(1).unwrap().starts_with("orb      15deg"),
             "{t}"

@@ -139,6 +139,12 @@ pub struct MapParams {
     /// files of format ≤ 2.
     #[serde(default)]
     pub compact: CompactParams,
+    /// Not a setting but a record: the images left out as unreadable when
+    /// the file was built with `--skip-bad` (a vocabulary file's training
+    /// images; a map's reference images), by file name. Absent from the
+    /// JSON when empty, so files built without skipping are unchanged.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub skipped: Vec<String>,
 }
 
 impl MapParams {
@@ -172,6 +178,7 @@ impl MapParams {
             max_training: Some(DEFAULT_MAX_TRAINING),
             leaf_size: LEAF_SIZE,
             compact: CompactParams::default(),
+            skipped: Vec::new(),
         }
     }
 

@@ -186,16 +186,23 @@ fn claim_accuracy(runs: &[&DatasetRun]) -> Claim {
                     .map(|(d, s)| format!("{q}: {d} {}", s.show(3)))
             })
             .collect();
+        let versus = if best == expected {
+            String::new()
+        } else if ok {
+            format!(
+                ", {expected} {} (within the spread of the best: a tie, which counts as holding)",
+                exp_s.show(3)
+            )
+        } else {
+            format!(
+                ", {expected} {} (significantly below the best)",
+                exp_s.show(3)
+            )
+        };
         parts.push(format!(
-            "{}: best mean AUC-PR {best} {}, {expected} {}{}; per sequence best {}",
+            "{}: best mean AUC-PR {best} {}{versus}; per sequence best {}",
             run.name,
             best_s.show(3),
-            exp_s.show(3),
-            if best != expected && ok {
-                " (within the spread)"
-            } else {
-                ""
-            },
             per_query.join(", ")
         ));
     }

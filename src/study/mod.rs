@@ -48,6 +48,8 @@
 //!     seeds: vec![0, 1, 2],
 //!     quick: true,
 //!     out: "target/vpr-study".into(),
+//!     loader: vpr::image::Loader::default(),
+//!     folders: None,
 //! })?;
 //! for c in &outcome.claims {
 //!     println!("{}: {}", c.claim, c.verdict.text());
@@ -118,6 +120,24 @@ pub struct StudyOptions {
     pub out: PathBuf,
     /// How the datasets' images are decoded (the pixel limit).
     pub loader: crate::image::Loader,
+    /// An ad-hoc dataset of the user's folders, run after the named ones;
+    /// with no names given it is the only dataset run.
+    pub folders: Option<Folders>,
+}
+
+/// An ad-hoc dataset's folders and ground truth, as
+/// [`crate::dataset::adhoc`] takes them (`vpr study --reference DIR
+/// --query DIR --ground-truth CSV [--training DIR]`).
+#[derive(Clone, Debug)]
+pub struct Folders {
+    /// Folder of reference (map) images.
+    pub reference: PathBuf,
+    /// Folder of query images.
+    pub query: PathBuf,
+    /// Ground-truth CSV of the queries.
+    pub ground_truth: PathBuf,
+    /// Folder of training images; `None` trains on the references.
+    pub training: Option<PathBuf>,
 }
 
 /// What a study produced.
@@ -185,7 +205,7 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
         .collect();
     let mut datasets = Vec::new();
     let mut skipped = Vec::new();
-    if opts.datasets.is_empty() {
+    if opts.datasets.is_empty() && opts.folders.is_none() {
         datasets.push(open(opts, DEFAULT_DATASET)?);
         for name in V4RL_DATASETS {
             match open(opts, name) {
@@ -197,6 +217,15 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
         for name in &opts.datasets {
             datasets.push(open(opts, name)?);
         }
+    }
+    if let Some(f) = &opts.folders {
+        datasets.push(crate::dataset::adhoc(
+            &f.reference,
+            &f.query,
+            &f.ground_truth,
+            f.training.as_deref(),
+            opts.loader,
+        )?);
     }
     for (name, why) in &skipped {
         eprintln!("vpr study: skipping `{name}`: {why}");
@@ -554,7 +583,7 @@ fn pictures(r: &DatasetRun) -> Result<Vec<(String, Vec<u8>, String)>> {
             format!("match_{}_{}.png", r.name, file_safe(&m.query)),
             draw::png(&pair)?,
             format!(
-                "{best}, query {} `{}` (left) and its best match, reference {} (right): {}",
+                "Left: the query ({best}, sequence {}, `{}`). Right: its best match in the map, reference {}. The match is {}.",
                 m.query,
                 m.query_name,
                 m.reference

@@ -80,6 +80,27 @@ fn html_escape(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
+/// `s` escaped for HTML text, each pair of backticks (Markdown's code span)
+/// rendered as `<code>…</code>`; a backtick left unpaired stays as it is.
+fn html_text(s: &str) -> String {
+    let parts: Vec<&str> = s.split('`').collect();
+    let paired = parts.len() - 1 - (parts.len() - 1) % 2;
+    let mut out = String::new();
+    for (i, part) in parts.iter().enumerate() {
+        let escaped = html_escape(part);
+        match i {
+            0 => out.push_str(&escaped),
+            i if i > paired => {
+                out.push('`');
+                out.push_str(&escaped);
+            }
+            i if i % 2 == 1 => out.push_str(&format!("<code>{escaped}")),
+            _ => out.push_str(&format!("</code>{escaped}")),
+        }
+    }
+    out
+}
+
 /// Standard base64 (RFC 4648, with padding).
 pub fn base64(bytes: &[u8]) -> String {
     const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
@@ -112,19 +133,19 @@ pub fn html(title: &str, blocks: &[Block]) -> String {
         match b {
             Block::Heading(level, text) => {
                 let l = (*level).clamp(1, 6);
-                out.push_str(&format!("<h{l}>{}</h{l}>\n", html_escape(text)));
+                out.push_str(&format!("<h{l}>{}</h{l}>\n", html_text(text)));
             }
-            Block::Para(text) => out.push_str(&format!("<p>{}</p>\n", html_escape(text))),
+            Block::Para(text) => out.push_str(&format!("<p>{}</p>\n", html_text(text))),
             Block::Table(header, rows) => {
                 out.push_str("<table>\n<tr>");
                 for h in header {
-                    out.push_str(&format!("<th>{}</th>", html_escape(h)));
+                    out.push_str(&format!("<th>{}</th>", html_text(h)));
                 }
                 out.push_str("</tr>\n");
                 for r in rows {
                     out.push_str("<tr>");
                     for c in r {
-                        out.push_str(&format!("<td>{}</td>", html_escape(c)));
+                        out.push_str(&format!("<td>{}</td>", html_text(c)));
                     }
                     out.push_str("</tr>\n");
                 }
@@ -134,7 +155,7 @@ pub fn html(title: &str, blocks: &[Block]) -> String {
                 out.push_str(&format!(
                     "<figure>\n{}<figcaption>{}</figcaption>\n</figure>\n",
                     svg,
-                    html_escape(caption)
+                    html_text(caption)
                 ));
             }
             Block::Png(file, bytes, caption) => {
@@ -142,7 +163,7 @@ pub fn html(title: &str, blocks: &[Block]) -> String {
                     "<figure>\n<img alt=\"{}\" src=\"data:image/png;base64,{}\">\n<figcaption>{}</figcaption>\n</figure>\n",
                     html_escape(file),
                     base64(bytes),
-                    html_escape(caption)
+                    html_text(caption)
                 ));
             }
         }
@@ -189,5 +210,9 @@ mod tests {
         let html = html("t", &blocks);
         assert!(html.contains("<h1>T&lt;1&gt;</h1>") && html.contains("<svg></svg>"));
         assert!(html.contains("data:image/png;base64,AQID"));
+        assert_eq!(
+            html_text("`vpr eval` on `a<b` and 1` tick"),
+            "<code>vpr eval</code> on <code>a&lt;b</code> and 1` tick"
+        );
     }
 }
