@@ -92,6 +92,7 @@ fn every_command_writing_to_stdout_stops_quietly_on_a_closed_pipe() {
     let report = dir.path().join("report");
     let query = fixture("15deg/000.png");
     let bag = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/bags/none_mono8.bag");
+    let refs = fixture("ref");
     let commands: Vec<Vec<&str>> = vec![
         vec!["--help"],
         vec!["query", map, &query],
@@ -106,7 +107,7 @@ fn every_command_writing_to_stdout_stops_quietly_on_a_closed_pipe() {
             "--words",
             "16",
             "--images",
-            &fixture("ref"),
+            &refs,
             "--out",
             vocab.to_str().unwrap(),
         ],
