@@ -275,7 +275,9 @@ path = "flights/again"
         &["eval", "--dataset", "real", "--datasets", "cat.toml"],
         dir.path(),
     );
-    assert_fails(&out, &["real", "VPR_DATA_ROOT", "--data-root"]);
+    // Without a root, a catalogue given with --datasets resolves its
+    // paths beside itself (issue 26): here `dir/flights/map`, missing.
+    assert_fails(&out, &["dataset `real`", "sequence `map`", "flights/map"]);
     let root = dir.path().join("root");
     std::fs::create_dir(&root).unwrap();
     let args = [

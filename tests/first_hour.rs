@@ -34,6 +34,20 @@ fn stdout(out: &Output) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// Asserts that `text` contains `needle`, showing `text` if not.
+fn assert_contains(text: &str, needle: &str) {
+    assert!(text.contains(needle), "no `{needle}` in: {text}");
+}
+
+/// `vpr args`, followed by `--skip-bad` when `skip`.
+fn vpr_skipping(args: &[&str], skip: bool) -> Output {
+    let mut args = args.to_vec();
+    if skip {
+        args.push("--skip-bad");
+    }
+    vpr(&args)
+}
+
 /// A map of the fixture's references, its vocabulary trained on them.
 fn build_map(dir: &Path) -> PathBuf {
     let map = dir.join("m.vprmap");
@@ -92,7 +106,7 @@ fn every_command_writing_to_stdout_stops_quietly_on_a_closed_pipe() {
     let report = dir.path().join("report");
     let query = fixture("15deg/000.png");
     let bag = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/bags/none_mono8.bag");
-    let refs = fixture("ref");
+    let (refs, queries, truth) = (fixture("ref"), fixture("15deg"), fixture("15deg.csv"));
     let commands: Vec<Vec<&str>> = vec![
         vec!["--help"],
         vec!["query", map, &query],
@@ -112,41 +126,26 @@ fn every_command_writing_to_stdout_stops_quietly_on_a_closed_pipe() {
             vocab.to_str().unwrap(),
         ],
         vec!["bag", "info", bag.to_str().unwrap()],
+        // Its progress lines on stderr come before the table.
+        vec![
+            "eval",
+            "-d",
+            "orb",
+            "--words",
+            "16",
+            "--reference",
+            &refs,
+            "--query",
+            &queries,
+            "--ground-truth",
+            &truth,
+            "--out",
+            report.to_str().unwrap(),
+        ],
     ];
     for args in &commands {
         assert_quiet_on_closed_pipe(args);
     }
-    // `vpr eval` reports its progress on stderr, so only the pipe is checked.
-    let r = fixture("ref");
-    let q = fixture("15deg");
-    let gt = fixture("15deg.csv");
-    let eval = [
-        "eval",
-        "-d",
-        "orb",
-        "--words",
-        "16",
-        "--reference",
-        &r,
-        "--query",
-        &q,
-        "--ground-truth",
-        &gt,
-        "--out",
-        report.to_str().unwrap(),
-    ];
-    use std::os::unix::process::ExitStatusExt;
-    let mut child = common::vpr_command()
-        .args(eval)
-        .env("RUST_BACKTRACE", "1")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    drop(child.stdout.take());
-    let out = child.wait_with_output().unwrap();
-    assert_eq!(out.status.signal(), Some(13), "{}", stderr(&out));
-    assert!(!stderr(&out).contains("panicked"), "{}", stderr(&out));
 }
 
 /// A folder holding the fixture's references with `bad` damaged in place.
@@ -205,65 +204,51 @@ fn skip_bad_skips_and_records_unreadable_images_and_without_it_the_first_is_an_e
     let refs = refs.to_str().unwrap();
     let map = dir.path().join("m.vprmap");
     let map_args = |skip: bool| {
-        let mut a = vec![
-            "map",
-            "-d",
-            "orb",
-            "--images",
-            refs,
-            "--training",
-            refs,
-            "--words",
-            "16",
-            "--out",
-            map.to_str().unwrap(),
-        ];
-        if skip {
-            a.push("--skip-bad");
-        }
-        vpr(&a)
+        vpr_skipping(
+            &[
+                "map",
+                "-d",
+                "orb",
+                "--images",
+                refs,
+                "--training",
+                refs,
+                "--words",
+                "16",
+                "--out",
+                map.to_str().unwrap(),
+            ],
+            skip,
+        )
     };
     let out = map_args(false);
     assert!(!out.status.success());
-    assert!(stderr(&out).contains("003.png"), "{}", stderr(&out));
+    assert_contains(&stderr(&out), "003.png");
     let out = map_args(true);
     assert!(out.status.success(), "{}", stderr(&out));
-    assert!(
-        stdout(&out).contains("11 reference images"),
-        "{}",
-        stdout(&out)
-    );
-    assert!(
-        stdout(&out).contains("skipped 1 unreadable: 003.png"),
-        "{}",
-        stdout(&out)
-    );
-    assert!(
-        stderr(&out).contains("vpr: skipped 003.png"),
-        "{}",
-        stderr(&out)
-    );
+    assert_contains(&stdout(&out), "11 reference images");
+    assert_contains(&stdout(&out), "skipped 1 unreadable: 003.png");
+    assert_contains(&stderr(&out), "vpr: skipped 003.png");
     let loaded = vpr::map::Map::load(&map).unwrap();
     assert_eq!(loaded.params().skipped, ["003.png"]);
     assert!(!loaded.names().iter().any(|n| n == "003.png"));
 
     let vocab = dir.path().join("v.vpvoc");
     let vocab_args = |skip: bool| {
-        let mut a = vec![
-            "vocab",
-            "-d",
-            "orb",
-            "--images",
-            refs,
-            "--words",
-            "16",
-            "--out",
-            vocab.to_str().unwrap(),
-        ];
-        if skip {
-            a.push("--skip-bad");
-        }
-        vpr(&a)
+        vpr_skipping(
+            &[
+                "vocab",
+                "-d",
+                "orb",
+                "--images",
+                refs,
+                "--words",
+                "16",
+                "--out",
+                vocab.to_str().unwrap(),
+            ],
+            skip,
+        )
     };
     assert!(stderr(&vocab_args(false)).contains("003.png"));
     let out = vocab_args(true);
@@ -279,26 +264,25 @@ fn skip_bad_skips_and_records_unreadable_images_and_without_it_the_first_is_an_e
     let (q, gt) = (fixture("15deg"), fixture("15deg.csv"));
     let report = dir.path().join("report");
     let eval_args = |skip: bool| {
-        let mut a = vec![
-            "eval",
-            "-d",
-            "orb",
-            "--words",
-            "16",
-            "--reference",
-            refs,
-            "--query",
-            &q,
-            "--ground-truth",
-            &gt,
-            "--out",
-            report.to_str().unwrap(),
-            "--json",
-        ];
-        if skip {
-            a.push("--skip-bad");
-        }
-        vpr(&a)
+        vpr_skipping(
+            &[
+                "eval",
+                "-d",
+                "orb",
+                "--words",
+                "16",
+                "--reference",
+                refs,
+                "--query",
+                &q,
+                "--ground-truth",
+                &gt,
+                "--out",
+                report.to_str().unwrap(),
+                "--json",
+            ],
+            skip,
+        )
     };
     let out = eval_args(false);
     assert!(
@@ -308,11 +292,7 @@ fn skip_bad_skips_and_records_unreadable_images_and_without_it_the_first_is_an_e
     );
     let out = eval_args(true);
     assert!(out.status.success(), "{}", stderr(&out));
-    assert!(
-        stderr(&out).contains("vpr: skipped reference/003.png"),
-        "{}",
-        stderr(&out)
-    );
+    assert_contains(&stderr(&out), "vpr: skipped reference/003.png");
 }
 
 #[test]
@@ -352,7 +332,7 @@ fn study_runs_on_the_users_folders() {
         "study",
         "--quick",
         "-d",
-        "orb",
+        "orb,surf",
         "--seeds",
         "0",
         "--reference",
@@ -367,6 +347,15 @@ fn study_runs_on_the_users_folders() {
     assert!(out.status.success(), "{}", stderr(&out));
     let text = stdout(&out);
     assert!(text.contains("vpr study: adhoc in"), "{text}");
+    // The accuracy claim names the expected detector once when it is the
+    // best ("surf 1.000 ± 0.000, surf 1.000 ± 0.000" before).
+    let accuracy = text
+        .lines()
+        .find(|l| l.contains("SURF is the most accurate"))
+        .unwrap();
+    let overall = accuracy.split("; per sequence").next().unwrap();
+    assert!(overall.contains("best mean AUC-PR"), "{accuracy}");
+    assert_eq!(overall.matches("surf").count(), 1, "{accuracy}");
     let html = std::fs::read_to_string(out_dir.join("report.html")).unwrap();
     assert!(html.contains("<code>"), "backticks are rendered as code");
     assert!(
@@ -389,14 +378,6 @@ fn features_skip_bad_skips_its_unreadable_image() {
     );
     let out = vpr(&["features", bad, "-d", "orb", "--skip-bad"]);
     assert!(out.status.success(), "{}", stderr(&out));
-    assert!(
-        stdout(&out).contains("skipped 1 unreadable"),
-        "{}",
-        stdout(&out)
-    );
-    assert!(
-        stderr(&out).contains(&format!("vpr: skipped {bad}")),
-        "{}",
-        stderr(&out)
-    );
+    assert_contains(&stdout(&out), "skipped 1 unreadable");
+    assert_contains(&stderr(&out), &format!("vpr: skipped {bad}"));
 }

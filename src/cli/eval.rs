@@ -6,13 +6,13 @@
 //! datasets.toml entry (`--dataset NAME`), or the embedded synthetic default.
 //! The catalogue is `--datasets FILE`, else ./datasets.toml if it exists,
 //! else the copy embedded in the binary. Its relative paths resolve against
-//! `--data-root`, else the folder of `--datasets FILE` when given, else
-//! `$VPR_DATA_ROOT` ([`data_root`]).
+//! `--data-root`, else `$VPR_DATA_ROOT`, else the folder of `--datasets
+//! FILE` when given ([`data_root`]).
 
 use super::map::EncodeArgs;
 use super::vocab::TrainArgs;
 use std::path::{Path, PathBuf};
-use vpr::dataset::config::{DatasetsFile, OpenOptions, DEFAULT_DATASET};
+use vpr::dataset::config::{DatasetsFile, OpenOptions, DATA_ROOT_ENV, DEFAULT_DATASET};
 use vpr::dataset::{adhoc, Dataset};
 use vpr::error::{Error, Result};
 use vpr::eval::report::{Report, SequenceResult};
@@ -64,8 +64,8 @@ struct DatasetArgs {
     /// Catalogue of datasets (default: ./datasets.toml, else the embedded copy).
     #[arg(long, value_name = "FILE")]
     datasets: Option<PathBuf>,
-    /// Root folder of the datasets' relative paths (default: the folder of
-    /// --datasets FILE when given, else $VPR_DATA_ROOT).
+    /// Root folder of the datasets' relative paths (default: $VPR_DATA_ROOT,
+    /// else the folder of --datasets FILE when given).
     #[arg(long, value_name = "DIR")]
     data_root: Option<PathBuf>,
     /// The ad-hoc dataset's folders.
@@ -121,16 +121,19 @@ pub(crate) fn catalogue(datasets: Option<&Path>) -> Result<DatasetsFile> {
     }
 }
 
-/// The data root: `--data-root`; else, for a catalogue given with
-/// `--datasets FILE`, the folder holding FILE (its relative paths are the
-/// user's, written beside it); else `$VPR_DATA_ROOT` (`None` here).
+/// The data root: `--data-root`, else `$VPR_DATA_ROOT`; else, for a
+/// catalogue given with `--datasets FILE`, the folder holding FILE (its
+/// relative paths are the user's, written beside it).
 pub(crate) fn data_root(datasets: Option<&Path>, data_root: Option<&Path>) -> Option<PathBuf> {
-    data_root.map(Path::to_path_buf).or_else(|| {
-        datasets.map(|file| match file.parent() {
-            Some(dir) if !dir.as_os_str().is_empty() => dir.to_path_buf(),
-            _ => PathBuf::from("."),
+    data_root
+        .map(Path::to_path_buf)
+        .or_else(|| std::env::var_os(DATA_ROOT_ENV).map(PathBuf::from))
+        .or_else(|| {
+            datasets.map(|file| match file.parent() {
+                Some(dir) if !dir.as_os_str().is_empty() => dir.to_path_buf(),
+                _ => PathBuf::from("."),
+            })
         })
-    })
 }
 
 fn open_dataset(args: &DatasetArgs, loader: Loader) -> Result<Dataset> {

@@ -17,8 +17,8 @@ pub struct StudyArgs {
     /// Catalogue of datasets (default: ./datasets.toml, else the embedded copy).
     #[arg(long, value_name = "FILE")]
     datasets: Option<PathBuf>,
-    /// Root folder of the datasets' relative paths (default: the folder of
-    /// --datasets FILE when given, else $VPR_DATA_ROOT).
+    /// Root folder of the datasets' relative paths (default: $VPR_DATA_ROOT,
+    /// else the folder of --datasets FILE when given).
     #[arg(long, value_name = "DIR")]
     data_root: Option<PathBuf>,
     /// An ad-hoc dataset of your own folders, as `vpr eval` takes it (run

@@ -39,9 +39,10 @@
 //! rule `{ tolerance = n }` matches query `q` with references `|q − r| ≤ n`.
 //!
 //! Relative paths are resolved against the data root ([`OpenOptions::data_root`]).
-//! The `vpr` command takes it from `--data-root DIR`; else, for a catalogue
-//! of the user's own given as `--datasets FILE`, the folder holding FILE;
-//! else the environment variable `VPR_DATA_ROOT` ([`config::DATA_ROOT_ENV`]).
+//! The `vpr` command takes it from `--data-root DIR`, else the environment
+//! variable `VPR_DATA_ROOT` ([`config::DATA_ROOT_ENV`]); else, for a
+//! catalogue of the user's own given as `--datasets FILE`, the folder
+//! holding FILE.
 //! A missing root, folder, image or CSV file is an error naming the
 //! dataset, the sequence and the path; a malformed datasets.toml or CSV is an
 //! [`crate::Error::Format`] naming the file and line.
