@@ -8,7 +8,6 @@ mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Output, Stdio};
-
 fn fixture(rel: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("fixtures/folder")
@@ -68,21 +67,22 @@ fn build_map(dir: &Path) -> PathBuf {
     map
 }
 
-/// Runs `args` with stdout a pipe whose reader is closed before the first
-/// byte is written, and asserts a quiet end by SIGPIPE (the shell's 141).
+/// Runs `args` with stdout a pipe whose reader is closed before the
+/// command starts, and asserts a quiet end by SIGPIPE (the shell's 141).
 #[cfg(unix)]
 fn assert_quiet_on_closed_pipe(args: &[&str]) {
     use std::os::unix::process::ExitStatusExt;
-    let mut child = common::vpr_command()
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let child = common::vpr_command()
         .args(args)
         .env("RUST_BACKTRACE", "1")
         .env_remove("VPR_DATA_ROOT")
         .stdin(Stdio::null())
-        .stdout(Stdio::piped())
+        .stdout(writer)
         .stderr(Stdio::piped())
         .spawn()
         .expect("run vpr");
-    drop(child.stdout.take());
     let out = child.wait_with_output().unwrap();
     let err = stderr(&out);
     assert_eq!(

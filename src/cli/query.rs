@@ -60,7 +60,7 @@ fn localise(
     }
     let image = loader.load(path)?;
     map.query(detector, &image, top)
-        .map_err(|e| e.context(&path.display().to_string()))
+        .map_err(|e| e.context(path.display().to_string()))
 }
 
 /// Runs `vpr query`.
