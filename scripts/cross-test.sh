@@ -74,8 +74,9 @@
 #                 target/release/vpr; then a difference may also come from the
 #                 other compiler version).
 #
-# Outside the scope of this script: .ci/run calls `scripts/cross-test.sh aarch64`;
-# armv7 is run by hand (`scripts/cross-test.sh armv7`, or `all`).
+# .ci/run calls `scripts/cross-test.sh all`: one apt run installs both
+# targets' packages, and the x86_64 reference binary is built once (the
+# targets share the cargo target dir) and compared against both.
 
 set -euo pipefail
 

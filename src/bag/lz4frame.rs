@@ -45,7 +45,8 @@ pub(crate) fn decode_into(input: &[u8], out: &mut [u8]) -> Result<(), String> {
         if magic & 0xFFFF_FFF0 == 0x184D_2A50 {
             let len = u32_at(input, at + 4)? as usize;
             at = at
-                .checked_add(8 + len)
+                .checked_add(8)
+                .and_then(|a| a.checked_add(len))
                 .filter(|&e| e <= input.len())
                 .ok_or("skippable LZ4 frame cut short")?;
             continue;
@@ -234,5 +235,11 @@ mod tests {
             .contains("header says"));
         assert!(decode_into(&frame[..n - 3], &mut out).is_err());
         assert!(decode_into(b"\x04\x22\x4d\x18", &mut out).is_err());
+        // A skippable frame of 2³² − 1 bytes: `8 + len` wraps a 32-bit usize.
+        let skip = [0x50, 0x2a, 0x4d, 0x18, 0xff, 0xff, 0xff, 0xff];
+        assert_eq!(
+            decode_into(&skip, &mut out).unwrap_err(),
+            "skippable LZ4 frame cut short"
+        );
     }
 }

@@ -238,7 +238,7 @@ impl Projection {
         if self.in_dim == 0
             || d == 0
             || self.mean.len() != self.in_dim
-            || self.components.len() != d * self.in_dim
+            || d.checked_mul(self.in_dim) != Some(self.components.len())
         {
             return Err(format!(
                 "PCA of {} × {} holds {} mean and {} matrix values",
@@ -442,5 +442,14 @@ mod tests {
         assert!(Projection::train(&[1.0; 12], 6, 0, false).is_err());
         assert!(Projection::train(&[1.0; 6], 6, 0, false).is_err());
         assert!(p.check().is_ok());
+        // 2¹⁶ × 2¹⁶ components would wrap to 0 in a 32-bit usize.
+        let wide = Projection::new(
+            1 << 16,
+            vec![0.0; 1 << 16],
+            Vec::new(),
+            vec![1.0; 1 << 16],
+            false,
+        );
+        assert!(wide.check().is_err());
     }
 }

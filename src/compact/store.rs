@@ -180,9 +180,11 @@ impl Codes {
     /// Checks a store read from a file holding `n` vectors.
     pub(crate) fn check(&self, n: usize) -> std::result::Result<(), String> {
         let ok = match &self.data {
-            CodeData::F16(v) => v.len() == n * self.dim,
+            // Checked products: on 32 bits 2¹⁶ vectors of 2¹⁶ values would
+            // wrap to 0 and pass with no codes at all.
+            CodeData::F16(v) => n.checked_mul(self.dim) == Some(v.len()),
             CodeData::Int8 { codes, scales } => {
-                codes.len() == n * self.dim
+                n.checked_mul(self.dim) == Some(codes.len())
                     && scales.len() == n
                     && scales.iter().all(|s| s.is_finite() && *s >= 0.0)
                     && codes.iter().all(|&c| c != i8::MIN)
@@ -277,5 +279,15 @@ mod tests {
         z.decode(0, &mut out[..2]);
         assert_eq!(&out[..2], &[0.0, 0.0]);
         assert!(z.check(2).is_err());
+    }
+
+    /// 2¹⁶ vectors of 2¹⁶ values are 2³² codes: on a 32-bit target an
+    /// unchecked product wraps to 0 and would pass a store with none.
+    #[test]
+    fn a_shape_whose_size_wraps_32_bits_is_refused() {
+        for storage in [Storage::F16, Storage::Int8] {
+            let c = Codes::new(storage, 1 << 16);
+            assert!(c.check(1 << 16).is_err());
+        }
     }
 }

@@ -82,7 +82,21 @@ pub enum GroundTruthSpec {
     /// A `query,refs` CSV file, relative to the data root (or absolute).
     Csv(String),
     /// Frame-index tolerance `n`: query `q` matches references `|q − r| ≤ n`.
-    Tolerance(usize),
+    Tolerance(#[serde(deserialize_with = "saturating_size")] usize),
+}
+
+/// Reads a count as a u64 and saturates it to a usize: `tolerance` and
+/// `every` beyond a 32-bit usize mean the same as `usize::MAX` there (every
+/// frame matches; only the first message is kept), where serde's own usize
+/// would refuse them as "expected usize" on 32 bits only.
+fn saturating_size<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<usize, D::Error> {
+    Ok(usize::try_from(u64::deserialize(d)?).unwrap_or(usize::MAX))
+}
+
+fn saturating_every<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> std::result::Result<Option<usize>, D::Error> {
+    saturating_size(d).map(Some)
 }
 
 /// The keys of the tables that hold one of several alternatives, for the
@@ -127,6 +141,7 @@ pub struct BagSequence {
     /// Its image topic (`sensor_msgs/Image` or `sensor_msgs/CompressedImage`).
     pub topic: String,
     /// Keep every n-th message of the topic (≥ 1; default 1).
+    #[serde(default, deserialize_with = "saturating_every")]
     pub every: Option<usize>,
 }
 
@@ -610,6 +625,8 @@ angle_deg = 30.0
             ("frames = 1000000000000", "frames = 1000000000000 (at most 100000)"),
             ("frames = 100000\nquery_angles_deg = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]", "100000 frames × 11 sequences"),
             ("strip_height = 100000000", "strip_height = 100000000 (at most 4096)"),
+            ("supersample = 1000000000000", "supersample = 1000000000000 (at most 8)"),
+            ("strip_variants = 1000000000000", "strip_variants = 1000000000000 (at most"),
         ] {
             let text = format!(
                 "[[dataset]]\nname = \"syn\"\ncitation = \"x\"\nkind = \"synthetic\"\n[dataset.synthetic]\n{key}\n"
@@ -617,6 +634,28 @@ angle_deg = 30.0
             let e = DatasetsFile::parse(&text, Path::new("hostile.toml")).unwrap_err().to_string();
             assert!(e.contains("hostile.toml") && e.contains("dataset `syn`") && e.contains(message), "{e}");
         }
+    }
+
+    /// Counts beyond a 32-bit usize parse on every target (as `usize::MAX`
+    /// there, which means the same), instead of serde's "expected usize"
+    /// on 32 bits only.
+    #[test]
+    fn counts_beyond_32_bits_parse_on_every_target() {
+        let huge = 10_000_000_000_000u64;
+        let text = FOLDER
+            .replace("{ tolerance = 1 }", &format!("{{ tolerance = {huge} }}"))
+            .replace(
+                "path = \"q\"",
+                &format!("bag = \"q.bag\"\ntopic = \"/cam\"\nevery = {huge}"),
+            );
+        let file = DatasetsFile::parse(&text, Path::new("huge.toml")).unwrap();
+        let e = file.get("tiny").unwrap();
+        let expected = usize::try_from(huge).unwrap_or(usize::MAX);
+        assert_eq!(e.ground_truth, Some(GroundTruthSpec::Tolerance(expected)));
+        assert!(matches!(
+            &e.sequences[1].source,
+            SequenceSource::Bag(b) if b.every == Some(expected)
+        ));
     }
 
     #[test]

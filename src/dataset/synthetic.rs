@@ -125,6 +125,7 @@ use photos::{STRIP_PHOTOS, TRAINING_PHOTOS};
 #[serde(default, deny_unknown_fields)]
 pub struct SyntheticParams {
     /// Frames per pass (map and each query sequence). ≥ 2; default 100.
+    #[serde(deserialize_with = "sizes::frames")]
     pub frames: usize,
     /// Yaw of the map pass, degrees. Default 0.
     pub reference_angle_deg: f64,
@@ -134,6 +135,7 @@ pub struct SyntheticParams {
     /// (a 0° full-size frame then sees about 595×380 strip pixels).
     pub distance_px: f64,
     /// Height the strip photos are resized to, pixels. ≥ 16; default 480.
+    #[serde(deserialize_with = "sizes::strip_height")]
     pub strip_height: usize,
     /// Ground-truth radius: a query matches the references whose optical
     /// axis meets the plane within this many strip pixels of its own. ≥ 0; default 100.
@@ -143,13 +145,54 @@ pub struct SyntheticParams {
     /// Gap kept between the map pass's view and the strip ends, strip pixels. ≥ 0; default 16.
     pub margin_px: f64,
     /// Sub-samples per pixel along each axis, 1..=8 (1 = plain bilinear). Default 2.
+    #[serde(deserialize_with = "sizes::supersample")]
     pub supersample: usize,
     /// Render with the half-size camera (376×240) instead of the full one. Default false.
     pub half_size: bool,
     /// Copies of the strip photos laid end to end, each flipped, zoomed or
     /// cropped differently (the long flight, see [`SyntheticParams::long_flight`]);
     /// 1..=[`MAX_STRIP_VARIANTS`]. Default 1: the strip is the five photos once.
+    #[serde(deserialize_with = "sizes::strip_variants")]
     pub strip_variants: usize,
+}
+
+/// The message for a size above its bound, the same at parse and in
+/// [`SyntheticParams::validate`].
+fn too_large(key: &str, value: u64, max: usize) -> String {
+    format!("{key} = {value} (at most {max})")
+}
+
+/// Reads the sizes of `[dataset.synthetic]` as u64 and bounds them before
+/// they become usize: on a 32-bit target serde's own usize would refuse
+/// 10¹² as "expected usize", so the bound and its message would depend on
+/// the target.
+mod sizes {
+    use super::{too_large, MAX_FRAMES, MAX_STRIP_HEIGHT, MAX_STRIP_VARIANTS, MAX_SUPERSAMPLE};
+    use serde::{Deserialize, Deserializer};
+
+    fn bounded<'de, D: Deserializer<'de>>(d: D, key: &str, max: usize) -> Result<usize, D::Error> {
+        let value = u64::deserialize(d)?;
+        usize::try_from(value)
+            .ok()
+            .filter(|&v| v <= max)
+            .ok_or_else(|| serde::de::Error::custom(too_large(key, value, max)))
+    }
+
+    pub(super) fn frames<'de, D: Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+        bounded(d, "frames", MAX_FRAMES)
+    }
+
+    pub(super) fn strip_height<'de, D: Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+        bounded(d, "strip_height", MAX_STRIP_HEIGHT)
+    }
+
+    pub(super) fn supersample<'de, D: Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+        bounded(d, "supersample", MAX_SUPERSAMPLE)
+    }
+
+    pub(super) fn strip_variants<'de, D: Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+        bounded(d, "strip_variants", MAX_STRIP_VARIANTS)
+    }
 }
 
 impl Default for SyntheticParams {
@@ -238,7 +281,7 @@ impl SyntheticParams {
             return bad(format!("frames = {} (need at least 2)", self.frames));
         }
         if self.frames > MAX_FRAMES {
-            return bad(format!("frames = {} (at most {MAX_FRAMES})", self.frames));
+            return bad(too_large("frames", self.frames as u64, MAX_FRAMES));
         }
         let sequences = self.query_angles_deg.len().saturating_add(1);
         if self.frames.saturating_mul(sequences) > MAX_TOTAL_FRAMES {
@@ -248,9 +291,10 @@ impl SyntheticParams {
             ));
         }
         if self.strip_height > MAX_STRIP_HEIGHT {
-            return bad(format!(
-                "strip_height = {} (at most {MAX_STRIP_HEIGHT})",
-                self.strip_height
+            return bad(too_large(
+                "strip_height",
+                self.strip_height as u64,
+                MAX_STRIP_HEIGHT,
             ));
         }
         if !(self.distance_px.is_finite() && self.distance_px > 0.0) {

@@ -113,13 +113,15 @@ impl GrayImage {
     ///
     /// Fails if `data.len() != width * height`.
     pub fn from_vec(width: usize, height: usize, data: Vec<u8>) -> Result<Self> {
-        if data.len() != width * height {
+        // Checked: on 32 bits 65536 × 65536 wraps to 0 and would accept no
+        // pixels at all.
+        if width.checked_mul(height) != Some(data.len()) {
             return Err(Error::invalid(format!(
                 "image buffer has {} bytes, expected {}x{} = {}",
                 data.len(),
                 width,
                 height,
-                width * height
+                width as u64 * height as u64
             )));
         }
         Ok(GrayImage {
@@ -230,7 +232,10 @@ pub fn decode_gray_limited(bytes: &[u8], name: &Path, max_pixels: u64) -> Result
             .with_guessed_format()
             .map_err(|e| Error::io(name, e))
     };
-    let (w, h) = reader()?.into_dimensions().map_err(image_err)?;
+    let (w, h) = match png_dimensions(bytes) {
+        Some(dims) => dims,
+        None => reader()?.into_dimensions().map_err(image_err)?,
+    };
     let pixels = u64::from(w) * u64::from(h);
     if pixels > max_pixels {
         return Err(Error::Image {
@@ -274,6 +279,22 @@ pub fn decode_gray_limited(bytes: &[u8], name: &Path, max_pixels: u64) -> Result
         }
     };
     GrayImage::from_vec(w, h, data)
+}
+
+/// The width and height a PNG declares in its IHDR chunk, which the format
+/// requires first: read here rather than through the `png` decoder, which
+/// refuses an image whose buffer would not fit a usize before telling its
+/// size ("Memory limit exceeded" on 32-bit targets), so that the pixel limit
+/// and its message are the same on every target. `None` if `bytes` is not a
+/// PNG (or is cut short; the decoder then reports it).
+fn png_dimensions(bytes: &[u8]) -> Option<(u32, u32)> {
+    const SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
+    let ihdr = bytes.strip_prefix(SIGNATURE)?.get(4..16)?;
+    if &ihdr[..4] != b"IHDR" {
+        return None;
+    }
+    let be = |b: &[u8]| u32::from_be_bytes([b[0], b[1], b[2], b[3]]);
+    Some((be(&ihdr[4..8]), be(&ihdr[8..12])))
 }
 
 /// Reads an image file and converts it to gray (see [`decode_gray`]).
@@ -396,6 +417,15 @@ mod tests {
         ));
         png.extend(png_chunk(b"IEND", &[]));
         png
+    }
+
+    #[test]
+    fn a_buffer_whose_size_wraps_32_bits_is_refused() {
+        let e = GrayImage::from_vec(1 << 16, 1 << 16, Vec::new()).unwrap_err();
+        assert!(
+            e.to_string().contains("expected 65536x65536 = 4294967296"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -234,8 +234,12 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
         )));
     }
     if let StoredRows::Dense(vlads) = &rows {
-        let stored_values = if codes.is_some() { 0 } else { n * dim };
-        if vlads.len() != stored_values {
+        let stored_values = if codes.is_some() {
+            Some(0)
+        } else {
+            n.checked_mul(dim)
+        };
+        if stored_values != Some(vlads.len()) {
             return Err(r.error(format!(
                 "{n} reference names and {} VLAD values ({dim} per image) disagree",
                 vlads.len()

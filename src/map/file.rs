@@ -239,12 +239,15 @@ impl Reader {
     }
 
     /// A count of items of `item_bytes` each, checked against what is left.
+    /// Compared as u64, so that a count beyond a 32-bit usize gets the same
+    /// message there as on 64 bits.
     fn count(&mut self, item_bytes: usize, what: &str) -> Result<usize> {
-        let n = self.usize(what)?;
-        if n.saturating_mul(item_bytes) > self.end - self.pos {
+        let n = self.u64(what)?;
+        if n.saturating_mul(item_bytes as u64) > (self.end - self.pos) as u64 {
             return Err(self.error(format!("{what}: {n} items do not fit in the payload")));
         }
-        Ok(n)
+        // At most the payload's length, which is a usize.
+        Ok(n as usize)
     }
 
     pub(crate) fn str(&mut self, what: &str) -> Result<String> {
@@ -355,11 +358,18 @@ mod tests {
             e.contains("is a vpr map file, not a vocabulary file"),
             "{e}"
         );
-        let q = dir.path().join("y.bin");
-        let mut w = Writer::default();
-        w.u64(u64::MAX);
-        write(&q, MAP_MAGIC, &w.bytes).unwrap();
-        let mut r = read(&q, MAP_MAGIC).unwrap();
-        assert!(r.f32s("values").is_err());
+        // Counts beyond a 32-bit usize get the same message on every target.
+        for n in [u64::MAX, (1 << 32) + 1] {
+            let q = dir.path().join("y.bin");
+            let mut w = Writer::default();
+            w.u64(n);
+            write(&q, MAP_MAGIC, &w.bytes).unwrap();
+            let mut r = read(&q, MAP_MAGIC).unwrap();
+            let e = r.f32s("values").unwrap_err().to_string();
+            assert!(
+                e.contains(&format!("values: {n} items do not fit in the payload")),
+                "{e}"
+            );
+        }
     }
 }
