@@ -55,6 +55,7 @@
 //! claimed (`benches/BENCHMARKS.md`).
 
 mod pca;
+pub(crate) use pca::jacobi;
 mod store;
 
 pub use pca::Projection;

@@ -33,6 +33,7 @@
 //! those of the full VLADs up to rounding (the part of a query outside the
 //! span adds the same amount to every distance).
 
+use crate::distance::dot64;
 use crate::error::{Error, Result};
 use rayon::prelude::*;
 
@@ -40,23 +41,6 @@ use rayon::prelude::*;
 pub const RANK_EPS: f64 = 1e-9;
 /// Jacobi stops after this many sweeps even if not converged.
 const MAX_SWEEPS: usize = 60;
-
-/// Dot product in `f64` of two `f32` rows, in index order, 8 partial sums
-/// (element `i` into partial `i mod 8`), added pairwise: a fixed order.
-pub(crate) fn dot64(a: &[f32], b: &[f32]) -> f64 {
-    let mut acc = [0.0f64; 8];
-    let mut ca = a.chunks_exact(8);
-    let mut cb = b.chunks_exact(8);
-    for (pa, pb) in ca.by_ref().zip(cb.by_ref()) {
-        for l in 0..8 {
-            acc[l] += f64::from(pa[l]) * f64::from(pb[l]);
-        }
-    }
-    for (l, (x, y)) in ca.remainder().iter().zip(cb.remainder()).enumerate() {
-        acc[l] += f64::from(*x) * f64::from(*y);
-    }
-    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
-}
 
 /// A trained projection (see the module docs).
 #[derive(Clone, Debug, PartialEq)]

@@ -51,19 +51,50 @@ pub(crate) fn sq_dist_bytes(a: &[u8], b: &[f32]) -> f32 {
 /// The body of [`sq_dist`], `a`'s values read through `value`.
 #[inline(always)]
 fn sq_dist_body<T: Copy>(a: &[T], b: &[f32], value: impl Fn(T) -> f32) -> f32 {
+    lane_sum(a, b, |x, y| {
+        let d = value(x) - y;
+        d * d
+    })
+}
+
+/// `Σ term(a_i, b_i)` in the fixed order of the module docs.
+#[inline(always)]
+fn lane_sum<T: Copy>(a: &[T], b: &[f32], term: impl Fn(T, f32) -> f32) -> f32 {
     debug_assert_eq!(a.len(), b.len());
     let mut acc = [0.0f32; LANES];
     let mut ca = a.chunks_exact(LANES);
     let mut cb = b.chunks_exact(LANES);
     for (pa, pb) in ca.by_ref().zip(cb.by_ref()) {
         for l in 0..LANES {
-            let d = value(pa[l]) - pb[l];
-            acc[l] += d * d;
+            acc[l] += term(pa[l], pb[l]);
         }
     }
-    for (l, (&x, y)) in ca.remainder().iter().zip(cb.remainder()).enumerate() {
-        let d = value(x) - y;
-        acc[l] += d * d;
+    for (l, (&x, &y)) in ca.remainder().iter().zip(cb.remainder()).enumerate() {
+        acc[l] += term(x, y);
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+}
+
+/// The dot product `a·b` in `f32`, in the order of [`sq_dist`].
+#[inline]
+pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
+    lane_sum(a, b, |x, y| x * y)
+}
+
+/// Dot product in `f64` of two `f32` rows, in index order, 8 partial sums
+/// (element `i` into partial `i mod 8`), added pairwise: a fixed order.
+/// Every product is exact.
+pub(crate) fn dot64(a: &[f32], b: &[f32]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let mut ca = a.chunks_exact(8);
+    let mut cb = b.chunks_exact(8);
+    for (pa, pb) in ca.by_ref().zip(cb.by_ref()) {
+        for l in 0..8 {
+            acc[l] += f64::from(pa[l]) * f64::from(pb[l]);
+        }
+    }
+    for (l, (x, y)) in ca.remainder().iter().zip(cb.remainder()).enumerate() {
+        acc[l] += f64::from(*x) * f64::from(*y);
     }
     ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
 }

@@ -80,7 +80,7 @@
 //! four accumulator chains; 6 × 32 tiles and blocks of 24 or 32 rows
 //! measured the same as 8 × 32 and 16.
 
-use super::{nearest, sq_dist};
+use super::{dot, dot64, nearest, sq_dist};
 use crate::image::simd::Build;
 
 /// Words per panel: the vector lanes of the widest kernel (two AVX-512
@@ -118,6 +118,22 @@ pub(crate) struct Words {
     norms: Vec<f32>,
     /// `max_j ‖c_j‖²` in `f64`, or `+∞` when a word has a non-finite value.
     max_norm: f64,
+    /// The projection that prunes the search ([`Words::with_basis`]).
+    projection: Option<Box<Projection>>,
+}
+
+/// The words projected on `p` axes, for the pruned search of the module
+/// docs: `ẑ_j = V c_j` packed as words of `p` dimensions.
+#[derive(Clone, Debug, PartialEq)]
+struct Projection {
+    /// `V`, `p × dim` row-major.
+    basis: Vec<f32>,
+    /// The `ẑ_j`, packed for the dot-product kernel.
+    words: Words,
+    /// `1 + δ ≥ σ_max(V)²` (Gershgorin on `V Vᵀ`, rounded up).
+    spread: f64,
+    /// `≥ ‖V‖_F`.
+    frobenius: f64,
 }
 
 impl Words {
@@ -134,7 +150,42 @@ impl Words {
             panels,
             norms,
             max_norm,
+            projection: None,
         }
+    }
+
+    /// These words with the pruned search of the module docs, by the
+    /// `p × dim` row-major `basis` (any finite matrix keeps the search
+    /// exact; principal axes of the words make it fast). A basis that is
+    /// empty, ragged or not finite leaves the plain search.
+    pub(crate) fn with_basis(mut self, basis: Vec<f32>) -> Words {
+        let dim = self.dim;
+        let p = basis.len() / dim;
+        if p == 0 || !basis.len().is_multiple_of(dim) || !basis.iter().all(|v| v.is_finite()) {
+            self.projection = None;
+            return self;
+        }
+        let projected: Vec<f32> = self
+            .centroids
+            .chunks_exact(dim)
+            .flat_map(|c| project(&basis, c))
+            .collect();
+        let rows: Vec<&[f32]> = basis.chunks_exact(dim).collect();
+        // Gershgorin: σ_max(V)² = λ_max(V Vᵀ) ≤ max_i Σ_l |(V Vᵀ)_il|. The
+        // products of `f32` are exact in `f64`; the sums' rounding (relative
+        // 2⁻⁵³ per addition) is covered by the inflation.
+        let spread = rows
+            .iter()
+            .map(|a| rows.iter().map(|b| dot64(a, b).abs()).sum::<f64>())
+            .fold(0.0f64, f64::max);
+        let frobenius = rows.iter().map(|a| dot64(a, a)).sum::<f64>().sqrt();
+        self.projection = Some(Box::new(Projection {
+            basis,
+            words: Words::new(projected, p),
+            spread: spread * (1.0 + 1e-9),
+            frobenius: frobenius * (1.0 + 1e-9),
+        }));
+        self
     }
 
     /// Number of words.
@@ -200,29 +251,70 @@ pub(crate) fn pack_panels(
 /// [`Words::assign`] by `build`, which this CPU must run ([`Build::pick`],
 /// or a test's check).
 fn assign_build(build: Build, words: &Words, x: &[f32], labels: &mut [usize], dists: &mut [f32]) {
+    match &words.projection {
+        None => run(build, words, x, labels, dists, &Plain { words, x }),
+        Some(projection) => {
+            let y: Vec<f32> = x
+                .chunks_exact(words.dim)
+                .flat_map(|row| project(&projection.basis, row))
+                .collect();
+            let finish = Pruned {
+                words,
+                projection,
+                x,
+                y: &y,
+            };
+            run(build, &projection.words, &y, labels, dists, &finish)
+        }
+    }
+}
+
+/// Steps 2–4 by `build` for the rows `x` of `words.dim` values, each row
+/// finished by `finish`.
+fn run<F: Finish>(
+    build: Build,
+    words: &Words,
+    x: &[f32],
+    labels: &mut [usize],
+    dists: &mut [f32],
+    finish: &F,
+) {
     match build {
-        Build::Portable => assign_body::<4, 1, _>(words, x, labels, dists, tile_dots),
+        Build::Portable => assign_body::<4, 1, _, _>(words, x, labels, dists, tile_dots, finish),
         // SAFETY: `Build::pick` checked that the CPU has the feature.
         #[cfg(target_arch = "x86_64")]
-        Build::Avx2 => unsafe { assign_avx2(words, x, labels, dists) },
+        Build::Avx2 => unsafe { assign_avx2(words, x, labels, dists, finish) },
         // SAFETY: as above.
         #[cfg(target_arch = "x86_64")]
-        Build::Avx512 => unsafe { assign_avx512(words, x, labels, dists) },
+        Build::Avx512 => unsafe { assign_avx512(words, x, labels, dists, finish) },
     }
 }
 
 /// [`assign_body`] compiled for AVX2 (still no FMA).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn assign_avx2(words: &Words, x: &[f32], labels: &mut [usize], dists: &mut [f32]) {
-    assign_body::<4, 1, _>(words, x, labels, dists, tile_dots)
+fn assign_avx2<F: Finish>(
+    words: &Words,
+    x: &[f32],
+    labels: &mut [usize],
+    dists: &mut [f32],
+    finish: &F,
+) {
+    assign_body::<4, 1, _, _>(words, x, labels, dists, tile_dots, finish)
 }
 
 /// [`assign_body`] compiled for AVX-512 (still no FMA).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn assign_avx512(words: &Words, x: &[f32], labels: &mut [usize], dists: &mut [f32]) {
-    assign_body::<8, 2, _>(words, x, labels, dists, |t, p, _| tile_dots_avx512(t, p))
+fn assign_avx512<F: Finish>(
+    words: &Words,
+    x: &[f32],
+    labels: &mut [usize],
+    dists: &mut [f32],
+    finish: &F,
+) {
+    let dots = |t: &[f32], p: &[f32], _| tile_dots_avx512(t, p);
+    assign_body::<8, 2, _, _>(words, x, labels, dists, dots, finish)
 }
 
 /// [`tile_dots`] for a whole panel, written with AVX-512 intrinsics: the
@@ -267,14 +359,16 @@ fn tile_dots_avx512<const R: usize>(tile: &[f32], panel: &[f32]) -> [[[f32; 16];
 /// words (`16 H` divides [`PANEL`], `R` divides [`BLOCK`]) whose dot
 /// products `dots(tile, panel, first word)` computes.
 #[inline(always)]
-fn assign_body<const R: usize, const H: usize, F>(
+fn assign_body<const R: usize, const H: usize, D, F>(
     words: &Words,
     x: &[f32],
     labels: &mut [usize],
     dists: &mut [f32],
-    dots: F,
+    dots: D,
+    finish: &F,
 ) where
-    F: Fn(&[f32], &[f32], usize) -> [[[f32; 16]; H]; R],
+    D: Fn(&[f32], &[f32], usize) -> [[[f32; 16]; H]; R],
+    F: Finish,
 {
     let dim = words.dim;
     let kp = words.norms.len();
@@ -282,10 +376,11 @@ fn assign_body<const R: usize, const H: usize, F>(
     // The rows of a block, `R` at a time, transposed (dimension-major).
     let mut xt = vec![0.0f32; BLOCK * dim];
     let mut e = vec![0.0f32; BLOCK * kp];
-    for ((rows, labels), dists) in x
+    for (b, ((rows, labels), dists)) in x
         .chunks(BLOCK * dim)
         .zip(labels.chunks_mut(BLOCK))
         .zip(dists.chunks_mut(BLOCK))
+        .enumerate()
     {
         let n = labels.len();
         let tiles = n.div_ceil(R);
@@ -316,8 +411,8 @@ fn assign_body<const R: usize, const H: usize, F>(
                 }
             }
         }
-        for (r, row) in rows.chunks_exact(dim).enumerate() {
-            (labels[r], dists[r]) = pick(words, row, &e[r * kp..(r + 1) * kp]);
+        for r in 0..n {
+            (labels[r], dists[r]) = finish.finish(b * BLOCK + r, &e[r * kp..(r + 1) * kp]);
         }
     }
 }
@@ -344,6 +439,108 @@ fn tile_dots<const R: usize, const H: usize>(
         }
     }
     acc
+}
+
+/// What becomes of a row once its `e` values are known: its word and that
+/// word's [`sq_dist`].
+trait Finish {
+    /// Row `r` of the call, given its `e` values (`PANEL`-padded).
+    fn finish(&self, r: usize, e: &[f32]) -> (usize, f32);
+}
+
+/// The plain search: steps 3 and 4 ([`pick`]) on the rows `x`.
+struct Plain<'a> {
+    words: &'a Words,
+    x: &'a [f32],
+}
+
+impl Finish for Plain<'_> {
+    #[inline(always)]
+    fn finish(&self, r: usize, e: &[f32]) -> (usize, f32) {
+        let dim = self.words.dim;
+        pick(self.words, &self.x[r * dim..(r + 1) * dim], e)
+    }
+}
+
+/// The pruned search ([`pick_pruned`]) on the rows `x`, whose projections
+/// are `y` (`p` values a row) and whose `e` values are the projected ones.
+struct Pruned<'a> {
+    words: &'a Words,
+    projection: &'a Projection,
+    x: &'a [f32],
+    y: &'a [f32],
+}
+
+impl Finish for Pruned<'_> {
+    #[inline(always)]
+    fn finish(&self, r: usize, e: &[f32]) -> (usize, f32) {
+        let (dim, p) = (self.words.dim, self.projection.words.dim);
+        let x = &self.x[r * dim..(r + 1) * dim];
+        let y = &self.y[r * p..(r + 1) * p];
+        pick_pruned(self.words, self.projection, x, y, e)
+    }
+}
+
+/// `V x` for the `p × dim` row-major `basis`, each value a [`dot`].
+fn project<'a>(basis: &'a [f32], x: &'a [f32]) -> impl Iterator<Item = f32> + 'a {
+    basis.chunks_exact(x.len()).map(move |v| dot(v, x))
+}
+
+/// The pruned search for one row `x`, given its projection `y` and the
+/// projected `e` values (steps P1–P3 of the module docs).
+#[inline(always)]
+fn pick_pruned(words: &Words, pr: &Projection, x: &[f32], y: &[f32], e: &[f32]) -> (usize, f32) {
+    let (dim, p) = (words.dim, pr.words.dim);
+    let xx = sum_of_squares(x);
+    let yy = sum_of_squares(y);
+    let limit = f64::from(f32::MAX) / 2.0;
+    if !(2.0 * (xx + words.max_norm) < limit && 2.0 * (yy + pr.words.max_norm) < limit) {
+        return nearest(&words.centroids, dim, x);
+    }
+    let (es, _) = e.as_chunks::<PANEL>();
+    let mut low = [f32::INFINITY; PANEL];
+    for c in es {
+        for (m, &v) in low.iter_mut().zip(c) {
+            *m = if v < *m { v } else { *m };
+        }
+    }
+    let m = low.iter().copied().fold(f32::INFINITY, f32::min);
+    let first = e.iter().position(|&v| v == m).unwrap_or(0);
+    let word = |j: usize| &words.centroids[j * dim..(j + 1) * dim];
+    let mut best = (first, sq_dist(x, word(first)));
+    // The bound's parts that do not depend on the best distance so far.
+    let gd = gamma(dim + 4);
+    let under = (p * dim) as f64 * UNDERFLOW_SLACK;
+    let eps = 2.0 * gd * pr.frobenius * (xx.sqrt() + words.max_norm.sqrt()) + 2.0 * under;
+    let ew =
+        2.0 * gamma(p + 1) * (yy + 2.0 * pr.words.max_norm) + (4 * p + 16) as f64 * UNDERFLOW_SLACK;
+    let keep = 1.0 - gamma(dim + 6);
+    let threshold = |s: f32| {
+        let t = (f64::from(s) + dim as f64 * UNDERFLOW_SLACK) / keep;
+        let r = (t * pr.spread).sqrt() + eps;
+        let theta = r * r + ew - yy;
+        below(theta + 1e-12 * (r * r + yy + ew))
+    };
+    let mut limit = threshold(best.1);
+    for (q, c) in es.iter().enumerate() {
+        let mut mask = 0u32;
+        for (l, &v) in c.iter().enumerate() {
+            mask |= u32::from(v <= limit) << l;
+        }
+        while mask != 0 {
+            let j = q * PANEL + mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            if j == first || e[j] > limit {
+                continue;
+            }
+            let d = sq_dist(x, word(j));
+            if d < best.1 || (d == best.1 && j < best.0) {
+                best = (j, d);
+                limit = threshold(d);
+            }
+        }
+    }
+    best
 }
 
 /// Steps 3 and 4 for one row, given its `e` values (`PANEL`-padded).
@@ -455,6 +652,49 @@ mod tests {
             .collect();
         assert!(runs.windows(2).all(|w| w[0] == w[1]), "builds differ");
         runs.into_iter().next().expect("the portable build")
+    }
+
+    /// [`fast`] with the pruned search by `basis`.
+    fn fast_pruned(c: &[f32], dim: usize, x: &[f32], basis: &[f32]) -> Vec<(usize, u32)> {
+        let n = x.len() / dim;
+        let words = Words::new(c.to_vec(), dim).with_basis(basis.to_vec());
+        assert!(words.projection.is_some(), "the pruned search runs");
+        let runs: Vec<Vec<(usize, u32)>> = builds()
+            .into_iter()
+            .map(|k| {
+                let (mut l, mut d) = (vec![0; n], vec![0.0; n]);
+                assign_build(k, &words, x, &mut l, &mut d);
+                l.into_iter().zip(d.iter().map(|v| v.to_bits())).collect()
+            })
+            .collect();
+        assert!(runs.windows(2).all(|w| w[0] == w[1]), "builds differ");
+        runs.into_iter().next().expect("the portable build")
+    }
+
+    /// `p` rows of `dim` values: orthonormal (Gram–Schmidt in `f64`) and
+    /// then scaled by `scale`, or, with `scale = 0`, just random.
+    fn basis(seed: u64, p: usize, dim: usize, scale: f64) -> Vec<f32> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut rows: Vec<Vec<f64>> = Vec::new();
+        while rows.len() < p {
+            let mut v: Vec<f64> = (0..dim).map(|_| rng.gen_range(-1.0..1.0)).collect();
+            if scale == 0.0 {
+                rows.push(v);
+                continue;
+            }
+            for r in &rows {
+                let d: f64 = v.iter().zip(r).map(|(a, b)| a * b).sum();
+                v.iter_mut().zip(r).for_each(|(a, b)| *a -= d * b);
+            }
+            let n = v.iter().map(|a| a * a).sum::<f64>().sqrt();
+            if n > 1e-6 {
+                rows.push(v.iter().map(|a| a / n).collect());
+            } else if rows.len() == dim {
+                break;
+            }
+        }
+        let s = if scale == 0.0 { 1.0 } else { scale };
+        rows.into_iter().flatten().map(|a| (a * s) as f32).collect()
     }
 
     #[test]
@@ -574,6 +814,99 @@ mod tests {
             let x: Vec<f32> = (0..9 * dim).map(|_| rng.gen_range(-4f32..4.0) * s).collect();
             prop_assert_eq!(fast(&c, dim, &x), naive(&c, dim, &x));
         }
+    }
+
+    proptest! {
+        #[test]
+        fn pruned_equals_naive_on_random_float_data(
+            seed in any::<u64>(), k in 1usize..70, dim in 1usize..40, n in 0usize..60,
+            p in 1usize..8, scale in prop_oneof![Just(0.0), Just(1.0), 0.01f64..10.0],
+        ) {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let c: Vec<f32> = (0..k * dim).map(|_| rng.gen_range(-100f32..100.0)).collect();
+            let x: Vec<f32> = (0..n * dim).map(|_| rng.gen_range(-100f32..100.0)).collect();
+            let v = basis(seed, p.min(dim), dim, scale);
+            prop_assert_eq!(fast_pruned(&c, dim, &x, &v), naive(&c, dim, &x));
+        }
+
+        #[test]
+        fn pruned_equals_naive_on_bytes(
+            c in proptest::collection::vec(0u8..=255, 33 * 32..=33 * 32),
+            x in proptest::collection::vec(0u8..=255, 0..=40 * 32),
+            coarse in 1u8..=128, seed in any::<u64>(), p in 1usize..=32,
+        ) {
+            let c: Vec<f32> = c.into_iter().map(|v| f32::from(v / coarse * coarse)).collect();
+            let x: Vec<f32> = x[..x.len() / 32 * 32].iter().map(|&v| f32::from(v)).collect();
+            let v = basis(seed, p, 32, 1.0);
+            prop_assert_eq!(fast_pruned(&c, 32, &x, &v), naive(&c, 32, &x));
+        }
+
+        #[test]
+        fn pruned_equals_naive_on_near_ties_and_duplicate_words(
+            seed in any::<u64>(), k in 1usize..50, dim in 1usize..140, bytes in any::<bool>(),
+            p in 1usize..12,
+        ) {
+            let (c, x) = near_ties(seed, k, dim, 37, bytes);
+            let v = basis(seed ^ 1, p.min(dim), dim, 1.0);
+            prop_assert_eq!(fast_pruned(&c, dim, &x, &v), naive(&c, dim, &x));
+        }
+
+        #[test]
+        fn pruned_equals_naive_on_exact_ties_in_the_projection(
+            seed in any::<u64>(), dim in 2usize..40, n in 1usize..40,
+        ) {
+            // Words that differ only off the projected axis: every projected
+            // distance ties, so the exact check alone must choose.
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let k = 40;
+            let c: Vec<f32> = (0..k)
+                .flat_map(|j| {
+                    let mut w = vec![0.0f32; dim];
+                    w[0] = 7.0;
+                    w[1 + j % (dim - 1)] = f32::from(u8::try_from(j / (dim - 1)).unwrap_or(0) % 3);
+                    w
+                })
+                .collect();
+            let x: Vec<f32> = (0..n * dim).map(|_| f32::from(rng.gen_range(0u8..3))).collect();
+            let mut v = vec![0.0f32; dim];
+            v[0] = 1.0;
+            prop_assert_eq!(fast_pruned(&c, dim, &x, &v), naive(&c, dim, &x));
+        }
+
+        #[test]
+        fn pruned_equals_naive_at_extreme_magnitudes(
+            seed in any::<u64>(), k in 1usize..20, dim in 1usize..12, exp in -140i32..=125,
+            p in 1usize..4,
+        ) {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let s = 2f32.powi(exp);
+            let c: Vec<f32> = (0..k * dim).map(|_| rng.gen_range(-4f32..4.0) * s).collect();
+            let x: Vec<f32> = (0..9 * dim).map(|_| rng.gen_range(-4f32..4.0) * s).collect();
+            let v = basis(seed, p.min(dim), dim, 1.0);
+            prop_assert_eq!(fast_pruned(&c, dim, &x, &v), naive(&c, dim, &x));
+        }
+    }
+
+    #[test]
+    fn pruned_sift_shaped_data() {
+        // Integer 128-dimension rows, several blocks and panels, a basis of
+        // 24 axes.
+        let (c, x) = near_ties(3, 600, 128, 70, true);
+        assert_eq!(
+            fast_pruned(&c, 128, &x, &basis(4, 24, 128, 1.0)),
+            naive(&c, 128, &x)
+        );
+    }
+
+    #[test]
+    fn a_basis_that_is_not_finite_or_ragged_leaves_the_plain_search() {
+        let words = Words::new(vec![0.0, 1.0, 2.0, 3.0], 2);
+        for b in [vec![], vec![1.0], vec![f32::NAN, 0.0]] {
+            assert!(words.clone().with_basis(b).projection.is_none());
+        }
+        let c = [0.0f32, 0.0, 1.0, 1.0, f32::MAX, 0.0];
+        let x = [f32::NAN, 0.0, f32::INFINITY, 1.0, 0.5, 0.5, 2.0, 2.0];
+        assert_eq!(fast_pruned(&c, 2, &x, &[1.0, 0.0]), naive(&c, 2, &x));
     }
 
     #[test]

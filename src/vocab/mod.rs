@@ -221,7 +221,7 @@ impl Vocabulary {
             return Err(Error::invalid("vocabulary holds a non-finite value"));
         }
         Ok(Vocabulary {
-            words: Words::new(centroids, dim),
+            words: packed(centroids, dim),
         })
     }
 
@@ -285,7 +285,7 @@ impl Vocabulary {
         };
         Ok((
             Vocabulary {
-                words: Words::new(centroids, dim),
+                words: packed(centroids, dim),
             },
             stats,
         ))
@@ -341,6 +341,60 @@ impl Vocabulary {
         self.words.assign(x, &mut labels, &mut dists);
         labels
     }
+}
+
+/// Vocabularies from this many words on search with the pruning of
+/// principal axes; smaller ones scan every word (the product is cheap).
+const PRUNE_FROM_WORDS: usize = 512;
+
+/// The words packed for the nearest-word kernel: from
+/// [`PRUNE_FROM_WORDS`] words on with the pruning by their principal axes
+/// (`dim · 3 / 16` of them), which finds the same words faster.
+fn packed(centroids: Vec<f32>, dim: usize) -> Words {
+    let k = centroids.len() / dim;
+    let axes = dim * 3 / 16;
+    let words = Words::new(centroids, dim);
+    if k < PRUNE_FROM_WORDS || axes == 0 {
+        return words;
+    }
+    let basis = principal_axes(words.centroids(), dim, axes);
+    words.with_basis(basis)
+}
+
+/// The `axes` leading principal axes of the rows of `c` (`dim` columns),
+/// as the rows of an `axes × dim` matrix: the eigenvectors of their
+/// covariance with the largest eigenvalues, by Jacobi rotations.
+fn principal_axes(c: &[f32], dim: usize, axes: usize) -> Vec<f32> {
+    let k = c.len() / dim;
+    let mut mean = vec![0.0f64; dim];
+    for row in c.chunks_exact(dim) {
+        for (m, &v) in mean.iter_mut().zip(row) {
+            *m += f64::from(v);
+        }
+    }
+    mean.iter_mut().for_each(|m| *m /= k as f64);
+    let mut cov = vec![0.0f64; dim * dim];
+    let mut centred = vec![0.0f64; dim];
+    for row in c.chunks_exact(dim) {
+        for ((o, &v), &m) in centred.iter_mut().zip(row).zip(&mean) {
+            *o = f64::from(v) - m;
+        }
+        for (i, &a) in centred.iter().enumerate() {
+            for (s, &b) in cov[i * dim..(i + 1) * dim].iter_mut().zip(&centred).skip(i) {
+                *s += a * b;
+            }
+        }
+    }
+    for i in 0..dim {
+        for j in 0..i {
+            cov[i * dim + j] = cov[j * dim + i];
+        }
+    }
+    let (_, vectors) = crate::compact::jacobi(cov, dim);
+    (0..axes)
+        .flat_map(|a| (0..dim).map(move |d| (a, d)))
+        .map(|(a, d)| vectors[d * dim + a] as f32)
+        .collect()
 }
 
 /// `cap` rows of `data` drawn without replacement, in increasing row order.
