@@ -1,4 +1,5 @@
-//! Exact nearest-word assignment by a blocked kernel.
+//! Exact nearest-word assignment by a blocked kernel, optionally pruned by
+//! a projection.
 //!
 //! [`Words::assign`] gives, for every row of a descriptor matrix, exactly
 //! what [`nearest`](super::nearest) gives — the index of the word with the
@@ -57,6 +58,47 @@
 //! instead; for every other row each `e_j` of a word is finite. For SIFT descriptors (`X ≈ 2.6·10⁵`, `D = 128`) `S` is
 //! about 33, far below typical gaps between the nearest two words, so
 //! almost every row has a single candidate.
+//!
+//! # Pruned search
+//! Step 2 costs `k · D` multiply-adds a row, which for SIFT (2048 words ×
+//! 128) no longer fits a 512 KB L2 and dominated its query time on an
+//! AVX2-only host. [`Words::with_basis`] adds a `p × D` matrix `V` (the
+//! vocabulary passes its `p` leading principal axes, `vocab`), and the
+//! search becomes:
+//!
+//! - **P1.** Project the row, `ŷ = V x`, and every word once, `ẑ_j = V c_j`
+//!   (each value a [`dot`](super::dot) in `f32`), and run steps 2 and 3's
+//!   minimum on the `p`-dimension `ŷ` and `ẑ_j`: `e'_j = ‖ẑ_j‖² − 2 ŷ·ẑ_j`
+//!   and its first minimum `j₀`, at `p / D` of the cost.
+//! - **P2.** Compute `s_{j₀}` = [`sq_dist`]`(x, c_{j₀})`; it is the best so
+//!   far, `s_b`.
+//! - **P3.** Scan the words in increasing order; skip every `j` whose `e'_j`
+//!   exceeds the threshold `θ(s_b)` below, compute `s_j` for the others,
+//!   and take it as the best when `s_j < s_b`, or `s_j = s_b` and `j` is
+//!   lower (then `θ` is recomputed).
+//!
+//! A skipped word has `s_j > s_b`, so it is neither the naive winner nor
+//! tied with it, and P3 returns [`nearest`](super::nearest)'s answer
+//! exactly. Why: with `δ` such that `σ_max(V)² ≤ 1 + δ` (Gershgorin's bound
+//! on `V Vᵀ`, computed in `f64` and rounded up), `t_j ≥ ‖V(x − c_j)‖² /
+//! (1 + δ)` for any `V`. The computed projections are off by at most
+//! `‖ŷ − Vx‖ ≤ γ_{D+4} ‖V‖_F ‖x‖` and `‖ẑ_j − V c_j‖ ≤ γ_{D+4} ‖V‖_F √C`
+//! (sum `ε`, doubled with underflow slack), and `e'_j` by at most `E_w =
+//! γ_{p+1} (Y + 2Z)` (doubled, as `E_a` above, with `Y = ‖ŷ‖²`, `Z =
+//! max_j ‖ẑ_j‖²`) from `‖ŷ − ẑ_j‖² − Y`. [`sq_dist`] sums non-negative
+//! terms, so `s_j ≥ t_j (1 − γ_{D+6}) − D · 2⁻¹⁴⁹`. Let
+//! `t = (s_b + D · 2⁻¹⁴⁹) / (1 − γ_{D+6})`, `r = √(t (1 + δ))` and
+//! `θ = (r + ε)² + E_w − Y`, inflated by `10⁻¹²` of its terms for the
+//! `f64` evaluation. Then `e'_j > θ` gives `‖ŷ − ẑ_j‖ > r + ε`, so
+//! `‖V(x − c_j)‖ > r`, so `t_j > t`, so `s_j > s_b`. The bound holds for any
+//! finite `V`; the principal axes only make it tight. Rows or words outside
+//! the range of step 3's bound fall back to the naive scan, as there.
+//!
+//! On SIFT descriptors of photographs and a 2048-word vocabulary, `p = 32`
+//! leaves about 25 of the 2048 words to the exact check (BRISK's 64 bytes
+//! against 1024 words, `p = 24`: about 50); the projected words
+//! (`2048 × 32 × 4` bytes, 256 KB) fit a 512 KB L2 where the full ones
+//! (1 MB) did not.
 //!
 //! # Determinism and speed
 //! Every `e_j` is one sequence of IEEE operations fixed by the source,

@@ -349,10 +349,10 @@ const PRUNE_FROM_WORDS: usize = 512;
 
 /// The words packed for the nearest-word kernel: from
 /// [`PRUNE_FROM_WORDS`] words on with the pruning by their principal axes
-/// (`dim · 3 / 16` of them), which finds the same words faster.
+/// (`3 dim / 8` of them, at most 32), which finds the same words faster.
 fn packed(centroids: Vec<f32>, dim: usize) -> Words {
     let k = centroids.len() / dim;
-    let axes = dim * 3 / 16;
+    let axes = (dim * 3 / 8).min(32);
     let words = Words::new(centroids, dim);
     if k < PRUNE_FROM_WORDS || axes == 0 {
         return words;
