@@ -543,6 +543,25 @@ mod tests {
     }
 
     #[test]
+    fn a_pruned_vocabulary_assigns_the_naive_words() {
+        // 600 words (pruned by 6 principal axes) of coarse byte values, so
+        // that duplicate words and exact ties abound.
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let dim = 16;
+        let c: Vec<f32> = (0..600 * dim)
+            .map(|_| f32::from(rng.gen_range(0u8..6) * 40))
+            .collect();
+        let x: Vec<f32> = (0..300 * dim).map(|_| f32::from(rng.gen::<u8>())).collect();
+        let vocab = Vocabulary::from_centroids(c.clone(), dim).unwrap();
+        assert_ne!(vocab.words, Words::new(c.clone(), dim), "pruned");
+        let naive: Vec<usize> = x
+            .chunks_exact(dim)
+            .map(|r| crate::distance::nearest(&c, dim, r).0)
+            .collect();
+        assert_eq!(vocab.assign(&x), naive);
+    }
+
+    #[test]
     fn ties_go_to_the_lowest_index() {
         let v = Vocabulary::from_centroids(vec![1.0, 0.0, -1.0, 0.0, 1.0, 0.0], 2).unwrap();
         assert_eq!(v.nearest(&[0.0, 0.0]), 0);
