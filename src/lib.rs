@@ -32,6 +32,7 @@ mod distance;
 pub mod error;
 pub mod eval;
 pub mod features;
+pub mod geometry;
 pub mod image;
 pub mod index;
 pub mod map;

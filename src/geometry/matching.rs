@@ -1,0 +1,346 @@
+//! Putative correspondences between two descriptor sets: brute-force
+//! nearest neighbours, Lowe's ratio test and an optional mutual check.
+//!
+//! # Algorithm
+//! One pass over the `n × m` distance matrix, row by row (query descriptor
+//! `i`, reference descriptor `j` ascending):
+//! 1. the distance: Hamming (`popcount` of the XOR, eight bytes at a time,
+//!    then the tail bytes) for binary descriptors, Euclidean (`√Σ(a−b)²`,
+//!    `f32`, summed in index order, `libm::sqrtf`) for float ones;
+//! 2. per row, the nearest and second-nearest reference descriptor (ties:
+//!    the lower index is nearer); per column, the nearest query descriptor;
+//! 3. query `i` keeps its nearest `j` if `d₁ < ratio · d₂` (Lowe 2004, §7.1:
+//!    a distinctive match is much nearer than the next one) and, with
+//!    `mutual`, if `i` is also `j`'s nearest query descriptor (the
+//!    cross-check of OpenCV's `BFMatcher(crossCheck=true)`).
+//!
+//! A set of fewer than two reference descriptors has no second neighbour,
+//! so no match passes the ratio test.
+//!
+//! # Thresholds
+//! [`MatchParams::default`]: `ratio = 0.8`, Lowe's value (it removes 90 %
+//! of the false matches and 5 % of the correct ones on his data), for both
+//! kinds; `mutual = true`, which on the embedded default removes most of the
+//! many-to-one matches that repeated texture produces before RANSAC sees them.
+//!
+//! # Cost
+//! `n · m` distances: for ORB's 32 bytes, four `popcount`s each; for SIFT's
+//! 128 floats, 128 subtractions and multiply-adds. Scratch (the per-column
+//! nearest) is kept in a [`Matcher`], so matching frame after frame does
+//! not allocate once the buffers have grown to the largest set.
+
+use crate::error::{Error, Result};
+use crate::features::Descriptors;
+
+/// A borrowed set of descriptors, one row per keypoint.
+#[derive(Clone, Copy, Debug)]
+pub enum DescriptorView<'a> {
+    /// Binary rows of `cols` bytes.
+    Binary {
+        /// Bytes per row.
+        cols: usize,
+        /// Row-major bytes.
+        data: &'a [u8],
+    },
+    /// Float rows of `cols` values.
+    Float {
+        /// Values per row.
+        cols: usize,
+        /// Row-major values.
+        data: &'a [f32],
+    },
+}
+
+impl<'a> From<&'a Descriptors> for DescriptorView<'a> {
+    fn from(d: &'a Descriptors) -> Self {
+        match d {
+            Descriptors::Binary { cols, data } => DescriptorView::Binary { cols: *cols, data },
+            Descriptors::Float { cols, data } => DescriptorView::Float { cols: *cols, data },
+        }
+    }
+}
+
+impl DescriptorView<'_> {
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        match self {
+            DescriptorView::Binary { cols, data } => data.len().checked_div(*cols).unwrap_or(0),
+            DescriptorView::Float { cols, data } => data.len().checked_div(*cols).unwrap_or(0),
+        }
+    }
+}
+
+/// Parameters of [`Matcher`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MatchParams {
+    /// Lowe's ratio: keep a match if nearest < `ratio` × second nearest.
+    /// Range (0, 1]; 1 keeps every strict nearest. Default 0.8.
+    pub ratio: f32,
+    /// Keep only mutual nearest neighbours. Default `true`.
+    pub mutual: bool,
+}
+
+impl Default for MatchParams {
+    fn default() -> Self {
+        MatchParams {
+            ratio: 0.8,
+            mutual: true,
+        }
+    }
+}
+
+/// One putative correspondence.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Match {
+    /// Row in the query set.
+    pub query: u32,
+    /// Row in the reference set.
+    pub reference: u32,
+    /// Their distance (Hamming bits, or Euclidean).
+    pub distance: f32,
+}
+
+/// A descriptor matcher with reusable scratch.
+#[derive(Clone, Debug, Default)]
+pub struct Matcher {
+    params: MatchParams,
+    column_best: Vec<(f32, u32)>,
+}
+
+/// Hamming distance between two byte strings of equal length.
+pub(crate) fn hamming(a: &[u8], b: &[u8]) -> u32 {
+    let mut d = 0;
+    let (a8, at) = a.split_at(a.len() / 8 * 8);
+    let (b8, bt) = b.split_at(a8.len());
+    for (x, y) in a8.chunks_exact(8).zip(b8.chunks_exact(8)) {
+        let x = u64::from_le_bytes(x.try_into().expect("8 bytes"));
+        let y = u64::from_le_bytes(y.try_into().expect("8 bytes"));
+        d += (x ^ y).count_ones();
+    }
+    for (x, y) in at.iter().zip(bt) {
+        d += (x ^ y).count_ones();
+    }
+    d
+}
+
+/// Euclidean distance, summed in index order.
+pub(crate) fn l2(a: &[f32], b: &[f32]) -> f32 {
+    let mut s = 0.0f32;
+    for (x, y) in a.iter().zip(b) {
+        let t = x - y;
+        s += t * t;
+    }
+    libm::sqrtf(s)
+}
+
+impl Matcher {
+    /// A matcher with `params` (checked: `0 < ratio ≤ 1`).
+    pub fn new(params: MatchParams) -> Result<Matcher> {
+        if !(params.ratio > 0.0 && params.ratio <= 1.0) {
+            return Err(Error::invalid(format!(
+                "the ratio test needs 0 < ratio ≤ 1 (got {})",
+                params.ratio
+            )));
+        }
+        Ok(Matcher {
+            params,
+            column_best: Vec::new(),
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &MatchParams {
+        &self.params
+    }
+
+    /// Matches `query` against `reference` into `out` (cleared first), in
+    /// increasing query row. Fails if the two sets are of different kinds
+    /// or widths.
+    pub fn match_into(
+        &mut self,
+        query: DescriptorView<'_>,
+        reference: DescriptorView<'_>,
+        out: &mut Vec<Match>,
+    ) -> Result<()> {
+        out.clear();
+        match (query, reference) {
+            (
+                DescriptorView::Binary { cols: a, data: q },
+                DescriptorView::Binary { cols: b, data: r },
+            ) if a == b && a > 0 => {
+                self.run(q.chunks_exact(a), r.chunks_exact(a), |x, y| hamming(x, y) as f32, out);
+                Ok(())
+            }
+            (
+                DescriptorView::Float { cols: a, data: q },
+                DescriptorView::Float { cols: b, data: r },
+            ) if a == b && a > 0 => {
+                self.run(q.chunks_exact(a), r.chunks_exact(a), l2, out);
+                Ok(())
+            }
+            _ => Err(Error::invalid(format!(
+                "cannot match {} descriptors against {} ones",
+                kind_name(&query),
+                kind_name(&reference)
+            ))),
+        }
+    }
+
+    fn run<'a, T: 'a + ?Sized, I>(
+        &mut self,
+        query: I,
+        reference: I,
+        dist: impl Fn(&T, &T) -> f32,
+        out: &mut Vec<Match>,
+    ) where
+        I: Iterator<Item = &'a T> + Clone + ExactSizeIterator,
+    {
+        let m = reference.len();
+        self.column_best.clear();
+        self.column_best.resize(m, (f32::INFINITY, u32::MAX));
+        for (i, q) in query.enumerate() {
+            let (mut d1, mut d2, mut j1) = (f32::INFINITY, f32::INFINITY, u32::MAX);
+            for (j, r) in reference.clone().enumerate() {
+                let d = dist(q, r);
+                if d < d1 {
+                    d2 = d1;
+                    d1 = d;
+                    j1 = j as u32;
+                } else if d < d2 {
+                    d2 = d;
+                }
+                let c = &mut self.column_best[j];
+                if d < c.0 {
+                    *c = (d, i as u32);
+                }
+            }
+            if m >= 2 && d1 < self.params.ratio * d2 {
+                out.push(Match {
+                    query: i as u32,
+                    reference: j1,
+                    distance: d1,
+                });
+            }
+        }
+        if self.params.mutual {
+            let best = &self.column_best;
+            out.retain(|mt| best[mt.reference as usize].1 == mt.query);
+        }
+    }
+}
+
+fn kind_name(d: &DescriptorView<'_>) -> String {
+    match d {
+        DescriptorView::Binary { cols, .. } => format!("{cols}-byte binary"),
+        DescriptorView::Float { cols, .. } => format!("{cols}-value float"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn hamming_naive(a: &[u8], b: &[u8]) -> u32 {
+        let mut d = 0;
+        for (x, y) in a.iter().zip(b) {
+            for bit in 0..8 {
+                d += u32::from((x >> bit) & 1 != (y >> bit) & 1);
+            }
+        }
+        d
+    }
+
+    /// The naive twin of the matcher: every distance into a matrix, each
+    /// row sorted, the ratio test and the mutual check from the matrix.
+    fn matches_naive(d: &[Vec<f32>], ratio: f32, mutual: bool) -> Vec<Match> {
+        let mut out = Vec::new();
+        for (i, row) in d.iter().enumerate() {
+            let mut order: Vec<usize> = (0..row.len()).collect();
+            order.sort_by(|&a, &b| row[a].total_cmp(&row[b]).then(a.cmp(&b)));
+            if order.len() < 2 || !(row[order[0]] < ratio * row[order[1]]) {
+                continue;
+            }
+            let j = order[0];
+            let col_best = (0..d.len())
+                .min_by(|&a, &b| d[a][j].total_cmp(&d[b][j]).then(a.cmp(&b)))
+                .unwrap();
+            if !mutual || col_best == i {
+                out.push(Match {
+                    query: i as u32,
+                    reference: j as u32,
+                    distance: row[j],
+                });
+            }
+        }
+        out
+    }
+
+    proptest! {
+        #[test]
+        fn hamming_equals_bit_count(a in prop::collection::vec(any::<u8>(), 0..70), seed in any::<u8>()) {
+            let b: Vec<u8> = a.iter().map(|x| x.wrapping_mul(seed) ^ seed).collect();
+            prop_assert_eq!(hamming(&a, &b), hamming_naive(&a, &b));
+        }
+
+        #[test]
+        fn binary_matching_equals_naive(
+            q in prop::collection::vec(any::<u8>(), 0..12 * 61),
+            r in prop::collection::vec(any::<u8>(), 0..15 * 61),
+            cols in prop::sample::select(vec![1usize, 8, 32, 61]),
+            ratio in 0.5f32..1.0,
+            mutual in any::<bool>(),
+        ) {
+            let (q, r) = (&q[..q.len() / cols * cols], &r[..r.len() / cols * cols]);
+            let d: Vec<Vec<f32>> = q.chunks(cols)
+                .map(|a| r.chunks(cols).map(|b| hamming_naive(a, b) as f32).collect())
+                .collect();
+            let mut m = Matcher::new(MatchParams { ratio, mutual }).unwrap();
+            let mut out = Vec::new();
+            m.match_into(
+                DescriptorView::Binary { cols, data: q },
+                DescriptorView::Binary { cols, data: r },
+                &mut out,
+            ).unwrap();
+            prop_assert_eq!(out, matches_naive(&d, ratio, mutual));
+        }
+
+        #[test]
+        fn float_matching_equals_naive(
+            q in prop::collection::vec(-1.0f32..1.0, 0..10 * 16),
+            r in prop::collection::vec(-1.0f32..1.0, 0..14 * 16),
+            ratio in 0.5f32..1.0,
+            mutual in any::<bool>(),
+        ) {
+            let cols = 16;
+            let (q, r) = (&q[..q.len() / cols * cols], &r[..r.len() / cols * cols]);
+            let d: Vec<Vec<f32>> = q.chunks(cols)
+                .map(|a| r.chunks(cols).map(|b| l2(a, b)).collect())
+                .collect();
+            let mut m = Matcher::new(MatchParams { ratio, mutual }).unwrap();
+            let mut out = Vec::new();
+            m.match_into(
+                DescriptorView::Float { cols, data: q },
+                DescriptorView::Float { cols, data: r },
+                &mut out,
+            ).unwrap();
+            prop_assert_eq!(out, matches_naive(&d, ratio, mutual));
+        }
+    }
+
+    #[test]
+    fn kinds_must_agree_and_ratio_is_checked() {
+        let mut m = Matcher::default();
+        let mut out = Vec::new();
+        let e = m
+            .match_into(
+                DescriptorView::Binary { cols: 32, data: &[0; 64] },
+                DescriptorView::Float { cols: 32, data: &[0.0; 64] },
+                &mut out,
+            )
+            .unwrap_err();
+        assert!(e.to_string().contains("32-byte binary"), "{e}");
+        assert!(Matcher::new(MatchParams { ratio: 0.0, mutual: false }).is_err());
+        assert!(Matcher::new(MatchParams { ratio: f32::NAN, mutual: false }).is_err());
+    }
+}
