@@ -57,10 +57,7 @@ fn normaliser(p: &[[f64; 2]], idx: &[usize]) -> Option<Mat3> {
 }
 
 fn apply_affine(t: &Mat3, p: [f64; 2]) -> [f64; 2] {
-    [
-        t[0][0] * p[0] + t[0][2],
-        t[1][1] * p[1] + t[1][2],
-    ]
+    [t[0][0] * p[0] + t[0][2], t[1][1] * p[1] + t[1][2]]
 }
 
 /// The fundamental matrix with `dst[i]ᵀ F src[i] = 0` for `i` in `idx`

@@ -168,7 +168,12 @@ impl Matcher {
                 DescriptorView::Binary { cols: a, data: q },
                 DescriptorView::Binary { cols: b, data: r },
             ) if a == b && a > 0 => {
-                self.run(q.chunks_exact(a), r.chunks_exact(a), |x, y| hamming(x, y) as f32, out);
+                self.run(
+                    q.chunks_exact(a),
+                    r.chunks_exact(a),
+                    |x, y| hamming(x, y) as f32,
+                    out,
+                );
                 Ok(())
             }
             (
@@ -334,13 +339,27 @@ mod tests {
         let mut out = Vec::new();
         let e = m
             .match_into(
-                DescriptorView::Binary { cols: 32, data: &[0; 64] },
-                DescriptorView::Float { cols: 32, data: &[0.0; 64] },
+                DescriptorView::Binary {
+                    cols: 32,
+                    data: &[0; 64],
+                },
+                DescriptorView::Float {
+                    cols: 32,
+                    data: &[0.0; 64],
+                },
                 &mut out,
             )
             .unwrap_err();
         assert!(e.to_string().contains("32-byte binary"), "{e}");
-        assert!(Matcher::new(MatchParams { ratio: 0.0, mutual: false }).is_err());
-        assert!(Matcher::new(MatchParams { ratio: f32::NAN, mutual: false }).is_err());
+        assert!(Matcher::new(MatchParams {
+            ratio: 0.0,
+            mutual: false
+        })
+        .is_err());
+        assert!(Matcher::new(MatchParams {
+            ratio: f32::NAN,
+            mutual: false
+        })
+        .is_err());
     }
 }

@@ -276,7 +276,9 @@ mod tests {
     fn pairs(h: &[f64; 9], n: usize, good: usize, seed: u64) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
         let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
         let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         let mut a = Vec::new();
@@ -320,7 +322,9 @@ mod tests {
 
     #[test]
     fn fundamental_ransac_separates_outliers() {
-        let pts: Vec<f64> = (0..3 * 80).map(|i| ((i * 37 % 101) as f64) / 101.0).collect();
+        let pts: Vec<f64> = (0..3 * 80)
+            .map(|i| ((i * 37 % 101) as f64) / 101.0)
+            .collect();
         let (a, mut b) = fundamental::tests::two_views(&pts, 0.1, [0.6, 0.05, 0.1]);
         for q in b.iter_mut().skip(60) {
             q[0] += 60.0;
@@ -332,7 +336,11 @@ mod tests {
         })
         .unwrap();
         let e = r.estimate(&a, &b).unwrap().unwrap();
-        assert!(r.inliers().iter().take(60).eq((0..60).collect::<Vec<_>>().iter()));
+        assert!(r
+            .inliers()
+            .iter()
+            .take(60)
+            .eq((0..60).collect::<Vec<_>>().iter()));
         assert!(e.inliers >= 60 && e.inliers <= 62, "{}", e.inliers);
     }
 
@@ -348,7 +356,11 @@ mod tests {
         let mut r = Ransac::new(RansacParams::default()).unwrap();
         assert_eq!(r.estimate(&a[..3], &b[..3]).unwrap(), None);
         assert!(r.estimate(&a[..3], &b[..4]).is_err());
-        assert!(Ransac::new(RansacParams { threshold: 0.0, ..RansacParams::default() }).is_err());
+        assert!(Ransac::new(RansacParams {
+            threshold: 0.0,
+            ..RansacParams::default()
+        })
+        .is_err());
     }
 
     #[test]
