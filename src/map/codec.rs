@@ -13,8 +13,9 @@
 //!   0 = ball tree, 1 = flat scan, 2 = block-sparse scan from format 5;
 //!   formats 1 and 2 always hold a tree, without the field) and, for a ball
 //!   tree, the tree (leaf size, point permutation, nodes as start, end,
-//!   left, right and radius, then the node centres). A flat scan stores
-//!   nothing more: it is the VLADs. The VLADs are every reference's row,
+//!   left, right and radius, then the node centres), then (format 6 on) the
+//!   verification part (the `verify_part` submodule). A flat scan stores
+//!   nothing more in place of the tree: it is the VLADs. The VLADs are every reference's row,
 //!   row-major (zeros for an empty one), up to format 4; from format 5 they
 //!   open with a layout tag: 0 = those dense rows, 1 = block-sparse (only
 //!   with the sparse scan): the block size, the number of non-zero blocks
@@ -70,6 +71,7 @@ pub(super) fn save_map(path: &Path, map: &Map) -> Result<()> {
         Search::Flat(_) => w.u64(SEARCH_FLAT),
         Search::Sparse(_) => w.u64(SEARCH_SPARSE),
     }
+    super::verify_part::write(&mut w, map.verification.as_ref());
     file::write(path, MAP_MAGIC, &w.bytes)
 }
 
@@ -277,6 +279,11 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
             return Err(r.error("the stored ball tree does not match the reference VLADs"));
         }
     }
+    let verification = if r.version() >= super::verify_part::FIRST_FILE_VERSION {
+        super::verify_part::read(&mut r, n)?
+    } else {
+        None
+    };
     r.finish()?;
     Ok(Map {
         params,
@@ -287,6 +294,7 @@ pub(super) fn load_map(path: &Path) -> Result<Map> {
         searchable,
         projection,
         codes,
+        verification,
     })
 }
 
@@ -422,6 +430,7 @@ mod tests {
             searchable,
             projection: None,
             codes: None,
+            verification: None,
         }
     }
 
@@ -510,6 +519,7 @@ mod tests {
             searchable: vec![0, 2, 3, 4],
             projection: None,
             codes: None,
+            verification: None,
         }
     }
 

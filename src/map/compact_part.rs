@@ -132,7 +132,7 @@ pub(super) fn storage(codes: Option<&Codes>) -> Storage {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::super::{codec, file, index_of, Map, MapParams};
     use super::*;
     use crate::vocab::Vocabulary;
@@ -171,11 +171,12 @@ mod tests {
             searchable,
             projection,
             codes,
+            verification: None,
         }
     }
 
     /// Writes a container of format `version` around `payload`.
-    fn container(path: &Path, version: u32, payload: &[u8]) {
+    pub(in crate::map) fn container(path: &Path, version: u32, payload: &[u8]) {
         let mut b = file::MAP_MAGIC.to_vec();
         b.extend_from_slice(&version.to_le_bytes());
         b.extend_from_slice(&(payload.len() as u64).to_le_bytes());

@@ -34,6 +34,9 @@ pub const MAP_MAGIC: [u8; 8] = *b"VPRMAP\r\n";
 pub const VOCAB_MAGIC: [u8; 8] = *b"VPRVOC\r\n";
 /// Format version written by this build.
 ///
+/// - 6: a map ends with the verification part (each reference's strongest
+///   keypoints and descriptors, or a tag saying there are none; the
+///   `verify_part` submodule).
 /// - 5: a map's reference rows carry a layout tag (`u64` 0 dense, 1
 ///   block-sparse: block size, blocks per reference, block indices,
 ///   values) and its search kind may be 2, the block-sparse scan.
@@ -46,7 +49,7 @@ pub const VOCAB_MAGIC: [u8; 8] = *b"VPRVOC\r\n";
 ///   parameter given (`orb:nfeatures=500,…`).
 /// - 1: `detector` is a bare registry name, meaning OpenCV's defaults; read
 ///   as the canonical spec of those defaults.
-pub const FORMAT_VERSION: u32 = 5;
+pub const FORMAT_VERSION: u32 = 6;
 /// Oldest format version this build reads.
 pub const OLDEST_VERSION: u32 = 1;
 

@@ -82,9 +82,12 @@
 mod codec;
 mod compact_part;
 mod file;
+mod grow;
+mod verify_part;
 
 pub use codec::{load_vocabulary, save_vocabulary};
 pub use file::{FORMAT_VERSION, MAP_MAGIC, VOCAB_MAGIC};
+pub use verify_part::{VerificationData, DEFAULT_VERIFY_KEYPOINTS};
 
 use crate::compact::{self, Codes, CompactParams, Projection, Storage};
 use crate::dataset::ImageSource;
@@ -345,6 +348,8 @@ pub struct Map {
     /// The f16/int8 rows of a compact map, every reference's (then the
     /// search has no point).
     codes: Option<Codes>,
+    /// Each reference's strongest keypoints, for geometric verification.
+    verification: Option<VerificationData>,
 }
 
 /// The searched rows of a map while it is built: block-sparse where the
@@ -403,6 +408,19 @@ impl Map {
         detector: &dyn Detector,
         reference: &dyn ImageSource,
     ) -> Result<Map> {
+        Map::build_verified(params, vocab, detector, reference, 0)
+    }
+
+    /// [`Map::build`], keeping also the `verify_keypoints` strongest
+    /// keypoints of each reference and their descriptors for geometric
+    /// verification ([`Map::verification`]; none when 0).
+    pub fn build_verified(
+        params: &MapParams,
+        vocab: Vocabulary,
+        detector: &dyn Detector,
+        reference: &dyn ImageSource,
+        verify_keypoints: usize,
+    ) -> Result<Map> {
         params.check()?;
         if vocab.words() != params.words {
             return Err(Error::invalid(format!(
@@ -416,20 +434,16 @@ impl Map {
         }
         let vp = params.vlad();
         let n = reference.len();
-        let encode_all = |indices: &[usize], what: &str| -> Result<Vec<Vlad>> {
-            let bar = crate::util::progress(indices.len() as u64, what);
-            let encoded: Vec<Result<Vlad>> = indices
-                .par_iter()
-                .map(|&i| {
-                    let image = reference.load(i)?;
-                    let f = detector.detect_and_compute(&image)?;
-                    let v = vlad::encode(&vocab, &f.descriptors, &vp);
-                    bar.inc(1);
-                    v.map_err(|e| Error::invalid(format!("{}: {e}", reference.name(i))))
-                })
-                .collect();
-            bar.finish_and_clear();
-            encoded.into_iter().collect()
+        let encode_all = |indices: &[usize], what: &str| -> Result<Vec<Encoded>> {
+            encode_references(
+                detector,
+                &vocab,
+                &vp,
+                reference,
+                indices,
+                what,
+                verify_keypoints,
+            )
         };
         let c = &params.compact;
         // The PCA sample is encoded first; when it is the whole map its
@@ -442,8 +456,8 @@ impl Map {
                 let sample = encode_all(&picks, "PCA sample")?;
                 let rows: Vec<f32> = sample
                     .iter()
-                    .filter(|v| !v.empty)
-                    .flat_map(|v| v.values.iter().copied())
+                    .filter(|(v, _)| !v.empty)
+                    .flat_map(|(v, _)| v.values.iter().copied())
                     .collect();
                 let p = Projection::train(&rows, vocab.words() * vocab.dim(), dims, c.whiten)?;
                 if picks.len() == n {
@@ -459,7 +473,8 @@ impl Map {
         let sparse_block = (projection.is_none() && codes.is_none()).then(|| vocab.dim());
         let mut rows = Rows::new(out_dim, sparse_block);
         let mut empty = Vec::with_capacity(n);
-        let mut keep = |v: Vlad| {
+        let mut verification = None;
+        let mut keep = |(v, kept): Encoded| -> Result<()> {
             keep_row(
                 projection.as_ref(),
                 codes.as_mut(),
@@ -468,15 +483,16 @@ impl Map {
                 v.empty,
             );
             empty.push(v.empty);
+            keep_verification(&mut verification, verify_keypoints, kept)
         };
         match kept {
-            Some(sample) => sample.into_iter().for_each(&mut keep),
+            Some(sample) => sample.into_iter().try_for_each(&mut keep)?,
             None => {
                 let all: Vec<usize> = (0..n).collect();
                 for batch in all.chunks(BUILD_BATCH) {
                     encode_all(batch, "reference")?
                         .into_iter()
-                        .for_each(&mut keep);
+                        .try_for_each(&mut keep)?;
                 }
             }
         }
@@ -498,6 +514,7 @@ impl Map {
             searchable,
             projection,
             codes,
+            verification,
         })
     }
 
@@ -550,6 +567,7 @@ impl Map {
             searchable: self.searchable.clone(),
             projection,
             codes,
+            verification: self.verification.clone(),
         })
     }
 
@@ -627,6 +645,12 @@ impl Map {
         self.codes.as_ref()
     }
 
+    /// The keypoints kept for geometric verification, if the map was built
+    /// with them ([`Map::build_verified`], `vpr map --verify-keypoints N`).
+    pub fn verification(&self) -> Option<&VerificationData> {
+        self.verification.as_ref()
+    }
+
     /// Heap bytes of what the map keeps in memory to answer queries:
     /// vocabulary, the search (which holds the one copy of the reference
     /// vectors: dense in a ball tree or a flat scan, block-sparse in a
@@ -637,6 +661,10 @@ impl Map {
             + self.projection.as_ref().map_or(0, Projection::heap_bytes)
             + self.codes.as_ref().map_or(0, Codes::heap_bytes)
             + self.names.iter().map(String::len).sum::<usize>()
+            + self
+                .verification
+                .as_ref()
+                .map_or(0, VerificationData::heap_bytes)
             + 8 * self.searchable.len()
             + self.empty.len()
     }
@@ -738,6 +766,52 @@ impl Map {
     pub fn load(path: impl AsRef<Path>) -> Result<Map> {
         codec::load_map(path.as_ref())
     }
+}
+
+/// One encoded reference: its VLAD and, when verification data is kept,
+/// its strongest keypoints ([`verify_part::strongest`]).
+type Encoded = (Vlad, Option<(Vec<[f32; 2]>, Descriptors)>);
+
+/// Extracts and encodes the references `indices` of `source` in parallel
+/// (one per task), in order; keeps the `verify_keypoints` strongest
+/// keypoints of each when it is not 0. `what` labels the progress bar.
+fn encode_references(
+    detector: &dyn Detector,
+    vocab: &Vocabulary,
+    vp: &VladParams,
+    source: &dyn ImageSource,
+    indices: &[usize],
+    what: &str,
+    verify_keypoints: usize,
+) -> Result<Vec<Encoded>> {
+    let bar = crate::util::progress(indices.len() as u64, what);
+    let encoded: Vec<Result<Encoded>> = indices
+        .par_iter()
+        .map(|&i| {
+            let image = source.load(i)?;
+            let f = detector.detect_and_compute(&image)?;
+            let v = vlad::encode(vocab, &f.descriptors, vp)
+                .map_err(|e| Error::invalid(format!("{}: {e}", source.name(i))))?;
+            bar.inc(1);
+            let kept = (verify_keypoints > 0).then(|| verify_part::strongest(&f, verify_keypoints));
+            Ok((v, kept))
+        })
+        .collect();
+    bar.finish_and_clear();
+    encoded.into_iter().collect()
+}
+
+/// Appends one reference's kept keypoints to `data` (created on the first).
+fn keep_verification(
+    data: &mut Option<VerificationData>,
+    cap: usize,
+    kept: Option<(Vec<[f32; 2]>, Descriptors)>,
+) -> Result<()> {
+    let Some((points, descriptors)) = kept else {
+        return Ok(());
+    };
+    data.get_or_insert_with(|| VerificationData::new(cap, &descriptors))
+        .push(&points, &descriptors)
 }
 
 /// Appends the stored form of one reference VLAD: projected (zeros for an
