@@ -35,6 +35,7 @@ pub mod features;
 pub mod geometry;
 pub mod image;
 pub mod index;
+pub mod localise;
 pub mod map;
 pub mod parity;
 pub mod preset;

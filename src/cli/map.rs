@@ -10,14 +10,18 @@ use vpr::map::{self, Map, MapParams};
 /// Arguments of `vpr map`.
 #[derive(clap::Args, Debug)]
 #[command(group(clap::ArgGroup::new("dictionary").required(true).args(["vocab", "training"])))]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct MapArgs {
+    /// `vpr map add`: grow an existing map.
+    #[command(subcommand)]
+    pub action: Option<super::map_add::MapAction>,
     /// Detector spec, `NAME[:KEY=VALUE,…]`; optional with --vocab (taken
     /// from the file, and checked against it, parameters included, when given).
     #[arg(long, required_unless_present = "vocab")]
     pub detector: Option<String>,
     /// Folder of reference images (the map), in file-name order.
-    #[arg(long)]
-    pub images: PathBuf,
+    #[arg(long, required = true)]
+    pub images: Option<PathBuf>,
     /// Use this vocabulary file (from `vpr vocab`).
     #[arg(long, conflicts_with_all = ["preset", "words", "bits", "max_training", "seed", "max_iter", "tol"])]
     pub vocab: Option<PathBuf>,
@@ -25,8 +29,12 @@ pub struct MapArgs {
     #[arg(long)]
     pub training: Option<PathBuf>,
     /// Map file to write (conventionally `.vprmap`).
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, required = true)]
+    pub out: Option<PathBuf>,
+    /// Keep the N strongest keypoints of each reference, with their
+    /// descriptors, for `vpr localise --verify` (0 = none).
+    #[arg(long, default_value_t = 0)]
+    pub verify_keypoints: usize,
     /// VLAD and compact-map options.
     #[command(flatten)]
     pub encode: EncodeArgs,
@@ -73,6 +81,12 @@ impl EncodeArgs {
 
 /// Runs `vpr map`.
 pub fn run(args: MapArgs) -> vpr::Result<()> {
+    if let Some(super::map_add::MapAction::Add(a)) = args.action {
+        return super::map_add::run(a);
+    }
+    let (Some(images), Some(out)) = (&args.images, &args.out) else {
+        return Err(Error::invalid("give --images and --out"));
+    };
     let (mut params, vocab) = match (&args.vocab, &args.training) {
         (Some(path), _) => {
             let (params, vocab) = map::load_vocabulary(path)?;
@@ -101,14 +115,20 @@ pub fn run(args: MapArgs) -> vpr::Result<()> {
     args.encode.apply(&mut params)?;
     params.leaf_size = args.leaf_size;
     let detector = features::detector(&params.detector)?;
-    let images = FolderSource::open(&args.images)?;
-    let map = Map::build(&params, vocab, detector.as_ref(), &images)?;
-    map.save(&args.out)?;
+    let images = FolderSource::open(images)?;
+    let map = Map::build_verified(
+        &params,
+        vocab,
+        detector.as_ref(),
+        &images,
+        args.verify_keypoints,
+    )?;
+    map.save(out)?;
     let empty = map.empty_flags().iter().filter(|&&e| e).count();
     println!(
         "{}: {} reference images ({} without descriptors), {} words, VLAD of {} dims, \
          compact {} ({} dims searched, {:.1} MB in memory)",
-        args.out.display(),
+        out.display(),
         map.len(),
         empty,
         params.words,

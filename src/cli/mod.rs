@@ -8,7 +8,9 @@ mod bench;
 mod bench_map;
 mod eval;
 mod features;
+mod localise;
 mod map;
+mod map_add;
 mod query;
 mod study;
 mod vocab;
@@ -41,6 +43,8 @@ pub enum Command {
     Vocab(vocab::VocabArgs),
     /// Build a map file (dictionary + reference VLADs + ball tree) from a folder.
     Map(map::MapArgs),
+    /// Localise a stream of frames (folder or ROS bag) against a map, one JSON line per frame.
+    Localise(localise::LocaliseArgs),
     /// Rank the reference images of a map for one or more query images.
     Query(query::QueryArgs),
     /// Detect and describe one image; optionally write feature JSON.
@@ -81,6 +85,7 @@ pub fn run(cli: Cli) -> vpr::Result<()> {
         Command::Eval(a) => eval::run(a),
         Command::Vocab(a) => vocab::run(a),
         Command::Map(a) => map::run(a),
+        Command::Localise(a) => localise::run(a),
         Command::Query(a) => query::run(a),
         Command::Features(a) => features::run(a),
         Command::Audit(a) => audit::run(a),

@@ -1,0 +1,450 @@
+//! The streaming localiser: camera frames in, a verified place out.
+//!
+//! # Overview
+//! A [`Localiser`] owns a [`Map`] and answers one frame at a time
+//! ([`Localiser::push`]), in five stages, each timed ([`FixTimes`]):
+//! 1. **extract**: the map's detector on the frame;
+//! 2. **VLAD**: encode with the map's dictionary;
+//! 3. **search**: the `candidates` nearest references (VLAD distance);
+//! 4. **sequence** (`sequence ≥ 2`): re-rank the candidates by the evidence
+//!    of the last `L` frames (the [`sequence`](Velocity) submodule: SeqSLAM
+//!    trajectories through the distance matrix, online);
+//! 5. **verify** (`verify ≥ 1`): for the first `K` candidates, match the
+//!    frame's descriptors with the keypoints the map keeps for the
+//!    reference ([`crate::geometry::Matcher`]) and estimate a homography (or
+//!    a fundamental matrix) by RANSAC; the place is the candidate with the
+//!    most inliers (ties: the earlier one).
+//!
+//! # Confidence
+//! With verification, the confidence is a-contrario (Moisan & Stival,
+//! "A probabilistic criterion to detect rigid point matches between two
+//! images", IJCV 2004): if the `n` putative matches were random, each would
+//! fall within RANSAC's threshold `t` of a model's prediction with
+//! probability `p = π t² / A` (`A` the frame's area in pixels), so beyond a
+//! minimal sample of `m` the inlier count would follow `Binomial(n − m, p)`.
+//! The number of false alarms of `I` inliers is
+//! `NFA = iterations · P[Binomial(n − m, p) ≥ I − m]` (one test per RANSAC
+//! model), and the confidence is `max(0, 1 − NFA)`: a threshold `c` admits
+//! a match whose inlier count random matches would reach less than `1 − c`
+//! times in the RANSAC run. The probability uses `libm::lgamma`, so it is
+//! the same on every platform. The frame is **confident** when the
+//! confidence is ≥ [`LocaliserParams::min_confidence`] (default 0.99).
+//! Without verification there are no inliers; the confidence is then the
+//! VLAD margin `1 − d₁/d₂` of the two nearest candidates, which ranks
+//! frames but is not calibrated, and no frame is confident.
+//!
+//! # Memory
+//! Built once in [`Localiser::new`]: the sequence window (`L × N` floats),
+//! the matcher's and RANSAC's scratch. After warm-up `push` holds no heap
+//! memory that grows with the number of frames (`tests/localise_alloc.rs`
+//! counts it with a counting allocator over 10,000 frames): per-frame
+//! buffers are freed before `push` returns, or reused.
+//!
+//! # Example
+//! ```
+//! use vpr::dataset::{synthetic::TrainingSource, ImageSource, MemorySource};
+//! use vpr::localise::{Localiser, LocaliserParams};
+//! use vpr::map::{train_vocabulary, Map, MapParams};
+//!
+//! let detector = vpr::features::detector("orb:nfeatures=300")?;
+//! let params = MapParams { words: 16, ..MapParams::for_detector(&detector.spec())? };
+//! let photos = TrainingSource;
+//! let vocab = train_vocabulary(&params, detector.as_ref(), &photos)?;
+//! let refs = MemorySource {
+//!     images: (0..6).map(|i| Ok((photos.name(i), photos.load(i)?))).collect::<vpr::Result<_>>()?,
+//! };
+//! // Keep 200 keypoints per reference for verification.
+//! let map = Map::build_verified(&params, vocab, detector.as_ref(), &refs, 200)?;
+//! let mut localiser = Localiser::new(map, LocaliserParams { verify: 3, ..Default::default() })?;
+//! let fix = localiser.push(&refs.images[4].1)?;
+//! assert_eq!(fix.place, Some(4));
+//! assert!(fix.confident && fix.inliers >= 100);
+//! # Ok::<(), vpr::Error>(())
+//! ```
+
+mod sequence;
+
+pub use sequence::Velocity;
+
+use crate::error::{Error, Result};
+use crate::features::Detector;
+use crate::geometry::{DescriptorView, Match, MatchParams, Matcher, Ransac, RansacParams};
+use crate::image::GrayImage;
+use crate::map::Map;
+use sequence::Sequence;
+use std::time::Instant;
+
+/// Parameters of a [`Localiser`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LocaliserParams {
+    /// References kept from the VLAD search per frame, `M` (≥ 1; capped at
+    /// the map's size). Default 20.
+    pub candidates: usize,
+    /// Candidates verified geometrically, `K` (0 = off; ≤ `candidates`).
+    /// Needs a map with verification data. Default 0.
+    pub verify: usize,
+    /// Frames of the sequence window, `L` (0 or 1 = off). Default 0.
+    pub sequence: usize,
+    /// Velocities of the sequence trajectories. Default [`Velocity::default`].
+    pub velocity: Velocity,
+    /// Descriptor matching. Default [`MatchParams::default`].
+    pub matching: MatchParams,
+    /// RANSAC. Default [`RansacParams::default`] (homography, 3 px).
+    pub ransac: RansacParams,
+    /// Confidence at and above which a fix is confident, in [0, 1].
+    /// Default 0.99.
+    pub min_confidence: f64,
+}
+
+impl Default for LocaliserParams {
+    fn default() -> Self {
+        LocaliserParams {
+            candidates: 20,
+            verify: 0,
+            sequence: 0,
+            velocity: Velocity::default(),
+            matching: MatchParams::default(),
+            ransac: RansacParams::default(),
+            min_confidence: 0.99,
+        }
+    }
+}
+
+/// Time spent in each stage of one frame, in milliseconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FixTimes {
+    /// Feature extraction.
+    pub extract_ms: f64,
+    /// VLAD encoding (and PCA of a compact map).
+    pub vlad_ms: f64,
+    /// k-NN search.
+    pub search_ms: f64,
+    /// Descriptor matching and RANSAC of the verified candidates.
+    pub verify_ms: f64,
+    /// Sequence scoring.
+    pub sequence_ms: f64,
+}
+
+impl FixTimes {
+    /// The sum of the stages.
+    pub fn total_ms(&self) -> f64 {
+        self.extract_ms + self.vlad_ms + self.search_ms + self.verify_ms + self.sequence_ms
+    }
+}
+
+/// The localiser's answer for one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fix {
+    /// Index of the frame in the stream (0 for the first pushed).
+    pub frame: u64,
+    /// The best reference ([`Map::names`] names it); `None` when the frame
+    /// has no descriptor.
+    pub place: Option<usize>,
+    /// Its VLAD distance to the frame.
+    pub distance: f32,
+    /// RANSAC inliers of the place (0 without verification).
+    pub inliers: usize,
+    /// Confidence in [0, 1] (see the module docs).
+    pub confidence: f64,
+    /// The place's sequence score (mean VLAD distance along its best
+    /// trajectory), when sequence matching is on.
+    pub sequence_score: Option<f32>,
+    /// Whether the fix is a confident match.
+    pub confident: bool,
+    /// Keypoints extracted from the frame.
+    pub keypoints: usize,
+    /// Time per stage.
+    pub timing: FixTimes,
+}
+
+/// A streaming localiser over one map (see the module docs).
+pub struct Localiser {
+    map: Map,
+    detector: Box<dyn Detector>,
+    params: LocaliserParams,
+    sequence: Option<Sequence>,
+    matcher: Matcher,
+    ransac: Ransac,
+    matches: Vec<Match>,
+    src: Vec<[f64; 2]>,
+    dst: Vec<[f64; 2]>,
+    /// Candidates of the current frame: reference, VLAD distance, sequence score.
+    candidates: Vec<(usize, f32, f32)>,
+    frames: u64,
+}
+
+fn millis(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64() * 1e3
+}
+
+/// `log P[Binomial(n, p) ≥ k]`, summed from the largest term down.
+fn log_binomial_tail(n: usize, k: usize, p: f64) -> f64 {
+    if k == 0 {
+        return 0.0;
+    }
+    if k > n {
+        return f64::NEG_INFINITY;
+    }
+    let (lp, lq) = (libm::log(p), libm::log1p(-p));
+    let lgn = libm::lgamma(n as f64 + 1.0);
+    let term = |i: usize| {
+        lgn - libm::lgamma(i as f64 + 1.0) - libm::lgamma((n - i) as f64 + 1.0)
+            + i as f64 * lp
+            + (n - i) as f64 * lq
+    };
+    let first = term(k);
+    let mut sum = 0.0;
+    for i in k..=n {
+        sum += libm::exp(term(i) - first);
+    }
+    first + libm::log(sum)
+}
+
+/// The a-contrario confidence of `inliers` among `matches` putative
+/// matches, for a RANSAC run of `iterations` models of sample size
+/// `sample`, threshold `threshold` px, on a frame of `area` px².
+pub fn confidence(
+    inliers: usize,
+    matches: usize,
+    sample: usize,
+    iterations: usize,
+    threshold: f64,
+    area: f64,
+) -> f64 {
+    if inliers <= sample || matches <= sample {
+        return 0.0;
+    }
+    let p = (std::f64::consts::PI * threshold * threshold / area).min(0.5);
+    let log_nfa = libm::log(iterations.max(1) as f64)
+        + log_binomial_tail(matches - sample, inliers - sample, p);
+    (1.0 - libm::exp(log_nfa)).max(0.0)
+}
+
+impl Localiser {
+    /// A localiser over `map` with `params`. Fails if a parameter is out of
+    /// range, or verification is asked of a map without verification data.
+    pub fn new(map: Map, params: LocaliserParams) -> Result<Localiser> {
+        if params.candidates == 0 || params.verify > params.candidates {
+            return Err(Error::invalid(format!(
+                "the localiser needs candidates ≥ 1 and verify ≤ candidates (got {}, {})",
+                params.candidates, params.verify
+            )));
+        }
+        if !(0.0..=1.0).contains(&params.min_confidence) {
+            return Err(Error::invalid(format!(
+                "min_confidence must be in [0, 1] (got {})",
+                params.min_confidence
+            )));
+        }
+        if params.verify > 0 && map.verification().is_none() {
+            return Err(Error::invalid(
+                "the map has no verification data, so it cannot verify candidates; rebuild it \
+                 with `vpr map … --verify-keypoints N` (or `Map::build_verified`), or localise \
+                 without --verify",
+            ));
+        }
+        let detector = map.detector()?;
+        let candidates = params.candidates.min(map.len());
+        let sequence = (params.sequence >= 2)
+            .then(|| Sequence::new(params.sequence, map.len(), candidates, params.velocity))
+            .transpose()?;
+        Ok(Localiser {
+            detector,
+            sequence,
+            matcher: Matcher::new(params.matching)?,
+            ransac: Ransac::new(params.ransac)?,
+            matches: Vec::new(),
+            src: Vec::new(),
+            dst: Vec::new(),
+            candidates: Vec::with_capacity(candidates),
+            params: LocaliserParams {
+                candidates,
+                ..params
+            },
+            map,
+            frames: 0,
+        })
+    }
+
+    /// The map.
+    pub fn map(&self) -> &Map {
+        &self.map
+    }
+
+    /// The parameters (`candidates` capped at the map's size).
+    pub fn params(&self) -> &LocaliserParams {
+        &self.params
+    }
+
+    /// Heap bytes of the localiser's own state (the map's are
+    /// [`Map::heap_bytes`]).
+    pub fn state_bytes(&self) -> usize {
+        self.sequence.as_ref().map_or(0, Sequence::heap_bytes)
+            + 24 * self.candidates.capacity()
+            + 12 * self.matches.capacity()
+            + 16 * (self.src.capacity() + self.dst.capacity())
+    }
+
+    /// Localises the next frame of the stream. Fails (the frame is not
+    /// counted) if the detector or the encoding fails on it.
+    pub fn push(&mut self, image: &GrayImage) -> Result<Fix> {
+        let t = Instant::now();
+        let features = self.detector.detect_and_compute(image)?;
+        let extract_ms = millis(t);
+        let loc = self
+            .map
+            .query_descriptors(&features.descriptors, self.params.candidates)?;
+        let frame = self.frames;
+        self.frames += 1;
+        let mut timing = FixTimes {
+            extract_ms,
+            vlad_ms: loc.timing.vlad_ms,
+            search_ms: loc.timing.search_ms,
+            ..FixTimes::default()
+        };
+        self.candidates.clear();
+        self.candidates
+            .extend(loc.ranked.iter().map(|r| (r.index, r.distance, f32::NAN)));
+        drop(loc);
+        let t = Instant::now();
+        if let Some(seq) = &mut self.sequence {
+            seq.push(self.candidates.iter().map(|c| (c.0, c.1)));
+            for c in self.candidates.iter_mut() {
+                c.2 = seq.score(c.0);
+            }
+            // Stable: equal scores keep the VLAD order.
+            self.candidates.sort_by(|a, b| a.2.total_cmp(&b.2));
+        }
+        timing.sequence_ms = millis(t);
+        let mut fix = Fix {
+            frame,
+            place: None,
+            distance: f32::NAN,
+            inliers: 0,
+            confidence: 0.0,
+            sequence_score: None,
+            confident: false,
+            keypoints: features.keypoints.len(),
+            timing,
+        };
+        let Some(&(first, d, s)) = self.candidates.first() else {
+            return Ok(fix);
+        };
+        if features.descriptors.rows() == 0 {
+            return Ok(fix);
+        }
+        (fix.place, fix.distance) = (Some(first), d);
+        fix.sequence_score = self.sequence.is_some().then_some(s);
+        if let Some(&(_, d2, _)) = self.candidates.get(1) {
+            if d2 > 0.0 {
+                fix.confidence = f64::from(1.0 - d / d2).clamp(0.0, 1.0);
+            }
+        }
+        if self.params.verify > 0 {
+            let t = Instant::now();
+            let area = (image.width() * image.height()) as f64;
+            let mut best = (0usize, 0.0f64, 0usize);
+            for k in 0..self.params.verify.min(self.candidates.len()) {
+                let (inliers, conf) = self.verify(&features, self.candidates[k].0, area)?;
+                if inliers > best.0 {
+                    best = (inliers, conf, k);
+                }
+            }
+            let (inliers, conf, k) = best;
+            let (place, d, s) = self.candidates[k];
+            fix.place = Some(place);
+            fix.distance = d;
+            fix.sequence_score = self.sequence.is_some().then_some(s);
+            fix.inliers = inliers;
+            fix.confidence = conf;
+            fix.confident = conf >= self.params.min_confidence;
+            fix.timing.verify_ms = millis(t);
+        }
+        Ok(fix)
+    }
+
+    /// Inliers and confidence of reference `r` for the frame's `features`.
+    fn verify(
+        &mut self,
+        features: &crate::features::Features,
+        r: usize,
+        area: f64,
+    ) -> Result<(usize, f64)> {
+        let Some(data) = self.map.verification() else {
+            return Ok((0, 0.0));
+        };
+        let reference = data.descriptors(r);
+        let points = data.points(r);
+        self.matcher.match_into(
+            DescriptorView::from(&features.descriptors),
+            reference,
+            &mut self.matches,
+        )?;
+        self.src.clear();
+        self.dst.clear();
+        for m in &self.matches {
+            let q = &features.keypoints[m.query as usize];
+            let p = points[m.reference as usize];
+            self.src.push([f64::from(q.x), f64::from(q.y)]);
+            self.dst.push([f64::from(p[0]), f64::from(p[1])]);
+        }
+        let Some(e) = self.ransac.estimate(&self.src, &self.dst)? else {
+            return Ok((0, 0.0));
+        };
+        let rp = self.ransac.params();
+        let c = confidence(
+            e.inliers,
+            self.matches.len(),
+            rp.model.sample_size(),
+            e.iterations,
+            rp.threshold,
+            area,
+        );
+        Ok((e.inliers, c))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The naive twin of the binomial tail: the sum of the terms, each a
+    /// product of exact binomial coefficients.
+    fn tail_naive(n: usize, k: usize, p: f64) -> f64 {
+        let mut c = 1.0f64;
+        let mut sum = 0.0;
+        for i in 0..=n {
+            if i >= k {
+                sum += c * p.powi(i as i32) * (1.0 - p).powi((n - i) as i32);
+            }
+            c = c * (n - i) as f64 / (i + 1) as f64;
+        }
+        sum
+    }
+
+    #[test]
+    fn binomial_tail_equals_the_naive_sum() {
+        for (n, k, p) in [
+            (10, 3, 0.1),
+            (50, 10, 0.01),
+            (100, 1, 0.3),
+            (30, 30, 0.5),
+            (60, 0, 0.2),
+        ] {
+            let a = libm::exp(log_binomial_tail(n, k, p));
+            let b = tail_naive(n, k, p);
+            assert!((a - b).abs() <= 1e-12 + 1e-9 * b, "{n} {k} {p}: {a} {b}");
+        }
+        assert_eq!(log_binomial_tail(5, 6, 0.5), f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn confidence_rises_with_inliers() {
+        let area = 752.0 * 480.0;
+        let c = |i| confidence(i, 200, 4, 100, 3.0, area);
+        assert_eq!(c(4), 0.0);
+        assert!(c(6) < 0.5, "{}", c(6));
+        assert!(c(14) > 0.99, "{}", c(14));
+        assert!((5..40).all(|i| c(i) <= c(i + 1)));
+    }
+}
