@@ -62,8 +62,10 @@
 //! # Ok::<(), vpr::Error>(())
 //! ```
 
+mod evaluate;
 mod sequence;
 
+pub use evaluate::{evaluate, LocaliseScore};
 pub use sequence::Velocity;
 
 use crate::error::{Error, Result};
