@@ -30,6 +30,9 @@
 //! undetermined; the synthetic flights are planar, so the localiser's default
 //! model is the homography.
 
+// Index loops follow the matrix notation of the algorithm.
+#![allow(clippy::needless_range_loop)]
+
 use super::linalg::{mat3, mul3, smallest_eigenvector, sym_eigen, transpose3, Mat3};
 
 /// Correspondences in a minimal sample.

@@ -27,6 +27,9 @@
 //! [`super::ransac`]) and recount them. Inlier sets agree within RANSAC's
 //! tolerance (`tests/geometry_opencv.rs`), not bit for bit.
 
+// Index loops follow the matrix notation of the algorithm.
+#![allow(clippy::needless_range_loop)]
+
 use super::linalg::{mat3, mul3, smallest_eigenvector, Mat3};
 
 /// Correspondences in a minimal sample.

@@ -16,6 +16,9 @@
 //! into a fused multiply-add) and `libm::sqrt`, so the bits are the same on
 //! x86_64, aarch64 and armv7 and on any thread count.
 
+// Index loops follow the matrix notation of the algorithm.
+#![allow(clippy::needless_range_loop)]
+
 /// Sweeps after which Jacobi stops even if not converged (never reached on
 /// the solvers' matrices; a NaN input reaches it and gives NaNs, which the
 /// callers reject).
@@ -47,7 +50,9 @@ pub(crate) fn sym_eigen<const N: usize>(a: &[[f64; N]; N]) -> ([f64; N], [[f64; 
                 }
             }
         }
-        if off <= f64::EPSILON * f64::EPSILON * total || !(off > 0.0) {
+        if off <= f64::EPSILON * f64::EPSILON * total
+            || off.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+        {
             break;
         }
         for p in 0..N {

@@ -263,7 +263,7 @@ mod tests {
         for (i, row) in d.iter().enumerate() {
             let mut order: Vec<usize> = (0..row.len()).collect();
             order.sort_by(|&a, &b| row[a].total_cmp(&row[b]).then(a.cmp(&b)));
-            if order.len() < 2 || !(row[order[0]] < ratio * row[order[1]]) {
+            if order.len() < 2 || row[order[0]] >= ratio * row[order[1]] {
                 continue;
             }
             let j = order[0];

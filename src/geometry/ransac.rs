@@ -104,9 +104,11 @@ impl Default for RansacParams {
 impl RansacParams {
     /// Fails unless every field is in its range.
     pub fn check(&self) -> Result<()> {
-        if !(self.threshold > 0.0 && self.threshold.is_finite())
-            || !(self.confidence > 0.0 && self.confidence < 1.0)
-            || self.max_iters == 0
+        if !(self.threshold > 0.0
+            && self.threshold.is_finite()
+            && self.confidence > 0.0
+            && self.confidence < 1.0
+            && self.max_iters > 0)
         {
             return Err(Error::invalid(format!(
                 "RANSAC needs threshold > 0, 0 < confidence < 1 and max_iters ≥ 1 \
@@ -150,8 +152,8 @@ pub struct Estimate {
 pub struct Ransac {
     params: RansacParams,
     sample: Vec<usize>,
+    trial: Vec<usize>,
     inliers: Vec<usize>,
-    best: Vec<usize>,
 }
 
 impl Ransac {
@@ -161,8 +163,8 @@ impl Ransac {
         Ok(Ransac {
             params,
             sample: Vec::new(),
+            trial: Vec::new(),
             inliers: Vec::new(),
-            best: Vec::new(),
         })
     }
 
@@ -174,19 +176,19 @@ impl Ransac {
     /// Indices of the inliers of the last successful [`Ransac::estimate`],
     /// increasing.
     pub fn inliers(&self) -> &[usize] {
-        &self.best
+        &self.inliers
     }
 
     fn count(&mut self, m: &[f64; 9], src: &[[f64; 2]], dst: &[[f64; 2]]) -> usize {
         let t2 = self.params.threshold * self.params.threshold;
-        self.inliers.clear();
+        self.trial.clear();
         for (i, (s, d)) in src.iter().zip(dst).enumerate() {
             // NaN errors (a point on the line at infinity) are outliers.
             if self.params.model.error(m, *s, *d) <= t2 {
-                self.inliers.push(i);
+                self.trial.push(i);
             }
         }
-        self.inliers.len()
+        self.trial.len()
     }
 
     /// Estimates the model mapping `src[i]` to `dst[i]`. `None` when there
@@ -200,7 +202,7 @@ impl Ransac {
                 dst.len()
             )));
         }
-        self.best.clear();
+        self.inliers.clear();
         let model = self.params.model;
         let m = model.sample_size();
         let n = src.len();
@@ -237,7 +239,7 @@ impl Ransac {
             let count = self.count(&h, src, dst);
             if best.is_none_or(|(_, b)| count > b) {
                 best = Some((h, count));
-                std::mem::swap(&mut self.best, &mut self.inliers);
+                std::mem::swap(&mut self.inliers, &mut self.trial);
                 let outliers = (n - count) as f64 / n as f64;
                 budget = update_iters(self.params.confidence, outliers, m, budget);
             }
@@ -246,16 +248,16 @@ impl Ransac {
             return Ok(None);
         };
         for _ in 0..REFITS {
-            let inliers = std::mem::take(&mut self.best);
+            let inliers = std::mem::take(&mut self.inliers);
             let refit = model.fit(src, dst, &inliers);
-            self.best = inliers;
+            self.inliers = inliers;
             let Some(r) = refit else { break };
             let c = self.count(&r, src, dst);
             if c <= count {
                 break;
             }
             (h, count) = (r, c);
-            std::mem::swap(&mut self.best, &mut self.inliers);
+            std::mem::swap(&mut self.inliers, &mut self.trial);
         }
         Ok(Some(Estimate {
             model: h,

@@ -347,7 +347,8 @@ mod tests {
         good.save(&p).unwrap();
         let bytes = std::fs::read(&p).unwrap();
         let base = bytes[20..bytes.len() - 4 - 8].to_vec();
-        let cases: Vec<(&str, Box<dyn Fn(&mut Writer)>)> = vec![
+        type Case<'a> = (&'a str, Box<dyn Fn(&mut Writer)>);
+        let cases: Vec<Case> = vec![
             ("tag", Box::new(|w| w.u64(7))),
             (
                 "width",
