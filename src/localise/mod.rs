@@ -445,8 +445,8 @@ mod tests {
         let area = 752.0 * 480.0;
         let c = |i| confidence(i, 200, 4, 100, 3.0, area);
         assert_eq!(c(4), 0.0);
-        assert!(c(6) < 0.5, "{}", c(6));
-        assert!(c(14) > 0.99, "{}", c(14));
+        assert!(c(5) < 0.5, "{}", c(5));
+        assert!(c(8) > 0.99, "{}", c(8));
         assert!((5..40).all(|i| c(i) <= c(i + 1)));
     }
 }
