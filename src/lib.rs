@@ -60,8 +60,10 @@ pub mod error;
 #[cfg(feature = "report")]
 pub mod eval;
 pub mod features;
+pub mod geometry;
 pub mod image;
 pub mod index;
+pub mod localise;
 pub mod map;
 #[cfg(feature = "parity")]
 pub mod parity;

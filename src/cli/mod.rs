@@ -9,7 +9,9 @@ mod bench_map;
 mod detectors;
 mod eval;
 mod features;
+mod localise;
 mod map;
+mod map_add;
 mod query;
 mod study;
 mod vocab;
@@ -45,6 +47,8 @@ pub enum Command {
     Vocab(vocab::VocabArgs),
     /// Build a map file (dictionary + reference VLADs + their search) from a folder.
     Map(map::MapArgs),
+    /// Localise a stream of frames (folder or ROS bag) against a map, one JSON line per frame.
+    Localise(localise::LocaliseArgs),
     /// Rank the reference images of a map for one or more query images.
     Query(query::QueryArgs),
     /// Detect and describe one image; optionally write feature JSON.
@@ -89,6 +93,7 @@ pub fn run(cli: Cli) -> vpr::Result<()> {
         Command::Eval(a) => eval::run(a, loader),
         Command::Vocab(a) => vocab::run(a, loader),
         Command::Map(a) => map::run(a, loader),
+        Command::Localise(a) => localise::run(a, loader),
         Command::Query(a) => query::run(a, loader),
         Command::Features(a) => features::run(a, loader),
         Command::Audit(a) => audit::run(a, loader),
