@@ -47,6 +47,7 @@ use crate::features::registry::DetectorSpec;
 use crate::map::MapParams;
 
 /// The settings of one detector under a preset.
+#[doc(hidden)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Setting {
     /// Dictionary size `k` (≥ 1).

@@ -129,6 +129,7 @@ impl ImageSource for MemorySource {
 
 /// An image left out of a batch because it could not be read
 /// (`--skip-bad`), with the reason.
+#[doc(hidden)]
 #[derive(Debug)]
 pub struct Skipped {
     /// The image's name in its source ([`ImageSource::name`]).
@@ -141,6 +142,7 @@ pub struct Skipped {
 /// `--skip-bad` extracts. Indices are renumbered `0 … len − 1` in the inner
 /// order, so a map or ground truth built on the subset refers to its own
 /// images only; [`Subset::kept`] maps them back.
+#[doc(hidden)]
 pub struct Subset {
     inner: Box<dyn ImageSource + Send>,
     kept: Vec<usize>,

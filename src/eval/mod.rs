@@ -18,7 +18,7 @@ pub(crate) mod plot;
 pub mod report;
 
 pub use metrics::{evaluate, Metrics};
-pub use report::{Report, SequenceResult};
+pub use report::Report;
 
 /// The outcome of localising one query image against a map.
 #[derive(Clone, Debug, PartialEq)]

@@ -303,6 +303,7 @@ impl<P> Param<P> {
 
 /// One parameter described for people: [`Param`] without its accessors,
 /// with its default.
+#[doc(hidden)]
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamInfo {
     /// Spec key.

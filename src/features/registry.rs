@@ -48,6 +48,7 @@ use super::{agast, akaze, brisk, fast, orb, sift, surf, Detector};
 use crate::error::{Error, Result};
 
 /// What the crate knows about one detector.
+#[doc(hidden)]
 pub struct DetectorInfo {
     /// Registry name, as in specs (`orb`, `sift`, …).
     pub name: &'static str,
@@ -76,6 +77,7 @@ impl std::fmt::Debug for DetectorInfo {
 }
 
 /// Every detector, keypoint-only ones last.
+#[doc(hidden)]
 pub static REGISTRY: &[DetectorInfo] = &[
     DetectorInfo {
         name: "orb",

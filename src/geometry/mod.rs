@@ -55,4 +55,6 @@ mod matching;
 mod ransac;
 
 pub use matching::{DescriptorView, Match, MatchParams, Matcher};
-pub use ransac::{Estimate, Model, Ransac, RansacParams, MAX_ATTEMPTS, REFITS};
+pub use ransac::{Estimate, Model, Ransac, RansacParams};
+#[doc(hidden)]
+pub use ransac::{MAX_ATTEMPTS, REFITS};

@@ -207,6 +207,7 @@ fn log_binomial_tail(n: usize, k: usize, p: f64) -> f64 {
 /// The a-contrario confidence of `inliers` among `matches` putative
 /// matches, for a RANSAC run of `iterations` models of sample size
 /// `sample`, threshold `threshold` px, on a frame of `area` px².
+#[doc(hidden)]
 pub fn confidence(
     inliers: usize,
     matches: usize,

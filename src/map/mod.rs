@@ -87,10 +87,13 @@ mod grow;
 mod verify_part;
 
 pub use codec::{load_vocabulary, save_vocabulary};
+#[doc(hidden)]
 pub use file::FORMAT_VERSION;
 #[doc(hidden)]
 pub use file::{MAP_MAGIC, VOCAB_MAGIC};
-pub use verify_part::{VerificationData, DEFAULT_VERIFY_KEYPOINTS};
+pub use verify_part::VerificationData;
+#[doc(hidden)]
+pub use verify_part::DEFAULT_VERIFY_KEYPOINTS;
 
 use crate::compact::{self, Codes, CompactParams, Projection, Storage};
 use crate::error::{Error, Result};

@@ -54,6 +54,7 @@ use crate::map::{self, Map, MapParams};
 use crate::source::ImageSource;
 
 /// References ranked per query (enough for Recall@10).
+#[doc(hidden)]
 pub const TOP: usize = 10;
 
 /// The per-query records of one query sequence against the dataset's map.
