@@ -20,7 +20,11 @@
 //! - [`vlad`]: VLAD image descriptors;
 //! - [`index`]: the exact k-NN search;
 //! - [`compact`]: PCA-projected and quantised map vectors;
-//! - [`map`]: build, save, load and query a map;
+//! - [`map`]: build, save, load, grow and query a map;
+//! - [`geometry`]: descriptor matching and RANSAC (homography, fundamental
+//!   matrix), to verify a candidate place;
+//! - [`localise`]: the streaming localiser, frames in and verified places
+//!   out, with sequence matching;
 //! - [`error`]: the one error type.
 //!
 //! # Cargo features (tooling)
