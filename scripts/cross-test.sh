@@ -33,10 +33,8 @@
 #                with VPR_REDUCED selecting the reduced workloads, see below).
 #   5. features  `vpr features IMAGE --detector D --json OUT` for every
 #                fixtures/images/*.png (under VPR_REDUCED=1, the default:
-#                aero1 graf1 box blank tiny24 noise) and every detector the
-#                native binary implements (orb brisk akaze sift surf fast
-#                agast, skipping the ones
-#                it reports as not implemented / unknown), on the emulated ARM
+#                aero1 graf1 box blank tiny24 noise) and every detector
+#                (orb brisk akaze sift surf fast agast), on the emulated ARM
 #                binary and on the native x86_64 binary (built with the same
 #                toolchain and flags, into target/cross): the JSON must be
 #                identical byte for byte. Every difference is reported with its
@@ -369,20 +367,11 @@ build_native() {
 
 # ---------------------------------------------------------------- compare
 
-# The error text of a detector or subcommand that this build does not have
-# yet (features::by_name and the CLI placeholders).
-not_implemented() { grep -qiE 'not implemented|unknown detector' "$1"; }
-
 compare_features() {
     step "$TRIPLE: vpr features, ARM vs x86_64, byte for byte"
     FEATURES_RESULT="not run"
     local out=$TARGET_DIR/compare/$TRIPLE/features arm=$TARGET_DIR/dist/vpr-$TRIPLE
     rm -rf "$out" && mkdir -p "$out"
-    if ! grep -q -- '--detector' <<<"$("$NATIVE" features --help 2>/dev/null || true)"; then
-        warn "vpr features is not implemented in this build (no --detector option): feature comparison SKIPPED"
-        FEATURES_RESULT="SKIPPED (vpr features not implemented)"
-        return
-    fi
     local images=("$ROOT"/fixtures/images/*.png)
     [ -e "${images[0]}" ] || die "no fixture images in fixtures/images (git merge main?)"
     # Reduced mode (the default under the script): one photograph per size
@@ -393,20 +382,13 @@ compare_features() {
             images+=("$ROOT/fixtures/images/$name.png")
         done
     fi
-    local det img name compared=0 differ=() used=() skipped=() t0
+    local det img name compared=0 differ=() t0
     t0=$(now)
     for det in "${DETECTORS[@]}"; do
-        local det_ok=1
         for img in "${images[@]}"; do
             name=$(basename "$img" .png)
             local base=$out/$det-$name
             if ! "$NATIVE" features "$img" --detector "$det" --json "$base.x86_64.json" 2>"$base.x86_64.err"; then
-                if not_implemented "$base.x86_64.err"; then
-                    echo "detector $det: not in this build ($(head -n1 "$base.x86_64.err")), skipped"
-                    skipped+=("$det")
-                    det_ok=0
-                    break
-                fi
                 die "native vpr features $name --detector $det failed: $(cat "$base.x86_64.err")"
             fi
             if ! "$QEMU" "$arm" features "$img" --detector "$det" --json "$base.$TRIPLE.json" 2>"$base.$TRIPLE.err"; then
@@ -420,20 +402,13 @@ compare_features() {
                 differ+=("$det/$name")
             fi
         done
-        [ "$det_ok" = 1 ] && used+=("$det")
     done
     FEATURES_S=$(elapsed "$t0")
-    IMPLEMENTED_DETECTORS=$(IFS=,; echo "${used[*]:-}")
     if [ ${#differ[@]} -gt 0 ]; then
         FEATURES_RESULT="${#differ[@]} of $compared DIFFER"
         die "$TRIPLE and x86_64 feature JSON differ for (detector/image): ${differ[*]} (files in $out)"
     fi
-    if [ "$compared" = 0 ]; then
-        warn "no detector is implemented in this build: feature comparison compared nothing"
-        FEATURES_RESULT="SKIPPED (no detector implemented)"
-        return
-    fi
-    FEATURES_RESULT="$compared/$compared identical (detectors: ${used[*]}; not in build: ${skipped[*]:-none})"
+    FEATURES_RESULT="$compared/$compared identical (detectors: ${DETECTORS[*]})"
     echo "features: $FEATURES_RESULT, ${FEATURES_S}s"
 }
 
@@ -547,19 +522,9 @@ compare_eval() {
     EVAL_RESULT="not run"
     local out=$TARGET_DIR/compare/$TRIPLE/eval arm=$TARGET_DIR/dist/vpr-$TRIPLE
     rm -rf "$out" && mkdir -p "$out"
-    if ! grep -q -- '--reference' <<<"$("$NATIVE" eval --help 2>/dev/null || true)"; then
-        warn "vpr eval is not implemented in this build (no --reference option): eval comparison SKIPPED"
-        EVAL_RESULT="SKIPPED (vpr eval not implemented)"
-        return
-    fi
     # FAST and AGAST detect keypoints only, without descriptors: they cannot make a map.
     local eval_detectors
-    eval_detectors=$(tr ',' '\n' <<<"${IMPLEMENTED_DETECTORS:-}" | grep -vxE 'fast|agast' | paste -sd, -)
-    if [ -z "$eval_detectors" ]; then
-        warn "no detector implemented: eval comparison SKIPPED"
-        EVAL_RESULT="SKIPPED (no detector implemented)"
-        return
-    fi
+    eval_detectors=$(printf '%s\n' "${DETECTORS[@]}" | grep -vxE 'fast|agast' | paste -sd, -)
     make_eval_dataset "$out/data"
     local args=(eval --reference "$out/data/reference" --query "$out/data/query"
         --ground-truth "$out/data/ground_truth.csv" --training "$out/data/training"
