@@ -9,7 +9,9 @@
 # 2. lists the distinct crates of its normal dependency tree
 #    (`cargo tree --no-default-features -e normal`) and fails, naming them,
 #    if any is not in scripts/core-deps.allow, one crate name per line;
-# 3. builds examples/flight.rs on the core alone and runs it on the fixture
+# 3. documents the core alone with rustdoc warnings as errors (its docs must
+#    not lean on the tooling);
+# 4. builds examples/flight.rs on the core alone and runs it on the fixture
 #    photographs (dictionary, map and frames all from fixtures/images): every
 #    textured frame must find itself first.
 #
@@ -29,6 +31,7 @@ if [ -n "$extra" ]; then
     exit 1
 fi
 echo "core-deps: $count distinct crates, all in $allow"
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --no-default-features
 cargo build --release --no-default-features --example flight
 imgs=fixtures/images
 out=$(target/release/examples/flight orb "$imgs" "$imgs" "$imgs")

@@ -28,16 +28,16 @@
 //! - [`error`]: the one error type.
 //!
 //! # Cargo features (tooling)
-//! - `data`: ROS bags as frame streams ([`bag`]), datasets.toml, ground
-//!   truth and the synthetic aerial generator ([`dataset`]);
+//! - `data`: ROS bags as frame streams (`bag`), datasets.toml, ground
+//!   truth and the synthetic aerial generator (`dataset`);
 //! - `synthetic`: the embedded default dataset's photographs (about 4 MB,
 //!   compiled in); implies `data`;
-//! - `report`: evaluation ([`eval`]: precision-recall, recall@N, timing,
-//!   reports and charts), the pipeline runner ([`pipeline`]), `vpr study`
-//!   ([`study`]) and the measured presets ([`preset`]); implies `data`;
-//! - `json`: the feature JSON format ([`features::json`]);
+//! - `report`: evaluation (`eval`: precision-recall, recall@N, timing,
+//!   reports and charts), the pipeline runner (`pipeline`), `vpr study`
+//!   (`study`) and the measured presets (`preset`); implies `data`;
+//! - `json`: the feature JSON format (`features::json`);
 //! - `parity`: the comparison against OpenCV reference outputs
-//!   ([`parity`]); implies `json`;
+//!   (`parity`); implies `json`;
 //! - `cli`: the `vpr` binary (clap) and its progress bars (indicatif);
 //!   implies all of the above but `synthetic`;
 //! - `profile`: per-stage timing of SIFT and ORB (`examples/stages.rs`).
