@@ -34,15 +34,17 @@ pub fn texture(w: usize, h: usize, seed: u64) -> GrayImage {
 /// binary (ORB) and float (SIFT, AKAZE) descriptors, written by `Map::save`
 /// and `save_vocabulary`, read back as bytes. The last SIFT map has more
 /// words than its images use, so it is stored block-sparse (`Search::Sparse`).
+/// The second ORB map and the first SIFT map keep verification keypoints, so the
+/// verification part is fuzzed with binary and float rows.
 pub fn maps_and_vocabs(dir: &Path) -> vpr::Result<(Vec<Seed>, Vec<Seed>)> {
     let mut maps = Vec::new();
     let mut vocabs = Vec::new();
-    for (k, (spec, words, images, leaf)) in [
-        ("orb", 4, 3, 1),
-        ("orb", 8, 5, 2),
-        ("sift", 3, 2, 40),
-        ("akaze", 2, 4, 3),
-        ("sift", 96, 3, 40),
+    for (k, (spec, words, images, leaf, verify)) in [
+        ("orb", 4, 3, 1, 0),
+        ("orb", 8, 5, 2, 6),
+        ("sift", 3, 2, 40, 5),
+        ("akaze", 2, 4, 3, 0),
+        ("sift", 96, 3, 40, 0),
     ]
     .into_iter()
     .enumerate()
@@ -68,7 +70,13 @@ pub fn maps_and_vocabs(dir: &Path) -> vpr::Result<(Vec<Seed>, Vec<Seed>)> {
             dim = d;
         }
         let vocab = Vocabulary::train(&data, dim, &params.kmeans())?;
-        let map = Map::build(&params, vocab.clone(), &*det, &MemorySource { images })?;
+        let map = Map::build_verified(
+            &params,
+            vocab.clone(),
+            &*det,
+            &MemorySource { images },
+            verify,
+        )?;
         if words == 96 && map.search().kind() != SearchKind::Sparse {
             return Err(vpr::Error::invalid(format!(
                 "the sparse seed map was stored as {:?}",
@@ -198,6 +206,22 @@ impl Walker<'_> {
             }
             self.bytes(4)?;
         }
+        self.verify_part()
+    }
+
+    /// The verification part (`src/map/verify_part.rs`): tag, then when
+    /// present the keypoint cap, descriptor kind and width, the counts per
+    /// reference, the positions and the descriptor rows.
+    fn verify_part(&mut self) -> Option<()> {
+        if self.u64()? == 0 {
+            return Some(());
+        }
+        self.u64()?;
+        let kind = self.u64()?;
+        self.u64()?;
+        self.u64s()?;
+        self.bytes(4)?;
+        self.bytes(if kind == 0 { 1 } else { 4 })?;
         Some(())
     }
 
