@@ -293,6 +293,16 @@ fn skip_bad_skips_and_records_unreadable_images_and_without_it_the_first_is_an_e
     let out = eval_args(true);
     assert!(out.status.success(), "{}", stderr(&out));
     assert_contains(&stderr(&out), "vpr: skipped reference/003.png");
+    // The dictionary is trained on the references here, so the damaged
+    // image is skipped from both sets, and the summary says so.
+    let summary: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    assert_eq!(
+        summary["skipped"],
+        serde_json::json!(["training/003.png", "reference/003.png"])
+    );
+    let written = std::fs::read_to_string(report.join("summary.json")).unwrap();
+    let written: serde_json::Value = serde_json::from_str(&written).unwrap();
+    assert_eq!(written["skipped"], summary["skipped"]);
 }
 
 #[test]

@@ -207,6 +207,7 @@ pub fn run(args: EvalArgs, loader: Loader) -> Result<()> {
             .map(|i| dataset.reference.name(i))
             .collect(),
         results: Vec::new(),
+        skipped,
     };
     for detector in &detectors {
         let mut params = args.train.params(detector)?;
@@ -242,10 +243,10 @@ pub fn run(args: EvalArgs, loader: Loader) -> Result<()> {
         print!("{}", report.summary_json(false));
     } else {
         print!("{}", report.table());
-        if !skipped.is_empty() {
+        if !report.skipped.is_empty() {
             println!(
                 "{}",
-                super::map::skipped_note(&skipped).trim_start_matches("; ")
+                super::map::skipped_note(&report.skipped).trim_start_matches("; ")
             );
         }
         let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();

@@ -1,9 +1,9 @@
 //! Multi-panel figures as hand-written SVG, for the study: precision-recall
 //! panels and stacked timing bars, with one fixed colour per detector.
 //!
-//! The `plot` module draws one unit-square plot; this module lays out
-//! several such panels on a grid ([`Panels`]) and draws bar charts
-//! ([`Bars`]). Every figure colours a detector by [`detector_colour`], so a
+//! It lays out unit-square panels on a grid ([`Panels`]) and draws bar
+//! charts ([`Bars`]); the evaluation's `pr.svg` and the study's figures
+//! are both drawn here. Every figure colours a detector by [`detector_colour`], so a
 //! detector keeps its colour across figures. Legends sit below each panel
 //! (never over the curves), one entry a line, and panels are spaced by the
 //! height of their longest legend, so labels cannot overlap. Text is SVG
@@ -29,7 +29,6 @@
 //! assert!(svg.starts_with("<svg") && svg.contains(detector_colour("orb")));
 //! ```
 
-use super::plot::{escape, frame};
 use crate::features::registry::STUDY_DETECTORS;
 use std::fmt::Write as _;
 
@@ -105,6 +104,50 @@ const LINE: f64 = 16.0;
 const TITLE_BAND: f64 = 36.0;
 /// Approximate advance of a character at 11 px, for legend widths.
 const CHAR_W: f64 = 6.4;
+
+/// Escapes text for an SVG element or attribute.
+pub(crate) fn escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// Writes the square frame of a plot (`left`, `top`, `side` in px) and its
+/// two axis labels: the x label `x_gap` px below the frame, the y label
+/// rotated, `y_gap` px left of it.
+pub(crate) fn frame(
+    s: &mut String,
+    (left, top, side): (f64, f64, f64),
+    (x_label, x_gap): (&str, f64),
+    (y_label, y_gap): (&str, f64),
+) {
+    let _ = writeln!(
+        s,
+        r#"<rect x="{left:.2}" y="{top:.2}" width="{side:.2}" height="{side:.2}" fill="none" stroke="black"/>"#
+    );
+    let _ = writeln!(
+        s,
+        r#"<text x="{:.2}" y="{:.2}" text-anchor="middle">{}</text>"#,
+        left + side / 2.0,
+        top + side + x_gap,
+        escape(x_label)
+    );
+    let (lx, ly) = (left - y_gap, top + side / 2.0);
+    let _ = writeln!(
+        s,
+        r#"<text x="{lx:.2}" y="{ly:.2}" text-anchor="middle" transform="rotate(-90 {lx:.2} {ly:.2})">{}</text>"#,
+        escape(y_label)
+    );
+}
 
 fn header(s: &mut String, width: f64, height: f64, title: &str) {
     let _ = writeln!(

@@ -6,7 +6,10 @@
 //!   at `angle` degrees (clockwise from +x, as image rows grow downwards).
 //! - [`match_pair`]: a query beside the reference it retrieved, framed in
 //!   green with a tick when the match is correct, in red with a cross when
-//!   it is wrong (shapes, not text, so no font is needed).
+//!   it is wrong, each side labelled above it (QUERY, REFERENCE).
+//! - [`text`]: capital letters and digits from a 5×7 bitmap font, the
+//!   classic character-cell font of terminals, so no font file or
+//!   rasteriser is needed.
 //!
 //! Images are converted from gray to RGB; [`png`] encodes with the `image`
 //! crate's pure-Rust PNG encoder.
@@ -37,6 +40,264 @@ pub const CORRECT: [u8; 3] = [0, 158, 115];
 pub const WRONG: [u8; 3] = [213, 94, 0];
 /// Width of the frame around a match pair, px.
 const FRAME: u32 = 8;
+/// Pixels per font dot of the labels above a match pair.
+const LABEL_SCALE: u32 = 2;
+/// Height of the band above a match pair holding the labels, px: the
+/// glyph height plus a margin of a frame width above and below.
+const LABEL_BAND: u32 = GLYPH_H * LABEL_SCALE + 2 * FRAME;
+/// Glyph height of the bitmap font, dots.
+const GLYPH_H: u32 = 7;
+/// Glyph width of the bitmap font, dots; one more dot separates glyphs.
+const GLYPH_W: u32 = 5;
+
+/// The 5×7 font: each glyph is seven rows, top first, of five dots, the
+/// leftmost the highest bit.
+const GLYPHS: [(char, [u8; GLYPH_H as usize]); 36] = [
+    (
+        'A',
+        [
+            0b01110, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001,
+        ],
+    ),
+    (
+        'B',
+        [
+            0b11110, 0b10001, 0b10001, 0b11110, 0b10001, 0b10001, 0b11110,
+        ],
+    ),
+    (
+        'C',
+        [
+            0b01110, 0b10001, 0b10000, 0b10000, 0b10000, 0b10001, 0b01110,
+        ],
+    ),
+    (
+        'D',
+        [
+            0b11110, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b11110,
+        ],
+    ),
+    (
+        'E',
+        [
+            0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b11111,
+        ],
+    ),
+    (
+        'F',
+        [
+            0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b10000,
+        ],
+    ),
+    (
+        'G',
+        [
+            0b01110, 0b10001, 0b10000, 0b10111, 0b10001, 0b10001, 0b01111,
+        ],
+    ),
+    (
+        'H',
+        [
+            0b10001, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001,
+        ],
+    ),
+    (
+        'I',
+        [
+            0b01110, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110,
+        ],
+    ),
+    (
+        'J',
+        [
+            0b00111, 0b00010, 0b00010, 0b00010, 0b00010, 0b10010, 0b01100,
+        ],
+    ),
+    (
+        'K',
+        [
+            0b10001, 0b10010, 0b10100, 0b11000, 0b10100, 0b10010, 0b10001,
+        ],
+    ),
+    (
+        'L',
+        [
+            0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b11111,
+        ],
+    ),
+    (
+        'M',
+        [
+            0b10001, 0b11011, 0b10101, 0b10101, 0b10001, 0b10001, 0b10001,
+        ],
+    ),
+    (
+        'N',
+        [
+            0b10001, 0b10001, 0b11001, 0b10101, 0b10011, 0b10001, 0b10001,
+        ],
+    ),
+    (
+        'O',
+        [
+            0b01110, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110,
+        ],
+    ),
+    (
+        'P',
+        [
+            0b11110, 0b10001, 0b10001, 0b11110, 0b10000, 0b10000, 0b10000,
+        ],
+    ),
+    (
+        'Q',
+        [
+            0b01110, 0b10001, 0b10001, 0b10001, 0b10101, 0b10010, 0b01101,
+        ],
+    ),
+    (
+        'R',
+        [
+            0b11110, 0b10001, 0b10001, 0b11110, 0b10100, 0b10010, 0b10001,
+        ],
+    ),
+    (
+        'S',
+        [
+            0b01111, 0b10000, 0b10000, 0b01110, 0b00001, 0b00001, 0b11110,
+        ],
+    ),
+    (
+        'T',
+        [
+            0b11111, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100,
+        ],
+    ),
+    (
+        'U',
+        [
+            0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110,
+        ],
+    ),
+    (
+        'V',
+        [
+            0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01010, 0b00100,
+        ],
+    ),
+    (
+        'W',
+        [
+            0b10001, 0b10001, 0b10001, 0b10101, 0b10101, 0b10101, 0b01010,
+        ],
+    ),
+    (
+        'X',
+        [
+            0b10001, 0b10001, 0b01010, 0b00100, 0b01010, 0b10001, 0b10001,
+        ],
+    ),
+    (
+        'Y',
+        [
+            0b10001, 0b10001, 0b01010, 0b00100, 0b00100, 0b00100, 0b00100,
+        ],
+    ),
+    (
+        'Z',
+        [
+            0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0b11111,
+        ],
+    ),
+    (
+        '0',
+        [
+            0b01110, 0b10001, 0b10011, 0b10101, 0b11001, 0b10001, 0b01110,
+        ],
+    ),
+    (
+        '1',
+        [
+            0b00100, 0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110,
+        ],
+    ),
+    (
+        '2',
+        [
+            0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0b01000, 0b11111,
+        ],
+    ),
+    (
+        '3',
+        [
+            0b11110, 0b00001, 0b00001, 0b01110, 0b00001, 0b00001, 0b11110,
+        ],
+    ),
+    (
+        '4',
+        [
+            0b00010, 0b00110, 0b01010, 0b10010, 0b11111, 0b00010, 0b00010,
+        ],
+    ),
+    (
+        '5',
+        [
+            0b11111, 0b10000, 0b11110, 0b00001, 0b00001, 0b10001, 0b01110,
+        ],
+    ),
+    (
+        '6',
+        [
+            0b01110, 0b10000, 0b10000, 0b11110, 0b10001, 0b10001, 0b01110,
+        ],
+    ),
+    (
+        '7',
+        [
+            0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b01000, 0b01000,
+        ],
+    ),
+    (
+        '8',
+        [
+            0b01110, 0b10001, 0b10001, 0b01110, 0b10001, 0b10001, 0b01110,
+        ],
+    ),
+    (
+        '9',
+        [
+            0b01110, 0b10001, 0b10001, 0b01111, 0b00001, 0b00001, 0b01110,
+        ],
+    ),
+];
+
+/// Draws `s` with its top-left corner at (`x`, `y`), each font dot a
+/// `scale`×`scale` square of `colour`. Letters are drawn as capitals; a
+/// character outside the font (a space, say) leaves a blank cell. Returns
+/// the width drawn, px.
+pub fn text(img: &mut RgbImage, (x, y): (u32, u32), s: &str, scale: u32, colour: [u8; 3]) -> u32 {
+    let advance = (GLYPH_W + 1) * scale;
+    for (i, c) in s.chars().enumerate() {
+        let c = c.to_ascii_uppercase();
+        let Some((_, rows)) = GLYPHS.iter().find(|(g, _)| *g == c) else {
+            continue;
+        };
+        let left = x + i as u32 * advance;
+        for (r, bits) in rows.iter().enumerate() {
+            for col in 0..GLYPH_W {
+                if bits >> (GLYPH_W - 1 - col) & 1 == 1 {
+                    fill(
+                        img,
+                        Rect::at((left + col * scale) as i32, (y + r as u32 * scale) as i32)
+                            .of_size(scale, scale),
+                        colour,
+                    );
+                }
+            }
+        }
+    }
+    (s.chars().count() as u32 * advance).saturating_sub(scale)
+}
 
 /// `#rrggbb` as RGB bytes; anything else is mid gray.
 pub fn hex_colour(hex: &str) -> [u8; 3] {
@@ -107,27 +368,39 @@ fn thick_line(img: &mut RgbImage, a: (f32, f32), b: (f32, f32), w: i32, colour: 
 }
 
 /// `query` (left) beside `reference` (right), framed and marked as a
-/// correct (green, tick) or wrong (red, cross) match.
+/// correct (green, tick) or wrong (red, cross) match, with "QUERY" and
+/// "REFERENCE" written in white on the frame above each side.
 pub fn match_pair(query: &RgbImage, reference: &RgbImage, correct: bool) -> RgbImage {
     let colour = if correct { CORRECT } else { WRONG };
     let gap = FRAME;
     let w = FRAME * 2 + query.width() + gap + reference.width();
-    let h = FRAME * 2 + query.height().max(reference.height());
+    let h = LABEL_BAND + FRAME + query.height().max(reference.height());
     let mut out = RgbImage::from_pixel(w, h, Rgb(colour));
     fill(
         &mut out,
-        Rect::at((FRAME + query.width()) as i32, FRAME as i32).of_size(gap, h - 2 * FRAME),
+        Rect::at((FRAME + query.width()) as i32, LABEL_BAND as i32)
+            .of_size(gap, h - LABEL_BAND - FRAME),
         [255, 255, 255],
     );
-    image::imageops::replace(&mut out, query, i64::from(FRAME), i64::from(FRAME));
+    let reference_x = FRAME + query.width() + gap;
+    image::imageops::replace(&mut out, query, i64::from(FRAME), i64::from(LABEL_BAND));
     image::imageops::replace(
         &mut out,
         reference,
-        i64::from(FRAME + query.width() + gap),
-        i64::from(FRAME),
+        i64::from(reference_x),
+        i64::from(LABEL_BAND),
+    );
+    let white = [255, 255, 255];
+    text(&mut out, (FRAME, FRAME), "query", LABEL_SCALE, white);
+    text(
+        &mut out,
+        (reference_x, FRAME),
+        "reference",
+        LABEL_SCALE,
+        white,
     );
     // The mark: a 44 px white badge in the query's top-left corner.
-    let (bx, by, side) = (FRAME as i32 + 6, FRAME as i32 + 6, 44u32);
+    let (bx, by, side) = (FRAME as i32 + 6, LABEL_BAND as i32 + 6, 44u32);
     fill(
         &mut out,
         Rect::at(bx, by).of_size(side, side),
@@ -203,13 +476,46 @@ mod tests {
     }
 
     #[test]
+    fn text_draws_the_font_cells() {
+        let mut img = RgbImage::new(40, 10);
+        let width = text(&mut img, (1, 1), "l1", 1, [255, 0, 0]);
+        assert_eq!(width, 11);
+        // L: the left column set on every row, the bottom row full.
+        for y in 1..8 {
+            assert_eq!(img.get_pixel(1, y).0, [255, 0, 0], "L column, row {y}");
+        }
+        assert_eq!(img.get_pixel(5, 7).0, [255, 0, 0]);
+        assert_eq!(img.get_pixel(5, 6).0, [0, 0, 0]);
+        // 1: its top row is ..#.. in the second cell.
+        assert_eq!(img.get_pixel(7 + 2, 1).0, [255, 0, 0]);
+        assert_eq!(img.get_pixel(7 + 1, 1).0, [0, 0, 0]);
+        // Every glyph is five dots wide and the table has no repeated character.
+        assert!(GLYPHS.iter().all(|(_, rows)| rows.iter().all(|r| *r < 32)));
+        let mut chars: Vec<char> = GLYPHS.iter().map(|(c, _)| *c).collect();
+        chars.dedup();
+        assert_eq!(chars.len(), GLYPHS.len());
+    }
+
+    #[test]
     fn pairs_are_framed_by_outcome() {
         let q = to_rgb(&GrayImage::filled(60, 50, 100));
         let good = match_pair(&q, &q, true);
-        assert_eq!(good.dimensions(), (60 * 2 + FRAME * 3, 50 + FRAME * 2));
+        assert_eq!(
+            good.dimensions(),
+            (60 * 2 + FRAME * 3, 50 + FRAME + LABEL_BAND)
+        );
         assert_eq!(good.get_pixel(0, 0).0, CORRECT);
         assert_eq!(match_pair(&q, &q, false).get_pixel(0, 0).0, WRONG);
-        assert_eq!(good.get_pixel(FRAME + 59, FRAME + 49).0, [100, 100, 100]);
+        assert_eq!(
+            good.get_pixel(FRAME + 59, LABEL_BAND + 49).0,
+            [100, 100, 100]
+        );
+        // "QUERY" starts at the frame's inner corner: Q's top row is .###.
+        let dot = |x: u32| good.get_pixel(FRAME + x * LABEL_SCALE, FRAME).0;
+        assert_eq!(
+            (0..5).map(dot).collect::<Vec<_>>(),
+            [CORRECT, [255; 3], [255; 3], [255; 3], CORRECT]
+        );
         let bytes = png(&good).unwrap();
         assert_eq!(&bytes[1..4], b"PNG");
         assert_eq!(hex_colour("#0072B2"), [0, 0x72, 0xB2]);

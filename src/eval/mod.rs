@@ -5,7 +5,7 @@
 //! query; [`metrics`]
 //! turns the records of a query sequence into AUC-PR, Recall@N and time per
 //! query (VPR-Bench's convention, stated there exactly); [`report`] writes
-//! them as JSON, CSV and an SVG plot (`plot`).
+//! them as JSON, CSV and an SVG figure ([`chart`]).
 
 #[doc(hidden)]
 pub mod chart;
@@ -13,7 +13,6 @@ pub mod chart;
 pub mod draw;
 #[doc(hidden)]
 pub mod metrics;
-pub(crate) mod plot;
 #[doc(hidden)]
 pub mod report;
 

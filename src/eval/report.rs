@@ -4,7 +4,8 @@
 //! Files written by [`Report::write`] into the output folder (created if
 //! needed, each file written atomically):
 //!
-//! - `summary.json`: `{"dataset", "results": [...]}`, one result per
+//! - `summary.json`: `{"dataset", "results": [...], "skipped": [...]}`
+//!   (`skipped` names the images `--skip-bad` left out), one result per
 //!   detector and query sequence with `detector`, `query`, `words`,
 //!   `queries`, `references`, `auc_pr`, `recall_at` (`"1"`, `"5"`, `"10"`),
 //!   `timing_ms` (`extract_median`, `vlad_median`, `search_median`,
@@ -19,13 +20,14 @@
 //! - `pr_curves.csv`: every point of every precision-recall curve:
 //!   detector, query sequence, recall, precision, score threshold (empty
 //!   for the start point).
-//! - `pr.svg`: every curve on one plot, recall on x, precision on y, with
-//!   axes, ticks, a grid and a legend giving each curve's AUC-PR. The SVG is
-//!   written as text; its labels are `<text>` elements rendered by the
-//!   viewer, so no font library is involved.
+//! - `pr.svg`: one panel per query sequence, as in the study's figure, with
+//!   one curve per detector (recall on x, precision on y) in the detector's
+//!   study colour, and a legend under each panel giving each curve's AUC-PR.
+//!   The SVG is written as text; its labels are `<text>` elements rendered
+//!   by the viewer, so no font library is involved.
 
+use super::chart::{self, detector_colour, Panel, Panels, Series};
 use super::metrics::{evaluate, Metrics, RECALL_AT};
-use super::plot::{self, Curve, Plot};
 use super::QueryRecord;
 use crate::error::{Error, Result};
 use crate::pipeline::SequenceRun;
@@ -83,6 +85,9 @@ pub struct Report {
     pub reference_names: Vec<String>,
     /// One result per detector and query sequence, in run order.
     pub results: Vec<SequenceResult>,
+    /// Images left out as unreadable (`--skip-bad`), as
+    /// `sequence/name` for a query and `name` for a reference.
+    pub skipped: Vec<String>,
 }
 
 /// `recall_at` of a summary row: Recall@1, @5, @10.
@@ -135,6 +140,7 @@ struct Row<'a> {
 struct Summary<'a> {
     dataset: &'a str,
     results: Vec<Row<'a>>,
+    skipped: &'a [String],
 }
 
 impl Report {
@@ -178,6 +184,7 @@ impl Report {
         let summary = Summary {
             dataset: &self.dataset,
             results,
+            skipped: &self.skipped,
         };
         let mut text = serde_json::to_string_pretty(&summary)
             .expect("the summary holds only strings, integers and finite floats");
@@ -288,36 +295,59 @@ impl Report {
         out
     }
 
-    /// The precision-recall plot: recall on x, precision on y, one curve per
-    /// result, coloured by query sequence and dashed by detector, each
-    /// labelled with its AUC-PR.
-    fn pr_plot(&self) -> Plot {
-        let curves = self
-            .results
-            .iter()
-            .map(|r| {
-                let auc = r
-                    .metrics
-                    .auc_pr
-                    .map_or("-".to_string(), |a| format!("{a:.3}"));
-                Curve {
-                    label: format!("{} {} (AUC {auc})", r.detector, r.query),
-                    colour_key: r.query.clone(),
-                    dash_key: r.detector.clone(),
-                    points: r
-                        .metrics
-                        .pr_curve
-                        .iter()
-                        .map(|p| (p.recall, p.precision))
-                        .collect(),
+    /// The precision-recall figure: one panel per query sequence (in the
+    /// order the results first name them), one curve per result on it,
+    /// coloured by detector and labelled with its AUC-PR. A curve whose
+    /// colour is already on its panel (a second dictionary size, or a second
+    /// spec of one detector) is dashed; dictionary sizes of one spec are told
+    /// apart by their word count.
+    fn pr_panels(&self) -> Panels {
+        let mut panels: Vec<Panel> = Vec::new();
+        for r in &self.results {
+            let at = match panels.iter().position(|p| p.title == r.query) {
+                Some(i) => i,
+                None => {
+                    panels.push(Panel {
+                        title: r.query.clone(),
+                        series: Vec::new(),
+                    });
+                    panels.len() - 1
                 }
-            })
-            .collect();
-        Plot {
+            };
+            let panel = &mut panels[at];
+            let colour = detector_colour(&r.detector);
+            let dashed = panel.series.iter().any(|s| s.colour == colour);
+            let repeat = self
+                .results
+                .iter()
+                .any(|o| o.query == r.query && o.detector == r.detector && o.words != r.words);
+            let auc = r
+                .metrics
+                .auc_pr
+                .map_or("-".to_string(), |a| format!("{a:.3}"));
+            let name = if repeat {
+                format!("{} ({} words)", r.detector, r.words)
+            } else {
+                r.detector.clone()
+            };
+            panel.series.push(Series {
+                label: format!("{name}  AUC {auc}"),
+                colour: colour.into(),
+                dashed,
+                points: r
+                    .metrics
+                    .pr_curve
+                    .iter()
+                    .map(|p| (p.recall, p.precision))
+                    .collect(),
+            });
+        }
+        Panels {
             title: format!("Precision-recall: {}", self.dataset),
             x_label: "Recall".to_string(),
             y_label: "Precision".to_string(),
-            curves,
+            columns: panels.len().clamp(1, 3),
+            panels,
         }
     }
 
@@ -328,7 +358,7 @@ impl Report {
             (SUMMARY_FILE, self.summary_json(true)),
             (QUERIES_FILE, self.queries_csv()),
             (CURVES_FILE, self.pr_csv()),
-            (PLOT_FILE, plot::svg(&self.pr_plot())),
+            (PLOT_FILE, chart::panels_svg(&self.pr_panels())),
         ];
         let mut written = Vec::new();
         for (name, text) in files {
@@ -353,7 +383,7 @@ fn csv_field(s: &str) -> String {
 mod tests {
     use super::*;
 
-    fn sample() -> Report {
+    fn sample_run() -> SequenceRun {
         let rec =
             |name: &str, ranked: Vec<(usize, f32)>, truth: Vec<usize>, empty: bool| QueryRecord {
                 query: name.into(),
@@ -365,7 +395,7 @@ mod tests {
                 vlad_ms: 1.0,
                 search_ms: 0.5,
             };
-        let run = SequenceRun {
+        SequenceRun {
             detector: "orb".into(),
             query: "15deg".into(),
             words: 256,
@@ -375,11 +405,15 @@ mod tests {
                 rec("b.png", vec![(2, 0.5)], vec![1], false),
                 rec("c.png", vec![(0, 1.0)], vec![2], true),
             ],
-        };
+        }
+    }
+
+    fn sample() -> Report {
         Report {
             dataset: "test".into(),
             reference_names: vec!["r0.png".into(), "r1.png".into(), "r2.png".into()],
-            results: vec![SequenceResult::from_run(run)],
+            results: vec![SequenceResult::from_run(sample_run())],
+            skipped: vec!["15deg/bad.png".into()],
         }
     }
 
@@ -388,6 +422,7 @@ mod tests {
         let text = sample().summary_json(false);
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
         assert_eq!(v["dataset"], "test");
+        assert_eq!(v["skipped"], serde_json::json!(["15deg/bad.png"]));
         let row = &v["results"][0];
         assert_eq!(row["detector"], "orb");
         assert_eq!(row["queries"], 3);
@@ -476,28 +511,49 @@ mod tests {
     }
 
     #[test]
-    fn plot_data_is_the_pr_curves() {
+    fn pr_figure_has_one_panel_per_query_sequence() {
         let mut report = sample();
         report.dataset = "a<b&c".into();
-        let plot = report.pr_plot();
-        assert_eq!(plot.title, "Precision-recall: a<b&c");
+        let mut sift = SequenceResult::from_run(SequenceRun {
+            detector: "sift".into(),
+            ..sample_run()
+        });
+        sift.query = "30deg".into();
+        report.results.push(sift);
+        let mut orb_64 = SequenceResult::from_run(sample_run());
+        orb_64.words = 64;
+        report.results.push(orb_64);
+        let fig = report.pr_panels();
+        assert_eq!(fig.title, "Precision-recall: a<b&c");
         assert_eq!(
-            (plot.x_label.as_str(), plot.y_label.as_str()),
+            (fig.x_label.as_str(), fig.y_label.as_str()),
             ("Recall", "Precision")
         );
-        assert_eq!(plot.curves.len(), 1);
-        let c = &plot.curves[0];
-        assert_eq!(c.label, "orb 15deg (AUC 0.333)");
+        let titles: Vec<&str> = fig.panels.iter().map(|p| p.title.as_str()).collect();
+        assert_eq!(titles, ["15deg", "30deg"]);
+        let first = &fig.panels[0].series;
+        let labels: Vec<&str> = first.iter().map(|s| s.label.as_str()).collect();
         assert_eq!(
-            (c.colour_key.as_str(), c.dash_key.as_str()),
-            ("15deg", "orb")
+            labels,
+            ["orb (256 words)  AUC 0.333", "orb (64 words)  AUC 0.333"]
         );
         assert_eq!(
-            c.points,
+            first.iter().map(|s| s.dashed).collect::<Vec<_>>(),
+            [false, true]
+        );
+        assert!(first.iter().all(|s| s.colour == detector_colour("orb")));
+        assert_eq!(
+            first[0].points,
             vec![(0.0, 1.0), (1.0 / 3.0, 1.0), (1.0 / 3.0, 0.5)]
         );
-        let svg = plot::svg(&plot);
-        assert!(svg.contains("a&lt;b&amp;c") && svg.contains("orb 15deg (AUC 0.333)"));
+        let second = &fig.panels[1].series;
+        assert_eq!(second.len(), 1);
+        assert_eq!(
+            (second[0].label.as_str(), second[0].colour.as_str()),
+            ("sift  AUC 0.333", detector_colour("sift"))
+        );
+        let svg = chart::panels_svg(&fig);
+        assert!(svg.contains("a&lt;b&amp;c") && svg.contains(">30deg</text>"));
     }
 
     #[test]
