@@ -758,15 +758,17 @@ impl Map {
     /// Builds the map of the images of `folder` (in file-name order) with
     /// `vocabulary` (its detector and binary mode), as `vpr map --vocab`
     /// does: the same file for the same options (`--intra-normalize`,
-    /// `--leaf-size`).
+    /// `--leaf-size`, `--verify-keypoints`, which keeps each reference's
+    /// strongest keypoints for [`Localiser`]'s geometric verification).
     #[staticmethod]
-    #[pyo3(signature = (folder, vocabulary, intra_normalize=false, leaf_size=None))]
+    #[pyo3(signature = (folder, vocabulary, intra_normalize=false, leaf_size=None, verify_keypoints=0))]
     fn build(
         py: Python<'_>,
         folder: PathBuf,
         vocabulary: &Bound<'_, Vocabulary>,
         intra_normalize: bool,
         leaf_size: Option<usize>,
+        verify_keypoints: usize,
     ) -> PyResult<Self> {
         let v = vocabulary.get();
         if v.params.detector.is_empty() {
@@ -783,7 +785,7 @@ impl Map {
         let source = vpr::source::FolderSource::open(&folder).map_err(vpr_err)?;
         let vocab = v.vocab.clone();
         let map = run_detached(py, || {
-            vpr::map::Map::build(&params, vocab, det.as_ref(), &source)
+            vpr::map::Map::build_verified(&params, vocab, det.as_ref(), &source, verify_keypoints)
         })?;
         Map::of(map)
     }
@@ -867,6 +869,137 @@ impl Map {
     }
 }
 
+/// The streaming localiser (`vpr::localise::Localiser`, `vpr localise`):
+/// frames pushed one by one, each answered with a [`Fix`], with optional
+/// geometric verification of the first `verify` candidates (a map built
+/// with `verify_keypoints`) and sequence matching over the last `sequence`
+/// frames. The same fixes as `vpr localise` for the same map and options.
+#[pyclass(module = "vpr")]
+struct Localiser {
+    inner: vpr::localise::Localiser,
+}
+
+/// The answer of [`Localiser::push`] for one frame.
+#[pyclass(module = "vpr", frozen, get_all)]
+struct Fix {
+    /// Index of the frame in the stream (0 for the first pushed).
+    frame: u64,
+    /// Index of the best reference, or `None` when the frame has no descriptor.
+    place: Option<usize>,
+    /// Name of the best reference, or `None` (the CLI line's `reference`).
+    reference: Option<String>,
+    /// Its VLAD distance to the frame.
+    distance: f32,
+    /// RANSAC inliers of the place (0 without verification).
+    inliers: usize,
+    /// Confidence in [0, 1].
+    confidence: f64,
+    /// The place's sequence score, when sequence matching is on.
+    sequence_score: Option<f32>,
+    /// Whether the fix is a confident match.
+    confident: bool,
+    /// Keypoints extracted from the frame.
+    keypoints: usize,
+    /// Milliseconds per stage: `extract`, `vlad`, `search`, `verify`,
+    /// `sequence`, `total`.
+    timings: Py<PyDict>,
+}
+
+#[pymethods]
+impl Fix {
+    fn __repr__(&self) -> String {
+        format!(
+            "Fix(frame={}, reference={:?}, distance={}, inliers={}, confident={})",
+            self.frame, self.reference, self.distance, self.inliers, self.confident
+        )
+    }
+}
+
+#[pymethods]
+impl Localiser {
+    /// A localiser over (a copy of) `map`; the keywords are `vpr
+    /// localise`'s options. `model` is `"homography"` (planar or downward
+    /// views) or `"fundamental"` (general 3-D scenes).
+    #[new]
+    #[pyo3(signature = (map, candidates=20, verify=0, sequence=0, model="homography", min_confidence=0.99))]
+    fn new(
+        map: &Bound<'_, Map>,
+        candidates: usize,
+        verify: usize,
+        sequence: usize,
+        model: &str,
+        min_confidence: f64,
+    ) -> PyResult<Self> {
+        let model = match model {
+            "homography" => vpr::geometry::Model::Homography,
+            "fundamental" => vpr::geometry::Model::Fundamental,
+            m => {
+                return Err(PyValueError::new_err(format!(
+                    "model {m:?}: use \"homography\" or \"fundamental\""
+                )))
+            }
+        };
+        let defaults = vpr::localise::LocaliserParams::default();
+        let params = vpr::localise::LocaliserParams {
+            candidates,
+            verify,
+            sequence,
+            min_confidence,
+            ransac: vpr::geometry::RansacParams {
+                model,
+                ..defaults.ransac
+            },
+            ..defaults
+        };
+        let inner =
+            vpr::localise::Localiser::new(map.get().map.clone(), params).map_err(vpr_err)?;
+        Ok(Localiser { inner })
+    }
+
+    /// Localises the next frame (gray or BGR uint8). A frame that fails
+    /// (no pixels, say) raises `vpr.error` and is not counted.
+    fn push(&mut self, py: Python<'_>, image: &Bound<'_, PyAny>) -> PyResult<Fix> {
+        let img = gray_image(image, "image")?;
+        let inner = &mut self.inner;
+        let fix = run_detached(py, || inner.push(&img))?;
+        let t = fix.timing;
+        let timings = PyDict::new(py);
+        for (k, v) in [
+            ("extract", t.extract_ms),
+            ("vlad", t.vlad_ms),
+            ("search", t.search_ms),
+            ("verify", t.verify_ms),
+            ("sequence", t.sequence_ms),
+            ("total", t.total_ms()),
+        ] {
+            timings.set_item(k, v)?;
+        }
+        Ok(Fix {
+            frame: fix.frame,
+            place: fix.place,
+            reference: fix.place.map(|i| self.inner.map().names()[i].clone()),
+            distance: fix.distance,
+            inliers: fix.inliers,
+            confidence: fix.confidence,
+            sequence_score: fix.sequence_score,
+            confident: fix.confident,
+            keypoints: fix.keypoints,
+            timings: timings.unbind(),
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        let p = self.inner.params();
+        format!(
+            "Localiser({} references, candidates={}, verify={}, sequence={})",
+            self.inner.map().len(),
+            p.candidates,
+            p.verify,
+            p.sequence
+        )
+    }
+}
+
 /// The canonical form of a detector spec (every parameter, registry order).
 #[pyfunction]
 fn canonical(spec: &str) -> PyResult<String> {
@@ -915,6 +1048,8 @@ fn _vpr(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Vocabulary>()?;
     m.add_class::<Map>()?;
     m.add_class::<Localisation>()?;
+    m.add_class::<Localiser>()?;
+    m.add_class::<Fix>()?;
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(vlad, m)?)?;

@@ -107,3 +107,40 @@ def test_bad_files_are_errors(tmp_path):
     _, desc = vpr.ORB_create().detectAndCompute(image("graf1"), None)
     with pytest.raises(ValueError, match="detector"):
         vpr.Map.build(tmp_path, vpr.Vocabulary.train(desc, 4))
+
+
+def test_the_localiser_answers_as_vpr_localise_does(folders, vpr_cli, tmp_path):
+    voc = vpr.Vocabulary.train_folder(folders / "training", "orb", words=16, seed=3)
+    voc.save(tmp_path / "v.vocab")
+    m = vpr.Map.build(folders / "reference", voc, verify_keypoints=300)
+    m.save(tmp_path / "py.vprmap")
+    vpr_cli("map", "--vocab", tmp_path / "v.vocab", "--images", folders / "reference",
+            "--verify-keypoints", 300, "--out", tmp_path / "cli.vprmap")
+    assert (tmp_path / "py.vprmap").read_bytes() == (tmp_path / "cli.vprmap").read_bytes()
+
+    frames = tmp_path / "frames"
+    os.makedirs(frames)
+    stream = ("aero1", "aero3", "basketball1")  # one frame size, file-name order
+    for s in stream:
+        shutil.copy(os.path.join(FIXTURES, "images", s + ".png"), frames / (s + ".png"))
+    lines = vpr_cli("localise", tmp_path / "cli.vprmap", "--images", frames, "--verify", 3,
+                    "--sequence", 2, "--jsonl", "-")
+    cli = [json.loads(line) for line in lines.splitlines() if line.strip()]
+    loc = vpr.Localiser(m, verify=3, sequence=2)
+    assert len(cli) == len(stream)
+    for i, (s, answer) in enumerate(zip(stream, cli)):
+        fix = loc.push(image(s))
+        assert fix.frame == i == answer["frame"]
+        assert (fix.place, fix.reference, fix.inliers, fix.confident, fix.keypoints) == (
+            answer["place"], answer["reference"], answer["inliers"], answer["confident"], answer["keypoints"])
+        assert np.float32(fix.distance) == np.float32(answer["distance"])
+        assert fix.confidence == answer["confidence"]
+        assert set(fix.timings) == {"extract", "vlad", "search", "verify", "sequence", "total"}
+    assert fix.reference == "basketball1.png" and fix.confident
+    # A reference pushed alone finds itself, verified.
+    first = vpr.Localiser(m, verify=3).push(image("graf1"))
+    assert first.reference == "graf1.png" and first.confident and first.inliers >= 100
+    with pytest.raises(vpr.error, match="verification"):
+        vpr.Localiser(vpr.Map.build(folders / "reference", voc), verify=3)
+    with pytest.raises(ValueError, match="model"):
+        vpr.Localiser(m, model="affine")

@@ -12,12 +12,15 @@ Every factory takes cv2's keyword names and defaults, every detector has
 cv2's getters and setters, ``detect(image, mask=None)``,
 ``compute(image, keypoints)`` and ``detectAndCompute(image, mask)``.
 ``describe(name)`` lists a detector's parameters. The pipeline --
-``Vocabulary``, ``vlad``, ``Map`` -- reads and writes the ``vpr`` CLI's files.
+``Vocabulary``, ``vlad``, ``Map`` -- reads and writes the ``vpr`` CLI's files,
+and ``Localiser`` answers a stream of frames as ``vpr localise`` does.
 """
 from ._vpr import (  # noqa: F401
     Feature2D,
+    Fix,
     KeyPoint,
     Localisation,
+    Localiser,
     Map,
     Vocabulary,
     canonical,
@@ -29,7 +32,7 @@ from ._vpr import (  # noqa: F401
 )
 
 __all__ = [
-    "KeyPoint", "Feature2D", "Localisation", "Map", "Vocabulary", "error", "canonical",
+    "KeyPoint", "Feature2D", "Localisation", "Localiser", "Fix", "Map", "Vocabulary", "error", "canonical",
     "getNumThreads", "setNumThreads", "vlad", "describe", "imread",
     "ORB", "BRISK", "AKAZE", "SIFT", "SURF", "FastFeatureDetector", "AgastFeatureDetector",
     "ORB_create", "BRISK_create", "AKAZE_create", "SIFT_create", "SURF_create",

@@ -244,7 +244,7 @@ class Map:
     """A reference map; the CLI's map files (``vpr map``, ``vpr query``)."""
     @staticmethod
     def build(folder: _Path, vocabulary: Vocabulary, intra_normalize: bool = False,
-              leaf_size: Optional[int] = None) -> "Map": ...
+              leaf_size: Optional[int] = None, verify_keypoints: int = 0) -> "Map": ...
     @staticmethod
     def load(path: _Path) -> "Map": ...
     def save(self, path: _Path) -> None: ...
@@ -258,6 +258,25 @@ class Map:
     @property
     def vocabulary(self) -> Vocabulary: ...
     def __len__(self) -> int: ...
+
+class Fix:
+    """The localiser's answer for one frame (``vpr localise``'s JSON line)."""
+    frame: int
+    place: Optional[int]
+    reference: Optional[str]
+    distance: float
+    inliers: int
+    confidence: float
+    sequence_score: Optional[float]
+    confident: bool
+    keypoints: int
+    timings: Dict[str, float]
+
+class Localiser:
+    """The streaming localiser (``vpr localise``): ``push`` one frame, get a ``Fix``."""
+    def __init__(self, map: Map, candidates: int = 20, verify: int = 0, sequence: int = 0,
+                 model: str = "homography", min_confidence: float = 0.99) -> None: ...
+    def push(self, image: _Image) -> Fix: ...
 
 ORB_HARRIS_SCORE: int
 ORB_FAST_SCORE: int
