@@ -8,23 +8,18 @@
 //!
 //! # Thresholds and why
 //! AGAST is integer arithmetic throughout, so every case is
-//! [`Expect::Exact`]: the same keypoints in OpenCV's raster order, every
+//! exact: the same keypoints in OpenCV's raster order, every
 //! field equal.
 
 mod common;
 
 use common::fixture_images;
-use common::parity::{run, Case, Expect};
+use common::parity::{run, Case};
 use vpr::features::registry::detector;
 
 #[test]
 fn agast_is_bit_exact_on_every_fixture_and_mask() {
-    let mut cases = vec![Case::detect(
-        "agast",
-        "agast",
-        fixture_images(),
-        Expect::Exact,
-    )];
+    let mut cases = vec![Case::detect("agast", "agast", fixture_images())];
     for (spec, dir) in [
         ("agast:threshold=30", "params/agast_threshold-30"),
         (
@@ -39,7 +34,7 @@ fn agast_is_bit_exact_on_every_fixture_and_mask() {
             "params/agast_type-agast_5_8_nonmax_suppression-false_threshold-5",
         ),
     ] {
-        cases.push(Case::detect(spec, dir, &["graf1"], Expect::Exact));
+        cases.push(Case::detect(spec, dir, &["graf1"]));
     }
     run("OpenCV parity: AGAST", &cases);
 }

@@ -11,7 +11,7 @@
 //! Issue 11's bars are recall and precision ≥ 0.999, equal size, octave and
 //! class_id, ≥ 99.5% identical descriptors, all within 8 bits (what
 //! OpenCV's optimised build achieves against its portable build). This
-//! module does better, so every case is [`Expect::Exact`]: the same keypoint
+//! module does better, so every case is exact: the same keypoint
 //! count, every keypoint field bit-equal in OpenCV's order, every descriptor
 //! byte equal — including the edge cases (blank and tiny24 give no keypoint;
 //! noise; every size class, listed at `tests/common`'s `FIXTURE_IMAGES`).
@@ -24,14 +24,14 @@
 mod common;
 
 use common::fixture_images;
-use common::parity::{run, Case, Expect};
+use common::parity::{run, Case};
 
 #[test]
 fn akaze_is_bit_exact_on_every_fixture() {
     let images = fixture_images();
     let cases = [
-        Case::detect("akaze", "akaze", images, Expect::Exact),
-        Case::compute("akaze", "akaze", "compute/akaze", images, Expect::Exact),
+        Case::detect("akaze", "akaze", images),
+        Case::compute("akaze", "akaze", "compute/akaze", images),
     ];
     run("OpenCV parity: AKAZE (default parameters)", &cases);
 }
@@ -56,7 +56,7 @@ fn akaze_non_default_parameters_are_bit_exact() {
     ];
     let cases: Vec<Case> = specs
         .iter()
-        .map(|s| Case::detect(s, &spec_dir(s), &["graf1"], Expect::Exact))
+        .map(|s| Case::detect(s, &spec_dir(s), &["graf1"]))
         .collect();
     run("OpenCV parity: AKAZE non-default parameters", &cases);
 }

@@ -17,14 +17,14 @@
 //! # Thresholds and why
 //! BRISK is integer and fixed-point arithmetic with a few float expressions
 //! that the module reproduces operation for operation, so every case is
-//! [`Expect::Exact`]: the same keypoint count, every keypoint field
+//! exact: the same keypoint count, every keypoint field
 //! bit-equal in OpenCV's output order, every descriptor byte equal. The
 //! table is printed to stderr by the shared harness (`tests/common/parity.rs`).
 
 mod common;
 
 use common::fixture_images;
-use common::parity::{run, Case, Expect};
+use common::parity::{run, Case};
 use vpr::features::brisk::{Brisk, BriskParams};
 use vpr::features::registry::detector;
 use vpr::image::GrayImage;
@@ -35,8 +35,8 @@ fn brisk_is_bit_exact_on_every_fixture() {
     run(
         "OpenCV parity: BRISK (default parameters)",
         &[
-            Case::detect("brisk", "brisk", images, Expect::Exact),
-            Case::compute("brisk", "brisk", "compute/brisk", images, Expect::Exact),
+            Case::detect("brisk", "brisk", images),
+            Case::compute("brisk", "brisk", "compute/brisk", images),
         ],
     );
 }
@@ -54,7 +54,7 @@ fn non_default_parameters_through_the_spec_are_bit_exact() {
     ];
     let cases: Vec<Case> = specs
         .iter()
-        .map(|(spec, dir)| Case::detect(spec, dir, &["graf1"], Expect::Exact))
+        .map(|(spec, dir)| Case::detect(spec, dir, &["graf1"]))
         .collect();
     run("OpenCV parity: BRISK (non-default parameters)", &cases);
 }

@@ -17,7 +17,7 @@
 //! responses within 1e-4 relative, angles within 0.01° and ≥ 99.5% of
 //! descriptors within 1e-4 relative L2, with bit-exactness as the stretch
 //! goal. The measured result is bit-exact, so that is what is asserted
-//! ([`Expect::Exact`]): the same keypoint count, every keypoint field
+//! (exact): the same keypoint count, every keypoint field
 //! bit-equal in OpenCV's output order, every descriptor value bit-equal —
 //! on every image including the edge cases (blank and tiny24 give no
 //! keypoint; noise), for `compute` on OpenCV's own keypoints (so that a
@@ -30,14 +30,14 @@
 mod common;
 
 use common::fixture_images;
-use common::parity::{run, Case, Expect};
+use common::parity::{run, Case};
 
 #[test]
 fn surf_is_bit_exact_on_every_fixture() {
     let images = fixture_images();
     run(
         "OpenCV parity: SURF (nonfree build, default parameters)",
-        &[Case::detect("surf", "surf", images, Expect::Exact)],
+        &[Case::detect("surf", "surf", images)],
     );
 }
 
@@ -55,7 +55,6 @@ fn compute_on_opencv_keypoints_is_bit_exact() {
             "surf",
             "compute/surf",
             &COMPUTE_IMAGES,
-            Expect::Exact,
         )],
     );
 }
@@ -69,14 +68,8 @@ fn extended_and_upright_are_bit_exact() {
                 "surf:extended=true",
                 "params/surf_extended-true",
                 &["graf1"],
-                Expect::Exact,
             ),
-            Case::detect(
-                "surf:upright=true",
-                "params/surf_upright-true",
-                &["graf1"],
-                Expect::Exact,
-            ),
+            Case::detect("surf:upright=true", "params/surf_upright-true", &["graf1"]),
         ],
     );
 }

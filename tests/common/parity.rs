@@ -1,18 +1,15 @@
 //! The OpenCV parity harness every detector's parity test runs through.
 //!
 //! A [`Case`] names a detector spec, the reference fixtures it is checked
-//! against, the images, what is run (`detectAndCompute`, `detect`, or
-//! `compute` on OpenCV's keypoints) and what is expected:
-//! - [`Expect::Exact`]: the same number of keypoints, every keypoint field
-//!   bit-equal in OpenCV's output order, and every descriptor value
-//!   bit-equal. README claims this for all seven detectors, and every
-//!   default-parameter case of every parity test asserts it: ORB, FAST and
-//!   SIFT (`tests/opencv_parity.rs`), AGAST (`tests/agast_parity.rs`),
-//!   BRISK (`tests/brisk_parity.rs`), AKAZE (`tests/akaze_parity.rs`) and
-//!   SURF (`tests/surf_parity.rs`).
-//! - [`Expect::Within`]: measured tolerances, for a configuration that is
-//!   not exact; the calling test's docs give the measured figures and the
-//!   reason for each bound. No case uses it today.
+//! against, the images and what is run (`detectAndCompute`, `detect`, or
+//! `compute` on OpenCV's keypoints). Every case must be exact: the same
+//! number of keypoints, every keypoint field bit-equal in OpenCV's output
+//! order, and every descriptor value bit-equal. README claims this for all
+//! seven detectors, and every case of every parity test asserts it: ORB,
+//! FAST and SIFT (`tests/opencv_parity.rs`), AGAST (`tests/agast_parity.rs`),
+//! BRISK (`tests/brisk_parity.rs`), AKAZE (`tests/akaze_parity.rs`) and SURF
+//! (`tests/surf_parity.rs`). The table's tolerance columns show how far a
+//! failing case is from OpenCV, but there is no tolerance to pass within.
 //!
 //! [`run`] prints one table for all cases straight to stderr (not through
 //! `eprintln!`, which the harness captures), so that it shows in every CI
@@ -39,36 +36,6 @@ pub enum Mode {
     },
 }
 
-/// Bounds for a detector that is not bit-exact.
-#[derive(Clone, Copy, Debug)]
-pub struct Tolerance {
-    /// Minimum recall (pairs / OpenCV's keypoints).
-    pub recall: f64,
-    /// Minimum precision (pairs / our keypoints).
-    pub precision: f64,
-    /// Minimum share of paired descriptors that are identical.
-    pub identical: f64,
-    /// Minimum share of paired descriptors within the registry's tolerance.
-    pub within_tolerance: f64,
-    /// Largest relative size difference of a pair.
-    pub size_rel: f64,
-    /// Largest angle difference of a pair, degrees.
-    pub angle_deg: f64,
-    /// Largest relative response difference of a pair.
-    pub response_rel: f64,
-    /// The keypoint counts must be equal.
-    pub equal_count: bool,
-}
-
-/// What a case must show.
-#[derive(Clone, Copy, Debug)]
-pub enum Expect {
-    /// Bit for bit: counts, every keypoint field in order, every descriptor value.
-    Exact,
-    /// Measured bounds.
-    Within(Tolerance),
-}
-
 /// One detector configuration checked against one folder of references.
 #[derive(Clone, Debug)]
 pub struct Case {
@@ -80,31 +47,22 @@ pub struct Case {
     pub images: Vec<&'static str>,
     /// What is run.
     pub mode: Mode,
-    /// What must hold.
-    pub expect: Expect,
 }
 
 impl Case {
     /// `detectAndCompute` with `spec` on `images`, against `fixtures/opencv/<reference>/`.
-    pub fn detect(spec: &str, reference: &str, images: &[&'static str], expect: Expect) -> Case {
+    pub fn detect(spec: &str, reference: &str, images: &[&'static str]) -> Case {
         Case {
             spec: spec.into(),
             reference: reference.into(),
             images: images.to_vec(),
             mode: Mode::Detect,
-            expect,
         }
     }
 
     /// `compute` with `spec` on the keypoints of `fixtures/opencv/<input>/`,
     /// against `fixtures/opencv/<reference>/`.
-    pub fn compute(
-        spec: &str,
-        input: &str,
-        reference: &str,
-        images: &[&'static str],
-        expect: Expect,
-    ) -> Case {
+    pub fn compute(spec: &str, input: &str, reference: &str, images: &[&'static str]) -> Case {
         Case {
             spec: spec.into(),
             reference: reference.into(),
@@ -112,7 +70,6 @@ impl Case {
             mode: Mode::Compute {
                 input: input.into(),
             },
-            expect,
         }
     }
 }
@@ -179,57 +136,6 @@ pub fn first_difference<'a, 'b>(
             r.is_some()
         )),
     }
-}
-
-fn tolerance_failures(t: &Tolerance, r: &ParityReport) -> Vec<String> {
-    let mut f = Vec::new();
-    let mut check = |ok: bool, what: String| {
-        if !ok {
-            f.push(what);
-        }
-    };
-    check(
-        r.recall >= t.recall,
-        format!("recall {:.4} < {}", r.recall, t.recall),
-    );
-    check(
-        r.precision >= t.precision,
-        format!("precision {:.4} < {}", r.precision, t.precision),
-    );
-    check(
-        r.identical >= t.identical,
-        format!("identical descriptors {:.4} < {}", r.identical, t.identical),
-    );
-    check(
-        r.within_tolerance >= t.within_tolerance,
-        format!(
-            "descriptors within tolerance {:.4} < {}",
-            r.within_tolerance, t.within_tolerance
-        ),
-    );
-    check(
-        r.worst_size <= t.size_rel,
-        format!(
-            "size differs by {:e} relative > {:e}",
-            r.worst_size, t.size_rel
-        ),
-    );
-    check(
-        r.worst_angle <= t.angle_deg,
-        format!("angle differs by {:e}° > {:e}°", r.worst_angle, t.angle_deg),
-    );
-    check(
-        r.worst_response <= t.response_rel,
-        format!(
-            "response differs by {:e} relative > {:e}",
-            r.worst_response, t.response_rel
-        ),
-    );
-    check(
-        !t.equal_count || r.candidate == r.reference,
-        format!("{} keypoints, OpenCV has {}", r.candidate, r.reference),
-    );
-    f
 }
 
 /// Our output for one case and image: keypoints and, unless the detector
@@ -307,16 +213,9 @@ pub fn run(title: &str, cases: &[Case]) {
                 report.row(),
                 if diff.is_none() { "yes" } else { "no" }
             );
-            let problems = match (&case.expect, diff) {
-                (Expect::Exact, Some(d)) => vec![d],
-                (Expect::Exact, None) => Vec::new(),
-                (Expect::Within(t), _) => tolerance_failures(t, &report),
-            };
-            failures.extend(
-                problems
-                    .into_iter()
-                    .map(|p| format!("{} ({what}) on {image}: {p}", case.spec)),
-            );
+            if let Some(d) = diff {
+                failures.push(format!("{} ({what}) on {image}: {d}", case.spec));
+            }
         }
     }
     let _ = std::io::stderr().write_all(table.as_bytes());
