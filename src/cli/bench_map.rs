@@ -44,6 +44,11 @@ pub struct BenchMapArgs {
     /// faster).
     #[arg(long, default_value_t = 1)]
     pub supersample: usize,
+    /// Also write the first option's map to `DIR/map.vprmap` and the
+    /// query frames to `DIR/queries/` (for `vpr export` and
+    /// `tools/engines.py`).
+    #[arg(long, value_name = "DIR")]
+    pub save: Option<std::path::PathBuf>,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -70,6 +75,7 @@ pub fn run(args: BenchMapArgs) -> Result<()> {
         queries: args.queries,
         half_size: args.half_size,
         supersample: args.supersample,
+        save: args.save,
     };
     let json = args.json;
     let reports = flight::bench(&bench, &|m| {

@@ -16,6 +16,11 @@
 //!    [`QueryThread`] (`query_ms_median`: extraction + VLAD + projection +
 //!    search; `search_ms_median`: the search alone).
 //! 4. Recall@1 and AUC-PR of those queries (the metrics of `vpr eval`).
+//!
+//! With [`FlightBench::save`] the first option's map is also written to
+//! `DIR/map.vprmap` and the picked query frames to `DIR/queries/` (PNG,
+//! in query order), so other tools can search the same map with the same
+//! queries (`tools/engines.py`).
 
 use super::QueryThread;
 use crate::compact::{self, CompactParams};
@@ -42,6 +47,8 @@ pub struct FlightBench {
     pub half_size: bool,
     /// Renderer sub-samples per pixel and axis.
     pub supersample: usize,
+    /// Folder to write the first option's map and the query frames to.
+    pub save: Option<std::path::PathBuf>,
 }
 
 /// One compact option's figures.
@@ -93,6 +100,29 @@ fn peak_rss() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// Writes `DIR/map.vprmap` (the first option's map: `built`, or derived
+/// from it) and the `picks` of `queries` as `DIR/queries/qNNNNN.png`.
+fn save(
+    dir: &std::path::Path,
+    built: &Map,
+    b: &FlightBench,
+    queries: &dyn crate::source::ImageSource,
+    picks: &[usize],
+) -> Result<()> {
+    let qdir = dir.join("queries");
+    std::fs::create_dir_all(&qdir).map_err(|e| Error::io(&qdir, e))?;
+    let first = &b.compact[0];
+    if b.compact.len() == 1 || first.is_none() {
+        built.save(dir.join("map.vprmap"))?;
+    } else {
+        built.compacted(first)?.save(dir.join("map.vprmap"))?;
+    }
+    for (j, &i) in picks.iter().enumerate() {
+        crate::image::save_png(&queries.load(i)?, qdir.join(format!("q{j:05}.png")))?;
+    }
+    Ok(())
+}
+
 /// Runs the measurement; `say` receives progress lines.
 pub fn bench(b: &FlightBench, say: &dyn Fn(String)) -> Result<Vec<FlightReport>> {
     if b.queries == 0 || b.compact.is_empty() {
@@ -127,6 +157,9 @@ pub fn bench(b: &FlightBench, say: &dyn Fn(String)) -> Result<Vec<FlightReport>>
     let seq = &data.queries[0];
     let picks = compact::sample_positions(seq.images.len(), b.queries);
     let thread = QueryThread::new()?;
+    if let Some(dir) = &b.save {
+        save(dir, &built, b, seq.images.as_ref(), &picks)?;
+    }
     let measure = |map: &Map, build_s: f64| -> Result<FlightReport> {
         let records = thread.localise(
             map,
