@@ -127,6 +127,52 @@ impl ImageSource for MemorySource {
     }
 }
 
+/// One of `count` deterministic shares of a source's images, for a job
+/// array of `count` workers (`--shard INDEX/COUNT`): worker `index` takes
+/// the images `⌊index·n/count⌋ … ⌊(index+1)·n/count⌋ − 1` of the `n`, so
+/// the shares are contiguous, in source order, differ in size by at most
+/// one, and put end to end in index order are the whole source.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// This worker's share, `0 … count − 1`.
+    pub index: usize,
+    /// Number of shares (≥ 1).
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole source: `0/1`.
+    pub const WHOLE: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `INDEX/COUNT` (`0 ≤ INDEX < COUNT`).
+    pub fn parse(s: &str) -> Result<Shard> {
+        let bad = || {
+            Error::invalid(format!(
+                "shard `{s}`: expected INDEX/COUNT with 0 ≤ INDEX < COUNT (e.g. 0/4)"
+            ))
+        };
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let index = i.trim().parse().map_err(|_| bad())?;
+        let count = n.trim().parse().map_err(|_| bad())?;
+        if index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// The indices of this share of `n` images.
+    pub fn range(self, n: usize) -> std::ops::Range<usize> {
+        let at = |i: usize| (i as u128 * n as u128 / self.count.max(1) as u128) as usize;
+        at(self.index)..at(self.index + 1)
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
 /// An image left out of a batch because it could not be read
 /// (`--skip-bad`), with the reason.
 #[doc(hidden)]
@@ -175,6 +221,12 @@ impl Subset {
             )));
         }
         Ok((Subset { inner, kept }, skipped))
+    }
+
+    /// The share `shard` of `inner`'s images ([`Shard::range`]).
+    pub fn shard(inner: Box<dyn ImageSource + Send>, shard: Shard) -> Subset {
+        let kept = shard.range(inner.len()).collect();
+        Subset { inner, kept }
     }
 
     /// The inner index of each image of the subset, ascending.
@@ -234,6 +286,27 @@ mod tests {
         let folder = FolderSource::open(dir.path()).unwrap();
         let err = Subset::readable(Box::new(folder), "refs").err().unwrap();
         assert!(err.to_string().contains("none of its 3 images"), "{err}");
+    }
+
+    #[test]
+    fn shards_are_contiguous_balanced_and_cover_the_source() {
+        for n in [0, 1, 5, 7, 100] {
+            for count in 1..=8 {
+                let mut next = 0;
+                for index in 0..count {
+                    let r = Shard { index, count }.range(n);
+                    assert_eq!(r.start, next);
+                    assert!(r.len() == n / count || r.len() == n / count + 1);
+                    next = r.end;
+                }
+                assert_eq!(next, n);
+            }
+        }
+        assert_eq!(Shard::parse("2/4").unwrap(), Shard { index: 2, count: 4 });
+        assert_eq!(Shard::parse("2/4").unwrap().to_string(), "2/4");
+        for bad in ["4/4", "1", "a/2", "0/0", "-1/3"] {
+            assert!(Shard::parse(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

@@ -6,7 +6,8 @@ use vpr::dataset::{FolderSource, ImageSource, Skipped, Subset};
 use vpr::error::Error;
 use vpr::features;
 use vpr::image::Loader;
-use vpr::map::{self, Map, MapParams};
+use vpr::map::{self, FeatureSet, Map, MapParams};
+use vpr::source::Shard;
 
 /// Arguments of `vpr map`.
 #[derive(clap::Args, Debug)]
@@ -21,8 +22,16 @@ pub struct MapArgs {
     #[arg(long, short, required_unless_present = "vocab")]
     pub detector: Option<String>,
     /// Folder of reference images (the map), in file-name order.
-    #[arg(long, required = true)]
+    #[arg(long, required_unless_present = "features")]
     pub images: Option<PathBuf>,
+    /// Build from these feature files (`vpr features --out`, e.g. the
+    /// shards of a job array, in any order) instead of --images.
+    #[arg(long, num_args = 1.., conflicts_with_all = ["images", "shard", "skip_bad"])]
+    pub features: Vec<PathBuf>,
+    /// Map only share I of N of --images (0 ≤ I < N): images
+    /// ⌊I·n/N⌋ … ⌊(I+1)·n/N⌋ − 1 (see `vpr features --shard`).
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
     /// Use this vocabulary file (from `vpr vocab`).
     #[arg(long, conflicts_with_all = ["preset", "words", "bits", "max_training", "seed", "max_iter", "tol"])]
     pub vocab: Option<PathBuf>,
@@ -59,10 +68,25 @@ pub(crate) fn open_images(
     skip_bad: bool,
 ) -> vpr::Result<(Box<dyn ImageSource + Send>, Vec<String>)> {
     let folder = FolderSource::open(dir)?.with_loader(loader);
+    share(Box::new(folder), &dir.display().to_string(), None, skip_bad)
+}
+
+/// The share `shard` of `source` (all of it without), then as
+/// [`open_images`] with `skip_bad`. `what` names the source in errors.
+pub(crate) fn share(
+    source: Box<dyn ImageSource + Send>,
+    what: &str,
+    shard: Option<Shard>,
+    skip_bad: bool,
+) -> vpr::Result<(Box<dyn ImageSource + Send>, Vec<String>)> {
+    let source: Box<dyn ImageSource + Send> = match shard {
+        Some(s) => Box::new(Subset::shard(source, s)),
+        None => source,
+    };
     if !skip_bad {
-        return Ok((Box::new(folder), Vec::new()));
+        return Ok((source, Vec::new()));
     }
-    let (subset, skipped) = Subset::readable(Box::new(folder), &dir.display().to_string())?;
+    let (subset, skipped) = Subset::readable(source, what)?;
     Ok((
         Box::new(subset),
         report_skipped(skipped.iter().map(|s| ("", s))),
@@ -92,6 +116,21 @@ pub(crate) fn skipped_note(names: &[String]) -> String {
         0 => String::new(),
         n => format!("; skipped {n} unreadable: {}", names.join(", ")),
     }
+}
+
+/// The detector spec of feature files, checked against `--detector` when
+/// it is given.
+pub(crate) fn features_detector(set: &FeatureSet, given: Option<&str>) -> vpr::Result<String> {
+    if let Some(d) = given {
+        let given = features::registry::canonical(d)?;
+        if given != set.detector() {
+            return Err(Error::invalid(format!(
+                "the feature files were extracted with `{}`; --detector is `{given}`",
+                set.detector()
+            )));
+        }
+    }
+    Ok(set.detector().to_string())
 }
 
 /// VLAD and compact-map options shared by `vpr map` and `vpr eval`.
@@ -132,13 +171,21 @@ pub fn run(args: MapArgs, loader: Loader) -> vpr::Result<()> {
     if let Some(super::map_add::MapAction::Add(a)) = args.action {
         return super::map_add::run(a, loader);
     }
-    let (Some(images), Some(out)) = (&args.images, &args.out) else {
-        return Err(Error::invalid("give --images and --out"));
+    let Some(out) = &args.out else {
+        return Err(Error::invalid("give --out"));
+    };
+    let features = match args.features.as_slice() {
+        [] => None,
+        files => Some(FeatureSet::load_all(files)?),
+    };
+    let detector_arg = match &features {
+        Some(set) => Some(features_detector(set, args.detector.as_deref())?),
+        None => args.detector.clone(),
     };
     let (mut params, vocab) = match (&args.vocab, &args.training) {
         (Some(path), _) => {
             let (params, vocab) = map::load_vocabulary(path)?;
-            if let Some(d) = &args.detector {
+            if let Some(d) = &detector_arg {
                 let given = features::registry::canonical(d)?;
                 if given != params.detector {
                     return Err(Error::invalid(format!(
@@ -151,7 +198,7 @@ pub fn run(args: MapArgs, loader: Loader) -> vpr::Result<()> {
             (params, vocab)
         }
         (None, Some(dir)) => {
-            let detector = args.detector.as_deref().unwrap_or_default();
+            let detector = detector_arg.as_deref().unwrap_or_default();
             let params = args.train.params(detector)?;
             let det = features::detector(&params.detector)?;
             let (training, skipped) = open_images(dir, loader, args.skip_bad)?;
@@ -168,16 +215,32 @@ pub fn run(args: MapArgs, loader: Loader) -> vpr::Result<()> {
     };
     args.encode.apply(&mut params)?;
     params.leaf_size = args.leaf_size;
-    let detector = features::detector(&params.detector)?;
-    let (images, skipped) = open_images(images, loader, args.skip_bad)?;
-    params.skipped = skipped;
-    let map = Map::build_verified(
-        &params,
-        vocab,
-        detector.as_ref(),
-        images.as_ref(),
-        args.verify_keypoints,
-    )?;
+    let map = match (&features, &args.images) {
+        (Some(set), _) => {
+            params.skipped = set.skipped().to_vec();
+            Map::build_from_features(&params, vocab, set, args.verify_keypoints)?
+        }
+        (None, Some(dir)) => {
+            let detector = features::detector(&params.detector)?;
+            let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+            let folder = FolderSource::open(dir)?.with_loader(loader);
+            let (images, skipped) = share(
+                Box::new(folder),
+                &dir.display().to_string(),
+                shard,
+                args.skip_bad,
+            )?;
+            params.skipped = skipped;
+            Map::build_verified(
+                &params,
+                vocab,
+                detector.as_ref(),
+                images.as_ref(),
+                args.verify_keypoints,
+            )?
+        }
+        (None, None) => return Err(Error::invalid("give --images or --features")),
+    };
     map.save(out)?;
     let empty = map.empty_flags().iter().filter(|&&e| e).count();
     println!(

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use vpr::features;
 use vpr::image::Loader;
-use vpr::map::{self, MapParams};
+use vpr::map::{self, FeatureSet, MapParams};
 use vpr::vocab::BinaryMode;
 
 /// Dictionary options shared by `vpr vocab`, `vpr map --training` and
@@ -64,13 +64,20 @@ impl TrainArgs {
 
 /// Arguments of `vpr vocab`.
 #[derive(clap::Args, Debug)]
+#[command(group(clap::ArgGroup::new("input").required(true).args(["images", "features"])))]
 pub struct VocabArgs {
-    /// Detector spec, `NAME[:KEY=VALUE,…]` (e.g. `orb` or `orb:nfeatures=1000`).
-    #[arg(long, short)]
-    pub detector: String,
+    /// Detector spec, `NAME[:KEY=VALUE,…]` (e.g. `orb` or `orb:nfeatures=1000`);
+    /// optional with --features (taken from the files, and checked against
+    /// them when given).
+    #[arg(long, short, required_unless_present = "features")]
+    pub detector: Option<String>,
     /// Folder of training images (png, jpg; not recursive).
     #[arg(long)]
-    pub images: PathBuf,
+    pub images: Option<PathBuf>,
+    /// Train on these feature files (`vpr features --out`, e.g. the shards
+    /// of a job array, in any order) instead of --images.
+    #[arg(long, num_args = 1.., conflicts_with = "skip_bad")]
+    pub features: Vec<PathBuf>,
     /// Vocabulary file to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -85,18 +92,33 @@ pub struct VocabArgs {
 
 /// Runs `vpr vocab`.
 pub fn run(args: VocabArgs, loader: Loader) -> vpr::Result<()> {
-    let mut params = args.train.params(&args.detector)?;
-    let detector = features::detector(&params.detector)?;
-    let (images, skipped) = super::map::open_images(&args.images, loader, args.skip_bad)?;
-    params.skipped = skipped;
-    let vocab = map::train_vocabulary(&params, detector.as_ref(), images.as_ref())?;
+    let (params, vocab, images) = match (&args.images, args.features.as_slice()) {
+        (Some(dir), _) => {
+            let mut params = args
+                .train
+                .params(args.detector.as_deref().unwrap_or_default())?;
+            let detector = features::detector(&params.detector)?;
+            let (images, skipped) = super::map::open_images(dir, loader, args.skip_bad)?;
+            params.skipped = skipped;
+            let vocab = map::train_vocabulary(&params, detector.as_ref(), images.as_ref())?;
+            (params, vocab, images.len())
+        }
+        (None, files) => {
+            let set = FeatureSet::load_all(files)?;
+            let detector = super::map::features_detector(&set, args.detector.as_deref())?;
+            let mut params = args.train.params(&detector)?;
+            params.skipped = set.skipped().to_vec();
+            let vocab = map::train_vocabulary_from_features(&params, &set)?;
+            (params, vocab, set.len())
+        }
+    };
     map::save_vocabulary(&args.out, &params, &vocab)?;
     println!(
         "{}: {} words of {} dims from {} images{}",
         args.out.display(),
         vocab.words(),
         vocab.dim(),
-        images.len(),
+        images,
         super::map::skipped_note(&params.skipped)
     );
     Ok(())

@@ -5,8 +5,8 @@
 //!
 //! | offset | size | content |
 //! |---|---|---|
-//! | 0 | 8 | magic: [`MAP_MAGIC`] or [`VOCAB_MAGIC`] |
-//! | 8 | 4 | format version, `u32` ([`FORMAT_VERSION`]) |
+//! | 0 | 8 | magic: [`MAP_MAGIC`], [`VOCAB_MAGIC`] or [`FEATURES_MAGIC`] |
+//! | 8 | 4 | format version, `u32` ([`FORMAT_VERSION`]; feature files [`FEATURES_VERSION`]) |
 //! | 12 | 8 | payload length `L`, `u64` |
 //! | 20 | `L` | payload |
 //! | 20 + `L` | 4 | CRC-32 (IEEE, `crc32fast`) of bytes `0 … 20 + L` |
@@ -32,7 +32,11 @@ use std::path::{Path, PathBuf};
 pub const MAP_MAGIC: [u8; 8] = *b"VPRMAP\r\n";
 /// Magic of a vocabulary file.
 pub const VOCAB_MAGIC: [u8; 8] = *b"VPRVOC\r\n";
-/// Format version written by this build.
+/// Magic of a feature file (`vpr features --out`; the `feature_set` submodule).
+pub const FEATURES_MAGIC: [u8; 8] = *b"VPRFEA\r\n";
+/// Format version of feature files written by this build (1: the first).
+pub const FEATURES_VERSION: u32 = 1;
+/// Format version of maps and vocabularies written by this build.
 ///
 /// - 6: a map ends with the verification part (each reference's strongest
 ///   keypoints and descriptors, or a tag saying there are none; the
@@ -63,8 +67,20 @@ fn kind(magic: &[u8]) -> &'static str {
         "map"
     } else if magic == VOCAB_MAGIC {
         "vocabulary"
+    } else if magic == FEATURES_MAGIC {
+        "feature"
     } else {
         "unknown"
+    }
+}
+
+/// The oldest and the newest format version of a kind of file that this
+/// build reads; it writes the newest.
+fn versions(magic: [u8; 8]) -> (u32, u32) {
+    if magic == FEATURES_MAGIC {
+        (FEATURES_VERSION, FEATURES_VERSION)
+    } else {
+        (OLDEST_VERSION, FORMAT_VERSION)
     }
 }
 
@@ -72,7 +88,7 @@ fn kind(magic: &[u8]) -> &'static str {
 pub(crate) fn write(path: &Path, magic: [u8; 8], payload: &[u8]) -> Result<()> {
     let mut bytes = Vec::with_capacity(HEADER_LEN + payload.len() + CRC_LEN);
     bytes.extend_from_slice(&magic);
-    bytes.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    bytes.extend_from_slice(&versions(magic).1.to_le_bytes());
     bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     bytes.extend_from_slice(payload);
     let crc = crc32fast::hash(&bytes);
@@ -105,11 +121,12 @@ pub(crate) fn read(path: &Path, magic: [u8; 8]) -> Result<Reader> {
         )));
     }
     let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-    if !(OLDEST_VERSION..=FORMAT_VERSION).contains(&version) {
+    let (oldest, newest) = versions(magic);
+    if !(oldest..=newest).contains(&version) {
         return Err(bad(format!(
             "{want} file format version {version}; this build reads versions \
-             {OLDEST_VERSION} to {FORMAT_VERSION} (rebuild the file with this vpr: \
-             `vpr vocab` / `vpr map`)"
+             {oldest} to {newest} (rebuild the file with this vpr: \
+             `vpr vocab` / `vpr map` / `vpr features --out`)"
         )));
     }
     let len = u64::from_le_bytes(bytes[12..20].try_into().expect("8 bytes"));
@@ -249,7 +266,7 @@ impl Reader {
     /// A count of items of `item_bytes` each, checked against what is left.
     /// Compared as u64, so that a count beyond a 32-bit usize gets the same
     /// message there as on 64 bits.
-    fn count(&mut self, item_bytes: usize, what: &str) -> Result<usize> {
+    pub(crate) fn count(&mut self, item_bytes: usize, what: &str) -> Result<usize> {
         let n = self.u64(what)?;
         if n.saturating_mul(item_bytes as u64) > (self.end - self.pos) as u64 {
             return Err(self.error(format!("{what}: {n} items do not fit in the payload")));

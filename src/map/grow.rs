@@ -13,7 +13,7 @@
 //! rebuild costs O(references) per call, not per image: add frames in
 //! batches.
 
-use super::{encode_references, keep_row, keep_verification, Map, Rows, BUILD_BATCH};
+use super::{encode_references, keep_row, keep_verification, Extracting, Map, Rows, BUILD_BATCH};
 use crate::error::{Error, Result};
 use crate::features::Detector;
 use crate::source::ImageSource;
@@ -36,13 +36,13 @@ impl Map {
         let cap = self.verification.as_ref().map_or(0, |v| v.cap());
         let vp = self.params.vlad();
         let all: Vec<usize> = (0..images.len()).collect();
+        let source = Extracting { detector, images };
         let mut encoded = Vec::with_capacity(all.len());
         for batch in all.chunks(BUILD_BATCH) {
             encoded.extend(encode_references(
-                detector,
+                &source,
                 &self.vocab,
                 &vp,
-                images,
                 batch,
                 "adding",
                 cap,

@@ -82,15 +82,17 @@
 
 mod codec;
 mod compact_part;
+mod feature_set;
 mod file;
 mod grow;
 mod verify_part;
 
 pub use codec::{load_vocabulary, save_vocabulary};
+pub use feature_set::FeatureSet;
 #[doc(hidden)]
 pub use file::FORMAT_VERSION;
 #[doc(hidden)]
-pub use file::{MAP_MAGIC, VOCAB_MAGIC};
+pub use file::{FEATURES_MAGIC, FEATURES_VERSION, MAP_MAGIC, VOCAB_MAGIC};
 pub use verify_part::VerificationData;
 #[doc(hidden)]
 pub use verify_part::DEFAULT_VERIFY_KEYPOINTS;
@@ -228,20 +230,54 @@ impl MapParams {
     }
 }
 
+/// Where a dictionary or a map gets the features of its images: extracted
+/// from an image source by a detector ([`Extracting`]), or read from feature
+/// files ([`FeatureSet`]). Both give the same features for the same images,
+/// so what is built from them is the same.
+pub(crate) trait FeatureSource: Sync {
+    /// Number of images.
+    fn len(&self) -> usize;
+    /// The name of image `i`.
+    fn name(&self, i: usize) -> String;
+    /// The features of image `i` (errors name it).
+    fn features(&self, i: usize) -> Result<Cow<'_, Features>>;
+}
+
+/// The images of a source, extracted by a detector as they are asked for.
+struct Extracting<'a> {
+    detector: &'a dyn Detector,
+    images: &'a dyn ImageSource,
+}
+
+impl FeatureSource for Extracting<'_> {
+    fn len(&self) -> usize {
+        self.images.len()
+    }
+
+    fn name(&self, i: usize) -> String {
+        self.images.name(i)
+    }
+
+    fn features(&self, i: usize) -> Result<Cow<'_, Features>> {
+        let image = self.images.load(i)?;
+        self.detector
+            .detect_and_compute(&image)
+            .map(Cow::Owned)
+            .map_err(|e| e.context(self.images.name(i)))
+    }
+}
+
 /// Extracts the features of every image of `source`, in parallel (one
 /// image per task), returned in image order. `what` labels the progress bar.
 /// On failure the error of the lowest-numbered failing image is returned.
-#[doc(hidden)]
-pub fn extract_all(
+fn extract_all(
     detector: &dyn Detector,
-    source: &dyn ImageSource,
+    images: &dyn ImageSource,
     what: &str,
 ) -> Result<Vec<Features>> {
-    crate::util::par_indexed(source.len(), what, |i| {
-        let image = source.load(i)?;
-        detector
-            .detect_and_compute(&image)
-            .map_err(|e| e.context(source.name(i)))
+    let source = Extracting { detector, images };
+    crate::util::par_indexed(images.len(), what, |i| {
+        source.features(i).map(Cow::into_owned)
     })
 }
 
@@ -256,11 +292,45 @@ pub fn train_vocabulary(
     detector: &dyn Detector,
     training: &dyn ImageSource,
 ) -> Result<Vocabulary> {
+    train(
+        params,
+        &Extracting {
+            detector,
+            images: training,
+        },
+    )
+}
+
+/// [`train_vocabulary`] on features already extracted ([`FeatureSet`]):
+/// the same dictionary as from the images they were extracted from. Fails
+/// also if they were extracted by another detector configuration than
+/// `params.detector`.
+pub fn train_vocabulary_from_features(
+    params: &MapParams,
+    training: &FeatureSet,
+) -> Result<Vocabulary> {
+    same_detector(params, training)?;
+    train(params, training)
+}
+
+/// Fails unless `features` were extracted by `params.detector`.
+fn same_detector(params: &MapParams, features: &FeatureSet) -> Result<()> {
+    if features.detector() != params.detector {
+        return Err(Error::invalid(format!(
+            "the features were extracted with `{}`; the map parameters name `{}`",
+            features.detector(),
+            params.detector
+        )));
+    }
+    Ok(())
+}
+
+fn train(params: &MapParams, training: &dyn FeatureSource) -> Result<Vocabulary> {
     params.check()?;
-    if training.is_empty() {
+    if training.len() == 0 {
         return Err(Error::invalid("the training set holds no image"));
     }
-    let features = extract_all(detector, training, "training")?;
+    let features = crate::util::par_indexed(training.len(), "training", |i| training.features(i))?;
     let mut stacked = Vec::new();
     let mut dim = None;
     for (i, f) in features.iter().enumerate() {
@@ -428,6 +498,34 @@ impl Map {
         reference: &dyn ImageSource,
         verify_keypoints: usize,
     ) -> Result<Map> {
+        let source = Extracting {
+            detector,
+            images: reference,
+        };
+        Map::build_from(params, vocab, &source, verify_keypoints)
+    }
+
+    /// [`Map::build_verified`] from features already extracted
+    /// ([`FeatureSet`], e.g. merged from the shards of a job array): the
+    /// same map, byte for byte, as from the images they were extracted
+    /// from. Fails also if they were extracted by another detector
+    /// configuration than `params.detector`.
+    pub fn build_from_features(
+        params: &MapParams,
+        vocab: Vocabulary,
+        reference: &FeatureSet,
+        verify_keypoints: usize,
+    ) -> Result<Map> {
+        same_detector(params, reference)?;
+        Map::build_from(params, vocab, reference, verify_keypoints)
+    }
+
+    fn build_from(
+        params: &MapParams,
+        vocab: Vocabulary,
+        reference: &dyn FeatureSource,
+        verify_keypoints: usize,
+    ) -> Result<Map> {
         params.check()?;
         if vocab.words() != params.words {
             return Err(Error::invalid(format!(
@@ -436,21 +534,13 @@ impl Map {
                 params.words
             )));
         }
-        if reference.is_empty() {
+        if reference.len() == 0 {
             return Err(Error::invalid("the reference set holds no image"));
         }
         let vp = params.vlad();
         let n = reference.len();
         let encode_all = |indices: &[usize], what: &str| -> Result<Vec<Encoded>> {
-            encode_references(
-                detector,
-                &vocab,
-                &vp,
-                reference,
-                indices,
-                what,
-                verify_keypoints,
-            )
+            encode_references(reference, &vocab, &vp, indices, what, verify_keypoints)
         };
         let c = &params.compact;
         // The PCA sample is encoded first; when it is the whole map its
@@ -779,22 +869,21 @@ impl Map {
 /// its strongest keypoints ([`verify_part::strongest`]).
 type Encoded = (Vlad, Option<(Vec<[f32; 2]>, Descriptors)>);
 
-/// Extracts and encodes the references `indices` of `source` in parallel
-/// (one per task), in order; keeps the `verify_keypoints` strongest
-/// keypoints of each when it is not 0. `what` labels the progress bar.
+/// Extracts (or reads) and encodes the references `indices` of `source`
+/// in parallel (one per task), in order; keeps the `verify_keypoints`
+/// strongest keypoints of each when it is not 0. `what` labels the
+/// progress bar.
 fn encode_references(
-    detector: &dyn Detector,
+    source: &dyn FeatureSource,
     vocab: &Vocabulary,
     vp: &VladParams,
-    source: &dyn ImageSource,
     indices: &[usize],
     what: &str,
     verify_keypoints: usize,
 ) -> Result<Vec<Encoded>> {
     crate::util::par_indexed(indices.len(), what, |j| {
         let i = indices[j];
-        let image = source.load(i)?;
-        let f = detector.detect_and_compute(&image)?;
+        let f = source.features(i)?;
         let v = vlad::encode(vocab, &f.descriptors, vp).map_err(|e| e.context(source.name(i)))?;
         let kept = (verify_keypoints > 0).then(|| verify_part::strongest(&f, verify_keypoints));
         Ok((v, kept))
