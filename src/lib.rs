@@ -63,6 +63,8 @@ mod distance;
 pub mod error;
 #[cfg(feature = "report")]
 pub mod eval;
+#[cfg(feature = "report")]
+pub mod export;
 pub mod features;
 pub mod geometry;
 pub mod image;

@@ -8,6 +8,7 @@ mod bench;
 mod bench_map;
 mod detectors;
 mod eval;
+mod export;
 mod features;
 mod localise;
 mod map;
@@ -51,8 +52,12 @@ pub enum Command {
     Localise(localise::LocaliseArgs),
     /// Rank the reference images of a map for one or more query images.
     Query(query::QueryArgs),
-    /// Detect and describe one image; optionally write feature JSON.
+    /// Detect and describe one image (optionally as feature JSON), or many into a feature file.
     Features(features::FeaturesArgs),
+    /// Write a map's vectors, names and description for a vector engine (npy, fvecs).
+    Export(export::ExportArgs),
+    /// Write the query vectors of images against a map (npy, fvecs), one row per image.
+    Vlad(export::VladArgs),
     /// Compare a detector's output on an image with an OpenCV reference.
     Audit(audit::AuditArgs),
     /// Time feature extraction per image (median over repeats, decoding excluded).
@@ -96,6 +101,8 @@ pub fn run(cli: Cli) -> vpr::Result<()> {
         Command::Localise(a) => localise::run(a, loader),
         Command::Query(a) => query::run(a, loader),
         Command::Features(a) => features::run(a, loader),
+        Command::Export(a) => export::run(a),
+        Command::Vlad(a) => export::run_vlad(a, loader),
         Command::Audit(a) => audit::run(a, loader),
         Command::Bench(a) => bench::run(a, loader),
         Command::BenchMap(a) => bench_map::run(a),

@@ -732,6 +732,34 @@ impl Map {
         }
     }
 
+    /// Writes into `out` ([`Map::index_dim`] values) the vector of
+    /// reference `i` exactly as the search compares queries with it: its
+    /// VLAD, its PCA projection, or its f16/int8 code decoded; zeros for
+    /// an empty image (never searched). What `vpr export` writes.
+    ///
+    /// # Panics
+    /// If `i ≥ self.len()` or `out` has another length.
+    pub fn searched_vector_into(&self, i: usize, out: &mut [f32]) {
+        assert_eq!(out.len(), self.index_dim(), "vector length");
+        match &self.codes {
+            Some(codes) => codes.decode(i, out),
+            None => out.copy_from_slice(&self.vlad(i)),
+        }
+    }
+
+    /// The vector a query with `descriptors` is searched with
+    /// ([`Map::index_dim`] values: its VLAD, PCA-projected in a compact
+    /// map), and whether it is empty (no descriptor). What `vpr vlad`
+    /// writes.
+    pub fn query_vector(&self, descriptors: &Descriptors) -> Result<(Vec<f32>, bool)> {
+        let v = vlad::encode(&self.vocab, descriptors, &self.params.vlad())?;
+        let values = match &self.projection {
+            Some(p) => p.apply(&v.values),
+            None => v.values,
+        };
+        Ok((values, v.empty))
+    }
+
     /// The PCA projection of a compact map.
     pub fn projection(&self) -> Option<&Projection> {
         self.projection.as_ref()
@@ -818,11 +846,7 @@ impl Map {
     /// descriptors (extraction time and keypoint count left at zero).
     pub fn query_descriptors(&self, descriptors: &Descriptors, top: usize) -> Result<Localisation> {
         let t = Instant::now();
-        let v = vlad::encode(&self.vocab, descriptors, &self.params.vlad())?;
-        let query = match &self.projection {
-            Some(p) => p.apply(&v.values),
-            None => v.values,
-        };
+        let (query, empty) = self.query_vector(descriptors)?;
         let vlad_ms = millis(t);
         let t = Instant::now();
         let neighbours = match &self.codes {
@@ -843,7 +867,7 @@ impl Map {
         let search_ms = millis(t);
         Ok(Localisation {
             ranked,
-            empty: v.empty,
+            empty,
             keypoints: descriptors.rows(),
             timing: StageTimes {
                 extract_ms: 0.0,
