@@ -151,7 +151,7 @@ pub fn cap_note(dim: usize) -> String {
 
 /// The bytes of `rows` (`n × dim` values, row-major) in `format`.
 pub fn encode_vectors(rows: &[f32], dim: usize, format: Format) -> Result<Vec<u8>> {
-    if dim == 0 || rows.len() % dim != 0 {
+    if dim == 0 || !rows.len().is_multiple_of(dim) {
         return Err(Error::invalid(format!(
             "{} values are not rows of {dim}",
             rows.len()

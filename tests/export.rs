@@ -35,7 +35,7 @@ fn read_npy(path: &Path) -> (usize, usize, Vec<f32>) {
     let header = std::str::from_utf8(&b[10..10 + hlen]).unwrap();
     assert!(header.contains("'descr': '<f4'"), "{header}");
     assert!(header.contains("'fortran_order': False"), "{header}");
-    assert!(header.ends_with('\n') && (10 + hlen) % 64 == 0);
+    assert!(header.ends_with('\n') && (10 + hlen).is_multiple_of(64));
     let shape = header.split("'shape': (").nth(1).unwrap();
     let shape = &shape[..shape.find(')').unwrap()];
     let dims: Vec<usize> = shape
