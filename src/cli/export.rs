@@ -11,13 +11,21 @@ use vpr::map::Map;
 pub struct ExportArgs {
     /// Map file (from `vpr map`).
     pub map: PathBuf,
-    /// Vector file format: `npy` (NumPy) or `fvecs`.
-    #[arg(long, default_value = "npy")]
-    pub format: String,
     /// Folder to write `vectors.npy` (or `.fvecs`), `names.txt` and `meta.json` to.
     #[arg(long)]
     pub out: PathBuf,
-    /// Refuse, with the reason, an export the engine cannot take:
+    /// Format and engine.
+    #[command(flatten)]
+    pub vectors: VectorArgs,
+}
+
+/// The vector options of `vpr export` and `vpr vlad`.
+#[derive(clap::Args, Debug)]
+pub struct VectorArgs {
+    /// Vector file format: `npy` (NumPy) or `fvecs`.
+    #[arg(long, default_value = "npy")]
+    pub format: String,
+    /// Refuse, with the reason, vectors the engine cannot take:
     /// `milvus` (≤ 32,768 dimensions), `qdrant` (≤ 65,535) or `faiss`.
     #[arg(long = "for", value_name = "ENGINE")]
     pub engine: Option<String>,
@@ -31,21 +39,18 @@ pub struct VladArgs {
     /// Query images; one row each, in this order.
     #[arg(required = true)]
     pub images: Vec<PathBuf>,
-    /// Vector file format: `npy` (NumPy) or `fvecs`.
-    #[arg(long, default_value = "npy")]
-    pub format: String,
     /// Vector file to write.
     #[arg(long)]
     pub out: PathBuf,
-    /// Refuse vectors the engine cannot take (as `vpr export --for`).
-    #[arg(long = "for", value_name = "ENGINE")]
-    pub engine: Option<String>,
+    /// Format and engine.
+    #[command(flatten)]
+    pub vectors: VectorArgs,
 }
 
 /// The map and the format, checked against `--for`.
-fn open(map: &PathBuf, format: &str, engine: Option<&str>) -> vpr::Result<(Map, Format)> {
-    let format = Format::parse(format)?;
-    let engine = engine.map(Engine::parse).transpose()?;
+fn open(map: &PathBuf, v: &VectorArgs) -> vpr::Result<(Map, Format)> {
+    let format = Format::parse(&v.format)?;
+    let engine = v.engine.as_deref().map(Engine::parse).transpose()?;
     let map = Map::load(map)?;
     if let Some(e) = engine {
         e.check(map.index_dim())?;
@@ -56,7 +61,7 @@ fn open(map: &PathBuf, format: &str, engine: Option<&str>) -> vpr::Result<(Map, 
 /// Runs `vpr export`.
 pub fn run(args: ExportArgs) -> vpr::Result<()> {
     let start = std::time::Instant::now();
-    let (map, format) = open(&args.map, &args.format, args.engine.as_deref())?;
+    let (map, format) = open(&args.map, &args.vectors)?;
     let out = export::export_map(&map, &args.out, format)?;
     println!(
         "{}: {} vectors of {} dimensions ({}), names.txt, meta.json; {} without descriptors \
@@ -77,7 +82,7 @@ pub fn run(args: ExportArgs) -> vpr::Result<()> {
 
 /// Runs `vpr vlad`.
 pub fn run_vlad(args: VladArgs, loader: Loader) -> vpr::Result<()> {
-    let (map, format) = open(&args.map, &args.format, args.engine.as_deref())?;
+    let (map, format) = open(&args.map, &args.vectors)?;
     let detector = map.detector()?;
     let dim = map.index_dim();
     use rayon::prelude::*;

@@ -104,6 +104,25 @@ pub fn vpr_command() -> Command {
     }
 }
 
+/// Runs `vpr args…`: (exit status, stdout, stderr).
+#[allow(dead_code)]
+pub fn vpr(args: &[&str]) -> (i32, String, String) {
+    let out = vpr_command().args(args).output().expect("runs vpr");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Runs `vpr args…`, which must succeed; its stdout.
+#[allow(dead_code)]
+pub fn vpr_ok(args: &[&str]) -> String {
+    let (code, out, err) = vpr(args);
+    assert_eq!(code, 0, "vpr {args:?} failed: {err}");
+    out
+}
+
 /// Writes `n` textured 320×240 PNGs (random gray rectangles, from a seeded
 /// LCG) to `dir` as `{prefix}{i:02}.png`, and returns their paths.
 #[allow(dead_code)]
