@@ -82,15 +82,17 @@
 
 mod codec;
 mod compact_part;
+mod feature_set;
 mod file;
 mod grow;
 mod verify_part;
 
 pub use codec::{load_vocabulary, save_vocabulary};
+pub use feature_set::FeatureSet;
 #[doc(hidden)]
 pub use file::FORMAT_VERSION;
 #[doc(hidden)]
-pub use file::{MAP_MAGIC, VOCAB_MAGIC};
+pub use file::{FEATURES_MAGIC, FEATURES_VERSION, MAP_MAGIC, VOCAB_MAGIC};
 pub use verify_part::VerificationData;
 #[doc(hidden)]
 pub use verify_part::DEFAULT_VERIFY_KEYPOINTS;
@@ -228,20 +230,54 @@ impl MapParams {
     }
 }
 
+/// Where a dictionary or a map gets the features of its images: extracted
+/// from an image source by a detector ([`Extracting`]), or read from feature
+/// files ([`FeatureSet`]). Both give the same features for the same images,
+/// so what is built from them is the same.
+pub(crate) trait FeatureSource: Sync {
+    /// Number of images.
+    fn len(&self) -> usize;
+    /// The name of image `i`.
+    fn name(&self, i: usize) -> String;
+    /// The features of image `i` (errors name it).
+    fn features(&self, i: usize) -> Result<Cow<'_, Features>>;
+}
+
+/// The images of a source, extracted by a detector as they are asked for.
+struct Extracting<'a> {
+    detector: &'a dyn Detector,
+    images: &'a dyn ImageSource,
+}
+
+impl FeatureSource for Extracting<'_> {
+    fn len(&self) -> usize {
+        self.images.len()
+    }
+
+    fn name(&self, i: usize) -> String {
+        self.images.name(i)
+    }
+
+    fn features(&self, i: usize) -> Result<Cow<'_, Features>> {
+        let image = self.images.load(i)?;
+        self.detector
+            .detect_and_compute(&image)
+            .map(Cow::Owned)
+            .map_err(|e| e.context(self.images.name(i)))
+    }
+}
+
 /// Extracts the features of every image of `source`, in parallel (one
 /// image per task), returned in image order. `what` labels the progress bar.
 /// On failure the error of the lowest-numbered failing image is returned.
-#[doc(hidden)]
-pub fn extract_all(
+fn extract_all(
     detector: &dyn Detector,
-    source: &dyn ImageSource,
+    images: &dyn ImageSource,
     what: &str,
 ) -> Result<Vec<Features>> {
-    crate::util::par_indexed(source.len(), what, |i| {
-        let image = source.load(i)?;
-        detector
-            .detect_and_compute(&image)
-            .map_err(|e| e.context(source.name(i)))
+    let source = Extracting { detector, images };
+    crate::util::par_indexed(images.len(), what, |i| {
+        source.features(i).map(Cow::into_owned)
     })
 }
 
@@ -256,11 +292,45 @@ pub fn train_vocabulary(
     detector: &dyn Detector,
     training: &dyn ImageSource,
 ) -> Result<Vocabulary> {
+    train(
+        params,
+        &Extracting {
+            detector,
+            images: training,
+        },
+    )
+}
+
+/// [`train_vocabulary`] on features already extracted ([`FeatureSet`]):
+/// the same dictionary as from the images they were extracted from. Fails
+/// also if they were extracted by another detector configuration than
+/// `params.detector`.
+pub fn train_vocabulary_from_features(
+    params: &MapParams,
+    training: &FeatureSet,
+) -> Result<Vocabulary> {
+    same_detector(params, training)?;
+    train(params, training)
+}
+
+/// Fails unless `features` were extracted by `params.detector`.
+fn same_detector(params: &MapParams, features: &FeatureSet) -> Result<()> {
+    if features.detector() != params.detector {
+        return Err(Error::invalid(format!(
+            "the features were extracted with `{}`; the map parameters name `{}`",
+            features.detector(),
+            params.detector
+        )));
+    }
+    Ok(())
+}
+
+fn train(params: &MapParams, training: &dyn FeatureSource) -> Result<Vocabulary> {
     params.check()?;
-    if training.is_empty() {
+    if training.len() == 0 {
         return Err(Error::invalid("the training set holds no image"));
     }
-    let features = extract_all(detector, training, "training")?;
+    let features = crate::util::par_indexed(training.len(), "training", |i| training.features(i))?;
     let mut stacked = Vec::new();
     let mut dim = None;
     for (i, f) in features.iter().enumerate() {
@@ -428,6 +498,34 @@ impl Map {
         reference: &dyn ImageSource,
         verify_keypoints: usize,
     ) -> Result<Map> {
+        let source = Extracting {
+            detector,
+            images: reference,
+        };
+        Map::build_from(params, vocab, &source, verify_keypoints)
+    }
+
+    /// [`Map::build_verified`] from features already extracted
+    /// ([`FeatureSet`], e.g. merged from the shards of a job array): the
+    /// same map, byte for byte, as from the images they were extracted
+    /// from. Fails also if they were extracted by another detector
+    /// configuration than `params.detector`.
+    pub fn build_from_features(
+        params: &MapParams,
+        vocab: Vocabulary,
+        reference: &FeatureSet,
+        verify_keypoints: usize,
+    ) -> Result<Map> {
+        same_detector(params, reference)?;
+        Map::build_from(params, vocab, reference, verify_keypoints)
+    }
+
+    fn build_from(
+        params: &MapParams,
+        vocab: Vocabulary,
+        reference: &dyn FeatureSource,
+        verify_keypoints: usize,
+    ) -> Result<Map> {
         params.check()?;
         if vocab.words() != params.words {
             return Err(Error::invalid(format!(
@@ -436,21 +534,13 @@ impl Map {
                 params.words
             )));
         }
-        if reference.is_empty() {
+        if reference.len() == 0 {
             return Err(Error::invalid("the reference set holds no image"));
         }
         let vp = params.vlad();
         let n = reference.len();
         let encode_all = |indices: &[usize], what: &str| -> Result<Vec<Encoded>> {
-            encode_references(
-                detector,
-                &vocab,
-                &vp,
-                reference,
-                indices,
-                what,
-                verify_keypoints,
-            )
+            encode_references(reference, &vocab, &vp, indices, what, verify_keypoints)
         };
         let c = &params.compact;
         // The PCA sample is encoded first; when it is the whole map its
@@ -642,6 +732,34 @@ impl Map {
         }
     }
 
+    /// Writes into `out` ([`Map::index_dim`] values) the vector of
+    /// reference `i` exactly as the search compares queries with it: its
+    /// VLAD, its PCA projection, or its f16/int8 code decoded; zeros for
+    /// an empty image (never searched). What `vpr export` writes.
+    ///
+    /// # Panics
+    /// If `i ≥ self.len()` or `out` has another length.
+    pub fn searched_vector_into(&self, i: usize, out: &mut [f32]) {
+        assert_eq!(out.len(), self.index_dim(), "vector length");
+        match &self.codes {
+            Some(codes) => codes.decode(i, out),
+            None => out.copy_from_slice(&self.vlad(i)),
+        }
+    }
+
+    /// The vector a query with `descriptors` is searched with
+    /// ([`Map::index_dim`] values: its VLAD, PCA-projected in a compact
+    /// map), and whether it is empty (no descriptor). What `vpr vlad`
+    /// writes.
+    pub fn query_vector(&self, descriptors: &Descriptors) -> Result<(Vec<f32>, bool)> {
+        let v = vlad::encode(&self.vocab, descriptors, &self.params.vlad())?;
+        let values = match &self.projection {
+            Some(p) => p.apply(&v.values),
+            None => v.values,
+        };
+        Ok((values, v.empty))
+    }
+
     /// The PCA projection of a compact map.
     pub fn projection(&self) -> Option<&Projection> {
         self.projection.as_ref()
@@ -728,11 +846,7 @@ impl Map {
     /// descriptors (extraction time and keypoint count left at zero).
     pub fn query_descriptors(&self, descriptors: &Descriptors, top: usize) -> Result<Localisation> {
         let t = Instant::now();
-        let v = vlad::encode(&self.vocab, descriptors, &self.params.vlad())?;
-        let query = match &self.projection {
-            Some(p) => p.apply(&v.values),
-            None => v.values,
-        };
+        let (query, empty) = self.query_vector(descriptors)?;
         let vlad_ms = millis(t);
         let t = Instant::now();
         let neighbours = match &self.codes {
@@ -753,7 +867,7 @@ impl Map {
         let search_ms = millis(t);
         Ok(Localisation {
             ranked,
-            empty: v.empty,
+            empty,
             keypoints: descriptors.rows(),
             timing: StageTimes {
                 extract_ms: 0.0,
@@ -779,22 +893,21 @@ impl Map {
 /// its strongest keypoints ([`verify_part::strongest`]).
 type Encoded = (Vlad, Option<(Vec<[f32; 2]>, Descriptors)>);
 
-/// Extracts and encodes the references `indices` of `source` in parallel
-/// (one per task), in order; keeps the `verify_keypoints` strongest
-/// keypoints of each when it is not 0. `what` labels the progress bar.
+/// Extracts (or reads) and encodes the references `indices` of `source`
+/// in parallel (one per task), in order; keeps the `verify_keypoints`
+/// strongest keypoints of each when it is not 0. `what` labels the
+/// progress bar.
 fn encode_references(
-    detector: &dyn Detector,
+    source: &dyn FeatureSource,
     vocab: &Vocabulary,
     vp: &VladParams,
-    source: &dyn ImageSource,
     indices: &[usize],
     what: &str,
     verify_keypoints: usize,
 ) -> Result<Vec<Encoded>> {
     crate::util::par_indexed(indices.len(), what, |j| {
         let i = indices[j];
-        let image = source.load(i)?;
-        let f = detector.detect_and_compute(&image)?;
+        let f = source.features(i)?;
         let v = vlad::encode(vocab, &f.descriptors, vp).map_err(|e| e.context(source.name(i)))?;
         let kept = (verify_keypoints > 0).then(|| verify_part::strongest(&f, verify_keypoints));
         Ok((v, kept))
