@@ -64,7 +64,16 @@
 //! `a` and `step` chosen so that the whole reference view stays `margin_px`
 //! inside the strip. A query frame matches the reference frames whose
 //! optical-axis/plane intersection lies within `match_radius_px` strip
-//! pixels of its own (`|h_q − h_r| ≤ match_radius_px`).
+//! pixels of its own (`|h_q − h_r| ≤ match_radius_px`): the study's truth.
+//!
+//! # Geometric ground truth
+//! Beside it, [`footprint_truths`] gives a second truth from what the
+//! cameras see: a reference is correct when at least
+//! [`FOOTPRINT_OVERLAP`] (one half) of its footprint on the plane (its
+//! pixel grid's corners mapped by `H⁻¹`) lies inside the query's footprint.
+//! An oblique query images mostly the ground *behind* its optical-axis hit,
+//! so this truth admits the references behind the study's window that show
+//! that ground (the `footprint` submodule has the maths and the tests).
 //!
 //! # Why these defaults
 //! - `strip_height = 480` keeps the photos near their native resolution
@@ -98,10 +107,12 @@ use std::path::Path;
 use std::sync::Arc;
 
 mod flight;
+mod footprint;
 mod render;
 
 #[doc(hidden)]
 pub use flight::MAX_STRIP_VARIANTS;
+pub use footprint::FOOTPRINT_OVERLAP;
 use render::{homography, render};
 #[doc(hidden)]
 pub use render::{Camera, Pose, V4RL_CAMERA};
@@ -532,6 +543,22 @@ pub fn ground_truth(queries: &[Pose], references: &[Pose], radius: f64) -> Groun
     }
 }
 
+/// The poses of one pass yawed by `angle`, its hits offset by `offset` steps.
+fn pass_poses(
+    params: &SyntheticParams,
+    first: f64,
+    step: f64,
+    angle: f64,
+    offset: f64,
+) -> Vec<Pose> {
+    (0..params.frames)
+        .map(|i| Pose {
+            hit: first + (i as f64 + offset) * step,
+            yaw_deg: angle,
+        })
+        .collect()
+}
+
 /// Builds the synthetic dataset called `name` from `params`.
 pub fn dataset(name: &str, params: &SyntheticParams) -> Result<Dataset> {
     params.validate()?;
@@ -544,12 +571,7 @@ pub fn dataset(name: &str, params: &SyntheticParams) -> Result<Dataset> {
         distance: params.distance_px,
         supersample: params.supersample,
         prefix: sequence_name(angle),
-        poses: (0..params.frames)
-            .map(|i| Pose {
-                hit: first + (i as f64 + offset) * step,
-                yaw_deg: angle,
-            })
-            .collect(),
+        poses: pass_poses(params, first, step, angle, offset),
     };
     let reference = source(params.reference_angle_deg, 0.0);
     let queries = params
@@ -573,6 +595,40 @@ pub fn dataset(name: &str, params: &SyntheticParams) -> Result<Dataset> {
         reference: Box::new(reference),
         queries,
     })
+}
+
+/// The geometric ground truth of each query pass of [`dataset`]`(_, params)`,
+/// in the order of `params.query_angles_deg`: reference `r` is correct for
+/// query `q` when at least `min_overlap` (in (0, 1]; the documented choice is
+/// [`FOOTPRINT_OVERLAP`]) of `r`'s footprint on the plane lies inside `q`'s
+/// (see [Geometric ground truth](self#geometric-ground-truth)). The study's
+/// truth, by optical-axis distance, stays the dataset's `ground_truth`.
+pub fn footprint_truths(params: &SyntheticParams, min_overlap: f64) -> Result<Vec<GroundTruth>> {
+    params.validate()?;
+    if !(min_overlap > 0.0 && min_overlap <= 1.0) {
+        return Err(Error::invalid(format!(
+            "the footprint overlap must be in (0, 1] (got {min_overlap})"
+        )));
+    }
+    let camera = params.camera();
+    let strip = strip_variants(params.strip_height, params.strip_variants)?;
+    let (first, step) = path_layout(params, &camera, &strip)?;
+    let reference = pass_poses(params, first, step, params.reference_angle_deg, 0.0);
+    Ok(params
+        .query_angles_deg
+        .iter()
+        .map(|&angle| {
+            let queries = pass_poses(params, first, step, angle, params.query_offset);
+            footprint::footprint_truth(
+                &camera,
+                params.distance_px,
+                strip.height(),
+                &queries,
+                &reference,
+                min_overlap,
+            )
+        })
+        .collect())
 }
 
 #[cfg(test)]
