@@ -1,10 +1,12 @@
-//! Single-image, + verification and + sequence side by side on the
-//! embedded default dataset, for one detector:
-//! `cargo run --release --example localise_eval -- orb [--half] [--verify K] [--sequence L]`.
+//! Single-image, + verification, + sequence and both side by side on the
+//! embedded default dataset, for one detector, under the study's truth and
+//! the geometric (footprint) truth:
+//! `cargo run --release --example localise_eval -- orb [--half] [--verify K] [--sequence L] [--verify-keypoints N]`.
 
-use vpr::dataset::synthetic::{self, SyntheticParams};
-use vpr::localise::{evaluate, LocaliserParams};
+use vpr::dataset::synthetic::{self, SyntheticParams, FOOTPRINT_OVERLAP};
+use vpr::eval::metrics;
 use vpr::map::{train_vocabulary, Map, MapParams, DEFAULT_VERIFY_KEYPOINTS};
+use vpr::pipeline::{QueryThread, Step};
 
 fn main() -> vpr::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -23,6 +25,7 @@ fn main() -> vpr::Result<()> {
         ..SyntheticParams::default()
     };
     let data = synthetic::dataset("synthetic", &params)?;
+    let geometric = synthetic::footprint_truths(&params, FOOTPRINT_OVERLAP)?;
     let detector = vpr::features::detector(spec)?;
     let mp = MapParams::for_detector(&detector.spec())?;
     let vocab = train_vocabulary(&mp, detector.as_ref(), data.training.as_ref())?;
@@ -34,49 +37,47 @@ fn main() -> vpr::Result<()> {
         keypoints,
     )?;
     println!(
-        "{spec}: {} references, {} keypoints kept each, map {:.1} MB",
+        "{spec}: {} references, {} keypoints kept each, map {:.1} MB, K = {k}, L = {l}",
         map.len(),
         keypoints,
         map.heap_bytes() as f64 / 1e6
     );
-    let settings = [
-        ("single", LocaliserParams::default()),
-        (
-            "+verify",
-            LocaliserParams {
-                verify: k,
-                ..Default::default()
-            },
-        ),
-        (
-            "+sequence",
-            LocaliserParams {
-                sequence: l,
-                ..Default::default()
-            },
-        ),
-        (
-            "+both",
-            LocaliserParams {
-                verify: k,
-                sequence: l,
-                ..Default::default()
-            },
-        ),
-    ];
-    println!("pass   setting     R@1    AUC-PR  confident  precision  median ms");
-    for q in &data.queries {
-        for (name, p) in settings {
-            let s = evaluate(map.clone(), p, q.images.as_ref(), &q.ground_truth)?;
+    let steps = Step::ladder(k, l);
+    let thread = QueryThread::new()?;
+    println!(
+        "pass   step        study R@1 AUC-PR  geometric R@1 AUC-PR  confident precision(study/geom)  median ms"
+    );
+    for (q, geo) in data.queries.iter().zip(&geometric) {
+        let truths = [&q.ground_truth, geo];
+        let runs = thread.localise_steps(
+            &map,
+            detector.as_ref(),
+            q.images.as_ref(),
+            &truths,
+            &steps,
+            &q.name,
+        )?;
+        for run in &runs {
+            let (study, geom) = (
+                metrics::evaluate(&run.records[0]),
+                metrics::evaluate(&run.records[1]),
+            );
+            let f = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.3}"));
+            let (n, p0) = run.confident_precision(0);
+            let (_, p1) = run.confident_precision(1);
             println!(
-                "{:<6} {name:<10} {:.3}  {:.3}   {:>4}/{:<4}  {:.3}      {:.1}",
+                "{:<6} {:<10}  {}   {}      {}   {}   {:>3}/{:<3}  {}/{}  {:.1}",
                 q.name,
-                s.recall_at_1,
-                s.auc_pr,
-                s.confident,
-                s.queries,
-                s.confident_precision,
-                s.median_ms
+                run.step,
+                f(study.recall(1)),
+                f(study.auc_pr),
+                f(geom.recall(1)),
+                f(geom.auc_pr),
+                n,
+                run.confident.len(),
+                f(p0),
+                f(p1),
+                study.timing.query.median,
             );
         }
     }

@@ -6,7 +6,8 @@
 //!
 //! # Precision-recall
 //! 1. Each query contributes exactly one prediction: its best match (the
-//!    first of its ranked references), with score `s = −distance`.
+//!    first of its ranked references), with score `s = −distance` (or the
+//!    record's own [`score`](QueryRecord::score), for the localiser's steps).
 //! 2. The prediction is **correct** if the retrieved reference is in the
 //!    query's ground truth. A query without ground truth can only give a
 //!    false positive.
@@ -118,7 +119,8 @@ fn prediction(record: &QueryRecord) -> Option<(f64, bool)> {
         return None;
     }
     let &(best, distance) = record.ranked.first()?;
-    Some((-f64::from(distance), record.truth.contains(&best)))
+    let score = record.score.unwrap_or(-f64::from(distance));
+    Some((score, record.truth.contains(&best)))
 }
 
 /// The precision-recall curve of `records` (see the module docs).
@@ -232,6 +234,7 @@ mod tests {
             extract_ms: 1.0,
             vlad_ms: 0.5,
             search_ms: 0.25,
+            score: None,
         }
     }
 

@@ -39,6 +39,11 @@ pub struct QueryRecord {
     pub vlad_ms: f64,
     /// Search time (ball tree, flat or block-sparse scan), ms.
     pub search_ms: f64,
+    /// How sure the answer is, higher = surer, when it is not the VLAD
+    /// distance: the localiser's steps ([`crate::pipeline::Step`]) score a
+    /// fix by its sequence score or its verification. `None` (single-image
+    /// VLAD + search, the study): the score is `−distance` of the best.
+    pub score: Option<f64>,
 }
 
 impl QueryRecord {
@@ -54,6 +59,7 @@ impl QueryRecord {
             extract_ms: loc.timing.extract_ms,
             vlad_ms: loc.timing.vlad_ms,
             search_ms: loc.timing.search_ms,
+            score: None,
         }
     }
 }

@@ -364,6 +364,7 @@ mod tests {
                 extract_ms: 2.0,
                 vlad_ms: 1.0,
                 search_ms: 0.5,
+                score: None,
             };
         let run = SequenceRun {
             detector: "orb".into(),

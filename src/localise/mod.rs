@@ -62,16 +62,12 @@
 //! # Ok::<(), vpr::Error>(())
 //! ```
 
-#[cfg(feature = "data")]
-mod evaluate;
 mod sequence;
 
-#[cfg(feature = "data")]
-pub use evaluate::{evaluate, LocaliseScore};
 pub use sequence::Velocity;
 
 use crate::error::{Error, Result};
-use crate::features::Detector;
+use crate::features::{Detector, Features};
 use crate::geometry::{DescriptorView, Match, MatchParams, Matcher, Ransac, RansacParams};
 use crate::image::GrayImage;
 use crate::map::Map;
@@ -281,6 +277,14 @@ impl Localiser {
         &self.params
     }
 
+    /// The candidates of the last frame and their VLAD distances, in the
+    /// localiser's order: the search's, or the sequence score's when
+    /// sequence matching is on (verification picks the place among the
+    /// first `K` but does not reorder them).
+    pub fn candidates(&self) -> impl Iterator<Item = (usize, f32)> + '_ {
+        self.candidates.iter().map(|c| (c.0, c.1))
+    }
+
     /// Heap bytes of the localiser's own state (the map's are
     /// [`Map::heap_bytes`]).
     pub fn state_bytes(&self) -> usize {
@@ -296,13 +300,25 @@ impl Localiser {
         let t = Instant::now();
         let features = self.detector.detect_and_compute(image)?;
         let extract_ms = millis(t);
+        let mut fix = self.push_features(&features, (image.width(), image.height()))?;
+        fix.timing.extract_ms = extract_ms;
+        Ok(fix)
+    }
+
+    /// Localises the next frame from its `features` (extracted by the map's
+    /// detector from a frame of `size` = (width, height) pixels): [`push`]
+    /// without the extraction, whose time is then 0. Several localisers
+    /// (settings) can so share one extraction per frame, as the evaluation
+    /// of the steps does.
+    ///
+    /// [`push`]: Localiser::push
+    pub fn push_features(&mut self, features: &Features, size: (usize, usize)) -> Result<Fix> {
         let loc = self
             .map
             .query_descriptors(&features.descriptors, self.params.candidates)?;
         let frame = self.frames;
         self.frames += 1;
         let mut timing = FixTimes {
-            extract_ms,
             vlad_ms: loc.timing.vlad_ms,
             search_ms: loc.timing.search_ms,
             ..FixTimes::default()
@@ -347,10 +363,10 @@ impl Localiser {
         }
         if self.params.verify > 0 {
             let t = Instant::now();
-            let area = (image.width() * image.height()) as f64;
+            let area = (size.0 * size.1) as f64;
             let mut best = (0usize, 0.0f64, 0usize);
             for k in 0..self.params.verify.min(self.candidates.len()) {
-                let (inliers, conf) = self.verify(&features, self.candidates[k].0, area)?;
+                let (inliers, conf) = self.verify(features, self.candidates[k].0, area)?;
                 if inliers > best.0 {
                     best = (inliers, conf, k);
                 }
@@ -369,12 +385,7 @@ impl Localiser {
     }
 
     /// Inliers and confidence of reference `r` for the frame's `features`.
-    fn verify(
-        &mut self,
-        features: &crate::features::Features,
-        r: usize,
-        area: f64,
-    ) -> Result<(usize, f64)> {
+    fn verify(&mut self, features: &Features, r: usize, area: f64) -> Result<(usize, f64)> {
         let Some(data) = self.map.verification() else {
             return Ok((0, 0.0));
         };

@@ -18,6 +18,10 @@
 //!    query image is not timed.
 //!
 //! [`run`] is the whole of it for one detector on one dataset (`vpr eval`).
+//! [`QueryThread::localise_steps`] is step 3 for the streaming localiser's
+//! settings ([`Step`]: single-image, + verification, + sequence, both),
+//! one extraction per frame feeding every setting (`vpr eval --verify K
+//! --sequence L`).
 //! `vpr study` and `vpr bench-map` call the steps themselves, because they
 //! share extracted features across several maps (the study) or time a
 //! sample of a long flight (bench-map), but through the same three calls.
@@ -45,6 +49,9 @@
 
 #[doc(hidden)]
 pub mod flight;
+mod steps;
+
+pub use steps::{Step, StepRun};
 
 use crate::dataset::{Dataset, GroundTruth};
 use crate::error::{Error, Result};
