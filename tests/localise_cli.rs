@@ -303,3 +303,75 @@ fn map_add_grows_a_map_to_the_map_built_at_once() {
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
+
+#[test]
+fn eval_compares_the_localiser_steps_side_by_side() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let toml = r#"
+[[dataset]]
+name = "tiny"
+citation = "test"
+kind = "synthetic"
+
+[dataset.synthetic]
+frames = 8
+query_angles_deg = [15.0, 45.0]
+match_radius_px = 300.0
+supersample = 1
+"#;
+    let catalogue = dir.join("cat.toml");
+    std::fs::write(&catalogue, toml).unwrap();
+    let eval = |extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "--dataset",
+            "tiny",
+            "--datasets",
+            s(&catalogue),
+            "--detector",
+            "orb:nfeatures=300",
+            "--words",
+            "16",
+            "--half-size",
+            "--out",
+        ];
+        let out = dir.join(format!("rep{}", extra.len()));
+        args.push(s(&out));
+        args.extend(extra);
+        ok(&args)
+    };
+    let plain = eval(&[]);
+    let steps = eval(&["--verify", "2", "--sequence", "3"]);
+    let rows = |table: &str| -> Vec<String> { table.lines().skip(1).map(String::from).collect() };
+    let (plain, steps) = (rows(&plain), rows(&steps));
+    assert_eq!(plain.len(), 2, "{plain:?}");
+    assert_eq!(steps.len(), 8, "{steps:?}");
+    let labels = ["single", "+verify", "+sequence", "+both"];
+    for (i, row) in steps.iter().enumerate() {
+        let pass = if i < 4 { "15deg" } else { "45deg" };
+        assert!(
+            row.starts_with(&format!("orb:nfeatures=300 {}", labels[i % 4])) && row.contains(pass),
+            "{row}"
+        );
+    }
+    // The single step is the study's query: the same accuracy columns.
+    let accuracy = |row: &str| -> Vec<String> {
+        row.split_whitespace()
+            .skip_while(|w| !w.ends_with("deg"))
+            .skip(1)
+            .take(5)
+            .map(String::from)
+            .collect()
+    };
+    assert_eq!(
+        accuracy(&steps[0]),
+        accuracy(&plain[0]),
+        "{steps:?} {plain:?}"
+    );
+    assert_eq!(
+        accuracy(&steps[4]),
+        accuracy(&plain[1]),
+        "{steps:?} {plain:?}"
+    );
+}

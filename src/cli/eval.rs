@@ -53,6 +53,17 @@ pub struct EvalArgs {
     /// every query, a skipped query from its sequence.
     #[arg(long)]
     skip_bad: bool,
+    /// Also evaluate the streaming localiser with geometric verification of
+    /// the first K candidates (`+verify`; see docs/localise.md).
+    #[arg(long, default_value_t = 0, value_name = "K")]
+    verify: usize,
+    /// Also evaluate it with sequence matching over the last L frames
+    /// (`+sequence`, and `+both` with --verify).
+    #[arg(long, default_value_t = 0, value_name = "L")]
+    sequence: usize,
+    /// Keypoints kept per reference for --verify.
+    #[arg(long, default_value_t = vpr::map::DEFAULT_VERIFY_KEYPOINTS, value_name = "N")]
+    verify_keypoints: usize,
 }
 
 /// Which dataset `vpr eval` runs (boxed: it is most of the arguments' size).
@@ -201,6 +212,8 @@ pub fn run(args: EvalArgs, loader: Loader) -> Result<()> {
         skipped = super::map::report_skipped(bad.iter().map(|(seq, s)| (seq.as_str(), s)));
     }
     let detectors = detectors(&args)?;
+    // With neither flag the ladder is `single` alone: the study's pipeline.
+    let steps = vpr::pipeline::Step::ladder(args.verify, args.sequence);
     let mut report = Report {
         dataset: dataset.name.clone(),
         reference_names: (0..dataset.reference.len())
@@ -232,7 +245,17 @@ pub fn run(args: EvalArgs, loader: Loader) -> Result<()> {
                 }
             );
         }
-        let runs = vpr::pipeline::run(&dataset, &params, features::detector(detector)?.as_ref())?;
+        let detector = features::detector(detector)?;
+        let runs = if steps.len() > 1 {
+            let keep = if args.verify > 0 {
+                args.verify_keypoints
+            } else {
+                0
+            };
+            vpr::pipeline::run_steps(&dataset, &params, detector.as_ref(), &steps, keep)?
+        } else {
+            vpr::pipeline::run(&dataset, &params, detector.as_ref())?
+        };
         report
             .results
             .extend(runs.into_iter().map(SequenceResult::from_run));

@@ -177,14 +177,42 @@ pub fn run(
     params: &MapParams,
     detector: &dyn Detector,
 ) -> Result<Vec<SequenceRun>> {
+    run_steps(dataset, params, detector, &[], 0)
+}
+
+/// [`run`] for the streaming localiser's `steps` ([`Step`]; empty: the
+/// single-image query of [`run`]): the map keeps `verify_keypoints` per
+/// reference for verification, and each query sequence gives one run per
+/// step, in step order, its detector labelled `SPEC STEP` (e.g.
+/// `orb +verify`), so that the report shows the steps side by side.
+pub fn run_steps(
+    dataset: &Dataset,
+    params: &MapParams,
+    detector: &dyn Detector,
+    steps: &[Step],
+    verify_keypoints: usize,
+) -> Result<Vec<SequenceRun>> {
     check_dataset(dataset)?;
     let vocab = map::train_vocabulary(params, detector, dataset.training.as_ref())?;
-    let map = Map::build(params, vocab, detector, dataset.reference.as_ref())?;
+    let map = Map::build_verified(
+        params,
+        vocab,
+        detector,
+        dataset.reference.as_ref(),
+        verify_keypoints,
+    )?;
     let thread = QueryThread::new()?;
-    dataset
-        .queries
-        .iter()
-        .map(|seq| {
+    let short = features::registry::short(&params.detector);
+    let mut out = Vec::new();
+    for seq in &dataset.queries {
+        let run = |detector: String, records| SequenceRun {
+            detector,
+            query: seq.name.clone(),
+            words: params.words,
+            references: map.len(),
+            records,
+        };
+        if steps.is_empty() {
             let picks: Vec<usize> = (0..seq.images.len()).collect();
             let records = thread.localise(
                 &map,
@@ -194,15 +222,22 @@ pub fn run(
                 &seq.ground_truth,
                 &seq.name,
             )?;
-            Ok(SequenceRun {
-                detector: features::registry::short(&params.detector),
-                query: seq.name.clone(),
-                words: params.words,
-                references: map.len(),
-                records,
-            })
-        })
-        .collect()
+            out.push(run(short.clone(), records));
+            continue;
+        }
+        let runs = thread.localise_steps(
+            &map,
+            detector,
+            seq.images.as_ref(),
+            &[&seq.ground_truth],
+            steps,
+            &seq.name,
+        )?;
+        for mut r in runs {
+            out.push(run(format!("{short} {}", r.step), r.records.remove(0)));
+        }
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
