@@ -4,7 +4,11 @@
 //! "map_bytes", "build_s", "query_ms_median", "search_ms_median",
 //! "recall_at_1", "auc_pr"}` followed by `index_dim`, `words`, `queries`,
 //! `half_size`, `train_s`, `extract_ms_median`, `vlad_ms_median` and
-//! `peak_rss_bytes` (the process's peak resident memory, Linux only).
+//! `peak_rss_bytes` (the process's peak resident memory, Linux only), and,
+//! with `--verify K` or `--sequence L`, `steps`: one object per localiser
+//! step (`step`, `frame_ms_median`, `verify_ms_median`,
+//! `sequence_ms_median`, `ratio_to_single`, `recall_at_1`, `auc_pr`,
+//! `confident`), timed back to back on the same frames.
 //! `map_bytes` is `Map::heap_bytes`.
 
 use vpr::compact::CompactParams;
@@ -47,6 +51,17 @@ pub struct BenchMapArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Also time the localiser with verification of the first K candidates
+    /// (the map then keeps --verify-keypoints per reference).
+    #[arg(long, default_value_t = 0, value_name = "K")]
+    pub verify: usize,
+    /// Also time it with sequence matching over the last L frames (the
+    /// queries are then consecutive frames from the middle of the pass).
+    #[arg(long, default_value_t = 0, value_name = "L")]
+    pub sequence: usize,
+    /// Keypoints kept per reference for --verify.
+    #[arg(long, default_value_t = vpr::map::DEFAULT_VERIFY_KEYPOINTS, value_name = "N")]
+    pub verify_keypoints: usize,
 }
 
 /// Runs `vpr bench-map`.
@@ -70,6 +85,9 @@ pub fn run(args: BenchMapArgs) -> Result<()> {
         queries: args.queries,
         half_size: args.half_size,
         supersample: args.supersample,
+        verify: args.verify,
+        sequence: args.sequence,
+        verify_keypoints: args.verify_keypoints,
     };
     let json = args.json;
     let reports = flight::bench(&bench, &|m| {
@@ -120,6 +138,34 @@ pub fn run(args: BenchMapArgs) -> Result<()> {
             opt(report.recall_at_1),
             opt(report.auc_pr)
         );
+    }
+    for report in reports.iter().filter(|r| !r.steps.is_empty()) {
+        println!(
+            "{:<10} {:>9} {:>9} {:>11} {:>8} {:>6} {:>6} {:>9}   ({}, {})",
+            "step",
+            "frame ms",
+            "verify ms",
+            "sequence ms",
+            "ratio",
+            "R@1",
+            "AUC",
+            "confident",
+            report.detector,
+            report.compact
+        );
+        for s in &report.steps {
+            println!(
+                "{:<10} {:>9.2} {:>9.2} {:>11.3} {:>8.2} {:>6} {:>6} {:>9}",
+                s.step,
+                s.frame_ms_median,
+                s.verify_ms_median,
+                s.sequence_ms_median,
+                s.ratio_to_single,
+                opt(s.recall_at_1),
+                opt(s.auc_pr),
+                s.confident
+            );
+        }
     }
     if let Some(rss) = reports.last().and_then(|r| r.peak_rss_bytes) {
         println!("peak resident memory {:.1} MB", rss as f64 / 1e6);

@@ -17,13 +17,15 @@
 //!    search; `search_ms_median`: the search alone).
 //! 4. Recall@1 and AUC-PR of those queries (the metrics of `vpr eval`).
 
-use super::QueryThread;
+use super::{QueryThread, Step};
 use crate::compact::{self, CompactParams};
 use crate::dataset::synthetic::{self, SyntheticParams};
+use crate::dataset::QuerySequence;
 use crate::error::{Error, Result};
 use crate::eval::metrics;
 use crate::features;
 use crate::map::{self, Map, MapParams};
+use crate::source::ImageSource;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -42,6 +44,12 @@ pub struct FlightBench {
     pub half_size: bool,
     /// Renderer sub-samples per pixel and axis.
     pub supersample: usize,
+    /// Verify the first K candidates in the localiser's steps (0 = off).
+    pub verify: usize,
+    /// Sequence window L of the localiser's steps (0 or 1 = off).
+    pub sequence: usize,
+    /// Keypoints kept per reference when `verify ≥ 1`.
+    pub verify_keypoints: usize,
 }
 
 /// One compact option's figures.
@@ -83,6 +91,62 @@ pub struct FlightReport {
     pub vlad_ms_median: f64,
     /// The process's peak resident memory after this option, bytes (Linux).
     pub peak_rss_bytes: Option<u64>,
+    /// The localiser's steps on the same frames (empty without `verify`
+    /// and `sequence`), `single` first.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub steps: Vec<StepReport>,
+}
+
+/// One step of the localiser on the bench's frames, timed frame by frame
+/// back to back with the others (one extraction per frame shared by all).
+#[derive(Clone, Debug, Serialize)]
+pub struct StepReport {
+    /// `single`, `+verify`, `+sequence` or `+both`.
+    pub step: String,
+    /// Median time per frame, all stages, ms.
+    pub frame_ms_median: f64,
+    /// Median verification time, ms.
+    pub verify_ms_median: f64,
+    /// Median sequence-scoring time, ms.
+    pub sequence_ms_median: f64,
+    /// `frame_ms_median` over the `single` step's.
+    pub ratio_to_single: f64,
+    /// Recall@1 of the fixes.
+    pub recall_at_1: Option<f64>,
+    /// AUC-PR of the fixes ranked by their score.
+    pub auc_pr: Option<f64>,
+    /// Confident fixes.
+    pub confident: usize,
+}
+
+/// Median of `v` (sorted in place; NaN when empty).
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => (v[n / 2 - 1] + v[n / 2]) / 2.0,
+    }
+}
+
+/// A few of another source's images, renumbered `0 … picks.len() − 1`.
+struct Picked<'a> {
+    inner: &'a dyn ImageSource,
+    picks: &'a [usize],
+}
+
+impl ImageSource for Picked<'_> {
+    fn len(&self) -> usize {
+        self.picks.len()
+    }
+
+    fn name(&self, i: usize) -> String {
+        self.inner.name(self.picks[i])
+    }
+
+    fn load(&self, i: usize) -> Result<crate::image::GrayImage> {
+        self.inner.load(self.picks[i])
+    }
 }
 
 /// The process's peak resident set (`VmHWM`), where /proc tells it.
@@ -121,11 +185,27 @@ pub fn bench(b: &FlightBench, say: &dyn Fn(String)) -> Result<Vec<FlightReport>>
     let vocab = map::train_vocabulary(&params, detector.as_ref(), data.training.as_ref())?;
     let train_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let built = Map::build(&params, vocab, detector.as_ref(), data.reference.as_ref())?;
+    let steps = Step::ladder(b.verify, b.sequence);
+    let keep = if b.verify > 0 { b.verify_keypoints } else { 0 };
+    let built = Map::build_verified(
+        &params,
+        vocab,
+        detector.as_ref(),
+        data.reference.as_ref(),
+        keep,
+    )?;
     let build_s = t.elapsed().as_secs_f64();
     say(format!("map built in {build_s:.1} s"));
     let seq = &data.queries[0];
-    let picks = compact::sample_positions(seq.images.len(), b.queries);
+    // Sequence matching needs consecutive frames: then the queries are a
+    // run from the middle of the pass instead of evenly spaced.
+    let picks = if b.sequence >= 2 {
+        let n = b.queries.min(seq.images.len());
+        let start = (seq.images.len() - n) / 2;
+        (start..start + n).collect()
+    } else {
+        compact::sample_positions(seq.images.len(), b.queries)
+    };
     let thread = QueryThread::new()?;
     let measure = |map: &Map, build_s: f64| -> Result<FlightReport> {
         let records = thread.localise(
@@ -137,6 +217,11 @@ pub fn bench(b: &FlightBench, say: &dyn Fn(String)) -> Result<Vec<FlightReport>>
             "queries",
         )?;
         let m = metrics::evaluate(&records);
+        let steps = if steps.len() > 1 {
+            step_reports(map, detector.as_ref(), seq, &picks, &steps, &thread)?
+        } else {
+            Vec::new()
+        };
         Ok(FlightReport {
             detector: features::registry::short(&map.params().detector),
             references: map.len(),
@@ -156,6 +241,7 @@ pub fn bench(b: &FlightBench, say: &dyn Fn(String)) -> Result<Vec<FlightReport>>
             extract_ms_median: m.timing.extract.median,
             vlad_ms_median: m.timing.vlad.median,
             peak_rss_bytes: peak_rss(),
+            steps,
         })
     };
     if b.compact.len() == 1 {
@@ -172,4 +258,47 @@ pub fn bench(b: &FlightBench, say: &dyn Fn(String)) -> Result<Vec<FlightReport>>
             measure(&map, build_s + t.elapsed().as_secs_f64())
         })
         .collect()
+}
+
+/// The localiser's `steps` on the frames `picks` of `seq`.
+fn step_reports(
+    map: &Map,
+    detector: &dyn features::Detector,
+    seq: &QuerySequence,
+    picks: &[usize],
+    steps: &[Step],
+    thread: &QueryThread,
+) -> Result<Vec<StepReport>> {
+    let frames = Picked {
+        inner: seq.images.as_ref(),
+        picks,
+    };
+    let truth = seq
+        .ground_truth
+        .restrict(picks, &(0..map.len()).collect::<Vec<_>>());
+    let runs = thread.localise_steps(map, detector, &frames, &[&truth], steps, "steps")?;
+    let mut single = f64::NAN;
+    Ok(runs
+        .iter()
+        .map(|run| {
+            let column = |f: fn(&crate::localise::FixTimes) -> f64| {
+                median(&mut run.times.iter().map(f).collect::<Vec<_>>())
+            };
+            let frame = column(|t| t.total_ms());
+            if run.step == "single" {
+                single = frame;
+            }
+            let m = metrics::evaluate(&run.records[0]);
+            StepReport {
+                step: run.step.clone(),
+                frame_ms_median: frame,
+                verify_ms_median: column(|t| t.verify_ms),
+                sequence_ms_median: column(|t| t.sequence_ms),
+                ratio_to_single: frame / single,
+                recall_at_1: m.recall(1),
+                auc_pr: m.auc_pr,
+                confident: run.confident.iter().filter(|&&c| c).count(),
+            }
+        })
+        .collect())
 }

@@ -25,7 +25,7 @@ use crate::dataset::GroundTruth;
 use crate::error::{Error, Result};
 use crate::eval::QueryRecord;
 use crate::features::Detector;
-use crate::localise::{Fix, Localiser, LocaliserParams};
+use crate::localise::{Fix, FixTimes, Localiser, LocaliserParams};
 use crate::map::Map;
 use crate::source::ImageSource;
 use std::time::Instant;
@@ -76,6 +76,8 @@ pub struct StepRun {
     pub records: Vec<Vec<QueryRecord>>,
     /// Whether each query's fix was confident.
     pub confident: Vec<bool>,
+    /// Each query's time per stage (extraction included).
+    pub times: Vec<FixTimes>,
 }
 
 impl StepRun {
@@ -144,6 +146,7 @@ impl QueryThread {
                 step: s.name.clone(),
                 records: vec![Vec::with_capacity(images.len()); truths.len()],
                 confident: Vec::with_capacity(images.len()),
+                times: Vec::with_capacity(images.len()),
             })
             .collect();
         self.run(images.len(), what, |i| {
@@ -183,6 +186,10 @@ impl QueryThread {
                     });
                 }
                 run.confident.push(fix.confident);
+                run.times.push(FixTimes {
+                    extract_ms,
+                    ..fix.timing
+                });
             }
             Ok(())
         })?;
