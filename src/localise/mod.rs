@@ -13,7 +13,9 @@
 //!    frame's descriptors with the keypoints the map keeps for the
 //!    reference ([`crate::geometry::Matcher`]) and estimate a homography (or
 //!    a fundamental matrix) by RANSAC; the place is the candidate with the
-//!    most inliers (ties: the earlier one).
+//!    most inliers (ties: the earlier one). A candidate with no more
+//!    putative matches than an earlier candidate's inliers cannot win and
+//!    skips RANSAC.
 //!
 //! # Confidence
 //! With verification, the confidence is a-contrario (Moisan & Stival,
@@ -366,7 +368,7 @@ impl Localiser {
             let area = (size.0 * size.1) as f64;
             let mut best = (0usize, 0.0f64, 0usize);
             for k in 0..self.params.verify.min(self.candidates.len()) {
-                let (inliers, conf) = self.verify(features, self.candidates[k].0, area)?;
+                let (inliers, conf) = self.verify(features, self.candidates[k].0, area, best.0)?;
                 if inliers > best.0 {
                     best = (inliers, conf, k);
                 }
@@ -384,8 +386,18 @@ impl Localiser {
         Ok(fix)
     }
 
-    /// Inliers and confidence of reference `r` for the frame's `features`.
-    fn verify(&mut self, features: &Features, r: usize, area: f64) -> Result<(usize, f64)> {
+    /// Inliers and confidence of reference `r` for the frame's `features`;
+    /// `(0, 0)` without RANSAC when the putative matches are no more than
+    /// `to_beat`, the most inliers of an earlier candidate: inliers are a
+    /// subset of the matches, so `r` could not be the place (the most
+    /// inliers, ties to the earlier), and skipping changes no fix.
+    fn verify(
+        &mut self,
+        features: &Features,
+        r: usize,
+        area: f64,
+        to_beat: usize,
+    ) -> Result<(usize, f64)> {
         let Some(data) = self.map.verification() else {
             return Ok((0, 0.0));
         };
@@ -396,6 +408,9 @@ impl Localiser {
             reference,
             &mut self.matches,
         )?;
+        if self.matches.len() <= to_beat {
+            return Ok((0, 0.0));
+        }
         self.src.clear();
         self.dst.clear();
         for m in &self.matches {
