@@ -547,6 +547,51 @@ compare_eval() {
     echo "eval: $EVAL_RESULT, emulated ${EVAL_S}s"
 }
 
+# `vpr localise` on the eval dataset's queries against one map built
+# natively (ORB, verification and sequence matching on): the JSON lines,
+# apart from timing_ms, must be identical. Under VPR_REDUCED=1 every
+# second frame only.
+compare_localise() {
+    step "$TRIPLE: vpr localise --jsonl, ARM vs x86_64 (apart from timing_ms)"
+    LOCALISE_RESULT="not run"
+    local out=$TARGET_DIR/compare/$TRIPLE/localise arm=$TARGET_DIR/dist/vpr-$TRIPLE
+    local data=$TARGET_DIR/compare/$TRIPLE/eval/data
+    rm -rf "$out" && mkdir -p "$out"
+    [ -d "$data/query" ] || make_eval_dataset "$data"
+    "$NATIVE" map --detector orb --training "$data/training" --images "$data/reference" \
+        --words 16 --verify-keypoints 100 --out "$out/map.vprmap" >"$out/map.log" 2>&1 ||
+        die "native vpr map failed: $(cat "$out/map.log")"
+    local every=1
+    [ "${VPR_REDUCED:-1}" = 1 ] && every=2
+    local args=(localise "$out/map.vprmap" --images "$data/query" --every "$every"
+        --verify 3 --sequence 3)
+    local t0 arch
+    "$NATIVE" "${args[@]}" --jsonl "$out/x86_64.jsonl" >"$out/x86_64.err" 2>&1 ||
+        die "native vpr localise failed: $(cat "$out/x86_64.err")"
+    t0=$(now)
+    "$QEMU" "$arm" "${args[@]}" --jsonl "$out/$TRIPLE.jsonl" >"$out/$TRIPLE.err" 2>&1 ||
+        die "ARM ($TRIPLE) vpr localise failed: $(cat "$out/$TRIPLE.err")"
+    LOCALISE_S=$(elapsed "$t0")
+    for arch in x86_64 "$TRIPLE"; do
+        python3 - "$out/$arch.jsonl" "$out/$arch.notiming.jsonl" <<'EOF' ||
+import json, sys
+lines = [json.loads(l, parse_float=str, parse_int=str) for l in open(sys.argv[1], encoding="utf-8")]
+assert lines, "no JSON line"
+for l in lines:
+    l.pop("timing_ms", None)
+open(sys.argv[2], "w", encoding="utf-8").write("".join(json.dumps(l) + "\n" for l in lines))
+EOF
+            die "$arch vpr localise output is not JSON lines: $out/$arch.jsonl"
+    done
+    if ! cmp -s "$out/x86_64.notiming.jsonl" "$out/$TRIPLE.notiming.jsonl"; then
+        LOCALISE_RESULT="DIFFERENT"
+        diff "$out/x86_64.notiming.jsonl" "$out/$TRIPLE.notiming.jsonl" | head -n 20 >&2 || true
+        die "$TRIPLE and x86_64 vpr localise --jsonl differ apart from timing_ms (files in $out)"
+    fi
+    LOCALISE_RESULT="identical apart from timing_ms ($(wc -l <"$out/x86_64.jsonl") fixes)"
+    echo "localise: $LOCALISE_RESULT, emulated ${LOCALISE_S}s"
+}
+
 # ---------------------------------------------------------------- main
 
 install_packages
@@ -567,6 +612,7 @@ for t in "${TARGETS[@]}"; do
         build_native
         compare_features
         compare_eval
+        compare_localise
         total=$(($(date +%s) - target_start))
         summary="$TARGET_DIR/summary-$TRIPLE.txt"
         {
@@ -579,6 +625,7 @@ for t in "${TARGETS[@]}"; do
             echo "emulated tests:    ${TEST_S}s"
             echo "features vs x86_64: $FEATURES_RESULT${FEATURES_S:+, ${FEATURES_S}s}"
             echo "eval vs x86_64:     $EVAL_RESULT${EVAL_S:+, emulated ${EVAL_S}s}"
+            echo "localise vs x86_64: $LOCALISE_RESULT${LOCALISE_S:+, emulated ${LOCALISE_S}s}"
             echo "target total:      ${total}s"
         } | tee "$summary"
     )
