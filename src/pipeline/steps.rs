@@ -1,7 +1,7 @@
-//! The localiser's steps evaluated on the pipeline: single-image,
-//! + verification, + sequence and both, on the same map and the same
-//! extracted frames, as [`QueryRecord`]s that the metrics of `vpr eval`
-//! (PR curve, AUC-PR, R@N) score side by side.
+//! The localiser's steps evaluated on the pipeline: single-image, with
+//! verification, with sequence matching and with both, on the same map and
+//! the same extracted frames, as [`QueryRecord`]s that the metrics of
+//! `vpr eval` (PR curve, AUC-PR, R@N) score side by side.
 //!
 //! # Steps
 //! 1. Each query image, in sequence order on the [`QueryThread`], is
@@ -17,6 +17,7 @@
 //!    - with verification, the confidence; past its saturation at 1 the
 //!      confidence is `1 + inliers`, so confident fixes still rank by their
 //!      evidence.
+//!
 //!    The time recorded is the whole fix: extraction + VLAD + search
 //!    (`search_ms` also holds sequence and verification).
 
