@@ -12,14 +12,7 @@
 use vpr::dataset::synthetic::{self, SyntheticParams};
 use vpr::localise::{Localiser, LocaliserParams};
 use vpr::map::{train_vocabulary, Map, MapParams, DEFAULT_VERIFY_KEYPOINTS};
-
-/// The process's resident set, bytes.
-fn rss() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
-}
+use vpr::pipeline::flight::proc_status_bytes;
 
 fn main() -> vpr::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -77,11 +70,11 @@ fn main() -> vpr::Result<()> {
     for i in 0..warm {
         confident += usize::from(localiser.push(frame(i))?.confident);
     }
-    let before = rss();
+    let before = proc_status_bytes("VmRSS");
     for i in warm..frames {
         confident += usize::from(localiser.push(frame(i))?.confident);
     }
-    let after = rss();
+    let after = proc_status_bytes("VmRSS");
     let mb = |b: Option<u64>| b.map_or("–".to_string(), |b| format!("{:.2}", b as f64 / 1e6));
     println!(
         "{spec}: {frames} frames (K = {k}, L = {l}), {confident} confident; \

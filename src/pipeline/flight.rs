@@ -149,10 +149,14 @@ impl ImageSource for Picked<'_> {
     }
 }
 
-/// The process's peak resident set (`VmHWM`), where /proc tells it.
-fn peak_rss() -> Option<u64> {
+/// A memory figure of this process in bytes, where /proc tells it: `field`
+/// is a kB line of /proc/self/status, e.g. `VmHWM` (peak resident set) or
+/// `VmRSS` (resident set now).
+pub fn proc_status_bytes(field: &str) -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let line = status
+        .lines()
+        .find(|l| l.strip_prefix(field).is_some_and(|r| r.starts_with(':')))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
 }
@@ -240,7 +244,7 @@ pub fn bench(b: &FlightBench, say: &dyn Fn(String)) -> Result<Vec<FlightReport>>
             train_s,
             extract_ms_median: m.timing.extract.median,
             vlad_ms_median: m.timing.vlad.median,
-            peak_rss_bytes: peak_rss(),
+            peak_rss_bytes: proc_status_bytes("VmHWM"),
             steps,
         })
     };
