@@ -13,6 +13,7 @@ mod localise;
 mod map;
 mod map_add;
 mod query;
+mod stages;
 mod study;
 mod vocab;
 
@@ -65,6 +66,8 @@ pub enum Command {
     Study(study::StudyArgs),
     /// List every detector with its parameters, defaults, ranges and OpenCV factory.
     Detectors(detectors::DetectorsArgs),
+    /// Write a detector's intermediate buffers as pictures, and a walk-through page.
+    Stages(stages::StagesArgs),
 }
 
 /// Parses the process arguments, runs the subcommand and returns the exit status.
@@ -102,5 +105,6 @@ pub fn run(cli: Cli) -> vpr::Result<()> {
         Command::Bag(a) => bag::run(a, loader),
         Command::Study(a) => study::run(a, loader),
         Command::Detectors(a) => detectors::run(a),
+        Command::Stages(a) => stages::run(a, loader),
     })
 }

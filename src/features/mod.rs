@@ -28,6 +28,8 @@ pub mod orb;
 pub mod params;
 pub mod registry;
 pub mod sift;
+#[cfg(feature = "stages")]
+pub mod stages;
 pub mod surf;
 
 pub use registry::{detector, DetectorSpec};

@@ -248,6 +248,17 @@ impl DetectorSpec {
         Ok(self.build()?.spec())
     }
 
+    /// The parameters `P` this spec gives: OpenCV's defaults with the given
+    /// keys applied in order (each value checked by [`Params::set`]; the
+    /// detector's constructor checks the whole set).
+    pub fn params<P: Params>(&self) -> Result<P> {
+        let mut params = P::default();
+        for (k, v) in &self.pairs {
+            params.set(k, v)?;
+        }
+        Ok(params)
+    }
+
     /// Builds a detector from parameters `P`, starting at OpenCV's defaults
     /// and applying the given keys in order; for [`DetectorInfo::build`].
     /// Errors name the detector, the key and its range ([`Params::set`],
@@ -256,11 +267,7 @@ impl DetectorSpec {
         &self,
         new: fn(P) -> Result<D>,
     ) -> Result<Box<dyn Detector>> {
-        let mut params = P::default();
-        for (k, v) in &self.pairs {
-            params.set(k, v)?;
-        }
-        Ok(Box::new(new(params)?))
+        Ok(Box::new(new(self.params()?)?))
     }
 }
 

@@ -221,6 +221,26 @@ impl PatternF32 {
     }
 }
 
+/// `(a, b) = ((float)cos θ, (float)sin θ)` of a keypoint angle in degrees.
+#[inline]
+pub(crate) fn rotation(angle_degrees: f32) -> (f32, f32) {
+    let angle = angle_degrees * (std::f64::consts::PI / 180.0) as f32;
+    (
+        libm::cos(angle as f64) as f32,
+        libm::sin(angle as f64) as f32,
+    )
+}
+
+/// The offset, in level pixels, at which pattern point (`x`, `y`) is read
+/// under rotation (`a`, `b`): `(cvRound(x·a − y·b), cvRound(x·b + y·a))`.
+#[inline(always)]
+pub(crate) fn rotate(x: f32, y: f32, a: f32, b: f32) -> (i32, i32) {
+    (
+        round_small_to_i32(x * a - y * b),
+        round_small_to_i32(x * b + y * a),
+    )
+}
+
 /// `computeOrbDescriptors` for one keypoint: writes `DESCRIPTOR_BYTES` bytes.
 ///
 /// First every pattern point is rotated and rounded (`cvRound(x·a − y·b)`,
@@ -237,11 +257,7 @@ pub(crate) fn describe(
     out: &mut [u8],
 ) {
     let inv = 1.0f32 / scale;
-    let angle = kp.angle * (std::f64::consts::PI / 180.0) as f32;
-    let (a, b) = (
-        libm::cos(angle as f64) as f32,
-        libm::sin(angle as f64) as f32,
-    );
+    let (a, b) = rotation(kp.angle);
     let stride = img.width() as i32;
     let cx = cv_round(kp.x * inv) + border as i32;
     let cy = cv_round(kp.y * inv) + border as i32;
@@ -249,8 +265,7 @@ pub(crate) fn describe(
     let n = pattern.xs.len();
     let mut ofs = [0i32; PATTERN_POINTS];
     for ((o, &x), &y) in ofs[..n].iter_mut().zip(&pattern.xs).zip(&pattern.ys) {
-        let ix = round_small_to_i32(x * a - y * b);
-        let iy = round_small_to_i32(x * b + y * a);
+        let (ix, iy) = rotate(x, y, a, b);
         *o = centre + iy * stride + ix;
     }
     let data = img.data();

@@ -121,6 +121,24 @@ pub(crate) fn compute_keypoints(
     border: usize,
     p: &OrbParams,
 ) -> Vec<KeyPoint> {
+    compute_keypoints_tapped::<false>(levels, masks, border, p).0
+}
+
+/// Each level's corners at two cuts, in level coordinates (feature
+/// `stages`): FAST's after the border cut and the first `retainBest`
+/// (FAST scores), and those the Harris `retainBest` keeps (Harris
+/// responses).
+pub(crate) type LevelCuts = Vec<(Vec<KeyPoint>, Vec<KeyPoint>)>;
+
+/// [`compute_keypoints`], and with `TAP` each level's [`LevelCuts`]. The tap
+/// is a compile-time constant: without it the copies are compiled out and
+/// the cuts are an empty vector (no allocation).
+pub(crate) fn compute_keypoints_tapped<const TAP: bool>(
+    levels: &[Level],
+    masks: Option<&[GrayImage]>,
+    border: usize,
+    p: &OrbParams,
+) -> (Vec<KeyPoint>, LevelCuts) {
     let budget = features_per_level(p.nfeatures, p.scale_factor as f64, p.nlevels);
     let edge = p.edge_threshold.max(0) as usize;
     let harris = p.score_type == ScoreType::Harris;
@@ -128,7 +146,7 @@ pub(crate) fn compute_keypoints(
     let umax = umax_table(half_patch);
     // Levels are independent: detected in parallel, concatenated in level
     // order, so the output does not depend on the thread count.
-    let per_level: Vec<Vec<KeyPoint>> = levels
+    let per_level: Vec<(Vec<KeyPoint>, (Vec<KeyPoint>, Vec<KeyPoint>))> = levels
         .par_iter()
         .enumerate()
         .map(|(l, level)| {
@@ -145,6 +163,7 @@ pub(crate) fn compute_keypoints(
             retain_best(&mut kps, if harris { 2 * budget[l] } else { budget[l] });
             #[cfg(feature = "profile")]
             let t = lap(&FAST_NS, t);
+            let fast = if TAP { kps.clone() } else { Vec::new() };
             let size = p.patch_size as f32 * level.scale;
             for k in &mut kps {
                 k.octave = l as i32;
@@ -159,6 +178,7 @@ pub(crate) fn compute_keypoints(
             }
             #[cfg(feature = "profile")]
             let t = lap(&HARRIS_NS, t);
+            let kept = if TAP { kps.clone() } else { Vec::new() };
             for k in &mut kps {
                 let c = centre(k, border, stride);
                 k.angle = ic_angle(data, c, stride, &umax, half_patch);
@@ -167,10 +187,16 @@ pub(crate) fn compute_keypoints(
             }
             #[cfg(feature = "profile")]
             lap(&ANGLE_NS, t);
-            kps
+            (kps, (fast, kept))
         })
         .collect();
-    per_level.into_iter().flatten().collect()
+    if TAP {
+        let (kps, cuts): (Vec<_>, Vec<_>) = per_level.into_iter().unzip();
+        (kps.into_iter().flatten().collect(), cuts)
+    } else {
+        let kps = per_level.into_iter().flat_map(|(k, _)| k).collect();
+        (kps, Vec::new())
+    }
 }
 
 /// The padded-buffer index of a keypoint given in level coordinates.

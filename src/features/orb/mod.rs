@@ -61,6 +61,8 @@ pub(crate) mod pattern;
 #[cfg(feature = "profile")]
 mod profile;
 pub(crate) mod pyramid;
+#[cfg(feature = "stages")]
+mod stages;
 
 pub use params::{OrbParams, ScoreType};
 

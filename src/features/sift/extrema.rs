@@ -22,9 +22,10 @@
 //! octave; every DoG value is the same single subtraction.
 
 use super::orientation::{
-    orientation_histogram, peak_angles, OriScratch, SIFT_ORI_RADIUS, SIFT_ORI_SIG_FCTR,
+    orientation_histogram, peak_angles, OriScratch, SIFT_ORI_HIST_BINS, SIFT_ORI_RADIUS,
+    SIFT_ORI_SIG_FCTR,
 };
-use super::refine::{adjust_local_extremum, RefineParams, SIFT_IMG_BORDER};
+use super::refine::{adjust_local_extremum, Refined, Rejection, RefineParams, SIFT_IMG_BORDER};
 use crate::features::KeyPoint;
 use crate::image::fastmath::{cv_floor, cv_round};
 use crate::image::float::FloatImage;
@@ -254,6 +255,34 @@ pub(crate) fn find_scale_space_extrema(
     p: &RefineParams,
     contrast_threshold: f64,
 ) -> Vec<KeyPoint> {
+    find_scale_space_extrema_tapped::<false>(gpyr, p, contrast_threshold).0
+}
+
+/// A 26-neighbour extremum and what became of it (feature `stages`).
+#[cfg_attr(not(feature = "stages"), allow(dead_code))]
+#[derive(Clone, Debug)]
+pub(crate) struct Extremum {
+    /// Octave index in the pyramid (0 is the doubled image).
+    pub octave: usize,
+    /// DoG layer, 1..=s.
+    pub layer: usize,
+    /// Row in the octave.
+    pub r: usize,
+    /// Column in the octave.
+    pub c: usize,
+    /// The refined extremum and its smoothed orientation histogram, or why
+    /// refinement rejected it.
+    pub outcome: Result<(Refined, [f32; SIFT_ORI_HIST_BINS]), Rejection>,
+}
+
+/// [`find_scale_space_extrema`], and with `TAP` every 26-neighbour
+/// extremum in scan order. The tap is a compile-time constant: without it
+/// nothing is recorded and the list is an empty vector (no allocation).
+pub(crate) fn find_scale_space_extrema_tapped<const TAP: bool>(
+    gpyr: &[FloatImage],
+    p: &RefineParams,
+    contrast_threshold: f64,
+) -> (Vec<KeyPoint>, Vec<Extremum>) {
     let n = p.n_layers;
     let per = n + 3;
     let threshold = dog_threshold(contrast_threshold, n);
@@ -270,13 +299,15 @@ pub(crate) fn find_scale_space_extrema(
             );
         }
     }
-    let found: Vec<Vec<Vec<KeyPoint>>> = tasks
+    let found: Vec<(Vec<Vec<KeyPoint>>, Vec<Extremum>)> = tasks
         .par_iter()
         .map_init(
             || (OriScratch::default(), Vec::new()),
             |(scratch, ring), &(o, r0, r1)| {
                 let gauss = &gpyr[o * per..(o + 1) * per];
-                scan_band(gauss, o, r0..r1, threshold, p, ring, scratch)
+                let mut tap = Vec::new();
+                let kps = scan_band::<TAP>(gauss, o, r0..r1, threshold, p, ring, scratch, &mut tap);
+                (kps, tap)
             },
         )
         .collect();
@@ -287,17 +318,25 @@ pub(crate) fn find_scale_space_extrema(
         let end = t + tasks[t..].iter().take_while(|x| x.0 == tasks[t].0).count();
         for layer in 0..n {
             for f in &found[t..end] {
-                out.extend_from_slice(&f[layer]);
+                out.extend_from_slice(&f.0[layer]);
             }
         }
         t = end;
     }
-    out
+    let mut extrema = Vec::new();
+    if TAP {
+        for (_, tap) in found {
+            extrema.extend(tap);
+        }
+    }
+    (out, extrema)
 }
 
 /// Keypoints of DoG layers 1..=n in rows `rows` of one octave, one list
-/// per layer, each in row and column order.
-fn scan_band(
+/// per layer, each in row and column order; with `TAP`, every extremum is
+/// also pushed on `tap`.
+#[allow(clippy::too_many_arguments)]
+fn scan_band<const TAP: bool>(
     gauss: &[FloatImage],
     o: usize,
     rows: std::ops::Range<usize>,
@@ -305,6 +344,7 @@ fn scan_band(
     p: &RefineParams,
     ring: &mut Vec<f32>,
     scratch: &mut OriScratch,
+    tap: &mut Vec<Extremum>,
 ) -> Vec<Vec<KeyPoint>> {
     let n = p.n_layers;
     let (w, layers) = (gauss[0].width(), gauss.len() - 1);
@@ -330,8 +370,20 @@ fn scan_band(
                 if !is_extremum(v, c, cur, pv, nx) {
                     continue;
                 }
-                let Some(refined) = adjust_local_extremum(gauss, o, i, r, c, p) else {
-                    continue;
+                let refined = match adjust_local_extremum(gauss, o, i, r, c, p) {
+                    Ok(refined) => refined,
+                    Err(why) => {
+                        if TAP {
+                            tap.push(Extremum {
+                                octave: o,
+                                layer: i,
+                                r,
+                                c,
+                                outcome: Err(why),
+                            });
+                        }
+                        continue;
+                    }
                 };
                 let scl_octv = refined.kpt.size * 0.5 / (1u32 << o) as f32;
                 #[cfg(feature = "profile")]
@@ -345,6 +397,15 @@ fn scan_band(
                     scratch,
                 );
                 let angles = peak_angles(&hist, omax);
+                if TAP {
+                    tap.push(Extremum {
+                        octave: o,
+                        layer: i,
+                        r,
+                        c,
+                        outcome: Ok((refined, hist)),
+                    });
+                }
                 #[cfg(feature = "profile")]
                 ORIENTATION_NS.fetch_add(
                     t.elapsed().as_nanos() as u64,

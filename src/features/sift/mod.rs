@@ -85,6 +85,8 @@ pub(crate) mod orientation;
 mod profile;
 pub(crate) mod pyramid;
 pub(crate) mod refine;
+#[cfg(feature = "stages")]
+mod stages;
 
 use crate::error::{Error, Result};
 use crate::features::params::{Access, Bounds, Param, Params};

@@ -60,8 +60,20 @@ pub(crate) struct Refined {
     pub c: usize,
 }
 
+/// Why [`adjust_local_extremum`] rejects an extremum.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Rejection {
+    /// The interpolation left the layers or the border, diverged, or did not
+    /// converge in `SIFT_MAX_INTERP_STEPS` steps.
+    Unstable,
+    /// `|D(x̂)|·s` below `contrastThreshold`.
+    Contrast,
+    /// The principal-curvature ratio test (`edgeThreshold`).
+    Edge,
+}
+
 /// `adjustLocalExtrema`: refines the extremum at (`c`, `r`) of DoG layer
-/// `layer` of octave `octave`, or `None` if it is rejected.
+/// `layer` of octave `octave`, or says why it is rejected.
 ///
 /// `gauss` holds the `n_layers + 3` Gaussian images of that octave; DoG
 /// sample `l` at (x, y) is read as `gauss[l + 1] − gauss[l]` there, the one
@@ -74,7 +86,7 @@ pub(crate) fn adjust_local_extremum(
     r: usize,
     c: usize,
     p: &RefineParams,
-) -> Option<Refined> {
+) -> Result<Refined, Rejection> {
     let deriv_scale = IMG_SCALE * 0.5;
     let second_deriv_scale = IMG_SCALE;
     let cross_deriv_scale = IMG_SCALE * 0.25;
@@ -128,7 +140,7 @@ pub(crate) fn adjust_local_extremum(
         }
         let lim = (i32::MAX / 3) as f32;
         if xi.abs() > lim || xr.abs() > lim || xc.abs() > lim {
-            return None;
+            return Err(Rejection::Unstable);
         }
         c += i64::from(cv_round(xc));
         r += i64::from(cv_round(xr));
@@ -140,11 +152,11 @@ pub(crate) fn adjust_local_extremum(
             || r < border
             || r >= h - border
         {
-            return None;
+            return Err(Rejection::Unstable);
         }
     }
     if !converged {
-        return None;
+        return Err(Rejection::Unstable);
     }
 
     let g = gradient(layer, r, c);
@@ -152,14 +164,14 @@ pub(crate) fn adjust_local_extremum(
     let t = g[0] * xc + g[1] * xr + g[2] * xi;
     let contr = at(layer, r, c) * IMG_SCALE + t * 0.5;
     if contr.abs() * (p.n_layers as f32) < p.contrast_threshold {
-        return None;
+        return Err(Rejection::Contrast);
     }
     let (dxx, dyy, dxy) = hessian_xy(layer, r, c);
     let tr = dxx + dyy;
     let det = dxx * dyy - dxy * dxy;
     let e = p.edge_threshold;
     if det <= 0.0 || tr * tr * e >= (e + 1.0) * (e + 1.0) * det {
-        return None;
+        return Err(Rejection::Edge);
     }
 
     let scale = (1u32 << octave) as f32;
@@ -176,7 +188,7 @@ pub(crate) fn adjust_local_extremum(
         octave: octave as i32 + ((layer as i32) << 8) + (sub_layer << 16),
         class_id: -1,
     };
-    Some(Refined {
+    Ok(Refined {
         kpt,
         layer: layer as usize,
         r: r as usize,
@@ -236,6 +248,6 @@ mod tests {
             contrast_threshold: 0.2,
             ..p
         };
-        assert!(adjust_local_extremum(&gauss, 0, 2, 16, 15, &strict).is_none());
+        assert!(adjust_local_extremum(&gauss, 0, 2, 16, 15, &strict).is_err());
     }
 }
