@@ -38,8 +38,7 @@ fn load(name: &str) -> vpr::image::GrayImage {
 }
 
 fn crc(img: &FloatImage) -> u32 {
-    let bytes: Vec<u8> = img.data().iter().flat_map(|v| v.to_le_bytes()).collect();
-    crc32fast::hash(&bytes)
+    common::stage_crcs::crc_f32(img.data())
 }
 
 /// The incremental σ of image `i` of an octave (σ = 1.6, 3 layers).
@@ -93,15 +92,17 @@ fn base_image_and_first_octave_match_opencv_bit_for_bit() {
         let next = gaussian_blur_f32(pyr.last().unwrap(), layer_sigma(i));
         pyr.push(next);
     }
-    let expect = [
-        0x11ecbc67, 0x6220d73b, 0xf1edcbca, 0x8c5a4327, 0xf1c4e3dd, 0xc39b24e3,
-    ];
+    let expect = common::stage_crcs::SIFT_BOX_OCTAVE0;
     for (i, (p, e)) in pyr.iter().zip(expect).enumerate() {
         assert_eq!(crc(p), e, "octave 0 image {i}");
     }
     let next = resize_nearest_f32(&pyr[3], pyr[3].width() / 2, pyr[3].height() / 2);
     assert_eq!((next.width(), next.height()), (324, 223));
-    assert_eq!(crc(&next), 0xc6b6_7341, "INTER_NEAREST halving");
+    assert_eq!(
+        crc(&next),
+        common::stage_crcs::SIFT_BOX_OCTAVE1_FIRST,
+        "INTER_NEAREST halving"
+    );
     // An odd width: 323 → 161 columns, 223 → 111 rows.
     let cols: Vec<f32> = (0..h).flat_map(|y| img.row(y)[..323].to_vec()).collect();
     let odd = FloatImage::from_vec(323, h, cols).unwrap();

@@ -10,9 +10,9 @@
 //! Mapping: an unsigned float buffer is stretched linearly from its
 //! minimum (0) to its maximum (255); a signed one gets a diverging map,
 //! blue (−m) through white (0) to red (+m), `m` its largest magnitude.
-//! Small pictures are enlarged by an integer factor (nearest neighbour) so
-//! that their longer side reaches [`MIN_SIDE`] pixels; the factor is in the
-//! index.
+//! Small pictures (longer side under [`SMALL`] pixels: crops, the last
+//! octaves) are enlarged by an integer factor (nearest neighbour) so that
+//! their longer side reaches [`MIN_SIDE`]; the factor is in the index.
 
 use image::{Rgb, RgbImage};
 use imageproc::drawing::{draw_filled_rect_mut, draw_hollow_circle_mut, draw_line_segment_mut};
@@ -28,8 +28,10 @@ use vpr::features::stages::{Content, Mark, Picture, Stages, Tone};
 use vpr::util::write_atomic;
 use vpr::{Error, Result};
 
-/// Pictures smaller than this (longer side, pixels) are enlarged.
-const MIN_SIDE: usize = 320;
+/// Pictures whose longer side is below this many pixels are enlarged ...
+const SMALL: usize = 128;
+/// ... to about this many pixels.
+const MIN_SIDE: usize = 384;
 
 /// Arguments of `vpr stages`.
 #[derive(clap::Args, Debug)]
@@ -134,6 +136,20 @@ fn page_html(stages: &Stages, source: &Path, rendered: &[Vec<Value>]) -> String 
         escape(&stages.spec)
     );
     h.push_str(&numbers_table(&stages.numbers));
+    let params: Vec<(String, String)> = stages
+        .spec
+        .split_once(':')
+        .map(|(_, r)| {
+            r.split(',')
+                .filter_map(|kv| kv.split_once('='))
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect()
+        })
+        .unwrap_or_default();
+    if !params.is_empty() {
+        h.push_str("<h2>Parameters</h2>\n");
+        h.push_str(&numbers_table(&params));
+    }
     h.push_str("<h2>The algorithm</h2>\n<div class=\"doc\">\n");
     h.push_str(&markdown(&stages.doc));
     h.push_str("</div>\n");
@@ -152,19 +168,21 @@ fn page_html(stages: &Stages, source: &Path, rendered: &[Vec<Value>]) -> String 
         );
         let _ = writeln!(
             h,
-            "<details><summary>How this step works (module doc)</summary>\n<div class=\"doc\">\n{}</div>\n</details>",
+            "<details open=\"open\"><summary>How this step works (module doc)</summary>\n<div class=\"doc\">\n{}</div>\n</details>",
             markdown(&stage.doc)
         );
         h.push_str(&numbers_table(&stage.numbers));
+        // Stages with many pictures (levels, octaves) show thumbnails,
+        // each linked to its full-size picture.
+        let class = if files.len() > 4 { "thumb" } else { "full" };
         for f in files {
             let file = f["file"].as_str().unwrap_or_default();
             let caption = f["caption"].as_str().unwrap_or_default();
             let _ = writeln!(
                 h,
-                "<figure><img src=\"{}/{}\" alt=\"{}\"/><figcaption>{} <span class=\"map\">{}</span></figcaption></figure>",
+                "<figure class=\"{class}\"><a href=\"{0}/{1}\"><img src=\"{0}/{1}\" alt=\"{2}\"/></a><figcaption>{2} <span class=\"map\">{3}</span></figcaption></figure>",
                 stages.detector,
                 escape(file),
-                escape(caption),
                 escape(caption),
                 escape(&mapping_text(&f["mapping"]))
             );
@@ -178,6 +196,7 @@ fn page_html(stages: &Stages, source: &Path, rendered: &[Vec<Value>]) -> String 
 const STYLE: &str = "body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.45}\
 img{max-width:100%;image-rendering:pixelated;border:1px solid #ccc}\
 figure{display:inline-block;margin:.5em;vertical-align:top;max-width:100%}\
+figure.thumb{width:31%}figure.thumb img{width:100%}\
 figcaption{font-size:.85em;max-width:640px}.map{color:#777}\
 table{border-collapse:collapse;font-size:.9em}td{border:1px solid #ddd;padding:2px 6px;word-break:break-all}\
 .meta{background:#f4f4f4;padding:.5em}.doc{background:#fbfbf4;padding:.2em 1em}\
@@ -206,7 +225,10 @@ fn mapping_text(m: &Value) -> String {
     };
     match m["kind"].as_str() {
         Some("linear") => format!("(0 = {}, 255 = {}{enlarged})", m["min"], m["max"]),
-        Some("diverging") => format!("(blue = {}, white = 0, red = {}{enlarged})", m["min"], m["max"]),
+        Some("diverging") => format!(
+            "(blue = {}, white = 0, red = {}{enlarged})",
+            m["min"], m["max"]
+        ),
         _ => format!("({}{enlarged})", m["kind"].as_str().unwrap_or("8-bit")),
     }
 }
@@ -366,10 +388,11 @@ fn render(pic: &Picture) -> (RgbImage, Value) {
         ),
     };
     let longer = base.width().max(base.height()) as usize;
-    let scale = if pic.marks.is_empty() && matches!(pic.content, Content::Histogram(_) | Content::Grid { .. }) {
+    let drawn = matches!(pic.content, Content::Histogram(_) | Content::Grid { .. });
+    let scale = if drawn || longer >= SMALL {
         1
     } else {
-        MIN_SIDE.div_ceil(longer.max(1)).max(1)
+        MIN_SIDE.div_ceil(longer.max(1))
     };
     let mut img = enlarge(&base, scale as u32);
     let s = scale as f32;
@@ -377,7 +400,12 @@ fn render(pic: &Picture) -> (RgbImage, Value) {
     let p = |v: f32| v * s + s * 0.5;
     for m in &pic.marks {
         match *m {
-            Mark::Circle { x, y, radius, tone: t } => {
+            Mark::Circle {
+                x,
+                y,
+                radius,
+                tone: t,
+            } => {
                 let r = ((radius * s).round() as i32).max(1);
                 draw_hollow_circle_mut(&mut img, (p(x) as i32, p(y) as i32), r, tone(t));
             }
@@ -414,7 +442,9 @@ fn float_rgb(img: &vpr::image::float::FloatImage, signed: bool) -> (RgbImage, Va
     let (lo, hi) = img
         .data()
         .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
     let (w, h) = (img.width() as u32, img.height() as u32);
     if signed {
         let m = lo.abs().max(hi.abs()).max(f32::MIN_POSITIVE);
@@ -455,7 +485,8 @@ fn histogram(v: &[f32]) -> RgbImage {
             } else {
                 Rgb([60, 90, 200])
             };
-            let r = Rect::at(1 + (i as u32 * bar) as i32, (height + 1 - hpx) as i32).of_size(bar - 2, hpx);
+            let r = Rect::at(1 + (i as u32 * bar) as i32, (height + 1 - hpx) as i32)
+                .of_size(bar - 2, hpx);
             draw_filled_rect_mut(&mut img, r, colour);
         }
     }

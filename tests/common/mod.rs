@@ -2,6 +2,7 @@
 //! of them, hence `allow(dead_code)`.
 
 pub mod parity;
+pub mod stage_crcs;
 pub mod vprf;
 
 use std::path::{Path, PathBuf};

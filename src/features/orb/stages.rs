@@ -2,7 +2,9 @@
 
 use super::{describe, detect, Orb};
 use crate::error::Result;
-use crate::features::stages::{crop, module_doc, number, strongest, Content, Mark, Picture, Stage, Stages, Tone};
+use crate::features::stages::{
+    crop, module_doc, number, strongest, Content, Mark, Picture, Stage, Stages, Tone,
+};
 use crate::features::{Descriptors, Detector, KeyPoint};
 use crate::image::fastmath::cv_round;
 use crate::image::GrayImage;
@@ -78,7 +80,11 @@ impl Orb {
                     x: k.x,
                     y: k.y,
                     radius: 2.0,
-                    tone: if is_kept(k) { Tone::Kept } else { Tone::Rejected },
+                    tone: if is_kept(k) {
+                        Tone::Kept
+                    } else {
+                        Tone::Rejected
+                    },
                 })
                 .collect();
             detection.pictures.push(pic);

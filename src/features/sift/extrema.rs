@@ -25,7 +25,7 @@ use super::orientation::{
     orientation_histogram, peak_angles, OriScratch, SIFT_ORI_HIST_BINS, SIFT_ORI_RADIUS,
     SIFT_ORI_SIG_FCTR,
 };
-use super::refine::{adjust_local_extremum, Refined, Rejection, RefineParams, SIFT_IMG_BORDER};
+use super::refine::{adjust_local_extremum, RefineParams, Refined, Rejection, SIFT_IMG_BORDER};
 use crate::features::KeyPoint;
 use crate::image::fastmath::{cv_floor, cv_round};
 use crate::image::float::FloatImage;

@@ -47,8 +47,11 @@ impl Sift {
         ));
         let n_octaves = pyramid::octave_count(base.width(), base.height(), FIRST_OCTAVE);
         let gpyr = pyramid::gaussian_pyramid(base, n_octaves, p.n_octave_layers, p.sigma)?;
-        let (mut kpts, extrema) =
-            find_scale_space_extrema_tapped::<true>(&gpyr, &self.refine_params(), p.contrast_threshold);
+        let (mut kpts, extrema) = find_scale_space_extrema_tapped::<true>(
+            &gpyr,
+            &self.refine_params(),
+            p.contrast_threshold,
+        );
         let found = kpts.len();
         keypoints::remove_duplicated_sorted(&mut kpts);
         let unique = kpts.len();
@@ -115,8 +118,14 @@ impl Sift {
         let rejected = |why: Rejection| move |e: &Extremum| e.outcome.as_ref().err() == Some(&why);
         tests.numbers.extend([
             number("26-neighbour extrema", extrema.len()),
-            number("rejected: unstable interpolation", count(&rejected(Rejection::Unstable))),
-            number("rejected: low contrast", count(&rejected(Rejection::Contrast))),
+            number(
+                "rejected: unstable interpolation",
+                count(&rejected(Rejection::Unstable)),
+            ),
+            number(
+                "rejected: low contrast",
+                count(&rejected(Rejection::Contrast)),
+            ),
             number("rejected: edge response", count(&rejected(Rejection::Edge))),
             number("kept", count(&|e: &Extremum| e.outcome.is_ok())),
             number(
@@ -143,7 +152,10 @@ impl Sift {
         };
         let mut before = Picture::new(
             "extrema_before",
-            format!("all {} 26-neighbour extrema of every octave on the input", extrema.len()),
+            format!(
+                "all {} 26-neighbour extrema of every octave on the input",
+                extrema.len()
+            ),
             Content::Gray(image.clone()),
         );
         before.marks = extrema.iter().map(|e| at(e, Tone::Note)).collect();
@@ -154,7 +166,16 @@ impl Sift {
         );
         after.marks = extrema
             .iter()
-            .map(|e| at(e, if e.outcome.is_ok() { Tone::Kept } else { Tone::Rejected }))
+            .map(|e| {
+                at(
+                    e,
+                    if e.outcome.is_ok() {
+                        Tone::Kept
+                    } else {
+                        Tone::Rejected
+                    },
+                )
+            })
             .collect();
         tests.pictures.extend([before, after]);
 
@@ -214,7 +235,10 @@ impl Sift {
                 ));
                 orientation.numbers.push(number(
                     "bins",
-                    hist.iter().map(|v| format!("{v:.1}")).collect::<Vec<_>>().join(" "),
+                    hist.iter()
+                        .map(|v| format!("{v:.1}"))
+                        .collect::<Vec<_>>()
+                        .join(" "),
                 ));
             }
             let radius = (super::orientation::SIFT_ORI_RADIUS * scl).round();
@@ -260,7 +284,10 @@ impl Sift {
             };
             for t in 0..=4 {
                 let t = t as f32 - 2.0;
-                for (a, b) in [(corner(t, -2.0), corner(t, 2.0)), (corner(-2.0, t), corner(2.0, t))] {
+                for (a, b) in [
+                    (corner(t, -2.0), corner(t, 2.0)),
+                    (corner(-2.0, t), corner(2.0, t)),
+                ] {
                     grid.marks.push(Mark::Line {
                         x0: a.0,
                         y0: a.1,
@@ -274,11 +301,16 @@ impl Sift {
             let row = data[i * 128..(i + 1) * 128].to_vec();
             descriptor.numbers.push(number(
                 "descriptor",
-                row.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(" "),
+                row.iter()
+                    .map(|v| v.to_string())
+                    .collect::<Vec<_>>()
+                    .join(" "),
             ));
             descriptor.pictures.push(Picture::new(
                 "descriptor",
-                format!("descriptor of keypoint {i}: 16 cells × 8 directions (arrow length = value)"),
+                format!(
+                    "descriptor of keypoint {i}: 16 cells × 8 directions (arrow length = value)"
+                ),
                 Content::Grid {
                     cells: 4,
                     bins: 8,

@@ -1,0 +1,218 @@
+//! `vpr stages`: the pictures are the detectors' own buffers, and the pages
+//! are well-formed with every image they reference present.
+//!
+//! "Same buffer" is checked against the stage tests' OpenCV values where
+//! they exist (SIFT's Gaussian octave CRC-32s on `box.png`, shared with
+//! `tests/sift_stages.rs` through `tests/common/stage_crcs.rs`; AKAZE's
+//! `Lt`/`Ldet` CRC-32s in `fixtures/opencv/akaze_stages/`), and elsewhere
+//! against what the detector itself returns (keypoints and descriptor
+//! rows, which the parity tests compare with OpenCV bit for bit).
+#![cfg(feature = "stages")]
+
+mod common;
+
+use common::stage_crcs::{crc_f32, SIFT_BOX_OCTAVE0, SIFT_BOX_OCTAVE1_FIRST};
+use std::path::Path;
+use vpr::features::orb::{Orb, OrbParams};
+use vpr::features::sift::Sift;
+use vpr::features::stages::{Content, Picture, Stages};
+use vpr::features::{Descriptors, Detector};
+
+fn picture<'a>(stages: &'a Stages, name: &str) -> &'a Picture {
+    stages
+        .stages
+        .iter()
+        .flat_map(|s| &s.pictures)
+        .find(|p| p.name == name)
+        .unwrap_or_else(|| panic!("{}: no picture {name}", stages.detector))
+}
+
+fn float_crc(p: &Picture) -> u32 {
+    match &p.content {
+        Content::Float { image, .. } => crc_f32(image.data()),
+        other => panic!("{}: not a float picture: {other:?}", p.name),
+    }
+}
+
+fn number<'a>(stages: &'a Stages, stage: usize, name: &str) -> &'a str {
+    let s = &stages.stages[stage];
+    s.numbers
+        .iter()
+        .find(|(k, _)| k == name)
+        .map(|(_, v)| v.as_str())
+        .unwrap_or_else(|| panic!("{}: no number `{name}`", s.title))
+}
+
+#[test]
+fn sift_pictures_are_the_buffers_checked_against_opencv() {
+    let img = common::fixture_image("box");
+    let sift = Sift::default();
+    let stages = sift.stages(&img).unwrap();
+    assert_eq!(float_crc(picture(&stages, "base")), SIFT_BOX_OCTAVE0[0]);
+    for (l, want) in SIFT_BOX_OCTAVE0.iter().enumerate() {
+        let got = float_crc(picture(&stages, &format!("gauss_o0_l{l}")));
+        assert_eq!(got, *want, "octave 0 image {l}");
+    }
+    assert_eq!(
+        float_crc(picture(&stages, "gauss_o1_l0")),
+        SIFT_BOX_OCTAVE1_FIRST
+    );
+    // The keypoints and the descriptor row shown are the detector's.
+    let f = sift.detect_and_compute(&img).unwrap();
+    assert_eq!(
+        number(&stages, 3, "after the nfeatures cut"),
+        f.keypoints.len().to_string()
+    );
+    let Descriptors::Float { data, .. } = &f.descriptors else {
+        panic!("SIFT descriptors are float");
+    };
+    let Content::Grid { values, .. } = &picture(&stages, "descriptor").content else {
+        panic!("the descriptor is a grid");
+    };
+    assert!(data.chunks_exact(128).any(|row| row == values.as_slice()));
+    // Kept extrema + rejections = all extrema.
+    let n = |k: &str| number(&stages, 3, k).parse::<usize>().unwrap();
+    assert_eq!(
+        n("kept")
+            + n("rejected: unstable interpolation")
+            + n("rejected: low contrast")
+            + n("rejected: edge response"),
+        n("26-neighbour extrema")
+    );
+    assert!(n("rejected: low contrast") > 0 && n("rejected: edge response") > 0);
+}
+
+#[test]
+fn orb_pictures_are_the_detectors_levels_and_keypoints() {
+    let img = common::fixture_image("box");
+    let orb = Orb::new(OrbParams::default()).unwrap();
+    let stages = orb.stages(&img).unwrap();
+    let sizes = orb.level_sizes(img.width(), img.height());
+    let mut prev: Option<vpr::image::GrayImage> = None;
+    for (l, &(w, h)) in sizes.iter().enumerate() {
+        let Content::Gray(level) = &picture(&stages, &format!("level{l}")).content else {
+            panic!("level {l} is 8-bit");
+        };
+        assert_eq!((level.width(), level.height()), (w, h), "level {l}");
+        // Level 0 is the input; each next one the INTER_LINEAR_EXACT
+        // resize of the one below (tests/orb_stages.rs checks the resize
+        // against OpenCV).
+        let want = match &prev {
+            None => img.clone(),
+            Some(p) => vpr::image::resize::resize_linear_exact(p, w, h),
+        };
+        assert_eq!(level, &want, "level {l}");
+        prev = Some(level.clone());
+    }
+    let f = orb.detect_and_compute(&img).unwrap();
+    let kept: usize = (0..sizes.len())
+        .map(|l| {
+            let v = number(
+                &stages,
+                1,
+                &format!("level {l}: FAST corners → kept by Harris (budget)"),
+            );
+            let (_, right) = v.split_once(" → ").unwrap();
+            right.split(' ').next().unwrap().parse::<usize>().unwrap()
+        })
+        .sum();
+    assert_eq!(kept, f.keypoints.len());
+    let Descriptors::Binary { data, .. } = &f.descriptors else {
+        panic!("ORB descriptors are binary");
+    };
+    let (name, hex) = stages.stages[3]
+        .numbers
+        .iter()
+        .find(|(k, _)| k.starts_with("descriptor "))
+        .unwrap();
+    let i: usize = name["descriptor ".len()..].parse().unwrap();
+    let want: String = data[i * 32..(i + 1) * 32]
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(hex, &want);
+}
+
+/// Runs `vpr stages … --html` and checks the page and the index.
+fn page_is_well_formed(detector: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let image = common::fixtures().join("images/box.png");
+    let out = common::vpr_command()
+        .args([
+            "stages",
+            image.to_str().unwrap(),
+            "--detector",
+            detector,
+            "--out",
+        ])
+        .arg(dir.path())
+        .arg("--html")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let page = dir.path().join(format!("{detector}.html"));
+    let text = std::fs::read_to_string(&page).unwrap();
+    let options = roxmltree::ParsingOptions {
+        allow_dtd: true,
+        ..roxmltree::ParsingOptions::default()
+    };
+    let doc = roxmltree::Document::parse_with_options(&text, options)
+        .unwrap_or_else(|e| panic!("{detector}.html: {e}"));
+    let images: Vec<&str> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("img"))
+        .map(|n| n.attribute("src").expect("img src"))
+        .collect();
+    assert!(images.len() >= 4, "{detector}: {} images", images.len());
+    for src in &images {
+        assert!(!src.contains(".."), "{src}");
+        assert!(dir.path().join(src).is_file(), "{detector}: missing {src}");
+    }
+    let steps = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("section"))
+        .count();
+    let index_path = dir.path().join(detector).join("index.json");
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&index_path).unwrap()).unwrap();
+    let stages = index["stages"].as_array().unwrap();
+    assert_eq!(stages.len(), steps, "{detector}: a section per stage");
+    let mut files = 0;
+    for s in stages {
+        assert!(
+            s["opencv"].as_str().unwrap().contains(".cpp:")
+                || s["opencv"].as_str().unwrap().contains(".hpp:")
+        );
+        assert!(s["parity"].as_str().unwrap().contains("tests/"));
+        for p in s["pictures"].as_array().unwrap() {
+            let file = p["file"].as_str().unwrap();
+            assert!(
+                Path::new(&dir.path().join(detector).join(file)).is_file(),
+                "{file}"
+            );
+            assert!(p["mapping"]["kind"].is_string(), "{file}: mapping");
+            files += 1;
+        }
+    }
+    assert_eq!(
+        files,
+        images.len(),
+        "{detector}: every indexed picture is on the page"
+    );
+    // The module doc's algorithm is on the page.
+    assert!(
+        text.contains("<h3>Algorithm") || text.contains("<h3>Algorithm ("),
+        "{detector}"
+    );
+}
+
+#[test]
+fn pages_are_well_formed_and_complete() {
+    for detector in ["orb", "sift"] {
+        page_is_well_formed(detector);
+    }
+}
