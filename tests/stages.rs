@@ -13,6 +13,7 @@ mod common;
 
 use common::stage_crcs::{crc_f32, SIFT_BOX_OCTAVE0, SIFT_BOX_OCTAVE1_FIRST};
 use std::path::Path;
+use vpr::features::akaze::{Akaze, AkazeParams};
 use vpr::features::orb::{Orb, OrbParams};
 use vpr::features::sift::Sift;
 use vpr::features::stages::{Content, Picture, Stages};
@@ -133,6 +134,46 @@ fn orb_pictures_are_the_detectors_levels_and_keypoints() {
     assert_eq!(hex, &want);
 }
 
+#[test]
+fn akaze_pictures_are_the_lt_and_ldet_checked_against_opencv() {
+    use std::io::Read;
+    let path = common::fixtures().join("opencv/akaze_stages/box.json.gz");
+    let mut text = String::new();
+    flate2::read::GzDecoder::new(std::fs::File::open(&path).unwrap())
+        .read_to_string(&mut text)
+        .unwrap();
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let img = common::fixture_image("box");
+    let akaze = Akaze::new(AkazeParams::default()).unwrap();
+    let stages = akaze.stages(&img).unwrap();
+    for (key, stem) in [("lt", "lt"), ("ldet", "ldet")] {
+        let want = doc[key].as_array().unwrap();
+        assert!(!want.is_empty());
+        for (i, r) in want.iter().enumerate() {
+            let got = float_crc(picture(&stages, &format!("{stem}{i}")));
+            assert_eq!(
+                u64::from(got),
+                r["crc32"].as_u64().unwrap(),
+                "{key} of level {i}"
+            );
+        }
+    }
+    let k = f32::from_bits(u32::try_from(doc["kcontrast_bits"].as_u64().unwrap()).unwrap());
+    assert_eq!(
+        number(&stages, 0, "k (70th percentile of |∇L_σ|)"),
+        k.to_string()
+    );
+    let f = akaze.detect_and_compute(&img).unwrap();
+    assert_eq!(
+        number(
+            &stages,
+            4,
+            "keypoints after refinement and the max_points cut"
+        ),
+        f.keypoints.len().to_string()
+    );
+}
+
 /// Runs `vpr stages … --html` and checks the page and the index.
 fn page_is_well_formed(detector: &str) {
     let dir = tempfile::tempdir().unwrap();
@@ -212,7 +253,7 @@ fn page_is_well_formed(detector: &str) {
 
 #[test]
 fn pages_are_well_formed_and_complete() {
-    for detector in ["orb", "sift"] {
+    for detector in ["orb", "sift", "akaze"] {
         page_is_well_formed(detector);
     }
 }

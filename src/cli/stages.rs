@@ -21,6 +21,7 @@ use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use vpr::eval::draw::{png, to_rgb};
+use vpr::features::akaze::{Akaze, AkazeParams};
 use vpr::features::orb::{Orb, OrbParams};
 use vpr::features::registry::DetectorSpec;
 use vpr::features::sift::{Sift, SiftParams};
@@ -64,8 +65,9 @@ pub fn capture(spec: &DetectorSpec, image: &vpr::image::GrayImage) -> Result<Sta
     match spec.name() {
         "orb" => Orb::new(spec.params::<OrbParams>()?)?.stages(image),
         "sift" => Sift::new(spec.params::<SiftParams>()?)?.stages(image),
+        "akaze" => Akaze::new(spec.params::<AkazeParams>()?)?.stages(image),
         other => Err(Error::invalid(format!(
-            "vpr stages: no stage pictures for `{other}` (orb, sift)"
+            "vpr stages: no stage pictures for `{other}` (orb, sift, akaze)"
         ))),
     }
 }

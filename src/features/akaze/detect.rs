@@ -41,6 +41,12 @@ pub(crate) struct Mask {
 }
 
 impl Mask {
+    /// How many positions the mask keeps (feature `stages`).
+    #[cfg(feature = "stages")]
+    pub(crate) fn count(&self) -> usize {
+        self.keypoints().count()
+    }
+
     /// The keypoint positions, in raster order.
     fn keypoints(&self) -> impl Iterator<Item = usize> + '_ {
         self.set.iter().copied().filter(|&j| self.cells[j] != 0)

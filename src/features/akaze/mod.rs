@@ -131,6 +131,8 @@ pub mod hessian;
 pub mod orientation;
 #[doc(hidden)]
 pub mod scale_space;
+#[cfg(feature = "stages")]
+mod stages;
 
 use crate::error::{Error, Result};
 use crate::features::params::{Access, Bounds, Param, Params};
