@@ -174,6 +174,38 @@ fn akaze_pictures_are_the_lt_and_ldet_checked_against_opencv() {
     );
 }
 
+#[test]
+fn surf_pictures_are_the_detectors_layers_and_responses() {
+    use vpr::features::surf::Surf;
+    let img = common::fixture_image("box");
+    let surf = Surf::default();
+    let stages = surf.stages(&img).unwrap();
+    let f = surf.detect_and_compute(&img).unwrap();
+    assert_eq!(
+        number(&stages, 2, "kept after orientation (inside the image)"),
+        f.keypoints.len().to_string()
+    );
+    // The Haar responses shown give back the keypoint's angle, which
+    // tests/surf_stages.rs checks against OpenCV.
+    let angle = number(&stages, 3, "angle recomputed from these responses");
+    let (_, fields) = stages.stages[3]
+        .numbers
+        .iter()
+        .find(|(k, _)| k.starts_with("keypoint "))
+        .unwrap();
+    assert!(
+        fields.contains(&format!("angle {angle}°")),
+        "{fields} vs {angle}"
+    );
+    // Integral image: its last entry is the sum of all pixels.
+    let total: u64 = img.data().iter().map(|&v| u64::from(v)).sum();
+    assert_eq!(number(&stages, 0, "total (last entry)"), total.to_string());
+    // Octave 0 has n_octave_layers + 2 layers of filters 9, 15, 21, 27.
+    for size in [9, 15, 21, 27] {
+        picture(&stages, &format!("det_o0_s{size}"));
+    }
+}
+
 /// Runs `vpr stages … --html` and checks the page and the index.
 fn page_is_well_formed(detector: &str) {
     let dir = tempfile::tempdir().unwrap();
@@ -253,7 +285,7 @@ fn page_is_well_formed(detector: &str) {
 
 #[test]
 fn pages_are_well_formed_and_complete() {
-    for detector in ["orb", "sift", "akaze"] {
+    for detector in ["orb", "sift", "akaze", "surf"] {
         page_is_well_formed(detector);
     }
 }

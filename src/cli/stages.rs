@@ -26,6 +26,7 @@ use vpr::features::orb::{Orb, OrbParams};
 use vpr::features::registry::DetectorSpec;
 use vpr::features::sift::{Sift, SiftParams};
 use vpr::features::stages::{Content, Mark, Picture, Stages, Tone};
+use vpr::features::surf::{Surf, SurfParams};
 use vpr::util::write_atomic;
 use vpr::{Error, Result};
 
@@ -66,8 +67,9 @@ pub fn capture(spec: &DetectorSpec, image: &vpr::image::GrayImage) -> Result<Sta
         "orb" => Orb::new(spec.params::<OrbParams>()?)?.stages(image),
         "sift" => Sift::new(spec.params::<SiftParams>()?)?.stages(image),
         "akaze" => Akaze::new(spec.params::<AkazeParams>()?)?.stages(image),
+        "surf" => Surf::new(spec.params::<SurfParams>()?)?.stages(image),
         other => Err(Error::invalid(format!(
-            "vpr stages: no stage pictures for `{other}` (orb, sift, akaze)"
+            "vpr stages: no stage pictures for `{other}` (orb, sift, akaze, surf)"
         ))),
     }
 }

@@ -180,6 +180,12 @@ pub(crate) fn module_doc(source: &str) -> String {
         .join("\n")
 }
 
+/// A float image of `width × height` from `data` (sizes from a buffer that
+/// has them, so the conversion cannot fail).
+pub(crate) fn float(width: usize, height: usize, data: Vec<f32>) -> FloatImage {
+    FloatImage::from_vec(width, height, data).expect("the buffer's own size")
+}
+
 /// `(name, value)` with the value formatted by `Display`.
 pub(crate) fn number(name: &str, value: impl std::fmt::Display) -> (String, String) {
     (name.to_string(), value.to_string())

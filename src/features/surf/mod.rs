@@ -105,6 +105,8 @@ pub(crate) mod extrema;
 pub(crate) mod haar;
 pub(crate) mod hessian;
 pub(crate) mod orientation;
+#[cfg(feature = "stages")]
+mod stages;
 pub(crate) mod window;
 
 use crate::error::{Error, Result};
@@ -282,6 +284,18 @@ impl Surf {
     /// mostly outside it are skipped and keypoints on its zero pixels
     /// dropped, see [`extrema`].
     fn fast_hessian(&self, sum: &Integral, mask: Option<&GrayImage>) -> Vec<KeyPoint> {
+        self.fast_hessian_tapped::<false>(sum, mask, &mut Vec::new())
+    }
+
+    /// [`Surf::fast_hessian`], and with `TAP` a copy of every layer it
+    /// computes, octave by octave, pushed on `layers` (a compile-time
+    /// constant: without it nothing is copied).
+    fn fast_hessian_tapped<const TAP: bool>(
+        &self,
+        sum: &Integral,
+        mask: Option<&GrayImage>,
+        layers: &mut Vec<(usize, Layer)>,
+    ) -> Vec<KeyPoint> {
         let p = &self.params;
         let threshold = p.hessian_threshold as f32;
         let min_side = (sum.rows - 1).min(sum.cols - 1) as i64;
@@ -300,8 +314,14 @@ impl Surf {
             let step = SAMPLE_STEP0 << octave;
             let mut below = Layer::compute(sum, layer_size(octave, 0), step);
             let mut mid = Layer::compute(sum, layer_size(octave, 1), step);
+            if TAP {
+                layers.extend([(octave, below.clone()), (octave, mid.clone())]);
+            }
             for layer in 1..=p.n_octave_layers {
                 let above = Layer::compute(sum, layer_size(octave, layer + 1), step);
+                if TAP {
+                    layers.push((octave, above.clone()));
+                }
                 extrema::find_maxima_in_layer(
                     sum,
                     mask_sum.as_ref(),

@@ -90,6 +90,15 @@ pub(crate) struct OriScratch {
     rounded: Vec<i32>,
 }
 
+#[cfg(feature = "stages")]
+impl OriScratch {
+    /// The Gaussian-weighted Haar responses `(x, y)` of the last
+    /// [`dominant_orientation`], one per sample inside the image.
+    pub(crate) fn responses(&self) -> (&[f32], &[f32]) {
+        (&self.x, &self.y)
+    }
+}
+
 /// The orientation of the keypoint at `(cx, cy)` with scale `s` and
 /// wavelet side `gws`, or `None` when no sample lies inside the image.
 pub(crate) fn dominant_orientation(
