@@ -128,7 +128,10 @@ pub(crate) fn compute_keypoints(
 /// `stages`): FAST's after the border cut and the first `retainBest`
 /// (FAST scores), and those the Harris `retainBest` keeps (Harris
 /// responses).
-pub(crate) type LevelCuts = Vec<(Vec<KeyPoint>, Vec<KeyPoint>)>;
+pub(crate) type LevelCuts = Vec<Cuts>;
+
+/// One level's two cuts (see [`LevelCuts`]).
+pub(crate) type Cuts = (Vec<KeyPoint>, Vec<KeyPoint>);
 
 /// [`compute_keypoints`], and with `TAP` each level's [`LevelCuts`]. The tap
 /// is a compile-time constant: without it the copies are compiled out and
@@ -146,7 +149,7 @@ pub(crate) fn compute_keypoints_tapped<const TAP: bool>(
     let umax = umax_table(half_patch);
     // Levels are independent: detected in parallel, concatenated in level
     // order, so the output does not depend on the thread count.
-    let per_level: Vec<(Vec<KeyPoint>, (Vec<KeyPoint>, Vec<KeyPoint>))> = levels
+    let per_level: Vec<(Vec<KeyPoint>, Cuts)> = levels
         .par_iter()
         .enumerate()
         .map(|(l, level)| {
