@@ -9,7 +9,8 @@
 //!
 //! Mapping: an unsigned float buffer is stretched linearly from its
 //! minimum (0) to its maximum (255); a signed one gets a diverging map,
-//! blue (−m) through white (0) to red (+m), `m` its largest magnitude.
+//! blue (−m) through white (0) to red (+m), `m` the 99.5th percentile of
+//! its magnitudes (larger ones saturate; the index gives `m` and the peak).
 //! Small pictures (longer side under [`SMALL`] pixels: crops, the last
 //! octaves) are enlarged by an integer factor (nearest neighbour) so that
 //! their longer side reaches [`MIN_SIDE`]; the factor is in the index.
@@ -157,6 +158,7 @@ fn page_html(stages: &Stages, source: &Path, rendered: &[Vec<Value>]) -> String 
     h.push_str("<h2>The algorithm</h2>\n<div class=\"doc\">\n");
     h.push_str(&markdown(&stages.doc));
     h.push_str("</div>\n");
+    let mut previous_doc: Option<&String> = None;
     for (stage, files) in stages.stages.iter().zip(rendered) {
         let _ = writeln!(
             h,
@@ -170,15 +172,25 @@ fn page_html(stages: &Stages, source: &Path, rendered: &[Vec<Value>]) -> String 
             escape(stage.opencv),
             escape(stage.parity)
         );
-        let _ = writeln!(
-            h,
-            "<details open=\"open\"><summary>How this step works (module doc)</summary>\n<div class=\"doc\">\n{}</div>\n</details>",
-            markdown(&stage.doc)
-        );
+        if previous_doc == Some(&stage.doc) {
+            h.push_str("<p>(Explained by the same module as the step above.)</p>\n");
+        } else {
+            let _ = writeln!(
+                h,
+                "<details open=\"open\"><summary>How this step works (module doc)</summary>\n<div class=\"doc\">\n{}</div>\n</details>",
+                markdown(&stage.doc)
+            );
+        }
+        previous_doc = Some(&stage.doc);
         h.push_str(&numbers_table(&stage.numbers));
         // Stages with many pictures (levels, octaves) show thumbnails,
-        // each linked to its full-size picture.
-        let class = if files.len() > 4 { "thumb" } else { "full" };
+        // each linked to its full-size picture: two a row when they come in
+        // pairs (AKAZE's Lt beside its Gaussian), three otherwise.
+        let class = match files.len() {
+            0..=4 => "full",
+            n if n % 2 == 0 => "pair",
+            _ => "thumb",
+        };
         for f in files {
             let file = f["file"].as_str().unwrap_or_default();
             let caption = f["caption"].as_str().unwrap_or_default();
@@ -200,7 +212,7 @@ fn page_html(stages: &Stages, source: &Path, rendered: &[Vec<Value>]) -> String 
 const STYLE: &str = "body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.45}\
 img{max-width:100%;image-rendering:pixelated;border:1px solid #ccc}\
 figure{display:inline-block;margin:.5em;vertical-align:top;max-width:100%}\
-figure.thumb{width:31%}figure.thumb img{width:100%}\
+figure.thumb{width:31%}figure.pair{width:47%}figure.thumb img,figure.pair img{width:100%}\
 figcaption{font-size:.85em;max-width:640px}.map{color:#777}\
 table{border-collapse:collapse;font-size:.9em}td{border:1px solid #ddd;padding:2px 6px;word-break:break-all}\
 .meta{background:#f4f4f4;padding:.5em}.doc{background:#fbfbf4;padding:.2em 1em}\
@@ -451,9 +463,22 @@ fn float_rgb(img: &vpr::image::float::FloatImage, signed: bool) -> (RgbImage, Va
         });
     let (w, h) = (img.width() as u32, img.height() as u32);
     if signed {
-        let m = lo.abs().max(hi.abs()).max(f32::MIN_POSITIVE);
+        // A few strong responses would leave the rest white: the scale is
+        // the 99.5th percentile of |v|, larger magnitudes saturate.
+        let mut mags: Vec<f32> = img.data().iter().map(|v| v.abs()).collect();
+        let k = (mags.len() * 995 / 1000).min(mags.len().saturating_sub(1));
+        let m = if mags.is_empty() {
+            0.0
+        } else {
+            *mags.select_nth_unstable_by(k, f32::total_cmp).1
+        };
+        let m = m.max(f32::MIN_POSITIVE);
         let out = RgbImage::from_fn(w, h, |x, y| diverging(img.get(x as usize, y as usize) / m));
-        (out, json!({"kind": "diverging", "min": -m, "max": m}))
+        let peak = lo.abs().max(hi.abs());
+        (
+            out,
+            json!({"kind": "diverging", "min": -m, "max": m, "peak": peak}),
+        )
     } else {
         let span = (hi - lo).max(f32::MIN_POSITIVE);
         let out = RgbImage::from_fn(w, h, |x, y| {

@@ -215,3 +215,70 @@ pub(crate) fn crop_float(img: &FloatImage, x: usize, y: usize, w: usize, h: usiz
         .collect();
     FloatImage::from_vec(w, h, data).expect("a region inside the image")
 }
+
+/// Circle and direction marks of a keypoint: radius `size/2`, a line along
+/// `angle` (degrees, measured towards y down, as ORB, AKAZE and SURF give
+/// it).
+pub(crate) fn oriented_marks(k: &super::KeyPoint) -> [Mark; 2] {
+    let (r, a) = (k.size / 2.0, k.angle.to_radians());
+    [
+        Mark::Circle {
+            x: k.x,
+            y: k.y,
+            radius: r,
+            tone: Tone::Kept,
+        },
+        Mark::Line {
+            x0: k.x,
+            y0: k.y,
+            x1: k.x + r * a.cos(),
+            y1: k.y + r * a.sin(),
+            tone: Tone::Note,
+        },
+    ]
+}
+
+/// `image` with a circle of radius `size/2` around every keypoint.
+pub(crate) fn keypoints_picture(image: &GrayImage, keypoints: &[super::KeyPoint]) -> Picture {
+    let mut pic = Picture::new(
+        "keypoints",
+        format!("{} keypoints on the input, radius size/2", keypoints.len()),
+        Content::Gray(image.clone()),
+    );
+    pic.marks = keypoints
+        .iter()
+        .map(|k| Mark::Circle {
+            x: k.x,
+            y: k.y,
+            radius: k.size / 2.0,
+            tone: Tone::Kept,
+        })
+        .collect();
+    pic
+}
+
+/// `image` with the circle and direction of the keypoints at `chosen`.
+pub(crate) fn orientation_picture(
+    image: &GrayImage,
+    keypoints: &[super::KeyPoint],
+    chosen: &[usize],
+    caption: String,
+) -> Picture {
+    let mut pic = Picture::new("orientation", caption, Content::Gray(image.clone()));
+    pic.marks = chosen
+        .iter()
+        .flat_map(|&i| oriented_marks(&keypoints[i]))
+        .collect();
+    pic
+}
+
+/// The number row of keypoint `i`: every field.
+pub(crate) fn keypoint_number(i: usize, k: &super::KeyPoint) -> (String, String) {
+    number(
+        &format!("keypoint {i}"),
+        format!(
+            "x {} y {} size {} angle {}° response {} octave {} class_id {}",
+            k.x, k.y, k.size, k.angle, k.response, k.octave, k.class_id
+        ),
+    )
+}

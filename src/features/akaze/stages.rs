@@ -3,7 +3,8 @@
 use super::{detect, scale_space, Akaze};
 use crate::error::Result;
 use crate::features::stages::{
-    crop_float, module_doc, number, strongest, Content, Mark, Picture, Stage, Stages, Tone,
+    crop_float, keypoint_number, keypoints_picture, module_doc, number, orientation_picture,
+    strongest, Content, Mark, Picture, Stage, Stages, Tone,
 };
 use crate::features::{Descriptors, Detector};
 use crate::image::filter_f32::gaussian_blur_f32;
@@ -167,21 +168,9 @@ impl Akaze {
             "keypoints after refinement and the max_points cut",
             keypoints.len(),
         ));
-        let mut pic = Picture::new(
-            "keypoints",
-            format!("{} keypoints on the input, radius size/2", keypoints.len()),
-            Content::Gray(image.clone()),
-        );
-        pic.marks = keypoints
-            .iter()
-            .map(|k| Mark::Circle {
-                x: k.x,
-                y: k.y,
-                radius: k.size / 2.0,
-                tone: Tone::Kept,
-            })
-            .collect();
-        detection.pictures.push(pic);
+        detection
+            .pictures
+            .push(keypoints_picture(image, &keypoints));
 
         let mut orientation = Stage::new(
             6,
@@ -191,31 +180,15 @@ impl Akaze {
             "angles bit-exact on every fixture: tests/akaze_parity.rs akaze_is_bit_exact_on_every_fixture",
         );
         let chosen = strongest(&keypoints, ORIENTED);
-        let mut pic = Picture::new(
-            "orientation",
+        let pic = orientation_picture(
+            image,
+            &keypoints,
+            &chosen,
             format!(
                 "the {} strongest keypoints and their dominant direction",
                 chosen.len()
             ),
-            Content::Gray(image.clone()),
         );
-        for &i in &chosen {
-            let k = &keypoints[i];
-            let (r, a) = (k.size / 2.0, k.angle.to_radians());
-            pic.marks.push(Mark::Circle {
-                x: k.x,
-                y: k.y,
-                radius: r,
-                tone: Tone::Kept,
-            });
-            pic.marks.push(Mark::Line {
-                x0: k.x,
-                y0: k.y,
-                x1: k.x + r * a.cos(),
-                y1: k.y + r * a.sin(),
-                tone: Tone::Note,
-            });
-        }
         orientation.pictures.push(pic);
 
         let mut mldb = Stage::new(
@@ -268,13 +241,7 @@ impl Akaze {
                 }
             }
             mldb.pictures.push(pic);
-            mldb.numbers.push(number(
-                &format!("keypoint {i}"),
-                format!(
-                    "x {} y {} size {} angle {}° response {} octave {} level {}",
-                    k.x, k.y, k.size, k.angle, k.response, k.octave, k.class_id
-                ),
-            ));
+            mldb.numbers.push(keypoint_number(i, k));
             mldb.numbers.push(number(
                 &format!("descriptor {i}"),
                 data[i * cols..(i + 1) * cols]

@@ -3,7 +3,8 @@
 use super::{describe, detect, Orb};
 use crate::error::Result;
 use crate::features::stages::{
-    crop, module_doc, number, strongest, Content, Mark, Picture, Stage, Stages, Tone,
+    crop, keypoint_number, module_doc, number, orientation_picture, strongest, Content, Mark,
+    Picture, Stage, Stages, Tone,
 };
 use crate::features::{Descriptors, Detector, KeyPoint};
 use crate::image::fastmath::cv_round;
@@ -98,42 +99,19 @@ impl Orb {
             "angles bit-exact on every fixture: tests/opencv_parity.rs fast_orb_and_sift_are_bit_exact_on_every_fixture",
         );
         let chosen = strongest(&keypoints, ORIENTED);
-        let mut pic = Picture::new(
-            "orientation",
+        let pic = orientation_picture(
+            image,
+            &keypoints,
+            &chosen,
             format!(
                 "the {} strongest keypoints on the input image: circle of radius patchSize·scale/2, line towards the intensity centroid",
                 chosen.len()
             ),
-            Content::Gray(image.clone()),
         );
-        for &i in &chosen {
-            let k = &keypoints[i];
-            let r = k.size / 2.0;
-            let (c, s) = (k.angle.to_radians().cos(), k.angle.to_radians().sin());
-            pic.marks.push(Mark::Circle {
-                x: k.x,
-                y: k.y,
-                radius: r,
-                tone: Tone::Kept,
-            });
-            pic.marks.push(Mark::Line {
-                x0: k.x,
-                y0: k.y,
-                x1: k.x + r * c,
-                y1: k.y + r * s,
-                tone: Tone::Note,
-            });
-        }
         orientation.pictures.push(pic);
         for &i in chosen.iter().take(5) {
             let k = &keypoints[i];
-            orientation.numbers.push(number(
-                &format!("keypoint {i}"),
-                format!(
-                    "x {} y {} angle {}° response {} octave {}",
-                    k.x, k.y, k.angle, k.response, k.octave
-                ),
-            ));
+            orientation.numbers.push(keypoint_number(i, k));
         }
 
         let mut brief = Stage::new(
@@ -207,13 +185,7 @@ impl Orb {
             }
             brief.pictures.push(pic);
             let row = &data[i * describe::DESCRIPTOR_BYTES..(i + 1) * describe::DESCRIPTOR_BYTES];
-            brief.numbers.push(number(
-                &format!("keypoint {i}"),
-                format!(
-                    "x {} y {} size {} angle {}° response {} octave {}",
-                    k.x, k.y, k.size, k.angle, k.response, k.octave
-                ),
-            ));
+            brief.numbers.push(keypoint_number(i, k));
             brief.numbers.push(number(
                 &format!("descriptor {i}"),
                 row.iter().map(|b| format!("{b:02x}")).collect::<String>(),

@@ -6,7 +6,8 @@ use super::refine::Rejection;
 use super::{base, keypoints, pyramid, Sift};
 use crate::error::Result;
 use crate::features::stages::{
-    crop_float, module_doc, number, strongest, Content, Mark, Picture, Stage, Stages, Tone,
+    crop_float, keypoint_number, module_doc, number, strongest, Content, Mark, Picture, Stage,
+    Stages, Tone,
 };
 use crate::features::{Detector, KeyPoint};
 use crate::image::float::FloatImage;
@@ -216,13 +217,7 @@ impl Sift {
             let patch = crop_float(g, x0, y0, w, h);
             let (px, py) = (cx - x0 as f32, cy - y0 as f32);
             let numbers = [
-                number(
-                    &format!("keypoint {i}"),
-                    format!(
-                        "x {} y {} size {} angle {}° response {} octave {octave} layer {layer}",
-                        k.x, k.y, k.size, k.angle, k.response
-                    ),
-                ),
+                keypoint_number(i, &k),
                 number("scale in octave pixels (scl)", scl),
             ];
             orientation.numbers.extend(numbers.clone());

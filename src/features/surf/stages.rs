@@ -5,7 +5,8 @@ use super::orientation::{self, OriScratch};
 use super::{Surf, SCALE_PER_SIZE};
 use crate::error::Result;
 use crate::features::stages::{
-    crop, float, module_doc, number, strongest, Content, Mark, Picture, Stage, Stages, Tone,
+    crop, float, keypoint_number, keypoints_picture, module_doc, number, strongest, Content, Mark,
+    Picture, Stage, Stages, Tone,
 };
 use crate::features::Detector;
 use crate::image::GrayImage;
@@ -83,21 +84,7 @@ impl Surf {
             number("interpolated maxima", found),
             number("kept after orientation (inside the image)", keypoints.len()),
         ]);
-        let mut pic = Picture::new(
-            "keypoints",
-            format!("{} keypoints on the input, radius size/2", keypoints.len()),
-            Content::Gray(image.clone()),
-        );
-        pic.marks = keypoints
-            .iter()
-            .map(|k| Mark::Circle {
-                x: k.x,
-                y: k.y,
-                radius: k.size / 2.0,
-                tone: Tone::Kept,
-            })
-            .collect();
-        extrema.pictures.push(pic);
+        extrema.pictures.push(keypoints_picture(image, &keypoints));
 
         let mut haar = Stage::new(
             4,
@@ -202,13 +189,7 @@ impl Surf {
             ];
             haar.pictures.push(window);
             haar.numbers.extend([
-                number(
-                    &format!("keypoint {i}"),
-                    format!(
-                        "x {} y {} size {} angle {}° response {} octave {}",
-                        k.x, k.y, k.size, k.angle, k.response, k.octave
-                    ),
-                ),
+                keypoint_number(i, &k),
                 number("s = 1.2·size/9", s),
                 number("wavelet side 2·cvRound(2s)", gws),
                 number(
