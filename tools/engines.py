@@ -2,7 +2,9 @@
 """A vpr map served by FAISS and by Milvus Lite, checked against `vpr query`.
 
 Installs nothing. Needs `pip install faiss-cpu pymilvus milvus-lite numpy`
-and a `vpr` binary (`cargo build --release`).
+and a `vpr` binary (`cargo build --release`). With the Python package
+installed (`pip install ./python`), the vectors come from
+`vpr.Map.vectors()`, checked equal to the export's.
 
     tools/engines.py --map MAP.vprmap QUERY.png … [--vpr target/release/vpr]
                      [--json OUT.json] [--skip-milvus]
@@ -171,6 +173,17 @@ def main():
         meta = json.load(open(os.path.join(tmp, "meta.json")))
         names = open(os.path.join(tmp, "names.txt")).read().splitlines()
         vectors = np.load(os.path.join(tmp, "vectors.npy"))
+        try:
+            import vpr  # the Python package (python/), when installed
+        except ImportError:
+            vpr = None
+        if vpr is not None:
+            # The map's vectors straight from the package, no file: they must be the export's.
+            direct = vpr.Map.load(a.map).vectors()
+            if not np.array_equal(direct, vectors):
+                sys.exit("vpr.Map.vectors() differs from the export's vectors.npy")
+            vectors = direct
+            print("vectors from vpr.Map.vectors(), equal to the export's vectors.npy")
         queries = np.ascontiguousarray(np.load(qfile), dtype=np.float32)
         keep = np.setdiff1d(np.arange(len(names)), np.array(meta["empty"], dtype=np.int64))
         rows = np.ascontiguousarray(vectors[keep], dtype=np.float32)

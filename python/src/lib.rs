@@ -13,7 +13,9 @@
 //! Input arrays are checked here (dtype, shape, mask size) so that nothing
 //! reaches the library that could make it fail other than with an error.
 
-use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
+use numpy::{
+    PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::{PyException, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
@@ -844,6 +846,34 @@ impl Map {
     #[getter]
     fn vlad_dim(&self) -> usize {
         self.map.vlad_dim()
+    }
+
+    /// Dimensions of the searched vectors: `vlad_dim`, or the PCA's output
+    /// of a compact map.
+    #[getter]
+    fn index_dim(&self) -> usize {
+        self.map.index_dim()
+    }
+
+    /// The reference vectors exactly as the search compares queries with
+    /// them, what `vpr export` writes: `float32` `(len, index_dim)`, one
+    /// row per reference in map order (the full VLAD, its PCA projection,
+    /// or its f16/int8 code decoded; zeros for a reference without
+    /// descriptors, listed by `vpr export` as `empty`). Rows are written
+    /// straight into the array numpy owns, once: the map keeps them in
+    /// several layouts (dense, block-sparse, codes), so there is no one
+    /// buffer to lend without copying.
+    fn vectors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let (n, d) = (self.map.len(), self.map.index_dim());
+        let out = PyArray2::<f32>::zeros(py, [n, d], false);
+        {
+            let mut rows = out.readwrite();
+            let flat = rows.as_slice_mut()?;
+            for (i, row) in flat.chunks_exact_mut(d.max(1)).enumerate().take(n) {
+                self.map.searched_vector_into(i, row);
+            }
+        }
+        Ok(out)
     }
 
     /// The map's vocabulary.

@@ -144,3 +144,24 @@ def test_the_localiser_answers_as_vpr_localise_does(folders, vpr_cli, tmp_path):
         vpr.Localiser(vpr.Map.build(folders / "reference", voc), verify=3)
     with pytest.raises(ValueError, match="model"):
         vpr.Localiser(m, model="affine")
+
+
+def test_vectors_are_what_vpr_export_writes(folders, vpr_cli, tmp_path):
+    voc = vpr.Vocabulary.train_folder(folders / "training", "orb", words=16, seed=3)
+    voc.save(tmp_path / "v.vocab")
+    for compact in ("none", "int8", "pca:dims=4"):
+        path = tmp_path / f"{compact}.vprmap"
+        vpr_cli("map", "--vocab", tmp_path / "v.vocab", "--images", folders / "reference",
+                "--compact", compact, "--out", path)
+        out = tmp_path / f"export-{compact}"
+        vpr_cli("export", path, "--format", "npy", "--out", out)
+        m = vpr.Map.load(path)
+        v = m.vectors()
+        assert v.dtype == np.float32 and v.shape == (len(m), m.index_dim)
+        assert np.array_equal(v, np.load(out / "vectors.npy")), compact
+        assert (out / "names.txt").read_text().split("\n")[:len(m)] == m.names
+    # The nearest row to a reference's own vector is itself: the rows are the searched space.
+    m = vpr.Map.load(tmp_path / "none.vprmap")
+    v = m.vectors()
+    q = m.query(image("graf1"), top=1)
+    assert int(np.argmin(((v - v[q.indices[0]]) ** 2).sum(axis=1))) == q.indices[0]
