@@ -7,10 +7,12 @@
 //! `fixtures/opencv/masked/<spec>/`. Each detector applies a mask in its
 //! own place (ORB down its pyramid before the level budgets, SIFT after
 //! `retainBest`, AKAZE before `max_points`, FAST and AGAST after their
-//! non-maximum suppression, BRISK before its border filter), so only an
-//! exact match shows that the place is right: every case is bit-exact.
-//! SURF's masked references need the nonfree build and are not committed;
-//! a missing reference is a failure, so SURF is not listed here.
+//! non-maximum suppression, BRISK before its border filter, SURF by the
+//! mask's integral over each candidate's box before interpolation), so only
+//! an exact match shows that the place is right: every case is bit-exact.
+//! SURF's references come from the nonfree build
+//! (`tools/build_opencv_nonfree.sh`), which reproduces every other
+//! detector's masked reference byte for byte.
 //!
 //! The masks are also checked to change the output (a mask that the code
 //! ignored would otherwise pass wherever it excludes nothing).
@@ -28,6 +30,7 @@ const CASES: &[(&str, &str, &[&str])] = &[
     ("akaze", "akaze", &["box", "basketball1"]),
     ("sift", "sift", &["box", "basketball1"]),
     ("sift:nfeatures=200", "sift_nfeatures-200", &["box"]),
+    ("surf", "surf", &["box", "basketball1"]),
     ("fast", "fast", &["box", "basketball1"]),
     ("agast", "agast", &["box", "basketball1"]),
 ];

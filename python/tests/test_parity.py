@@ -35,7 +35,7 @@ def test_default_parameters(name, stem):
     assert_bit_exact(kps, desc, load_fixture(fixture_path(name, stem)), f"{name} on {stem}")
 
 
-@pytest.mark.parametrize("name", ["orb", "brisk", "akaze", "sift", "fast", "agast"])
+@pytest.mark.parametrize("name", ["orb", "brisk", "akaze", "sift", "surf", "fast", "agast"])
 @pytest.mark.parametrize("stem", ["box", "basketball1"])
 def test_masks(name, stem):
     img, m = image(stem), mask(stem)
