@@ -77,8 +77,10 @@ pub enum Engine {
     Qdrant,
 }
 
+#[doc(hidden)]
 /// Dimensions a Milvus vector field takes at most.
 pub const MILVUS_MAX_DIM: usize = 32_768;
+#[doc(hidden)]
 /// Dimensions a Qdrant vector takes at most.
 pub const QDRANT_MAX_DIM: usize = 65_535;
 
@@ -128,6 +130,7 @@ impl Engine {
     }
 }
 
+#[doc(hidden)]
 /// The engines whose cap vectors of `dim` dimensions exceed, and the note
 /// `vpr export` prints about them (empty when none does).
 pub fn cap_note(dim: usize) -> String {
@@ -149,6 +152,7 @@ pub fn cap_note(dim: usize) -> String {
     )
 }
 
+#[doc(hidden)]
 /// The bytes of `rows` (`n × dim` values, row-major) in `format`.
 pub fn encode_vectors(rows: &[f32], dim: usize, format: Format) -> Result<Vec<u8>> {
     if dim == 0 || !rows.len().is_multiple_of(dim) {
@@ -175,6 +179,7 @@ pub fn encode_vectors(rows: &[f32], dim: usize, format: Format) -> Result<Vec<u8
     Ok(out)
 }
 
+#[doc(hidden)]
 /// Writes `rows` (`n × dim` values) to `path` in `format`, atomically.
 pub fn write_vectors(path: &Path, rows: &[f32], dim: usize, format: Format) -> Result<()> {
     crate::util::write_atomic(path, &encode_vectors(rows, dim, format)?)
@@ -196,6 +201,7 @@ fn npy_header(n: usize, d: usize) -> Vec<u8> {
     out
 }
 
+#[doc(hidden)]
 /// What [`export_map`] wrote.
 #[derive(Clone, Debug)]
 pub struct Exported {

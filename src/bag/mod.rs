@@ -103,7 +103,9 @@ mod source;
 #[doc(hidden)]
 pub use chunk::Compression;
 pub use extract::{extract, ExtractSummary};
-pub use frames::{Frame, FrameOptions, Frames};
+#[doc(hidden)]
+pub use frames::Frames;
+pub use frames::{Frame, FrameOptions};
 #[doc(hidden)]
 pub use message::ImageType;
 #[doc(hidden)]

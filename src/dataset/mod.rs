@@ -54,7 +54,9 @@ pub mod ground_truth;
 pub mod synthetic;
 
 pub use crate::source::{FolderSource, ImageSource, MemorySource, Skipped, Subset};
-pub use config::{adhoc, DatasetsFile, OpenOptions, DEFAULT_DATASET};
+#[doc(hidden)]
+pub use config::DEFAULT_DATASET;
+pub use config::{adhoc, DatasetsFile, OpenOptions};
 
 /// For each query image (by index), the indices of the reference images that
 /// show the same place. An empty list means the query has no true match in

@@ -112,6 +112,7 @@ mod render;
 
 #[doc(hidden)]
 pub use flight::MAX_STRIP_VARIANTS;
+#[doc(hidden)]
 pub use footprint::FOOTPRINT_OVERLAP;
 use render::{homography, render};
 #[doc(hidden)]

@@ -29,6 +29,7 @@ pub mod params;
 pub mod registry;
 pub mod sift;
 #[cfg(feature = "stages")]
+#[doc(hidden)]
 pub mod stages;
 pub mod surf;
 

@@ -54,7 +54,11 @@ mod linalg;
 mod matching;
 mod ransac;
 
-pub use matching::{DescriptorView, Match, MatchParams, Matcher};
-pub use ransac::{Estimate, Model, Ransac, RansacParams};
+#[doc(hidden)]
+pub use matching::{DescriptorView, Match};
+pub use matching::{MatchParams, Matcher};
+#[doc(hidden)]
+pub use ransac::Estimate;
+pub use ransac::{Model, Ransac, RansacParams};
 #[doc(hidden)]
 pub use ransac::{MAX_ATTEMPTS, REFITS};

@@ -84,6 +84,7 @@ use crate::distance::{sq_dist, sq_dist_wide};
 use crate::error::{Error, Result};
 
 /// scikit-learn's `BallTree` default leaf size, used by the study.
+#[doc(hidden)]
 pub const LEAF_SIZE: usize = 40;
 
 /// Relative slack of the pruning test (see the module docs); far above the

@@ -93,6 +93,7 @@ pub use feature_set::FeatureSet;
 pub use file::FORMAT_VERSION;
 #[doc(hidden)]
 pub use file::{FEATURES_MAGIC, FEATURES_VERSION, MAP_MAGIC, VOCAB_MAGIC};
+#[doc(hidden)]
 pub use verify_part::VerificationData;
 #[doc(hidden)]
 pub use verify_part::DEFAULT_VERIFY_KEYPOINTS;

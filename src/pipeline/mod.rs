@@ -51,7 +51,9 @@
 pub mod flight;
 mod steps;
 
-pub use steps::{Step, StepRun};
+pub use steps::Step;
+#[doc(hidden)]
+pub use steps::StepRun;
 
 use crate::dataset::{Dataset, GroundTruth};
 use crate::error::{Error, Result};
@@ -83,6 +85,7 @@ pub struct SequenceRun {
 /// Step 1: fails, naming the dataset and the sequence, if a query
 /// sequence's ground truth does not have one entry per query image, or names
 /// a reference index outside the reference sequence.
+#[doc(hidden)]
 pub fn check_dataset(dataset: &Dataset) -> Result<()> {
     let references = dataset.reference.len();
     for seq in &dataset.queries {
@@ -108,6 +111,7 @@ pub fn check_dataset(dataset: &Dataset) -> Result<()> {
 
 /// Step 3's thread: a one-thread rayon pool on which queries are answered
 /// one after another (see the module docs).
+#[doc(hidden)]
 pub struct QueryThread {
     pool: rayon::ThreadPool,
 }
