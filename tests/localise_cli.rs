@@ -6,20 +6,7 @@ mod common;
 
 use std::path::Path;
 
-fn vpr(args: &[&str]) -> (i32, String, String) {
-    let out = common::vpr_command().args(args).output().expect("runs vpr");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn ok(args: &[&str]) -> String {
-    let (code, out, err) = vpr(args);
-    assert_eq!(code, 0, "vpr {args:?} failed: {err}");
-    out
-}
+use common::{vpr, vpr_ok as ok};
 
 /// Copies fixture images into `dir`, `(fixture, file name)`.
 fn copy_as(dir: &Path, files: &[(&str, &str)]) {
