@@ -6,7 +6,8 @@
 //! `tests/sift_stages.rs` through `tests/common/stage_crcs.rs`; AKAZE's
 //! `Lt`/`Ldet` CRC-32s in `fixtures/opencv/akaze_stages/`), and elsewhere
 //! against what the detector itself returns (keypoints and descriptor
-//! rows, which the parity tests compare with OpenCV bit for bit).
+//! rows, which the parity tests compare with OpenCV bit for bit; BRISK's
+//! layers against the `INTER_AREA` resize `tests/primitives.rs` checks).
 #![cfg(feature = "stages")]
 
 mod common;
@@ -206,6 +207,109 @@ fn surf_pictures_are_the_detectors_layers_and_responses() {
     }
 }
 
+#[test]
+fn brisk_pictures_are_the_detectors_layers_and_keypoints() {
+    use vpr::features::brisk::{Brisk, BriskParams};
+    use vpr::image::resize::resize_area;
+    let img = common::fixture_image("box");
+    let brisk = Brisk::new(BriskParams::default()).unwrap();
+    let stages = brisk.stages(&img).unwrap();
+    // Layer 0 is the input, layer 1 its INTER_AREA reduction to 2/3, every
+    // other the INTER_AREA halving of the layer two below
+    // (tests/primitives.rs checks INTER_AREA against OpenCV).
+    let mut layers: Vec<vpr::image::GrayImage> = Vec::new();
+    for i in 0..6 {
+        let Content::Gray(layer) = &picture(&stages, &format!("layer{i}")).content else {
+            panic!("layer {i} is 8-bit");
+        };
+        let want = match i {
+            0 => img.clone(),
+            1 => resize_area(&img, 2 * (img.width() / 3), 2 * (img.height() / 3)),
+            _ => {
+                let src = &layers[i - 2];
+                resize_area(src, src.width() / 2, src.height() / 2)
+            }
+        };
+        assert_eq!(layer, &want, "layer {i}");
+        let Content::Float { image: score, .. } = &picture(&stages, &format!("score{i}")).content
+        else {
+            panic!("score {i} is a float picture");
+        };
+        assert_eq!(
+            (score.width(), score.height()),
+            (want.width(), want.height())
+        );
+        layers.push(want);
+    }
+    // The keypoints and descriptor shown are those `detect_and_compute`
+    // returns (tests/brisk_parity.rs checks them against OpenCV).
+    let f = brisk.detect_and_compute(&img).unwrap();
+    let refined: usize = number(&stages, 3, "keypoints refined (before the border cut)")
+        .parse()
+        .unwrap();
+    assert_eq!(
+        number(&stages, 5, "keypoints kept by the border cut"),
+        format!("{} of {refined}", f.keypoints.len())
+    );
+    let kept: usize = (0..6)
+        .map(|l| {
+            let v = number(
+                &stages,
+                2,
+                &format!("layer {l}: corners → 2-D maxima → 3-D maxima → kept"),
+            );
+            let counts: Vec<usize> = v.split(" → ").map(|c| c.parse().unwrap()).collect();
+            assert!(counts.windows(2).all(|w| w[0] >= w[1]), "layer {l}: {v}");
+            counts[3]
+        })
+        .sum();
+    assert_eq!(kept, refined);
+    // The refinement record is the keypoint the detector returned.
+    let fields = number(&stages, 3, "refined keypoint");
+    assert!(
+        f.keypoints.iter().any(|k| fields
+            == format!(
+                "x {} y {} size {} response {}",
+                k.x, k.y, k.size, k.response
+            )),
+        "{fields}"
+    );
+    let Descriptors::Binary { data, .. } = &f.descriptors else {
+        panic!("BRISK descriptors are binary");
+    };
+    let (name, hex) = stages.stages[5]
+        .numbers
+        .iter()
+        .find(|(k, _)| k.starts_with("descriptor "))
+        .unwrap();
+    let i: usize = name["descriptor ".len()..].parse().unwrap();
+    let want: String = data[i * 64..(i + 1) * 64]
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(hex, &want);
+    let (_, row) = stages.stages[4]
+        .numbers
+        .iter()
+        .find(|(k, _)| k == &format!("keypoint {i}"))
+        .unwrap();
+    let k = f.keypoints[i];
+    assert!(row.starts_with(&format!(
+        "x {} y {} size {} angle {}°",
+        k.x, k.y, k.size, k.angle
+    )));
+    for name in [
+        "patch_below",
+        "patch_here",
+        "patch_above",
+        "scale_parabola",
+        "pattern_short_pairs",
+        "pattern_long_pairs",
+    ] {
+        picture(&stages, name);
+    }
+}
+
 /// Runs `vpr stages … --html` and checks the page and the index.
 fn page_is_well_formed(detector: &str) {
     let dir = tempfile::tempdir().unwrap();
@@ -285,7 +389,7 @@ fn page_is_well_formed(detector: &str) {
 
 #[test]
 fn pages_are_well_formed_and_complete() {
-    for detector in ["orb", "sift", "akaze", "surf"] {
+    for detector in ["orb", "brisk", "sift", "akaze", "surf"] {
         page_is_well_formed(detector);
     }
 }

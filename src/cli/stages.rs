@@ -23,6 +23,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use vpr::eval::draw::{png, to_rgb};
 use vpr::features::akaze::{Akaze, AkazeParams};
+use vpr::features::brisk::{Brisk, BriskParams};
 use vpr::features::orb::{Orb, OrbParams};
 use vpr::features::registry::DetectorSpec;
 use vpr::features::sift::{Sift, SiftParams};
@@ -69,8 +70,9 @@ pub fn capture(spec: &DetectorSpec, image: &vpr::image::GrayImage) -> Result<Sta
         "sift" => Sift::new(spec.params::<SiftParams>()?)?.stages(image),
         "akaze" => Akaze::new(spec.params::<AkazeParams>()?)?.stages(image),
         "surf" => Surf::new(spec.params::<SurfParams>()?)?.stages(image),
+        "brisk" => Brisk::new(spec.params::<BriskParams>()?)?.stages(image),
         other => Err(Error::invalid(format!(
-            "vpr stages: no stage pictures for `{other}` (orb, sift, akaze, surf)"
+            "vpr stages: no stage pictures for `{other}` (orb, brisk, sift, akaze, surf)"
         ))),
     }
 }

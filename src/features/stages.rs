@@ -216,6 +216,16 @@ pub(crate) fn crop_float(img: &FloatImage, x: usize, y: usize, w: usize, h: usiz
     FloatImage::from_vec(w, h, data).expect("a region inside the image")
 }
 
+/// The region of `img` within `half` pixels of (`x`, `y`), clipped to the
+/// image, and its top-left corner (to shift marks into it).
+pub(crate) fn crop_around(img: &GrayImage, x: f32, y: f32, half: usize) -> (GrayImage, f32, f32) {
+    let (cx, cy) = (x.max(0.0) as usize, y.max(0.0) as usize);
+    let (x0, y0) = (cx.saturating_sub(half), cy.saturating_sub(half));
+    let w = (cx + half + 1).min(img.width()).saturating_sub(x0);
+    let h = (cy + half + 1).min(img.height()).saturating_sub(y0);
+    (crop(img, x0, y0, w, h), x0 as f32, y0 as f32)
+}
+
 /// Circle and direction marks of a keypoint: radius `size/2`, a line along
 /// `angle` (degrees, measured towards y down, as ORB, AKAZE and SURF give
 /// it).

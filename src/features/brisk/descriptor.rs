@@ -53,6 +53,22 @@ pub(crate) fn drop_border_keypoints(
     scales
 }
 
+/// The pattern rotation of an angle in degrees: `int(1024·angle/360 + 0.5)`
+/// wrapped into `0..1024` (0 for OpenCV's "no angle", −1).
+pub(crate) fn rotation_index(angle: f32) -> usize {
+    if angle == -1.0 {
+        return 0;
+    }
+    let mut t = (N_ROT as f64 * (angle as f64 / 360.0) + 0.5) as i32;
+    if t < 0 {
+        t += N_ROT as i32;
+    }
+    if t >= N_ROT as i32 {
+        t -= N_ROT as i32;
+    }
+    t as usize
+}
+
 /// Orients the keypoints and, when `with_descriptors`, computes their
 /// descriptors (`pattern.bytes()` each, row-major; empty otherwise).
 pub(crate) fn describe(
@@ -91,18 +107,7 @@ pub(crate) fn describe(
             }
             continue;
         };
-        let theta = if kp.angle == -1.0 {
-            0
-        } else {
-            let mut t = (N_ROT as f64 * (kp.angle as f64 / 360.0) + 0.5) as i32;
-            if t < 0 {
-                t += N_ROT as i32;
-            }
-            if t >= N_ROT as i32 {
-                t -= N_ROT as i32;
-            }
-            t as usize
-        };
+        let theta = rotation_index(kp.angle);
         if kp.angle < 0.0 {
             kp.angle += 360.0;
         }

@@ -84,6 +84,8 @@ pub(crate) mod nonmax;
 pub(crate) mod pattern;
 pub(crate) mod refine;
 pub(crate) mod scale_space;
+#[cfg(feature = "stages")]
+mod stages;
 
 use super::params::{Access, Bounds, Param, Params};
 use super::{DescriptorKind, Descriptors, Detector, Features, KeyPoint};

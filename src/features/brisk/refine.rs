@@ -18,9 +18,11 @@
 //!    scores, in integers; its maximum inside `[−1, 1]²` (or on the border
 //!    of that square, or at a corner when the fit has no maximum).
 //! 4. **Scale** (`refine1D`, `_1`, `_2`): a parabola through the three
-//!    maxima (below, here, above) at the relative scales (0.75, 1, 1.5),
-//!    (2/3, 1, 4/3) or (0.7, 1, 1.5), with the scores ×1024 in integers,
-//!    clamped to the interval; the position is interpolated between this
+//!    maxima (below, here, above) at the relative scales (0.75, 1, 1.5) or
+//!    (2/3, 1, 4/3), with the scores ×1024 in integers, its maximum clamped
+//!    to that interval. Around octave 0 the coefficients are those of
+//!    samples at (0.5, 1, 1.5) and the clamp is to [0.7, 1.5], as in
+//!    OpenCV's `refine1D_2`. The position is interpolated between this
 //!    layer's and the neighbour's offsets in proportion.
 //! 5. The keypoint is kept when the refined score exceeds the threshold:
 //!    `pt = (x + δ)·t + offset`, `size = 12·t·scale`, `response` = refined
@@ -38,7 +40,7 @@ const SAFETY_FACTOR: f32 = 1.0;
 
 /// The 3×3 patch around `(x, y)`: `p[a][b]` is OpenCV's `s_a_b`, the score
 /// at `(x − 1 + a, y − 1 + b)`.
-type Patch = [[i32; 3]; 3];
+pub(crate) type Patch = [[i32; 3]; 3];
 
 fn patch(layer: &mut Layer, x: i32, y: i32) -> Patch {
     let mut p = [[0; 3]; 3];
@@ -64,12 +66,112 @@ fn patch_f(layer: &mut Layer, x: f32, y: f32) -> Patch {
 
 /// `getKeypoints`: every keypoint of the pyramid, before orientation.
 pub(crate) fn get_keypoints(pyr: &mut [Layer], threshold: i32) -> Vec<KeyPoint> {
+    get_keypoints_tapped::<false>(pyr, threshold, &mut Tap::default())
+}
+
+#[cfg_attr(not(feature = "stages"), allow(dead_code))]
+/// A 3×3 score neighbourhood the refinement read, and its quadratic fit
+/// (feature `stages`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Neighbourhood {
+    /// The layer it was read from; `None` for the virtual layer below
+    /// layer 0 (layer 0 scored by AGAST-5/8).
+    pub layer: Option<usize>,
+    /// Its centre, in that layer's pixels.
+    pub x: i32,
+    /// Its centre, in that layer's pixels.
+    pub y: i32,
+    /// The scan box of `getScoreMaxAbove`/`Below` in that layer
+    /// `(x₋₁, x₁, y₋₁, y₁)`, or the centre's 3×3 for the keypoint's own layer.
+    pub window: (f32, f32, f32, f32),
+    /// `patch[a][b]`: the score at `(x − 1 + a, y − 1 + b)`.
+    pub patch: Patch,
+    /// `subpixel2D` of the patch: `(max, δx, δy)` in that layer's pixels.
+    pub fit: (f32, f32, f32),
+    /// The maximum the scale parabola uses.
+    pub max: f32,
+    /// The fitted offset mapped into the keypoint's layer (clamped to ±1).
+    pub dx: f32,
+    /// The fitted offset mapped into the keypoint's layer (clamped to ±1).
+    pub dy: f32,
+}
+
+#[cfg_attr(not(feature = "stages"), allow(dead_code))]
+/// How one keypoint was refined (feature `stages`): the neighbourhoods
+/// of its layer and of the layers below and above, and the scale parabola.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Refinement {
+    /// The corner's layer and position in it.
+    pub layer: usize,
+    /// The corner's position in its layer.
+    pub x: i32,
+    /// The corner's position in its layer.
+    pub y: i32,
+    /// The corner's own score (the 3-D maximum test's threshold).
+    pub center: i32,
+    /// The layer below (none for a single-layer pyramid).
+    pub below: Option<Neighbourhood>,
+    /// The keypoint's own layer.
+    pub here: Neighbourhood,
+    /// The layer above (none for the top layer).
+    pub above: Option<Neighbourhood>,
+    /// The parabola's samples (below, here, above); only with both
+    /// neighbours.
+    pub samples: [f32; 3],
+    /// The refined scale relative to the layer's (1 without a parabola).
+    pub relative_scale: f32,
+    /// The keypoint made.
+    pub keypoint: KeyPoint,
+}
+
+impl Default for Refinement {
+    fn default() -> Self {
+        Refinement {
+            layer: 0,
+            x: 0,
+            y: 0,
+            center: 0,
+            below: None,
+            here: Neighbourhood::default(),
+            above: None,
+            samples: [0.0; 3],
+            relative_scale: 1.0,
+            keypoint: keypoint(0.0, 0.0, 0.0, 0.0, 0),
+        }
+    }
+}
+
+/// Per layer: the AGAST corners at the threshold, the 2-D maxima, the 3-D
+/// maxima and the keypoints kept (feature `stages`).
+pub(crate) type LayerCounts = [usize; 4];
+
+#[cfg_attr(not(feature = "stages"), allow(dead_code))]
+/// What [`get_keypoints_tapped`] records with its tap.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Tap {
+    /// Counts per layer.
+    pub counts: Vec<LayerCounts>,
+    /// One refinement per keypoint returned, in order.
+    pub refined: Vec<Refinement>,
+}
+
+/// [`get_keypoints`], and with `TAP` the counts of each cut and every
+/// keypoint's refinement pushed on `tap` (a compile-time constant: without
+/// it nothing is recorded and nothing allocated).
+pub(crate) fn get_keypoints_tapped<const TAP: bool>(
+    pyr: &mut [Layer],
+    threshold: i32,
+    tap: &mut Tap,
+) -> Vec<KeyPoint> {
     let layers = pyr.len();
     let safe_threshold = (threshold as f32 * SAFETY_FACTOR) as i32;
     let points: Vec<Vec<(i32, i32)>> = pyr
         .iter_mut()
         .map(|l| l.agast_points(safe_threshold))
         .collect();
+    if TAP {
+        tap.counts = points.iter().map(|p| [p.len(), 0, 0, 0]).collect();
+    }
     let mut out = Vec::new();
     if layers == 1 {
         let l = &mut pyr[0];
@@ -79,47 +181,122 @@ pub(crate) fn get_keypoints(pyr: &mut [Layer], threshold: i32) -> Vec<KeyPoint> 
             }
             let p = patch_f(l, x as f32, y as f32);
             let (max, dx, dy) = subpixel_2d(&p);
-            out.push(keypoint(x as f32 + dx, y as f32 + dy, BASIC_SIZE, max, 0));
+            let kp = keypoint(x as f32 + dx, y as f32 + dy, BASIC_SIZE, max, 0);
+            if TAP {
+                tap.counts[0][1..].iter_mut().for_each(|c| *c += 1);
+                tap.refined.push(flat_refinement(0, x, y, None, p, kp));
+            }
+            out.push(kp);
         }
         return out;
     }
+    // The tap's records, reset per corner only with the tap: the normal
+    // path neither fills nor clears them.
+    let mut below = Neighbourhood::default();
+    let mut r = Refinement::default();
     for i in 0..layers {
         if i == layers - 1 {
             for &(x, y) in &points[i] {
                 if !is_max_2d(&pyr[i], x, y) {
                     continue;
                 }
+                if TAP {
+                    tap.counts[i][1] += 1;
+                }
                 let center = pyr[i].score_f(x as f32, y as f32, safe_threshold);
-                let (_, ismax, _, _) = score_max_below(pyr, i, x, y, center);
+                if TAP {
+                    below = Neighbourhood::default();
+                }
+                let (max_below, ismax, dx_below, dy_below) =
+                    score_max_below::<TAP>(pyr, i, x, y, center, &mut below);
                 if !ismax {
                     continue;
                 }
                 let l = &mut pyr[i];
                 let p = patch_f(l, x as f32, y as f32);
                 let (max, dx, dy) = subpixel_2d(&p);
-                out.push(keypoint(
+                let kp = keypoint(
                     (x as f32 + dx) * l.scale + l.offset,
                     (y as f32 + dy) * l.scale + l.offset,
                     BASIC_SIZE * l.scale,
                     max,
                     i as i32,
-                ));
+                );
+                if TAP {
+                    tap.counts[i][2..].iter_mut().for_each(|c| *c += 1);
+                    (below.max, below.dx, below.dy) = (max_below, dx_below, dy_below);
+                    let mut r = flat_refinement(i, x, y, Some(below), p, kp);
+                    r.center = center;
+                    tap.refined.push(r);
+                }
+                out.push(kp);
             }
         } else {
             for &(x, y) in &points[i] {
                 if !is_max_2d(&pyr[i], x, y) {
                     continue;
                 }
-                let Some((score, kx, ky, scale)) = refine_3d(pyr, i, x, y) else {
+                if TAP {
+                    r = Refinement::default();
+                }
+                let refined = refine_3d::<TAP>(pyr, i, x, y, &mut r);
+                if TAP {
+                    tap.counts[i][1] += 1;
+                    tap.counts[i][2] += usize::from(refined.is_some());
+                }
+                let Some((score, kx, ky, scale)) = refined else {
                     continue;
                 };
                 if score > threshold as f32 {
-                    out.push(keypoint(kx, ky, BASIC_SIZE * scale, score, i as i32));
+                    let kp = keypoint(kx, ky, BASIC_SIZE * scale, score, i as i32);
+                    if TAP {
+                        tap.counts[i][3] += 1;
+                        r.keypoint = kp;
+                        tap.refined.push(r);
+                    }
+                    out.push(kp);
                 }
             }
         }
     }
     out
+}
+
+#[cfg_attr(not(feature = "stages"), allow(dead_code))]
+/// The refinement record of a keypoint fitted in its own layer only (a
+/// single-layer pyramid, or the top layer).
+fn flat_refinement(
+    layer: usize,
+    x: i32,
+    y: i32,
+    below: Option<Neighbourhood>,
+    patch: Patch,
+    keypoint: KeyPoint,
+) -> Refinement {
+    let fit = subpixel_2d(&patch);
+    let (xf, yf) = (x as f32, y as f32);
+    Refinement {
+        layer,
+        x,
+        y,
+        center: 0,
+        below,
+        here: Neighbourhood {
+            layer: Some(layer),
+            x,
+            y,
+            window: (xf - 1.0, xf + 1.0, yf - 1.0, yf + 1.0),
+            patch,
+            fit,
+            max: fit.0,
+            dx: fit.1,
+            dy: fit.2,
+        },
+        above: None,
+        samples: [0.0; 3],
+        relative_scale: 1.0,
+        keypoint,
+    }
 }
 
 fn keypoint(x: f32, y: f32, size: f32, response: f32, octave: i32) -> KeyPoint {
@@ -134,12 +311,27 @@ fn keypoint(x: f32, y: f32, size: f32, response: f32, octave: i32) -> KeyPoint {
     }
 }
 
-/// `refine3D`: `(score, x, y, scale)` of a 3-D maximum, or `None`.
-fn refine_3d(pyr: &mut [Layer], layer: usize, x: i32, y: i32) -> Option<(f32, f32, f32, f32)> {
+/// `refine3D`: `(score, x, y, scale)` of a 3-D maximum, or `None`; with
+/// `TAP` the neighbourhoods and the parabola are written to `rec`.
+fn refine_3d<const TAP: bool>(
+    pyr: &mut [Layer],
+    layer: usize,
+    x: i32,
+    y: i32,
+    rec: &mut Refinement,
+) -> Option<(f32, f32, f32, f32)> {
     let center = pyr[layer].score(x, y, 1);
-    let (max_above, ismax, dx_above, dy_above) = score_max_above(pyr, layer, x, y, center);
+    let mut above = Neighbourhood::default();
+    let (max_above, ismax, dx_above, dy_above) =
+        score_max_above::<TAP>(pyr, layer, x, y, center, &mut above);
     if !ismax {
         return None;
+    }
+    let mut below = Neighbourhood::default();
+    if TAP {
+        (above.max, above.dx, above.dy) = (max_above, dx_above, dy_above);
+        (rec.layer, rec.x, rec.y, rec.center) = (layer, x, y, center);
+        rec.above = Some(above);
     }
     let (max, kx, ky, mut scale);
     if layer.is_multiple_of(2) {
@@ -154,10 +346,23 @@ fn refine_3d(pyr: &mut [Layer], layer: usize, x: i32, y: i32) -> Option<(f32, f3
                     m = m.max(*v);
                 }
             }
-            let (_, dxb, dyb) = subpixel_2d(&p);
+            let fit = subpixel_2d(&p);
+            let (_, dxb, dyb) = fit;
             (max_below, dx_below, dy_below) = (m as f32, dxb, dyb);
+            if TAP {
+                let (xf, yf) = (x as f32, y as f32);
+                below = Neighbourhood {
+                    layer: None,
+                    x,
+                    y,
+                    window: (xf - 1.0, xf + 1.0, yf - 1.0, yf + 1.0),
+                    patch: p,
+                    fit,
+                    ..below
+                };
+            }
         } else {
-            let (mb, ok, dxb, dyb) = score_max_below(pyr, layer, x, y, center);
+            let (mb, ok, dxb, dyb) = score_max_below::<TAP>(pyr, layer, x, y, center, &mut below);
             if !ok {
                 return None;
             }
@@ -172,6 +377,12 @@ fn refine_3d(pyr: &mut [Layer], layer: usize, x: i32, y: i32) -> Option<(f32, f3
         } else {
             refine_1d(max_below, mid, max_above)
         };
+        if TAP {
+            (below.max, below.dx, below.dy) = (max_below, dx_below, dy_below);
+            rec.below = Some(below);
+            rec.here = own_neighbourhood(layer, x, y, p, mid);
+            rec.samples = [max_below, mid, max_above];
+        }
         let (t, o) = (this.scale, this.offset);
         if scale > 1.0 {
             let r0 = (1.5 - scale) / 0.5;
@@ -190,14 +401,22 @@ fn refine_3d(pyr: &mut [Layer], layer: usize, x: i32, y: i32) -> Option<(f32, f3
             ky = (r0 * dy_layer + r_1 * dy_below + y as f32) * t + o;
         }
     } else {
-        let (max_below, ok, dx_below, dy_below) = score_max_below(pyr, layer, x, y, center);
+        let (max_below, ok, dx_below, dy_below) =
+            score_max_below::<TAP>(pyr, layer, x, y, center, &mut below);
         if !ok {
             return None;
         }
         let this = &mut pyr[layer];
         let p = patch(this, x, y);
         let (max_layer, dx_layer, dy_layer) = subpixel_2d(&p);
-        (scale, max) = refine_1d_1(max_below, (center as f32).max(max_layer), max_above);
+        let mid = (center as f32).max(max_layer);
+        (scale, max) = refine_1d_1(max_below, mid, max_above);
+        if TAP {
+            (below.max, below.dx, below.dy) = (max_below, dx_below, dy_below);
+            rec.below = Some(below);
+            rec.here = own_neighbourhood(layer, x, y, p, mid);
+            rec.samples = [max_below, mid, max_above];
+        }
         let (t, o) = (this.scale, this.offset);
         if scale > 1.0 {
             let r0 = 4.0 - scale * 3.0;
@@ -211,17 +430,40 @@ fn refine_3d(pyr: &mut [Layer], layer: usize, x: i32, y: i32) -> Option<(f32, f3
             ky = (r0 * dy_layer + r_1 * dy_below + y as f32) * t + o;
         }
     }
+    if TAP {
+        rec.relative_scale = scale;
+    }
     scale *= pyr[layer].scale;
     Some((max, kx, ky, scale))
 }
 
-/// `getScoreMaxAbove`: `(max, ismax, dx, dy)`.
-fn score_max_above(
+#[cfg_attr(not(feature = "stages"), allow(dead_code))]
+/// The record of the keypoint's own 3×3 neighbourhood (feature `stages`).
+fn own_neighbourhood(layer: usize, x: i32, y: i32, patch: Patch, max: f32) -> Neighbourhood {
+    let fit = subpixel_2d(&patch);
+    let (xf, yf) = (x as f32, y as f32);
+    Neighbourhood {
+        layer: Some(layer),
+        x,
+        y,
+        window: (xf - 1.0, xf + 1.0, yf - 1.0, yf + 1.0),
+        patch,
+        fit,
+        max,
+        dx: fit.1,
+        dy: fit.2,
+    }
+}
+
+/// `getScoreMaxAbove`: `(max, ismax, dx, dy)`; with `TAP` the
+/// scan box, the maximum's neighbourhood and its fit are written to `rec`.
+fn score_max_above<const TAP: bool>(
     pyr: &mut [Layer],
     layer: usize,
     x_layer: i32,
     y_layer: i32,
     threshold: i32,
+    rec: &mut Neighbourhood,
 ) -> (f32, bool, f32, f32) {
     let (x_1, x1, y_1, y1) = if layer.is_multiple_of(2) {
         (
@@ -245,6 +487,17 @@ fn score_max_above(
     };
     let p = patch(above, max_x, max_y);
     let (refined, dx_1, dy_1) = subpixel_2d(&p);
+    if TAP {
+        *rec = Neighbourhood {
+            layer: Some(layer + 1),
+            x: max_x,
+            y: max_y,
+            window: (x_1, x1, y_1, y1),
+            patch: p,
+            fit: (refined, dx_1, dy_1),
+            ..*rec
+        };
+    }
     let real_x = max_x as f32 + dx_1;
     let real_y = max_y as f32 + dy_1;
     let (dx, dy) = if layer.is_multiple_of(2) {
@@ -261,13 +514,15 @@ fn score_max_above(
     finish_max(refined, maxval, dx, dy)
 }
 
-/// `getScoreMaxBelow`: `(max, ismax, dx, dy)`.
-fn score_max_below(
+/// `getScoreMaxBelow`: `(max, ismax, dx, dy)`; with `TAP` the
+/// scan box, the maximum's neighbourhood and its fit are written to `rec`.
+fn score_max_below<const TAP: bool>(
     pyr: &mut [Layer],
     layer: usize,
     x_layer: i32,
     y_layer: i32,
     threshold: i32,
+    rec: &mut Neighbourhood,
 ) -> (f32, bool, f32, f32) {
     let (x_1, x1, y_1, y1) = if layer.is_multiple_of(2) {
         (
@@ -291,6 +546,17 @@ fn score_max_below(
     };
     let p = patch(below, max_x, max_y);
     let (refined, dx_1, dy_1) = subpixel_2d(&p);
+    if TAP {
+        *rec = Neighbourhood {
+            layer: Some(layer - 1),
+            x: max_x,
+            y: max_y,
+            window: (x_1, x1, y_1, y1),
+            patch: p,
+            fit: (refined, dx_1, dy_1),
+            ..*rec
+        };
+    }
     let real_x = (max_x as f32 + dx_1) as f64;
     let real_y = (max_y as f32 + dy_1) as f64;
     let (dx, dy) = if layer.is_multiple_of(2) {
@@ -561,12 +827,34 @@ fn refine_parabola(
     (ret, max)
 }
 
+/// The relative scales of the three samples of `refine1D` (octaves).
+const OCTAVE_SCALES: [f32; 3] = [0.75, 1.0, 1.5];
+/// ... of `refine1D_1` (intra-octaves).
+const INTRA_OCTAVE_SCALES: [f32; 3] = [2.0 / 3.0, 1.0, 4.0 / 3.0];
+/// ... the interval `refine1D_2` (octave 0, against the virtual layer
+/// below) clamps to; its coefficients place the samples at 0.5, 1, 1.5.
+const OCTAVE0_SCALES: [f32; 3] = [0.7, 1.0, 1.5];
+
+/// The relative scales at which the parabola of `refine1D*` around
+/// `layer` places its three samples (its coefficient rows are the exact
+/// fit through them). Around octave 0 they are 0.5, 1, 1.5: `refine1D_2`'s
+/// rows are those of equally spaced samples, while its maximum is clamped
+/// to `[0.7, 1.5]` ([`OCTAVE0_SCALES`]).
+#[cfg_attr(not(feature = "stages"), allow(dead_code))]
+pub(crate) fn parabola_abscissae(layer: usize) -> [f32; 3] {
+    match layer {
+        0 => [0.5, 1.0, 1.5],
+        l if l.is_multiple_of(2) => OCTAVE_SCALES,
+        _ => INTRA_OCTAVE_SCALES,
+    }
+}
+
 /// `refine1D`: around an octave, samples at scales 0.75, 1, 1.5.
 fn refine_1d(s_05: f32, s0: f32, s05: f32) -> (f32, f32) {
     refine_parabola(
         [s_05, s0, s05],
         [[16, -24, 8], [-40, 54, -14], [24, -27, 6]],
-        [0.75, 1.0, 1.5],
+        OCTAVE_SCALES,
         3072.0,
     )
 }
@@ -576,17 +864,18 @@ fn refine_1d_1(s_05: f32, s0: f32, s05: f32) -> (f32, f32) {
     refine_parabola(
         [s_05, s0, s05],
         [[9, -18, 9], [-21, 36, -15], [12, -16, 6]],
-        [2.0 / 3.0, 1.0, 4.0 / 3.0],
+        INTRA_OCTAVE_SCALES,
         2048.0,
     )
 }
 
-/// `refine1D_2`: around octave 0, samples at scales 0.7, 1, 1.5.
+/// `refine1D_2`: around octave 0, samples at scales 0.5, 1, 1.5 (by its
+/// coefficients), the maximum clamped to [0.7, 1.5].
 fn refine_1d_2(s_05: f32, s0: f32, s05: f32) -> (f32, f32) {
     refine_parabola(
         [s_05, s0, s05],
         [[2, -4, 2], [-5, 8, -3], [3, -3, 1]],
-        [0.7, 1.0, 1.5],
+        OCTAVE0_SCALES,
         1024.0,
     )
 }

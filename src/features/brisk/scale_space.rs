@@ -160,6 +160,22 @@ impl<'a> Layer<'a> {
         (v as i32) as u8 as i32
     }
 
+    /// The OAST-9/16 score searched from 0 (`M − 1`, 0 where `M = 0`) of
+    /// every pixel, row-major (feature `stages`): the values behind
+    /// [`Layer::score`], completed where detection did not need them. The
+    /// cache `scores` is left as detection left it.
+    #[cfg(feature = "stages")]
+    pub(crate) fn score_map(&mut self) -> Vec<u8> {
+        let (w, h) = (self.w as usize, self.h as usize);
+        let mut out = Vec::with_capacity(w * h);
+        for y in 0..h {
+            for x in 0..w {
+                out.push(self.raw.get(&self.img, x, y).saturating_sub(1));
+            }
+        }
+        out
+    }
+
     /// The cached score image value at `(x, y)` as `isMax2D` reads it.
     #[inline]
     pub(crate) fn cached(&self, x: i32, y: i32) -> i32 {
