@@ -32,6 +32,9 @@ use vpr::features::surf::{Surf, SurfParams};
 use vpr::util::write_atomic;
 use vpr::{Error, Result};
 
+mod markdown;
+use markdown::{escape, to_html as markdown};
+
 /// Pictures whose longer side is below this many pixels are enlarged ...
 const SMALL: usize = 128;
 /// ... to about this many pixels.
@@ -218,7 +221,9 @@ figure.thumb{width:31%}figure.pair{width:47%}figure.thumb img,figure.pair img{wi
 figcaption{font-size:.85em;max-width:640px}.map{color:#777}\
 table{border-collapse:collapse;font-size:.9em}td{border:1px solid #ddd;padding:2px 6px;word-break:break-all}\
 .meta{background:#f4f4f4;padding:.5em}.doc{background:#fbfbf4;padding:.2em 1em}\
-pre{background:#eee;padding:.5em;overflow:auto}";
+pre{background:#eee;padding:.5em;overflow:auto}\
+table.md{margin:.5em 0}table.md th,table.md td{border:1px solid #ccc;padding:2px 8px;word-break:normal}\
+table.md th{background:#eee}";
 
 /// A two-column table of `numbers` (nothing if empty).
 fn numbers_table(numbers: &[(String, String)]) -> String {
@@ -249,136 +254,6 @@ fn mapping_text(m: &Value) -> String {
         ),
         _ => format!("({}{enlarged})", m["kind"].as_str().unwrap_or("8-bit")),
     }
-}
-
-/// HTML-escapes `s`.
-fn escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
-/// The subset of Markdown the module docs use, as HTML: headings, numbered
-/// and bulleted lists (continuation lines indented), code blocks, paragraphs,
-/// inline code, bold and intra-doc links (shown as code).
-fn markdown(text: &str) -> String {
-    let mut h = String::new();
-    let mut para: Vec<String> = Vec::new();
-    let mut list: Option<&str> = None;
-    let mut item: Vec<String> = Vec::new();
-    let mut code: Option<Vec<String>> = None;
-    let flush_item = |h: &mut String, item: &mut Vec<String>| {
-        if !item.is_empty() {
-            let _ = writeln!(h, "<li>{}</li>", inline(&item.join(" ")));
-            item.clear();
-        }
-    };
-    let close_list = |h: &mut String, list: &mut Option<&str>, item: &mut Vec<String>| {
-        flush_item(h, item);
-        if let Some(tag) = list.take() {
-            let _ = writeln!(h, "</{tag}>");
-        }
-    };
-    let flush_para = |h: &mut String, para: &mut Vec<String>| {
-        if !para.is_empty() {
-            let _ = writeln!(h, "<p>{}</p>", inline(&para.join(" ")));
-            para.clear();
-        }
-    };
-    for line in text.lines() {
-        if let Some(block) = code.as_mut() {
-            if line.trim_start().starts_with("```") {
-                let _ = writeln!(h, "<pre>{}</pre>", escape(&block.join("\n")));
-                code = None;
-            } else if !line.trim_start().starts_with("# ") && line.trim() != "#" {
-                // Lines starting with `# ` are hidden doctest lines.
-                block.push(line.to_string());
-            }
-            continue;
-        }
-        let t = line.trim();
-        if t.starts_with("```") {
-            flush_para(&mut h, &mut para);
-            close_list(&mut h, &mut list, &mut item);
-            code = Some(Vec::new());
-        } else if t.is_empty() {
-            flush_para(&mut h, &mut para);
-            close_list(&mut h, &mut list, &mut item);
-        } else if let Some(title) = t.strip_prefix("# ") {
-            flush_para(&mut h, &mut para);
-            close_list(&mut h, &mut list, &mut item);
-            let _ = writeln!(h, "<h3>{}</h3>", inline(title));
-        } else if let Some(rest) = list_item(t) {
-            flush_para(&mut h, &mut para);
-            let tag = if t.starts_with("- ") { "ul" } else { "ol" };
-            if list != Some(tag) {
-                close_list(&mut h, &mut list, &mut item);
-                let _ = writeln!(h, "<{tag}>");
-                list = Some(tag);
-            }
-            flush_item(&mut h, &mut item);
-            item.push(rest.to_string());
-        } else if list.is_some() && line.starts_with(' ') {
-            item.push(t.to_string());
-        } else {
-            close_list(&mut h, &mut list, &mut item);
-            para.push(t.to_string());
-        }
-    }
-    if let Some(block) = code {
-        let _ = writeln!(h, "<pre>{}</pre>", escape(&block.join("\n")));
-    }
-    flush_para(&mut h, &mut para);
-    close_list(&mut h, &mut list, &mut item);
-    h
-}
-
-/// The text of a list item (`- x`, `1. x`), or `None`.
-fn list_item(t: &str) -> Option<&str> {
-    if let Some(r) = t.strip_prefix("- ") {
-        return Some(r);
-    }
-    let digits = t.chars().take_while(char::is_ascii_digit).count();
-    (digits > 0)
-        .then(|| t[digits..].strip_prefix(". "))
-        .flatten()
-}
-
-/// Inline Markdown: `code`, **bold**, [`link`](target) and [`link`] as code.
-fn inline(text: &str) -> String {
-    let mut out = String::new();
-    let mut rest = text;
-    while !rest.is_empty() {
-        if let Some(r) = rest.strip_prefix('`') {
-            if let Some(end) = r.find('`') {
-                let _ = write!(out, "<code>{}</code>", escape(&r[..end]));
-                rest = &r[end + 1..];
-                // A link target after `[`x`]`: dropped.
-                if let Some(r) = rest.strip_prefix("](") {
-                    rest = r.find(')').map_or(r, |e| &r[e + 1..]);
-                } else if let Some(r) = rest.strip_prefix(']') {
-                    rest = r;
-                }
-                continue;
-            }
-        }
-        if let Some(r) = rest.strip_prefix("**") {
-            if let Some(end) = r.find("**") {
-                let _ = write!(out, "<b>{}</b>", inline(&r[..end]));
-                rest = &r[end + 2..];
-                continue;
-            }
-        }
-        if rest.starts_with("[`") {
-            rest = &rest[1..];
-            continue;
-        }
-        let c = rest.chars().next().expect("non-empty");
-        out.push_str(&escape(&c.to_string()));
-        rest = &rest[c.len_utf8()..];
-    }
-    out
 }
 
 /// Colours of the mark tones.
