@@ -21,7 +21,7 @@ use imageproc::rect::Rect;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use vpr::eval::draw::{png, to_rgb};
+use vpr::eval::draw::to_rgb;
 use vpr::features::akaze::{Akaze, AkazeParams};
 use vpr::features::brisk::{Brisk, BriskParams};
 use vpr::features::orb::{Orb, OrbParams};
@@ -35,6 +35,9 @@ use vpr::{Error, Result};
 mod markdown;
 use markdown::{escape, to_html as markdown};
 
+/// Levels of each half of the diverging map: 2·120 + 1 colours, leaving
+/// room in a 256-colour palette for the marks.
+const DIVERGING_STEPS: usize = 40;
 /// Pictures whose longer side is below this many pixels are enlarged ...
 const SMALL: usize = 128;
 /// ... to about this many pixels.
@@ -93,7 +96,7 @@ fn write(stages: &Stages, source: &Path, out: &Path, html: bool) -> Result<PathB
         for pic in &stage.pictures {
             let (rgb, mapping) = render(pic);
             let file = format!("{}.png", pic.name);
-            write_atomic(&dir.join(&file), &png(&rgb)?)?;
+            write_atomic(&dir.join(&file), &encode_png(&rgb)?)?;
             files.push(json!({
                 "file": file,
                 "caption": pic.caption,
@@ -256,6 +259,49 @@ fn mapping_text(m: &Value) -> String {
     }
 }
 
+/// `img` as the smallest lossless PNG of three kinds: 8-bit grayscale when
+/// every pixel is gray, indexed when it has at most 256 colours (palette in
+/// order of first appearance), RGB otherwise; deflate at its high level.
+/// The bytes depend only on the pixels, so pages regenerate identically.
+fn encode_png(img: &RgbImage) -> Result<Vec<u8>> {
+    let raw = img.as_raw();
+    let (color, data, palette) = if raw.chunks_exact(3).all(|p| p[0] == p[1] && p[1] == p[2]) {
+        let gray: Vec<u8> = raw.chunks_exact(3).map(|p| p[0]).collect();
+        (png::ColorType::Grayscale, gray, None)
+    } else {
+        let mut index = std::collections::HashMap::new();
+        let mut palette: Vec<u8> = Vec::new();
+        let mut data = Vec::with_capacity(raw.len() / 3);
+        for p in raw.chunks_exact(3) {
+            let next = index.len();
+            let i = *index.entry([p[0], p[1], p[2]]).or_insert(next);
+            if i == next {
+                palette.extend_from_slice(p);
+            }
+            data.push(i);
+        }
+        if index.len() <= 256 {
+            let data = data.into_iter().map(|i| i as u8).collect();
+            (png::ColorType::Indexed, data, Some(palette))
+        } else {
+            (png::ColorType::Rgb, raw.clone(), None)
+        }
+    };
+    let mut out = Vec::new();
+    let mut encoder = png::Encoder::new(&mut out, img.width(), img.height());
+    encoder.set_color(color);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_compression(png::Compression::High);
+    if let Some(p) = palette {
+        encoder.set_palette(p);
+    }
+    let fail = |e: png::EncodingError| Error::caused("cannot encode PNG", e);
+    let mut writer = encoder.write_header().map_err(fail)?;
+    writer.write_image_data(&data).map_err(fail)?;
+    writer.finish().map_err(fail)?;
+    Ok(out)
+}
+
 /// Colours of the mark tones.
 fn tone(t: Tone) -> Rgb<u8> {
     match t {
@@ -366,9 +412,11 @@ fn float_rgb(img: &vpr::image::float::FloatImage, signed: bool) -> (RgbImage, Va
     }
 }
 
-/// Blue (−1), white (0), red (+1).
+/// Blue (−1), white (0), red (+1), in steps of 1/[`DIVERGING_STEPS`] (so
+/// that a picture fits a palette).
 fn diverging(t: f32) -> Rgb<u8> {
-    let t = t.clamp(-1.0, 1.0);
+    let steps = DIVERGING_STEPS as f32;
+    let t = (t.clamp(-1.0, 1.0) * steps).round() / steps;
     let (end, a) = if t < 0.0 {
         ([40.0, 80.0, 200.0], -t)
     } else {
