@@ -222,7 +222,7 @@ img{max-width:100%;image-rendering:pixelated;border:1px solid #ccc}\
 figure{display:inline-block;margin:.5em;vertical-align:top;max-width:100%}\
 figure.thumb{width:31%}figure.pair{width:47%}figure.thumb img,figure.pair img{width:100%}\
 figcaption{font-size:.85em;max-width:640px}.map{color:#777}\
-table{border-collapse:collapse;font-size:.9em}td{border:1px solid #ddd;padding:2px 6px;word-break:break-all}\
+table{border-collapse:collapse;font-size:.9em}td{border:1px solid #ddd;padding:2px 6px;overflow-wrap:anywhere}\
 .meta{background:#f4f4f4;padding:.5em}.doc{background:#fbfbf4;padding:.2em 1em}\
 pre{background:#eee;padding:.5em;overflow:auto}\
 table.md{margin:.5em 0}table.md th,table.md td{border:1px solid #ccc;padding:2px 8px;word-break:normal}\

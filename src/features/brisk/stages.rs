@@ -14,6 +14,8 @@ use crate::image::GrayImage;
 
 /// Keypoints whose orientation is drawn.
 const ORIENTED: usize = 24;
+/// Side of the canvas the pattern's pairs are drawn on, pixels.
+const CANVAS: usize = 481;
 /// Width and height of the scale-parabola plot, pixels.
 const PLOT: (usize, usize) = (321, 201);
 
@@ -210,11 +212,22 @@ impl Brisk {
                 &k,
                 s,
                 0,
-                Pairs::Long,
+                None,
                 format!(
-                    "keypoint {i}: the 60 points unrotated (circles: smoothing σ) and the {} long pairs whose gradient gives the angle {}° (line)",
-                    self.pattern.long_pairs.len(),
+                    "keypoint {i}: the 60 points of its scale, unrotated, on the input (circles: smoothing σ; red: the angle {}°)",
                     k.angle
+                ),
+            ));
+            pattern.pictures.push(pattern_picture(
+                &self.pattern,
+                image,
+                &k,
+                s,
+                0,
+                Some(Pairs::Long),
+                format!(
+                    "the {} long pairs on the unrotated points: their intensity differences, weighted by the pair vectors, sum to the gradient whose direction is the angle (red)",
+                    self.pattern.long_pairs.len(),
                 ),
             ));
             let theta = rotation_index(k.angle);
@@ -228,9 +241,9 @@ impl Brisk {
                 &k,
                 s,
                 theta,
-                Pairs::Short,
+                Some(Pairs::Short),
                 format!(
-                    "keypoint {i}: the pattern rotated by {}° and its {} short pairs, one bit each",
+                    "the pattern rotated by {}° (red) and its {} short pairs, one bit each",
                     k.angle,
                     self.pattern.short_pairs.len()
                 ),
@@ -490,60 +503,78 @@ enum Pairs {
     Short,
 }
 
-/// The pattern of keypoint `k` at scale `s` and rotation `rot` on the
-/// input around it: every point with its smoothing radius, and the pairs.
+/// The pattern of keypoint `k` at scale `s` and rotation `rot`, every
+/// point with its smoothing radius: on the input around the keypoint
+/// without pairs, or with `pairs` on a plain canvas of side [`CANVAS`]
+/// (pattern pixels magnified to fill it; hundreds of segments would hide
+/// the photograph).
 fn pattern_picture(
     pattern: &Pattern,
     image: &GrayImage,
     k: &KeyPoint,
     s: usize,
     rot: usize,
-    pairs: Pairs,
+    pairs: Option<Pairs>,
     caption: String,
 ) -> Picture {
     let half = pattern.size_list(s) as usize;
-    let (crop, x0, y0) = crop_around(image, k.x, k.y, half);
-    let (kx, ky) = (k.x - x0, k.y - y0);
     let points: Vec<_> = (0..pattern.points())
         .map(|i| pattern.point(s, rot, i))
         .collect();
-    let name = if pairs == Pairs::Long {
-        "pattern_long_pairs"
-    } else {
-        "pattern_short_pairs"
+    let (content, cx, cy, f, name) = match pairs {
+        None => {
+            let (crop, x0, y0) = crop_around(image, k.x, k.y, half);
+            (
+                Content::Gray(crop),
+                k.x - x0,
+                k.y - y0,
+                1.0,
+                "pattern_points",
+            )
+        }
+        Some(p) => {
+            let c = (CANVAS / 2) as f32;
+            let name = if p == Pairs::Long {
+                "pattern_long_pairs"
+            } else {
+                "pattern_short_pairs"
+            };
+            let canvas = GrayImage::filled(CANVAS, CANVAS, 40);
+            (Content::Gray(canvas), c, c, (c - 4.0) / half as f32, name)
+        }
     };
-    let mut pic = Picture::new(name, caption, Content::Gray(crop));
+    let mut pic = Picture::new(name, caption, content);
     let segment = |i: usize, j: usize| Mark::Line {
-        x0: kx + points[i].x,
-        y0: ky + points[i].y,
-        x1: kx + points[j].x,
-        y1: ky + points[j].y,
+        x0: cx + f * points[i].x,
+        y0: cy + f * points[i].y,
+        x1: cx + f * points[j].x,
+        y1: cy + f * points[j].y,
         tone: Tone::Note,
     };
     match pairs {
-        Pairs::Long => pic
+        Some(Pairs::Long) => pic
             .marks
             .extend(pattern.long_pairs.iter().map(|p| segment(p.i, p.j))),
-        Pairs::Short => pic
+        Some(Pairs::Short) => pic
             .marks
             .extend(pattern.short_pairs.iter().map(|p| segment(p.i, p.j))),
+        None => {}
     }
     pic.marks.extend(points.iter().map(|q| Mark::Circle {
-        x: kx + q.x,
-        y: ky + q.y,
-        radius: q.smoothing.sigma.max(0.5),
+        x: cx + f * q.x,
+        y: cy + f * q.y,
+        radius: f * q.smoothing.sigma.max(0.5),
         tone: Tone::Kept,
     }));
-    if pairs == Pairs::Long {
-        let r = half as f32;
-        let a = k.angle.to_radians();
-        pic.marks.push(Mark::Line {
-            x0: kx,
-            y0: ky,
-            x1: kx + r * a.cos(),
-            y1: ky + r * a.sin(),
-            tone: Tone::Rejected,
-        });
-    }
+    let r = f * half as f32;
+    let a = k.angle.to_radians();
+    let angle_line = Mark::Line {
+        x0: cx,
+        y0: cy,
+        x1: cx + r * a.cos(),
+        y1: cy + r * a.sin(),
+        tone: Tone::Rejected,
+    };
+    pic.marks.push(angle_line);
     pic
 }
