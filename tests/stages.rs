@@ -310,14 +310,17 @@ fn brisk_pictures_are_the_detectors_layers_and_keypoints() {
     }
 }
 
-/// Runs `vpr stages … --html` and checks the page and the index.
+/// Runs `vpr stages … --html` as `scripts/make_stage_pages.sh` does, checks
+/// the page and the index, and that the committed page in `docs/stages/`
+/// is the same, byte for byte.
 fn page_is_well_formed(detector: &str) {
     let dir = tempfile::tempdir().unwrap();
-    let image = common::fixtures().join("images/box.png");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let out = common::vpr_command()
+        .current_dir(root)
         .args([
             "stages",
-            image.to_str().unwrap(),
+            "fixtures/images/box.png",
             "--detector",
             detector,
             "--out",
@@ -380,11 +383,41 @@ fn page_is_well_formed(detector: &str) {
         images.len(),
         "{detector}: every indexed picture is on the page"
     );
-    // The module doc's algorithm is on the page.
-    assert!(
-        text.contains("<h3>Algorithm") || text.contains("<h3>Algorithm ("),
-        "{detector}"
-    );
+    // The module doc's algorithm is on the page, its tables as tables.
+    assert!(text.contains("<h3>Algorithm"), "{detector}");
+    assert!(!text.contains("|---"), "{detector}: a raw Markdown table");
+    committed_page_is_current(dir.path(), &root.join("docs/stages"), detector);
+}
+
+/// `docs/stages/<detector>.html` and every file of `docs/stages/<detector>/`
+/// equal those just written to `fresh`, and there are no others.
+fn committed_page_is_current(fresh: &Path, docs: &Path, detector: &str) {
+    let regenerate = "run scripts/make_stage_pages.sh and commit docs/stages/";
+    let files = |dir: &Path| -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .unwrap_or_else(|e| panic!("{}: {e}; {regenerate}", dir.display()))
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        names.sort();
+        names
+    };
+    let sub = Path::new(detector);
+    let names = files(&fresh.join(sub));
+    assert_eq!(names, files(&docs.join(sub)), "{detector}: {regenerate}");
+    let html = format!("{detector}.html");
+    for file in names
+        .iter()
+        .map(|n| sub.join(n))
+        .chain([Path::new(&html).to_path_buf()])
+    {
+        let want = std::fs::read(fresh.join(&file)).unwrap();
+        let got = std::fs::read(docs.join(&file)).unwrap_or_default();
+        assert!(
+            got == want,
+            "docs/stages/{} differs: {regenerate}",
+            file.display()
+        );
+    }
 }
 
 #[test]
