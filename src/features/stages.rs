@@ -282,6 +282,14 @@ pub(crate) fn orientation_picture(
     pic
 }
 
+/// The number row of binary descriptor `i`: its bytes in hexadecimal.
+pub(crate) fn descriptor_number(i: usize, row: &[u8]) -> (String, String) {
+    number(
+        &format!("descriptor {i}"),
+        row.iter().map(|b| format!("{b:02x}")).collect::<String>(),
+    )
+}
+
 /// The number row of keypoint `i`: every field.
 pub(crate) fn keypoint_number(i: usize, k: &super::KeyPoint) -> (String, String) {
     number(

@@ -3,8 +3,8 @@
 use super::{detect, scale_space, Akaze};
 use crate::error::Result;
 use crate::features::stages::{
-    crop_float, keypoint_number, keypoints_picture, module_doc, number, orientation_picture,
-    strongest, Content, Mark, Picture, Stage, Stages, Tone,
+    crop_float, descriptor_number, keypoint_number, keypoints_picture, module_doc, number,
+    orientation_picture, strongest, Content, Mark, Picture, Stage, Stages, Tone,
 };
 use crate::features::{Descriptors, Detector};
 use crate::image::filter_f32::gaussian_blur_f32;
@@ -242,13 +242,8 @@ impl Akaze {
             }
             mldb.pictures.push(pic);
             mldb.numbers.push(keypoint_number(i, k));
-            mldb.numbers.push(number(
-                &format!("descriptor {i}"),
-                data[i * cols..(i + 1) * cols]
-                    .iter()
-                    .map(|b| format!("{b:02x}"))
-                    .collect::<String>(),
-            ));
+            mldb.numbers
+                .push(descriptor_number(i, &data[i * cols..(i + 1) * cols]));
         }
         let descriptors = Descriptors::Binary { cols, data };
         let stages = Stages {

@@ -6,7 +6,7 @@ use super::refine::{self, Neighbourhood, Refinement, Tap};
 use super::{scale_space, Brisk};
 use crate::error::Result;
 use crate::features::stages::{
-    crop_around, float, keypoint_number, keypoints_picture, module_doc, number,
+    crop_around, descriptor_number, float, keypoint_number, keypoints_picture, module_doc, number,
     orientation_picture, strongest, Content, Mark, Picture, Stage, Stages, Tone,
 };
 use crate::features::{Detector, KeyPoint};
@@ -248,13 +248,9 @@ impl Brisk {
                     self.pattern.short_pairs.len()
                 ),
             ));
-            description.numbers.push(number(
-                &format!("descriptor {i}"),
-                data[i * bytes..(i + 1) * bytes]
-                    .iter()
-                    .map(|b| format!("{b:02x}"))
-                    .collect::<String>(),
-            ));
+            description
+                .numbers
+                .push(descriptor_number(i, &data[i * bytes..(i + 1) * bytes]));
         }
         Ok(Stages {
             detector: self.name(),

@@ -3,8 +3,8 @@
 use super::{describe, detect, Orb};
 use crate::error::Result;
 use crate::features::stages::{
-    crop, keypoint_number, module_doc, number, orientation_picture, strongest, Content, Mark,
-    Picture, Stage, Stages, Tone,
+    crop, descriptor_number, keypoint_number, module_doc, number, orientation_picture, strongest,
+    Content, Mark, Picture, Stage, Stages, Tone,
 };
 use crate::features::{Descriptors, Detector, KeyPoint};
 use crate::image::fastmath::cv_round;
@@ -186,10 +186,7 @@ impl Orb {
             brief.pictures.push(pic);
             let row = &data[i * describe::DESCRIPTOR_BYTES..(i + 1) * describe::DESCRIPTOR_BYTES];
             brief.numbers.push(keypoint_number(i, k));
-            brief.numbers.push(number(
-                &format!("descriptor {i}"),
-                row.iter().map(|b| format!("{b:02x}")).collect::<String>(),
-            ));
+            brief.numbers.push(descriptor_number(i, row));
         }
         let descriptors = Descriptors::Binary {
             cols: describe::DESCRIPTOR_BYTES,
