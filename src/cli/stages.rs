@@ -21,8 +21,9 @@ use imageproc::rect::Rect;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use vpr::eval::draw::{png, to_rgb};
+use vpr::eval::draw::to_rgb;
 use vpr::features::akaze::{Akaze, AkazeParams};
+use vpr::features::brisk::{Brisk, BriskParams};
 use vpr::features::orb::{Orb, OrbParams};
 use vpr::features::registry::DetectorSpec;
 use vpr::features::sift::{Sift, SiftParams};
@@ -31,6 +32,12 @@ use vpr::features::surf::{Surf, SurfParams};
 use vpr::util::write_atomic;
 use vpr::{Error, Result};
 
+mod markdown;
+use markdown::{escape, to_html as markdown};
+
+/// Levels of each half of the diverging map: 2·120 + 1 colours, leaving
+/// room in a 256-colour palette for the marks.
+const DIVERGING_STEPS: usize = 40;
 /// Pictures whose longer side is below this many pixels are enlarged ...
 const SMALL: usize = 128;
 /// ... to about this many pixels.
@@ -69,8 +76,9 @@ pub fn capture(spec: &DetectorSpec, image: &vpr::image::GrayImage) -> Result<Sta
         "sift" => Sift::new(spec.params::<SiftParams>()?)?.stages(image),
         "akaze" => Akaze::new(spec.params::<AkazeParams>()?)?.stages(image),
         "surf" => Surf::new(spec.params::<SurfParams>()?)?.stages(image),
+        "brisk" => Brisk::new(spec.params::<BriskParams>()?)?.stages(image),
         other => Err(Error::invalid(format!(
-            "vpr stages: no stage pictures for `{other}` (orb, sift, akaze, surf)"
+            "vpr stages: no stage pictures for `{other}` (orb, brisk, sift, akaze, surf)"
         ))),
     }
 }
@@ -88,7 +96,7 @@ fn write(stages: &Stages, source: &Path, out: &Path, html: bool) -> Result<PathB
         for pic in &stage.pictures {
             let (rgb, mapping) = render(pic);
             let file = format!("{}.png", pic.name);
-            write_atomic(&dir.join(&file), &png(&rgb)?)?;
+            write_atomic(&dir.join(&file), &encode_png(&rgb)?)?;
             files.push(json!({
                 "file": file,
                 "caption": pic.caption,
@@ -214,9 +222,11 @@ img{max-width:100%;image-rendering:pixelated;border:1px solid #ccc}\
 figure{display:inline-block;margin:.5em;vertical-align:top;max-width:100%}\
 figure.thumb{width:31%}figure.pair{width:47%}figure.thumb img,figure.pair img{width:100%}\
 figcaption{font-size:.85em;max-width:640px}.map{color:#777}\
-table{border-collapse:collapse;font-size:.9em}td{border:1px solid #ddd;padding:2px 6px;word-break:break-all}\
+table{border-collapse:collapse;font-size:.9em}td{border:1px solid #ddd;padding:2px 6px;overflow-wrap:anywhere}\
 .meta{background:#f4f4f4;padding:.5em}.doc{background:#fbfbf4;padding:.2em 1em}\
-pre{background:#eee;padding:.5em;overflow:auto}";
+pre{background:#eee;padding:.5em;overflow:auto}\
+table.md{margin:.5em 0}table.md th,table.md td{border:1px solid #ccc;padding:2px 8px;word-break:normal}\
+table.md th{background:#eee}";
 
 /// A two-column table of `numbers` (nothing if empty).
 fn numbers_table(numbers: &[(String, String)]) -> String {
@@ -249,134 +259,47 @@ fn mapping_text(m: &Value) -> String {
     }
 }
 
-/// HTML-escapes `s`.
-fn escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
-/// The subset of Markdown the module docs use, as HTML: headings, numbered
-/// and bulleted lists (continuation lines indented), code blocks, paragraphs,
-/// inline code, bold and intra-doc links (shown as code).
-fn markdown(text: &str) -> String {
-    let mut h = String::new();
-    let mut para: Vec<String> = Vec::new();
-    let mut list: Option<&str> = None;
-    let mut item: Vec<String> = Vec::new();
-    let mut code: Option<Vec<String>> = None;
-    let flush_item = |h: &mut String, item: &mut Vec<String>| {
-        if !item.is_empty() {
-            let _ = writeln!(h, "<li>{}</li>", inline(&item.join(" ")));
-            item.clear();
-        }
-    };
-    let close_list = |h: &mut String, list: &mut Option<&str>, item: &mut Vec<String>| {
-        flush_item(h, item);
-        if let Some(tag) = list.take() {
-            let _ = writeln!(h, "</{tag}>");
-        }
-    };
-    let flush_para = |h: &mut String, para: &mut Vec<String>| {
-        if !para.is_empty() {
-            let _ = writeln!(h, "<p>{}</p>", inline(&para.join(" ")));
-            para.clear();
-        }
-    };
-    for line in text.lines() {
-        if let Some(block) = code.as_mut() {
-            if line.trim_start().starts_with("```") {
-                let _ = writeln!(h, "<pre>{}</pre>", escape(&block.join("\n")));
-                code = None;
-            } else if !line.trim_start().starts_with("# ") && line.trim() != "#" {
-                // Lines starting with `# ` are hidden doctest lines.
-                block.push(line.to_string());
+/// `img` as the smallest lossless PNG of three kinds: 8-bit grayscale when
+/// every pixel is gray, indexed when it has at most 256 colours (palette in
+/// order of first appearance), RGB otherwise; deflate at its high level.
+/// The bytes depend only on the pixels, so pages regenerate identically.
+fn encode_png(img: &RgbImage) -> Result<Vec<u8>> {
+    let raw = img.as_raw();
+    let (color, data, palette) = if raw.chunks_exact(3).all(|p| p[0] == p[1] && p[1] == p[2]) {
+        let gray: Vec<u8> = raw.chunks_exact(3).map(|p| p[0]).collect();
+        (png::ColorType::Grayscale, gray, None)
+    } else {
+        let mut index = std::collections::HashMap::new();
+        let mut palette: Vec<u8> = Vec::new();
+        let mut data = Vec::with_capacity(raw.len() / 3);
+        for p in raw.chunks_exact(3) {
+            let next = index.len();
+            let i = *index.entry([p[0], p[1], p[2]]).or_insert(next);
+            if i == next {
+                palette.extend_from_slice(p);
             }
-            continue;
+            data.push(i);
         }
-        let t = line.trim();
-        if t.starts_with("```") {
-            flush_para(&mut h, &mut para);
-            close_list(&mut h, &mut list, &mut item);
-            code = Some(Vec::new());
-        } else if t.is_empty() {
-            flush_para(&mut h, &mut para);
-            close_list(&mut h, &mut list, &mut item);
-        } else if let Some(title) = t.strip_prefix("# ") {
-            flush_para(&mut h, &mut para);
-            close_list(&mut h, &mut list, &mut item);
-            let _ = writeln!(h, "<h3>{}</h3>", inline(title));
-        } else if let Some(rest) = list_item(t) {
-            flush_para(&mut h, &mut para);
-            let tag = if t.starts_with("- ") { "ul" } else { "ol" };
-            if list != Some(tag) {
-                close_list(&mut h, &mut list, &mut item);
-                let _ = writeln!(h, "<{tag}>");
-                list = Some(tag);
-            }
-            flush_item(&mut h, &mut item);
-            item.push(rest.to_string());
-        } else if list.is_some() && line.starts_with(' ') {
-            item.push(t.to_string());
+        if index.len() <= 256 {
+            let data = data.into_iter().map(|i| i as u8).collect();
+            (png::ColorType::Indexed, data, Some(palette))
         } else {
-            close_list(&mut h, &mut list, &mut item);
-            para.push(t.to_string());
+            (png::ColorType::Rgb, raw.clone(), None)
         }
+    };
+    let mut out = Vec::new();
+    let mut encoder = png::Encoder::new(&mut out, img.width(), img.height());
+    encoder.set_color(color);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_compression(png::Compression::High);
+    if let Some(p) = palette {
+        encoder.set_palette(p);
     }
-    if let Some(block) = code {
-        let _ = writeln!(h, "<pre>{}</pre>", escape(&block.join("\n")));
-    }
-    flush_para(&mut h, &mut para);
-    close_list(&mut h, &mut list, &mut item);
-    h
-}
-
-/// The text of a list item (`- x`, `1. x`), or `None`.
-fn list_item(t: &str) -> Option<&str> {
-    if let Some(r) = t.strip_prefix("- ") {
-        return Some(r);
-    }
-    let digits = t.chars().take_while(char::is_ascii_digit).count();
-    (digits > 0)
-        .then(|| t[digits..].strip_prefix(". "))
-        .flatten()
-}
-
-/// Inline Markdown: `code`, **bold**, [`link`](target) and [`link`] as code.
-fn inline(text: &str) -> String {
-    let mut out = String::new();
-    let mut rest = text;
-    while !rest.is_empty() {
-        if let Some(r) = rest.strip_prefix('`') {
-            if let Some(end) = r.find('`') {
-                let _ = write!(out, "<code>{}</code>", escape(&r[..end]));
-                rest = &r[end + 1..];
-                // A link target after `[`x`]`: dropped.
-                if let Some(r) = rest.strip_prefix("](") {
-                    rest = r.find(')').map_or(r, |e| &r[e + 1..]);
-                } else if let Some(r) = rest.strip_prefix(']') {
-                    rest = r;
-                }
-                continue;
-            }
-        }
-        if let Some(r) = rest.strip_prefix("**") {
-            if let Some(end) = r.find("**") {
-                let _ = write!(out, "<b>{}</b>", inline(&r[..end]));
-                rest = &r[end + 2..];
-                continue;
-            }
-        }
-        if rest.starts_with("[`") {
-            rest = &rest[1..];
-            continue;
-        }
-        let c = rest.chars().next().expect("non-empty");
-        out.push_str(&escape(&c.to_string()));
-        rest = &rest[c.len_utf8()..];
-    }
-    out
+    let fail = |e: png::EncodingError| Error::caused("cannot encode PNG", e);
+    let mut writer = encoder.write_header().map_err(fail)?;
+    writer.write_image_data(&data).map_err(fail)?;
+    writer.finish().map_err(fail)?;
+    Ok(out)
 }
 
 /// Colours of the mark tones.
@@ -489,9 +412,11 @@ fn float_rgb(img: &vpr::image::float::FloatImage, signed: bool) -> (RgbImage, Va
     }
 }
 
-/// Blue (−1), white (0), red (+1).
+/// Blue (−1), white (0), red (+1), in steps of 1/[`DIVERGING_STEPS`] (so
+/// that a picture fits a palette).
 fn diverging(t: f32) -> Rgb<u8> {
-    let t = t.clamp(-1.0, 1.0);
+    let steps = DIVERGING_STEPS as f32;
+    let t = (t.clamp(-1.0, 1.0) * steps).round() / steps;
     let (end, a) = if t < 0.0 {
         ([40.0, 80.0, 200.0], -t)
     } else {
