@@ -26,8 +26,22 @@
 //! # Cost
 //! `n · m` distances: for ORB's 32 bytes, four `popcount`s each; for SIFT's
 //! 128 floats, 128 subtractions and multiply-adds. Scratch (the per-column
-//! nearest) is kept in a [`Matcher`], so matching frame after frame does
-//! not allocate once the buffers have grown to the largest set.
+//! nearest, the byte copies below) is kept in a [`Matcher`], so matching
+//! frame after frame does not allocate once the buffers have grown to the
+//! largest set.
+//!
+//! # Byte-valued float descriptors
+//! SIFT's descriptors are integers in 0..=255 stored as `f32` (OpenCV
+//! saturates them to `uchar` before the conversion). For such rows every
+//! term `(a − b)²` and every partial sum of `Σ(a − b)²` is an integer below
+//! `2²⁴` while `cols · 255² < 2²⁴` (`cols ≤ 258`), so the `f32` sum is exact
+//! in any order and equals the integer sum. When both sets are byte-valued
+//! the matcher therefore copies them to `i16` and sums the squares in
+//! integers, which the compiler vectorises freely (`pmaddwd` under AVX2,
+//! chosen at run time; an `f32` sum in index order cannot be reordered),
+//! then takes the same `libm::sqrtf`: the same distances bit for bit, so
+//! the same matches, about ten times faster. Other float sets (SURF's) take
+//! the `f32` path.
 
 use crate::error::{Error, Result};
 use crate::features::Descriptors;
@@ -105,6 +119,8 @@ pub struct Match {
 pub struct Matcher {
     params: MatchParams,
     column_best: Vec<(f32, u32)>,
+    /// The byte path's scratch (see the module docs).
+    bytes: ByteScratch,
 }
 
 /// Hamming distance between two byte strings of equal length.
@@ -133,6 +149,132 @@ pub(crate) fn l2(a: &[f32], b: &[f32]) -> f32 {
     libm::sqrtf(s)
 }
 
+/// Bound below which `sqrtf` is strictly increasing on the integers: for
+/// `n < 2²²` the root is below 2048, where `f32`'s spacing (2⁻¹³) is less
+/// than `√(n+1) − √n > 2⁻¹²`, so distinct squared distances keep distinct,
+/// ordered roots and can be compared as integers.
+const INJECTIVE_SQUARES: u64 = 1 << 22;
+
+/// Copies `data` into `out` as `i16` if every value is an integer in
+/// 0..=255, and returns the largest squared norm of its rows of `cols`;
+/// `None` (and `out` unspecified) otherwise.
+fn bytes_exactly(data: &[f32], cols: usize, out: &mut Vec<i16>) -> Option<u64> {
+    out.clear();
+    out.reserve(data.len());
+    let mut largest = 0;
+    for row in data.chunks_exact(cols) {
+        let mut norm = 0u64;
+        for &v in row {
+            // NaN fails the range test; a fraction fails the round trip.
+            if !(0.0..=255.0).contains(&v) || f32::from(v as u8) != v {
+                return None;
+            }
+            out.push(i16::from(v as u8));
+            norm += u64::from(v as u8) * u64::from(v as u8);
+        }
+        largest = largest.max(norm);
+    }
+    Some(largest)
+}
+
+/// `Σ(a − b)²` of two byte-valued rows, in integers.
+#[inline(always)]
+fn sq_dist_i16(a: &[i16], b: &[i16]) -> u32 {
+    let mut s = 0i32;
+    for (x, y) in a.iter().zip(b) {
+        // |x − y| ≤ 255: the difference and its square fit `i16`×`i16` → `i32`.
+        let t = i32::from(x.wrapping_sub(*y));
+        s += t * t;
+    }
+    s as u32
+}
+
+/// Scratch of the byte path: the `i16` copies, one query's squared
+/// distances, and each reference row's nearest query so far.
+#[derive(Clone, Debug, Default)]
+struct ByteScratch {
+    query: Vec<i16>,
+    reference: Vec<i16>,
+    row: Vec<u32>,
+    column_d: Vec<u32>,
+    column_i: Vec<u32>,
+}
+
+/// The matcher's loop over byte-valued rows of `cols` values whose squared
+/// distances are all below [`INJECTIVE_SQUARES`]: every comparison of the
+/// `f32` path is made on the integer squares instead, which orders them
+/// alike (ties included), and `sqrtf` is taken only of a row's two nearest.
+#[inline(always)]
+fn match_bytes_body(s: &mut ByteScratch, cols: usize, params: MatchParams, out: &mut Vec<Match>) {
+    let m = s.reference.len() / cols;
+    s.row.clear();
+    s.row.resize(m, 0);
+    s.column_d.clear();
+    s.column_d.resize(m, u32::MAX);
+    s.column_i.clear();
+    s.column_i.resize(m, u32::MAX);
+    for (i, q) in s.query.chunks_exact(cols).enumerate() {
+        for (d, r) in s.row.iter_mut().zip(s.reference.chunks_exact(cols)) {
+            *d = sq_dist_i16(q, r);
+        }
+        for ((&d, cd), ci) in s.row.iter().zip(&mut s.column_d).zip(&mut s.column_i) {
+            if d < *cd {
+                *cd = d;
+                *ci = i as u32;
+            }
+        }
+        if m < 2 {
+            continue;
+        }
+        let d1 = s.row.iter().copied().fold(u32::MAX, u32::min);
+        let j1 = s.row.iter().position(|&d| d == d1).unwrap_or(0);
+        let d2 = s
+            .row
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| j != j1)
+            .fold(u32::MAX, |a, (_, &d)| a.min(d));
+        // IEEE 754 rounds a square root correctly, so `f32::sqrt` of the
+        // exact squares (< 2²⁴) equals `libm::sqrtf`, as `l2` takes it.
+        let (r1, r2) = ((d1 as f32).sqrt(), (d2 as f32).sqrt());
+        if r1 < params.ratio * r2 {
+            out.push(Match {
+                query: i as u32,
+                reference: j1 as u32,
+                distance: r1,
+            });
+        }
+    }
+    if params.mutual {
+        out.retain(|mt| s.column_i[mt.reference as usize] == mt.query);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn match_bytes_avx2(s: &mut ByteScratch, cols: usize, params: MatchParams, out: &mut Vec<Match>) {
+    match_bytes_body(s, cols, params, out);
+}
+
+/// [`match_bytes_body`] in `build` (integer arithmetic: every build gives
+/// the same matches).
+fn match_bytes(
+    build: crate::image::simd::Build,
+    s: &mut ByteScratch,
+    cols: usize,
+    params: MatchParams,
+    out: &mut Vec<Match>,
+) {
+    match build {
+        #[cfg(target_arch = "x86_64")]
+        crate::image::simd::Build::Avx2 | crate::image::simd::Build::Avx512 => {
+            // SAFETY: `Build::pick` chose AVX2 (or wider), so the CPU has it.
+            unsafe { match_bytes_avx2(s, cols, params, out) }
+        }
+        _ => match_bytes_body(s, cols, params, out),
+    }
+}
+
 impl Matcher {
     /// A matcher with `params` (checked: `0 < ratio ≤ 1`).
     pub fn new(params: MatchParams) -> Result<Matcher> {
@@ -144,7 +286,7 @@ impl Matcher {
         }
         Ok(Matcher {
             params,
-            column_best: Vec::new(),
+            ..Matcher::default()
         })
     }
 
@@ -180,7 +322,15 @@ impl Matcher {
                 DescriptorView::Float { cols: a, data: q },
                 DescriptorView::Float { cols: b, data: r },
             ) if a == b && a > 0 => {
-                self.run(q.chunks_exact(a), r.chunks_exact(a), l2, out);
+                let bound = bytes_exactly(q, a, &mut self.bytes.query).and_then(|nq| {
+                    bytes_exactly(r, a, &mut self.bytes.reference).map(|nr| nq + nr)
+                });
+                if bound.is_some_and(|b| b < INJECTIVE_SQUARES) {
+                    let build = crate::image::simd::Build::pick();
+                    match_bytes(build, &mut self.bytes, a, self.params, out);
+                } else {
+                    self.run(q.chunks_exact(a), r.chunks_exact(a), l2, out);
+                }
                 Ok(())
             }
             _ => Err(Error::invalid(format!(
@@ -331,6 +481,72 @@ mod tests {
             ).unwrap();
             prop_assert_eq!(out, matches_naive(&d, ratio, mutual));
         }
+    }
+
+    proptest! {
+        /// SIFT-like rows (integers 0..=255 as `f32`, norms within the
+        /// bound) take the integer path: the same matches, distances bit
+        /// for bit, as the naive twin over [`l2`], in every build. Rows too
+        /// long for the bound (`wide`), or one fractional value, send the
+        /// set down the `f32` path, with the same answer.
+        #[test]
+        fn byte_valued_float_matching_equals_naive(
+            q in prop::collection::vec(0u8..=120, 0..9 * 128),
+            r in prop::collection::vec(prop::sample::select(vec![0u8, 1, 7, 60, 119, 120]), 0..12 * 128),
+            cols in prop::sample::select(vec![4usize, 32, 128]),
+            ratio in 0.5f32..1.0,
+            mutual in any::<bool>(),
+            wide in any::<bool>(),
+            fraction in any::<bool>(),
+        ) {
+            let scale = if wide { 2.0 } else { 1.0 };
+            let q: Vec<f32> = q[..q.len() / cols * cols].iter().map(|&v| scale * f32::from(v)).collect();
+            let mut r: Vec<f32> = r[..r.len() / cols * cols].iter().map(|&v| scale * f32::from(v)).collect();
+            if fraction && !r.is_empty() {
+                r[0] += 0.5;
+            }
+            let d: Vec<Vec<f32>> = q.chunks(cols)
+                .map(|a| r.chunks(cols).map(|b| l2(a, b)).collect())
+                .collect();
+            let naive = matches_naive(&d, ratio, mutual);
+            let params = MatchParams { ratio, mutual };
+            let mut m = Matcher::new(params).unwrap();
+            let mut out = Vec::new();
+            m.match_into(
+                DescriptorView::Float { cols, data: &q },
+                DescriptorView::Float { cols, data: &r },
+                &mut out,
+            ).unwrap();
+            prop_assert_eq!(&out, &naive);
+            let mut s = ByteScratch::default();
+            let bound = bytes_exactly(&q, cols, &mut s.query)
+                .and_then(|a| bytes_exactly(&r, cols, &mut s.reference).map(|b| a + b));
+            if bound.is_some_and(|b| b < INJECTIVE_SQUARES) {
+                out.clear();
+                match_bytes(crate::image::simd::Build::Portable, &mut s, cols, params, &mut out);
+                prop_assert_eq!(&out, &naive);
+            }
+        }
+    }
+
+    #[test]
+    fn square_roots_of_integers_below_the_bound_are_distinct() {
+        let mut last = -1.0f32;
+        for n in 0..INJECTIVE_SQUARES as u32 {
+            let r = (n as f32).sqrt();
+            assert!(r > last, "{n}");
+            assert_eq!(r.to_bits(), libm::sqrtf(n as f32).to_bits(), "{n}");
+            last = r;
+        }
+        let mut v = Vec::new();
+        assert_eq!(bytes_exactly(&[1.0, 256.0], 2, &mut v), None);
+        assert_eq!(bytes_exactly(&[f32::NAN], 1, &mut v), None);
+        assert_eq!(bytes_exactly(&[-1.0], 1, &mut v), None);
+        assert_eq!(
+            bytes_exactly(&[3.0, 255.0, 4.0, 0.0], 2, &mut v),
+            Some(65034)
+        );
+        assert_eq!(v, [3, 255, 4, 0]);
     }
 
     #[test]
