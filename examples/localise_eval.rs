@@ -1,7 +1,7 @@
 //! Single-image, + verification, + sequence and both side by side on the
 //! embedded default dataset, for one detector, under the study's truth and
 //! the geometric (footprint) truth:
-//! `cargo run --release --example localise_eval -- orb [--half] [--verify K] [--sequence L] [--verify-keypoints N]`.
+//! `cargo run --release --example localise_eval -- orb [--half] [--verify K] [--sequence L] [--verify-keypoints N] [--first-confident] [--camera WxH]`.
 
 use vpr::dataset::synthetic::{self, SyntheticParams, FOOTPRINT_OVERLAP};
 use vpr::eval::metrics;
@@ -20,8 +20,16 @@ fn main() -> vpr::Result<()> {
     };
     let (k, l) = (flag("--verify", 5), flag("--sequence", 5));
     let keypoints = flag("--verify-keypoints", DEFAULT_VERIFY_KEYPOINTS);
+    // `--camera WxH`: frames of another size (e.g. 160x120, small frames).
+    let camera_size = args
+        .iter()
+        .position(|a| a == "--camera")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.split_once('x'))
+        .and_then(|(w, h)| Some([w.parse().ok()?, h.parse().ok()?]));
     let params = SyntheticParams {
         half_size: args.iter().any(|a| a == "--half"),
+        camera_size,
         ..SyntheticParams::default()
     };
     let data = synthetic::dataset("synthetic", &params)?;
@@ -42,7 +50,10 @@ fn main() -> vpr::Result<()> {
         keypoints,
         map.heap_bytes() as f64 / 1e6
     );
-    let steps = Step::ladder(k, l);
+    let mut steps = Step::ladder(k, l);
+    for step in &mut steps {
+        step.params.first_confident = args.iter().any(|a| a == "--first-confident");
+    }
     let thread = QueryThread::new()?;
     println!(
         "pass   step        study R@1 AUC-PR  geometric R@1 AUC-PR  confident precision(study/geom)  median ms"

@@ -164,6 +164,12 @@ pub struct SyntheticParams {
     pub supersample: usize,
     /// Render with the half-size camera (376×240) instead of the full one. Default false.
     pub half_size: bool,
+    /// Render with a camera of this `[width, height]` instead (for example
+    /// `[160, 120]`, a small flight camera): V4RL's camera scaled by
+    /// `width / 752` (focal length and principal point; the same horizontal
+    /// field of view, square pixels). Each side 16..=4096; not with
+    /// `half_size`. Default none.
+    pub camera_size: Option<[usize; 2]>,
     /// Copies of the strip photos laid end to end, each flipped, zoomed or
     /// cropped differently (the long flight, see [`SyntheticParams::long_flight`]);
     /// 1..=[`MAX_STRIP_VARIANTS`]. Default 1: the strip is the five photos once.
@@ -223,6 +229,7 @@ impl Default for SyntheticParams {
             margin_px: 16.0,
             supersample: 2,
             half_size: false,
+            camera_size: None,
             strip_variants: 1,
         }
     }
@@ -233,6 +240,10 @@ impl Default for SyntheticParams {
 /// so a long flight has the default's overlap and ground truth.
 #[doc(hidden)]
 pub const LONG_FLIGHT_STEP_PX: f64 = 26.0;
+
+/// Smallest and largest camera side accepted by `camera_size`, pixels.
+const MIN_CAMERA_SIDE: usize = 16;
+const MAX_CAMERA_SIDE: usize = 4096;
 
 /// Largest supersampling factor accepted.
 const MAX_SUPERSAMPLE: usize = 8;
@@ -284,7 +295,9 @@ impl SyntheticParams {
 
     /// The camera the frames are rendered with.
     pub fn camera(&self) -> Camera {
-        if self.half_size {
+        if let Some([width, height]) = self.camera_size {
+            V4RL_CAMERA.resized(width, height)
+        } else if self.half_size {
             V4RL_CAMERA.half()
         } else {
             V4RL_CAMERA
@@ -348,6 +361,18 @@ impl SyntheticParams {
                 "strip_variants = {} (must be 1..={MAX_STRIP_VARIANTS})",
                 self.strip_variants
             ));
+        }
+        if let Some([w, h]) = self.camera_size {
+            if self.half_size {
+                return bad("camera_size and half_size are exclusive".into());
+            }
+            if !(MIN_CAMERA_SIDE..=MAX_CAMERA_SIDE).contains(&w)
+                || !(MIN_CAMERA_SIDE..=MAX_CAMERA_SIDE).contains(&h)
+            {
+                return bad(format!(
+                    "camera_size = [{w}, {h}] (each side {MIN_CAMERA_SIDE}..={MAX_CAMERA_SIDE})"
+                ));
+            }
         }
         if self.query_angles_deg.is_empty() {
             return bad("query_angles_deg is empty".into());
@@ -669,6 +694,36 @@ mod tests {
             "frame looks blank: {} gray levels",
             distinct.len()
         );
+    }
+
+    #[test]
+    fn camera_size_scales_the_camera_and_is_checked() {
+        assert_eq!(V4RL_CAMERA.resized(376, 240), V4RL_CAMERA.half());
+        assert_eq!(V4RL_CAMERA.resized(752, 480), V4RL_CAMERA);
+        let params = SyntheticParams {
+            frames: 3,
+            camera_size: Some([160, 120]),
+            ..SyntheticParams::default()
+        };
+        let data = dataset("synthetic", &params).unwrap();
+        let frame = data.queries[0].images.load(1).unwrap();
+        assert_eq!((frame.width(), frame.height()), (160, 120));
+        assert_eq!(
+            footprint_truths(&params, FOOTPRINT_OVERLAP).unwrap().len(),
+            3
+        );
+        for bad in [
+            SyntheticParams {
+                half_size: true,
+                ..params.clone()
+            },
+            SyntheticParams {
+                camera_size: Some([8, 120]),
+                ..params.clone()
+            },
+        ] {
+            assert!(bad.validate().is_err());
+        }
     }
 
     #[test]

@@ -15,7 +15,9 @@
 //!    a fundamental matrix) by RANSAC; the place is the candidate with the
 //!    most inliers (ties: the earlier one). A candidate with no more
 //!    putative matches than an earlier candidate's inliers cannot win and
-//!    skips RANSAC.
+//!    skips RANSAC. With [`LocaliserParams::first_confident`] the place is
+//!    instead the first candidate (in the search's or the sequence's order)
+//!    whose fix is confident, and verification stops there.
 //!
 //! # Confidence
 //! With verification, the confidence is a-contrario (Moisan & Stival,
@@ -96,6 +98,11 @@ pub struct LocaliserParams {
     /// Confidence at and above which a fix is confident, in [0, 1].
     /// Default 0.99.
     pub min_confidence: f64,
+    /// Verification as a check rather than a re-ranking: verify the
+    /// candidates in order and take the first confident one (stopping
+    /// there); only when none is confident, the one with the most inliers.
+    /// Default `false` (the most inliers among the first `K`).
+    pub first_confident: bool,
 }
 
 impl Default for LocaliserParams {
@@ -108,6 +115,7 @@ impl Default for LocaliserParams {
             matching: MatchParams::default(),
             ransac: RansacParams::default(),
             min_confidence: 0.99,
+            first_confident: false,
         }
     }
 }
@@ -367,10 +375,18 @@ impl Localiser {
             let t = Instant::now();
             let area = (size.0 * size.1) as f64;
             let mut best = (0usize, 0.0f64, 0usize);
+            let first = self.params.first_confident;
             for k in 0..self.params.verify.min(self.candidates.len()) {
-                let (inliers, conf) = self.verify(features, self.candidates[k].0, area, best.0)?;
-                if inliers > best.0 {
+                // A candidate with fewer inliers than the best may still be
+                // the first confident one: no skipping then.
+                let to_beat = if first { 0 } else { best.0 };
+                let (inliers, conf) = self.verify(features, self.candidates[k].0, area, to_beat)?;
+                let accepted = first && conf >= self.params.min_confidence;
+                if inliers > best.0 || accepted {
                     best = (inliers, conf, k);
+                }
+                if accepted {
+                    break;
                 }
             }
             let (inliers, conf, k) = best;

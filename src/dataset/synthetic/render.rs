@@ -43,6 +43,25 @@ impl Camera {
         }
     }
 
+    /// The same camera at `width × height` pixels: focal length and
+    /// principal point scaled by `width / self.width` (pixel-centre exact,
+    /// as [`Camera::half`]), the principal point's row by
+    /// `height / self.height`, so another aspect ratio keeps the horizontal
+    /// field of view and square pixels.
+    pub fn resized(&self, width: usize, height: usize) -> Camera {
+        let (sx, sy) = (
+            width as f64 / self.width as f64,
+            height as f64 / self.height as f64,
+        );
+        Camera {
+            width,
+            height,
+            focal: self.focal * sx,
+            cx: (self.cx + 0.5) * sx - 0.5,
+            cy: (self.cy + 0.5) * sy - 0.5,
+        }
+    }
+
     fn matrix(&self) -> DMat3 {
         DMat3::from_cols(
             DVec3::new(self.focal, 0.0, 0.0),
