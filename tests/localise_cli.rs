@@ -177,6 +177,29 @@ fn localise_a_folder_stream_with_a_bad_frame() {
         "{err}"
     );
 
+    // --first-confident: each frame's first candidate is itself, confident,
+    // so it is the place, as the most inliers were.
+    let (code, out, err) = vpr(&[
+        "localise",
+        s(&map),
+        "--images",
+        s(&frames),
+        "--verify",
+        "2",
+        "--first-confident",
+        "--jsonl",
+        "-",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let firsts: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    for i in [0usize, 1, 4] {
+        assert_eq!(firsts[i]["reference"], lines[i]["reference"], "{out}");
+        assert_eq!(firsts[i]["confident"], true, "{out}");
+    }
+
     // A map without verification data refuses --verify and says how to rebuild.
     let plain = dir.join("plain.vprmap");
     ok(&[

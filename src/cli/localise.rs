@@ -46,6 +46,10 @@ pub struct LocaliseArgs {
     /// Confidence at and above which a fix is confident.
     #[arg(long, default_value_t = 0.99)]
     pub min_confidence: f64,
+    /// Take the first verified candidate that is confident (and stop
+    /// verifying) instead of the one with the most inliers.
+    #[arg(long)]
+    pub first_confident: bool,
     /// Write one JSON line per frame to this file, or `-` for standard
     /// output (the summary then goes to standard error).
     #[arg(long)]
@@ -108,6 +112,7 @@ pub fn run(args: LocaliseArgs, loader: Loader) -> vpr::Result<()> {
             ..RansacParams::default()
         },
         min_confidence: args.min_confidence,
+        first_confident: args.first_confident,
         ..LocaliserParams::default()
     };
     let mut localiser =
