@@ -169,6 +169,7 @@ pub struct SyntheticParams {
     /// `width / 752` (focal length and principal point; the same horizontal
     /// field of view, square pixels). Each side 16..=4096; not with
     /// `half_size`. Default none.
+    #[serde(deserialize_with = "sizes::camera")]
     pub camera_size: Option<[usize; 2]>,
     /// Copies of the strip photos laid end to end, each flipped, zoomed or
     /// cropped differently (the long flight, see [`SyntheticParams::long_flight`]);
@@ -188,7 +189,10 @@ fn too_large(key: &str, value: u64, max: usize) -> String {
 /// 10¹² as "expected usize", so the bound and its message would depend on
 /// the target.
 mod sizes {
-    use super::{too_large, MAX_FRAMES, MAX_STRIP_HEIGHT, MAX_STRIP_VARIANTS, MAX_SUPERSAMPLE};
+    use super::{
+        too_large, MAX_CAMERA_SIDE, MAX_FRAMES, MAX_STRIP_HEIGHT, MAX_STRIP_VARIANTS,
+        MAX_SUPERSAMPLE,
+    };
     use serde::{Deserialize, Deserializer};
 
     fn bounded<'de, D: Deserializer<'de>>(d: D, key: &str, max: usize) -> Result<usize, D::Error> {
@@ -213,6 +217,21 @@ mod sizes {
 
     pub(super) fn strip_variants<'de, D: Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
         bounded(d, "strip_variants", MAX_STRIP_VARIANTS)
+    }
+
+    pub(super) fn camera<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[usize; 2]>, D::Error> {
+        let Some(sides) = Option::<[u64; 2]>::deserialize(d)? else {
+            return Ok(None);
+        };
+        let side = |v: u64| {
+            usize::try_from(v)
+                .ok()
+                .filter(|&v| v <= MAX_CAMERA_SIDE)
+                .ok_or_else(|| {
+                    serde::de::Error::custom(too_large("camera_size", v, MAX_CAMERA_SIDE))
+                })
+        };
+        Ok(Some([side(sides[0])?, side(sides[1])?]))
     }
 }
 
@@ -700,6 +719,12 @@ mod tests {
     fn camera_size_scales_the_camera_and_is_checked() {
         assert_eq!(V4RL_CAMERA.resized(376, 240), V4RL_CAMERA.half());
         assert_eq!(V4RL_CAMERA.resized(752, 480), V4RL_CAMERA);
+        let parsed: SyntheticParams = toml::from_str("camera_size = [160, 120]").unwrap();
+        assert_eq!(parsed.camera_size, Some([160, 120]));
+        let e = toml::from_str::<SyntheticParams>("camera_size = [1000000000000, 120]")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("at most 4096"), "{e}");
         let params = SyntheticParams {
             frames: 3,
             camera_size: Some([160, 120]),
