@@ -34,6 +34,18 @@ single-image latency of issue 16. `--vpr-base BIN` times a second vpr
 binary in the same loop (before/after tables). The header names the host CPU, its SIMD
 level (from /proc/cpuinfo flags) and the load average.
 
+`--set skimage` is the second, independent set of issue 29: the SKIMAGE
+photographs bundled in scikit-image's wheel (skimage/data/, version
+SKIMAGE_VERSION: other scenes, other cameras, no opencv-doc image), at their
+own sizes (172x448 text to 1411x1411 retina) and from flat (moon, text,
+page, clock_motion) to dense texture (grass, gravel, brick,
+hubble_deep_field). The wheel is read as a zip (scikit-image is not
+installed or imported): --skimage-wheel FILE, else the one `pip download
+scikit-image==SKIMAGE_VERSION --no-deps` puts in ~/.cache/vpr/skimage/ on
+the first run. Each image is decoded by cv2.imdecode(IMREAD_GRAYSCALE) and
+written as PNG to target/bench-skimage/ (never committed); then it is timed
+as the broad set is.
+
 Prints per image: OpenCV ms, vpr ms, ratio vpr/OpenCV (of the medians, and
 of the minima, which other load on a shared machine disturbs least); then the
 median ratios,
@@ -41,7 +53,7 @@ and the batch speed-up of `vpr --threads 2` over `--threads 1` on all images
 (the images are extracted in parallel across the pool).
 
 Usage: python3 tools/bench_vs_opencv.py [--detector orb|sift|brisk|akaze|surf] [--vpr target/release/vpr] [--repeat 15]
-       [--rounds 3] [--markdown] [--set fixtures|broad] [--threads N] [IMAGE ...]
+       [--rounds 3] [--markdown] [--set fixtures|broad|skimage] [--skimage-wheel WHL] [--threads N] [IMAGE ...]
 """
 import argparse
 import json
@@ -68,6 +80,15 @@ BROAD = ["Blender_Suzanne1.jpg", "HappyFish.jpg", "LinuxLogo.jpg", "aloeL.jpg",
 BROAD_SIZES = [(320, 240), (480, 360), (640, 480), (800, 600), (1024, 768), (1280, 960)]
 BROAD_SRC = "/work/opencv-doc/usr/share/doc/opencv-doc/examples/data"
 
+# The second set: every photograph (not the drawings, charts and synthetic
+# phantoms) in scikit-image's wheel, at its own size.
+SKIMAGE = ["astronaut.png", "brick.png", "camera.png", "cell.png", "chelsea.png",
+           "clock_motion.png", "coffee.png", "coins.png", "grass.png", "gravel.png",
+           "hubble_deep_field.jpg", "ihc.png", "moon.png", "motorcycle_left.png",
+           "motorcycle_right.png", "page.png", "retina.jpg", "rocket.jpg", "text.png"]
+SKIMAGE_VERSION = "0.26.0"
+SKIMAGE_CACHE = os.path.join(os.path.expanduser("~"), ".cache", "vpr", "skimage")
+
 
 def broad_set(src, out_dir):
     """Writes the broad set into out_dir; returns the paths in BROAD order."""
@@ -81,6 +102,41 @@ def broad_set(src, out_dir):
         p = os.path.join(out_dir, f"{os.path.splitext(name)[0]}_{w}x{h}.png")
         cv2.imwrite(p, cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA))
         paths.append(p)
+    return paths
+
+
+def skimage_wheel():
+    """The cached scikit-image wheel, downloaded by pip on the first run."""
+    def cached():
+        return sorted(f for f in os.listdir(SKIMAGE_CACHE)
+                      if f.startswith(f"scikit_image-{SKIMAGE_VERSION}-") and f.endswith(".whl"))
+    os.makedirs(SKIMAGE_CACHE, exist_ok=True)
+    if not cached():
+        subprocess.run([sys.executable, "-m", "pip", "download", f"scikit-image=={SKIMAGE_VERSION}",
+                        "--no-deps", "--only-binary", ":all:", "-d", SKIMAGE_CACHE], check=True)
+    found = cached()
+    if not found:
+        sys.exit(f"no scikit-image {SKIMAGE_VERSION} wheel in {SKIMAGE_CACHE} (see --skimage-wheel)")
+    return os.path.join(SKIMAGE_CACHE, found[0])
+
+
+def skimage_set(wheel, out_dir):
+    """Writes the scikit-image set into out_dir; returns the paths in SKIMAGE order."""
+    import zipfile
+
+    import numpy as np
+    os.makedirs(out_dir, exist_ok=True)
+    paths = []
+    with zipfile.ZipFile(wheel) as z:
+        for name in SKIMAGE:
+            img = cv2.imdecode(np.frombuffer(z.read(f"skimage/data/{name}"), np.uint8),
+                               cv2.IMREAD_GRAYSCALE)
+            if img is None:
+                sys.exit(f"{wheel}: skimage/data/{name}: cannot decode")
+            h, w = img.shape
+            p = os.path.join(out_dir, f"{os.path.splitext(name)[0]}_{w}x{h}.png")
+            cv2.imwrite(p, img)
+            paths.append(p)
     return paths
 
 
@@ -256,18 +312,24 @@ def main():
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
-    ap.add_argument("--set", choices=["fixtures", "broad"], default="fixtures",
+    ap.add_argument("--set", choices=["fixtures", "broad", "skimage"], default="fixtures",
                     help="image set when no IMAGE is given (see the module doc)")
     ap.add_argument("--broad-src", default=BROAD_SRC, help="opencv-doc sample data directory")
+    ap.add_argument("--skimage-wheel", help="scikit-image wheel for --set skimage "
+                    "(default: downloaded once into ~/.cache/vpr/skimage/)")
     ap.add_argument("--threads", type=int, default=1,
-                    help="threads of both sides per image (broad mode only)")
+                    help="threads of both sides per image (broad and skimage modes only)")
     ap.add_argument("--vpr-base", help="a second vpr binary (e.g. a build of the previous commit), "
-                    "timed in the same interleaved loop (broad mode only)")
+                    "timed in the same interleaved loop (broad and skimage modes only)")
     ap.add_argument("images", nargs="*")
     args = ap.parse_args()
     if args.set == "broad" and not args.images:
         out = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "target", "bench-broad")
         broad_main(args, broad_set(args.broad_src, out))
+        return
+    if args.set == "skimage" and not args.images:
+        out = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "target", "bench-skimage")
+        broad_main(args, skimage_set(args.skimage_wheel or skimage_wheel(), out))
         return
 
     tmp = None

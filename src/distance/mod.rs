@@ -75,12 +75,6 @@ fn lane_sum<T: Copy>(a: &[T], b: &[f32], term: impl Fn(T, f32) -> f32) -> f32 {
     ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
 }
 
-/// The dot product `a·b` in `f32`, in the order of [`sq_dist`].
-#[inline]
-pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
-    lane_sum(a, b, |x, y| x * y)
-}
-
 /// Dot product in `f64` of two `f32` rows, in index order, 8 partial sums
 /// (element `i` into partial `i mod 8`), added pairwise: a fixed order.
 /// Every product is exact.

@@ -67,7 +67,8 @@
 //! search becomes:
 //!
 //! - **P1.** Project the row, `ŷ = V x`, and every word once, `ẑ_j = V c_j`
-//!   (each value a [`dot`](super::dot) in `f32`), and run steps 2 and 3's
+//!   (each value summed in `f32` in dimension order, eight axes at a time
+//!   in one vector), and run steps 2 and 3's
 //!   minimum on the `p`-dimension `ŷ` and `ẑ_j`: `e'_j = ‖ẑ_j‖² − 2 ŷ·ẑ_j`
 //!   and its first minimum `j₀`, at `p / D` of the cost.
 //! - **P2.** Compute `s_{j₀}` = [`sq_dist`]`(x, c_{j₀})`; it is the best so
@@ -122,7 +123,7 @@
 //! four accumulator chains; 6 × 32 tiles and blocks of 24 or 32 rows
 //! measured the same as 8 × 32 and 16.
 
-use super::{dot, dot64, nearest, sq_dist};
+use super::{dot64, nearest, sq_dist, LANES};
 use crate::image::simd::Build;
 
 /// Words per panel: the vector lanes of the widest kernel (two AVX-512
@@ -168,8 +169,9 @@ pub(crate) struct Words {
 /// docs: `ẑ_j = V c_j` packed as words of `p` dimensions.
 #[derive(Clone, Debug, PartialEq)]
 struct Projection {
-    /// `V`, `p × dim` row-major.
-    basis: Vec<f32>,
+    /// `Vᵀ`, `dim × lanes` row-major: `V`'s `p` rows as columns, padded
+    /// with zero columns to `lanes`, a multiple of [`PROJECT_LANES`].
+    transposed: Vec<f32>,
     /// The `ẑ_j`, packed for the dot-product kernel.
     words: Words,
     /// `1 + δ ≥ σ_max(V)²` (Gershgorin on `V Vᵀ`, rounded up).
@@ -207,11 +209,15 @@ impl Words {
             self.projection = None;
             return self;
         }
-        let projected: Vec<f32> = self
-            .centroids
-            .chunks_exact(dim)
-            .flat_map(|c| project(&basis, c))
-            .collect();
+        let lanes = p.next_multiple_of(PROJECT_LANES);
+        let mut transposed = vec![0.0f32; dim * lanes];
+        for (a, row) in basis.chunks_exact(dim).enumerate() {
+            for (d, &v) in row.iter().enumerate() {
+                transposed[d * lanes + a] = v;
+            }
+        }
+        let mut projected = Vec::with_capacity(self.len() * p);
+        project_rows(&transposed, p, &self.centroids, &mut projected);
         let rows: Vec<&[f32]> = basis.chunks_exact(dim).collect();
         // Gershgorin: σ_max(V)² = λ_max(V Vᵀ) ≤ max_i Σ_l |(V Vᵀ)_il|. The
         // products of `f32` are exact in `f64`; the sums' rounding (relative
@@ -222,7 +228,7 @@ impl Words {
             .fold(0.0f64, f64::max);
         let frobenius = rows.iter().map(|a| dot64(a, a)).sum::<f64>().sqrt();
         self.projection = Some(Box::new(Projection {
-            basis,
+            transposed,
             words: Words::new(projected, p),
             spread: spread * (1.0 + 1e-9),
             frobenius: frobenius * (1.0 + 1e-9),
@@ -296,10 +302,7 @@ fn assign_build(build: Build, words: &Words, x: &[f32], labels: &mut [usize], di
     match &words.projection {
         None => run(build, words, x, labels, dists, &Plain { words, x }),
         Some(projection) => {
-            let y: Vec<f32> = x
-                .chunks_exact(words.dim)
-                .flat_map(|row| project(&projection.basis, row))
-                .collect();
+            let y = project_build(build, projection, x);
             let finish = Pruned {
                 words,
                 projection,
@@ -322,7 +325,10 @@ fn run<F: Finish>(
     finish: &F,
 ) {
     match build {
-        Build::Portable => assign_body::<4, 1, _, _>(words, x, labels, dists, tile_dots, finish),
+        Build::Portable => {
+            let dist = |a: &[f32], b: &[f32]| sq_dist(a, b);
+            assign_body::<4, 1, _, _, _>(words, x, labels, dists, tile_dots, dist, finish)
+        }
         // SAFETY: `Build::pick` checked that the CPU has the feature.
         #[cfg(target_arch = "x86_64")]
         Build::Avx2 => unsafe { assign_avx2(words, x, labels, dists, finish) },
@@ -342,7 +348,78 @@ fn assign_avx2<F: Finish>(
     dists: &mut [f32],
     finish: &F,
 ) {
-    assign_body::<4, 1, _, _>(words, x, labels, dists, tile_dots, finish)
+    let dots = |t: &[f32], p: &[f32], h| tile_dots_avx2::<4>(t, p, h);
+    let dist = |a: &[f32], b: &[f32]| sq_dist_avx2(a, b);
+    assign_body::<4, 1, _, _, _>(words, x, labels, dists, dots, dist, finish)
+}
+
+/// [`tile_dots`] for 16 words, written with AVX2 intrinsics: passed as a
+/// function, the portable body was compiled apart from the AVX2 build,
+/// for SSE2, with its accumulators in memory (a third of BRISK's VLAD
+/// time). The same multiplications and additions in the same order (no
+/// FMA), so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn tile_dots_avx2<const R: usize>(tile: &[f32], panel: &[f32], h: usize) -> [[[f32; 16]; 1]; R] {
+    use std::arch::x86_64::{_mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps};
+    use std::arch::x86_64::{_mm256_setzero_ps, _mm256_storeu_ps};
+    let mut acc = [[_mm256_setzero_ps(); 2]; R];
+    let (xs, _) = tile.as_chunks::<R>();
+    let (cs, _) = panel.as_chunks::<PANEL>();
+    for (xv, c) in xs.iter().zip(cs) {
+        let c = &c[h..h + 16];
+        // SAFETY: `c` holds 16 values.
+        let (c0, c1) = unsafe {
+            (
+                _mm256_loadu_ps(c.as_ptr()),
+                _mm256_loadu_ps(c.as_ptr().add(8)),
+            )
+        };
+        for (a, &x) in acc.iter_mut().zip(xv) {
+            let x = _mm256_set1_ps(x);
+            a[0] = _mm256_add_ps(a[0], _mm256_mul_ps(x, c0));
+            a[1] = _mm256_add_ps(a[1], _mm256_mul_ps(x, c1));
+        }
+    }
+    let mut out = [[[0.0f32; 16]; 1]; R];
+    for (o, a) in out.iter_mut().zip(&acc) {
+        for (o, &a) in o[0].chunks_exact_mut(8).zip(a) {
+            // SAFETY: `o` holds 8 values.
+            unsafe { _mm256_storeu_ps(o.as_mut_ptr(), a) };
+        }
+    }
+    out
+}
+
+/// [`sq_dist`] with AVX2 intrinsics: its eight partial sums are one
+/// register, then the same remainder and pairwise sum, so the same bits.
+/// The compiler kept them in two SSE registers and some scalar ones,
+/// which made the exact checks of the pruned search half of BRISK's time.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn sq_dist_avx2(a: &[f32], b: &[f32]) -> f32 {
+    use std::arch::x86_64::{_mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_setzero_ps};
+    use std::arch::x86_64::{_mm256_storeu_ps, _mm256_sub_ps};
+    debug_assert_eq!(a.len(), b.len());
+    let (ca, ra) = a.as_chunks::<LANES>();
+    let (cb, rb) = b.as_chunks::<LANES>();
+    let mut acc = _mm256_setzero_ps();
+    for (pa, pb) in ca.iter().zip(cb) {
+        // SAFETY: both chunks hold LANES = 8 values.
+        let d =
+            unsafe { _mm256_sub_ps(_mm256_loadu_ps(pa.as_ptr()), _mm256_loadu_ps(pb.as_ptr())) };
+        acc = _mm256_add_ps(acc, _mm256_mul_ps(d, d));
+    }
+    let mut s = [0.0f32; LANES];
+    // SAFETY: `s` holds 8 values.
+    unsafe { _mm256_storeu_ps(s.as_mut_ptr(), acc) };
+    for (l, (&x, &y)) in ra.iter().zip(rb).enumerate() {
+        let d = x - y;
+        s[l] += d * d;
+    }
+    ((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7]))
 }
 
 /// [`assign_body`] compiled for AVX-512 (still no FMA).
@@ -356,7 +433,9 @@ fn assign_avx512<F: Finish>(
     finish: &F,
 ) {
     let dots = |t: &[f32], p: &[f32], _| tile_dots_avx512(t, p);
-    assign_body::<8, 2, _, _>(words, x, labels, dists, dots, finish)
+    // AVX-512 F implies AVX2, so the closure may call the AVX2 build.
+    let dist = |a: &[f32], b: &[f32]| sq_dist_avx2(a, b);
+    assign_body::<8, 2, _, _, _>(words, x, labels, dists, dots, dist, finish)
 }
 
 /// [`tile_dots`] for a whole panel, written with AVX-512 intrinsics: the
@@ -401,15 +480,18 @@ fn tile_dots_avx512<const R: usize>(tile: &[f32], panel: &[f32]) -> [[[f32; 16];
 /// words (`16 H` divides [`PANEL`], `R` divides [`BLOCK`]) whose dot
 /// products `dots(tile, panel, first word)` computes.
 #[inline(always)]
-fn assign_body<const R: usize, const H: usize, D, F>(
+#[allow(clippy::too_many_arguments)]
+fn assign_body<const R: usize, const H: usize, D, S, F>(
     words: &Words,
     x: &[f32],
     labels: &mut [usize],
     dists: &mut [f32],
     dots: D,
+    dist: S,
     finish: &F,
 ) where
     D: Fn(&[f32], &[f32], usize) -> [[[f32; 16]; H]; R],
+    S: Fn(&[f32], &[f32]) -> f32,
     F: Finish,
 {
     let dim = words.dim;
@@ -454,7 +536,7 @@ fn assign_body<const R: usize, const H: usize, D, F>(
             }
         }
         for r in 0..n {
-            (labels[r], dists[r]) = finish.finish(b * BLOCK + r, &e[r * kp..(r + 1) * kp]);
+            (labels[r], dists[r]) = finish.finish(b * BLOCK + r, &e[r * kp..(r + 1) * kp], &dist);
         }
     }
 }
@@ -487,7 +569,8 @@ fn tile_dots<const R: usize, const H: usize>(
 /// word's [`sq_dist`].
 trait Finish {
     /// Row `r` of the call, given its `e` values (`PANEL`-padded).
-    fn finish(&self, r: usize, e: &[f32]) -> (usize, f32);
+    /// `dist` is [`sq_dist`] in this build.
+    fn finish(&self, r: usize, e: &[f32], dist: &impl Fn(&[f32], &[f32]) -> f32) -> (usize, f32);
 }
 
 /// The plain search: steps 3 and 4 ([`pick`]) on the rows `x`.
@@ -498,9 +581,9 @@ struct Plain<'a> {
 
 impl Finish for Plain<'_> {
     #[inline(always)]
-    fn finish(&self, r: usize, e: &[f32]) -> (usize, f32) {
+    fn finish(&self, r: usize, e: &[f32], dist: &impl Fn(&[f32], &[f32]) -> f32) -> (usize, f32) {
         let dim = self.words.dim;
-        pick(self.words, &self.x[r * dim..(r + 1) * dim], e)
+        pick(self.words, &self.x[r * dim..(r + 1) * dim], e, dist)
     }
 }
 
@@ -515,23 +598,71 @@ struct Pruned<'a> {
 
 impl Finish for Pruned<'_> {
     #[inline(always)]
-    fn finish(&self, r: usize, e: &[f32]) -> (usize, f32) {
+    fn finish(&self, r: usize, e: &[f32], dist: &impl Fn(&[f32], &[f32]) -> f32) -> (usize, f32) {
         let (dim, p) = (self.words.dim, self.projection.words.dim);
         let x = &self.x[r * dim..(r + 1) * dim];
         let y = &self.y[r * p..(r + 1) * p];
-        pick_pruned(self.words, self.projection, x, y, e)
+        pick_pruned(self.words, self.projection, x, y, e, dist)
     }
 }
 
-/// `V x` for the `p × dim` row-major `basis`, each value a [`dot`].
-fn project<'a>(basis: &'a [f32], x: &'a [f32]) -> impl Iterator<Item = f32> + 'a {
-    basis.chunks_exact(x.len()).map(move |v| dot(v, x))
+/// Outputs of [`project_rows`] computed together: one AVX2 register.
+const PROJECT_LANES: usize = 8;
+
+/// `V x` for every row `x` of `rows` (`Vᵀ` = `transposed`, `dim × lanes`),
+/// `p` values a row appended to `out`: each value summed in `f32` in
+/// dimension order, one product per dimension (no FMA), `PROJECT_LANES`
+/// values at a time, so the same bits in every build.
+#[inline(always)]
+fn project_rows(transposed: &[f32], p: usize, rows: &[f32], out: &mut Vec<f32>) {
+    let lanes = p.next_multiple_of(PROJECT_LANES);
+    let dim = transposed.len() / lanes;
+    for row in rows.chunks_exact(dim) {
+        for c in (0..p).step_by(PROJECT_LANES) {
+            let mut acc = [0.0f32; PROJECT_LANES];
+            for (&x, v) in row.iter().zip(transposed[c..].chunks(lanes)) {
+                for (a, &v) in acc.iter_mut().zip(&v[..PROJECT_LANES]) {
+                    *a += x * v;
+                }
+            }
+            out.extend_from_slice(&acc[..(p - c).min(PROJECT_LANES)]);
+        }
+    }
+}
+
+/// The projections `ŷ` of the rows `x` (step P1) by `build`.
+fn project_build(build: Build, pr: &Projection, x: &[f32]) -> Vec<f32> {
+    let p = pr.words.dim;
+    let mut y =
+        Vec::with_capacity(x.len() / (pr.transposed.len() / p.next_multiple_of(PROJECT_LANES)) * p);
+    match build {
+        Build::Portable => project_rows(&pr.transposed, p, x, &mut y),
+        // SAFETY: `Build::pick` checked that the CPU has AVX2 (every
+        // AVX-512 CPU has it too).
+        #[cfg(target_arch = "x86_64")]
+        Build::Avx2 | Build::Avx512 => unsafe { project_avx2(&pr.transposed, p, x, &mut y) },
+    }
+    y
+}
+
+/// [`project_rows`] compiled for AVX2 (still no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn project_avx2(transposed: &[f32], p: usize, rows: &[f32], out: &mut Vec<f32>) {
+    project_rows(transposed, p, rows, out)
 }
 
 /// The pruned search for one row `x`, given its projection `y` and the
 /// projected `e` values (steps P1–P3 of the module docs).
 #[inline(always)]
-fn pick_pruned(words: &Words, pr: &Projection, x: &[f32], y: &[f32], e: &[f32]) -> (usize, f32) {
+fn pick_pruned(
+    words: &Words,
+    pr: &Projection,
+    x: &[f32],
+    y: &[f32],
+    e: &[f32],
+    dist: &impl Fn(&[f32], &[f32]) -> f32,
+) -> (usize, f32) {
     let (dim, p) = (words.dim, pr.words.dim);
     let xx = sum_of_squares(x);
     let yy = sum_of_squares(y);
@@ -547,9 +678,9 @@ fn pick_pruned(words: &Words, pr: &Projection, x: &[f32], y: &[f32], e: &[f32]) 
         }
     }
     let m = low.iter().copied().fold(f32::INFINITY, f32::min);
-    let first = e.iter().position(|&v| v == m).unwrap_or(0);
+    let first = first_equal(es, m);
     let word = |j: usize| &words.centroids[j * dim..(j + 1) * dim];
-    let mut best = (first, sq_dist(x, word(first)));
+    let mut best = (first, dist(x, word(first)));
     // The bound's parts that do not depend on the best distance so far.
     let gd = gamma(dim + 4);
     let under = (p * dim) as f64 * UNDERFLOW_SLACK;
@@ -575,7 +706,7 @@ fn pick_pruned(words: &Words, pr: &Projection, x: &[f32], y: &[f32], e: &[f32]) 
             if j == first || e[j] > limit {
                 continue;
             }
-            let d = sq_dist(x, word(j));
+            let d = dist(x, word(j));
             if d < best.1 || (d == best.1 && j < best.0) {
                 best = (j, d);
                 limit = threshold(d);
@@ -585,9 +716,30 @@ fn pick_pruned(words: &Words, pr: &Projection, x: &[f32], y: &[f32], e: &[f32]) 
     best
 }
 
+/// The first index of `m` in the panels `es`, a panel at a time (one
+/// vector comparison each), or 0 when it is absent.
+#[inline(always)]
+fn first_equal(es: &[[f32; PANEL]], m: f32) -> usize {
+    for (q, c) in es.iter().enumerate() {
+        let mut mask = 0u32;
+        for (l, &v) in c.iter().enumerate() {
+            mask |= u32::from(v == m) << l;
+        }
+        if mask != 0 {
+            return q * PANEL + mask.trailing_zeros() as usize;
+        }
+    }
+    0
+}
+
 /// Steps 3 and 4 for one row, given its `e` values (`PANEL`-padded).
 #[inline(always)]
-fn pick(words: &Words, x: &[f32], e: &[f32]) -> (usize, f32) {
+fn pick(
+    words: &Words,
+    x: &[f32],
+    e: &[f32],
+    dist: &impl Fn(&[f32], &[f32]) -> f32,
+) -> (usize, f32) {
     let xx = sum_of_squares(x);
     // `false` for NaN (a non-finite row) as well as for values that could
     // overflow; with finite rows and words every `e` is then finite.
@@ -613,7 +765,7 @@ fn pick(words: &Words, x: &[f32], e: &[f32]) -> (usize, f32) {
         while mask != 0 {
             let j = p * PANEL + mask.trailing_zeros() as usize;
             mask &= mask - 1;
-            let d = sq_dist(x, &words.centroids[j * words.dim..(j + 1) * words.dim]);
+            let d = dist(x, &words.centroids[j * words.dim..(j + 1) * words.dim]);
             if d < best.1 {
                 best = (j, d);
             }
@@ -761,6 +913,18 @@ mod tests {
             }
         }
         #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            for h in [0, 16] {
+                // SAFETY: checked just above.
+                let acc = unsafe { tile_dots_avx2::<4>(&t[..4 * dim], &p, h) };
+                for (r, a) in acc.iter().enumerate() {
+                    for (l, v) in a.as_flattened().iter().enumerate() {
+                        assert_eq!(v.to_bits(), dot(4, r, h + l).to_bits());
+                    }
+                }
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: checked just above.
             let acc = unsafe { tile_dots_avx512::<8>(&t, &p) };
@@ -768,6 +932,41 @@ mod tests {
                 for (l, v) in a.as_flattened().iter().enumerate() {
                     assert_eq!(v.to_bits(), dot(8, r, l).to_bits());
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn projections_sum_in_dimension_order_in_every_build() {
+        // `ŷ` is the plain dimension-order f32 sum of every axis, for any
+        // number of axes (padding lanes included) and any build.
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for (p, dim) in [(1, 3), (7, 61), (8, 64), (22, 61), (32, 128), (13, 5)] {
+            let basis: Vec<f32> = (0..p * dim).map(|_| rng.gen_range(-1f32..1.0)).collect();
+            let x: Vec<f32> = (0..3 * dim)
+                .map(|_| rng.gen_range(-300f32..300.0))
+                .collect();
+            let words = Words::new(x.clone(), dim).with_basis(basis.clone());
+            let pr = words.projection.as_ref().expect("a finite basis");
+            let want: Vec<u32> = x
+                .chunks_exact(dim)
+                .flat_map(|r| {
+                    basis.chunks_exact(dim).map(move |v| {
+                        r.iter()
+                            .zip(v)
+                            .fold(0.0f32, |s, (&a, &b)| s + a * b)
+                            .to_bits()
+                    })
+                })
+                .collect();
+            let bits = |y: Vec<f32>| y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(pr.words.centroids.clone()),
+                want,
+                "p = {p}, dim = {dim}"
+            );
+            for build in builds() {
+                assert_eq!(bits(project_build(build, pr, &x)), want, "{build:?}");
             }
         }
     }
@@ -859,6 +1058,21 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn avx2_sq_dist_has_the_portable_bits(
+            v in proptest::collection::vec((-300f32..300f32, -300f32..300f32), 0..200),
+        ) {
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let a: Vec<f32> = v.iter().map(|p| p.0).collect();
+                let b: Vec<f32> = v.iter().map(|p| p.1).collect();
+                // SAFETY: checked just above.
+                let wide = unsafe { sq_dist_avx2(&a, &b) };
+                prop_assert_eq!(wide.to_bits(), sq_dist(&a, &b).to_bits());
+            }
+            let _ = v;
+        }
+
         #[test]
         fn pruned_equals_naive_on_random_float_data(
             seed in any::<u64>(), k in 1usize..70, dim in 1usize..40, n in 0usize..60,
