@@ -107,13 +107,21 @@
 //! dot products, minimum, candidate scan) is compiled three times and
 //! chosen at run time by [`crate::image::simd`] (`VPR_FORCE_SCALAR=1` and
 //! `VPR_FORCE_AVX2=1` select the narrower builds): the portable and AVX2
-//! builds run tiles of 4 rows × 16 words of one portable body (eight AVX2
-//! registers of accumulators); the AVX-512 build runs tiles of 8 rows × 32
-//! words (sixteen registers), written with intrinsics because the compiler
-//! spills the portable body's accumulators at that size (ten times slower).
-//! They all perform the same operations, so they give the same bits, and
-//! the result of [`Words::assign`] is [`nearest`](super::nearest)'s in any
-//! case.
+//! builds run tiles of 4 rows × 16 words (eight AVX2 registers of
+//! accumulators), the portable one from a portable body, the AVX2 one
+//! written with intrinsics; the AVX-512 build runs tiles of 8 rows × 32
+//! words (sixteen registers), also with intrinsics. The AVX2 and AVX-512
+//! builds also check candidates with an AVX2 [`sq_dist`] (its eight
+//! partial sums in one register). The intrinsics are needed: passed to the
+//! shared body as a function, the portable tile was compiled apart from
+//! the AVX2 build, for SSE2 with its accumulators in memory, and the
+//! compiler split `sq_dist`'s partial sums over SSE and scalar registers;
+//! together with a scalar search for the first minimum and an SSE2
+//! projection, that was 60 % of BRISK's VLAD time on an AVX2 host. The
+//! projection `ŷ` sums eight axes per vector, in dimension order, in every
+//! build. All builds perform the same operations, so they give the same
+//! bits, and the result of [`Words::assign`] is
+//! [`nearest`](super::nearest)'s in any case.
 //!
 //! Measured on the shared 2-core Xeon (AVX-512, load 5–7): against the
 //! previous kernel (4 × 16 tiles on every build, a scalar epilogue,
