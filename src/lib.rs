@@ -84,4 +84,9 @@ pub mod util;
 pub mod vlad;
 pub mod vocab;
 
+/// README's Rust example ("Localise in flight"), run by `cargo test --doc`.
+#[cfg(all(doctest, feature = "data"))]
+#[doc = include_str!("../README.md")]
+struct ReadmeExamples;
+
 pub use error::{Error, Result};
