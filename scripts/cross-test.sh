@@ -22,15 +22,31 @@
 #                build script with C/C++/assembly sources beside it. Names are
 #                not the test (libbz2-rs-sys is pure Rust): the flight
 #                computer has no C toolchain and vpr must not need one.
-#   3. build     the release `vpr` binary, statically linked
-#                (-C target-feature=+crt-static: dynamically linked binaries
-#                hang in pthread_create under qemu-user), with Debian's
-#                /usr/bin/cargo and /usr/bin/rustc (rustup's toolchain, first
-#                on PATH, has no ARM std), into target/cross so the native
-#                build is left alone. Copies are kept in
+#   3. build     statically linked (-C target-feature=+crt-static:
+#                dynamically linked binaries hang in pthread_create under
+#                qemu-user), with Debian's /usr/bin/cargo and /usr/bin/rustc
+#                (rustup's toolchain, first on PATH, has no ARM std), into
+#                target/cross so the native build is left alone. With
+#                --build-only: the release `vpr` binary alone. Otherwise one
+#                `cargo test --release --no-run` of the target's test set
+#                (below), whose `vpr` (the binary the integration tests run)
+#                is also the one steps 5-7 compare: the dependencies are
+#                built once, not once for the release binary and again with
+#                the dev-dependencies' features. Copies are kept in
 #                target/cross/dist/vpr-<target> (and a stripped one).
-#   4. test      `cargo test --release --target T` under qemu (all test files,
-#                with VPR_REDUCED selecting the reduced workloads, see below).
+#   4. test      the target's test set under qemu, with VPR_REDUCED selecting
+#                the reduced workloads (see below):
+#                aarch64  `cargo test --release`: every test file, unit,
+#                         property and doc tests.
+#                armv7    the 32-bit set (THIRTY_TWO_BIT_TESTS below): what
+#                         armv7 adds over aarch64 is 32-bit arithmetic (usize
+#                         sizes from input) and the same output bits from a
+#                         32-bit build, so it runs every unit and property
+#                         test (the 32-bit audit's among them), every OpenCV
+#                         parity and stage test, and the file-format tests;
+#                         CLI, threading, invariance, report and doc tests,
+#                         target-independent code, run on aarch64 and x86_64.
+#                VPR_CROSS_TESTS=full (or 32bit) picks the set for any target.
 #   5. features  `vpr features IMAGE --detector D --json OUT` for every
 #                fixtures/images/*.png (under VPR_REDUCED=1, the default:
 #                aero1 graf1 box blank tiny24 noise) and every detector
@@ -43,6 +59,9 @@
 #                generated here (lateral flight over a strip of fixture
 #                photographs), ARM against x86_64, identical apart from the
 #                `timing_ms` fields.
+#   7. localise  `vpr localise --jsonl` of that dataset's queries against one
+#                map built natively (ORB, verification and sequence matching),
+#                ARM against x86_64, identical apart from `timing_ms`.
 #   Timings and binary sizes are printed at the end and written to
 #   target/cross/summary-<target>.txt.
 #
@@ -72,6 +91,9 @@
 #                 target/release/vpr; then a difference may also come from the
 #                 other compiler version).
 #
+#   VPR_CROSS_TESTS  full: `cargo test --release` (the aarch64 default);
+#                 32bit: THIRTY_TWO_BIT_TESTS (the armv7 default).
+#
 # .ci/run calls `scripts/cross-test.sh all`: one apt run installs both
 # targets' packages, and the x86_64 reference binary is built once (the
 # targets share the cargo target dir) and compared against both.
@@ -89,6 +111,17 @@ CROSS_RUSTC=/usr/bin/rustc
 TARGET_DIR=${VPR_CROSS_TARGET_DIR:-$ROOT/target/cross}
 DETECTORS=(orb brisk akaze sift surf fast agast)
 NATIVE_TRIPLE=x86_64-unknown-linux-gnu
+# armv7's emulated test set (step 4): the unit and property tests (among them
+# the 32-bit audit's: map format counts, PCA and compact shapes, bag and LZ4
+# lengths, the PNG header's pixel limit, synthetic sizes), the OpenCV parity
+# tests of every detector and primitive (masks and RANSAC included), SIFT's
+# and AKAZE's intermediate buffers against OpenCV's CRCs, and the formats
+# read and written from input (feature files, bags, maps, compact maps).
+THIRTY_TWO_BIT_TESTS=(--lib
+    --test opencv_parity --test agast_parity --test brisk_parity --test akaze_parity
+    --test surf_parity --test mask_parity --test primitives --test geometry_opencv
+    --test sift_stages --test akaze_stages
+    --test fixture_format --test bag --test pipeline --test bench_map_cli)
 
 die() {
     echo "cross-test: FAILED: $*" >&2
@@ -114,6 +147,7 @@ target_facts() {
         STRIP="aarch64-linux-gnu-strip"
         READELF="aarch64-linux-gnu-readelf"
         QEMU="qemu-aarch64"
+        TEST_SET=full
         ;;
     armv7)
         TRIPLE="armv7-unknown-linux-gnueabihf"
@@ -124,10 +158,17 @@ target_facts() {
         STRIP="arm-linux-gnueabihf-strip"
         READELF="arm-linux-gnueabihf-readelf"
         QEMU="qemu-arm"
+        TEST_SET=32bit
         ;;
     *) die "unknown target '$1' (expected aarch64, armv7 or all)" ;;
     esac
     TRIPLE_ENV=$(echo "$TRIPLE" | tr 'a-z-' 'A-Z_')
+    TEST_SET=${VPR_CROSS_TESTS:-$TEST_SET}
+    case "$TEST_SET" in
+    full) TEST_ARGS=() ;;
+    32bit) TEST_ARGS=("${THIRTY_TWO_BIT_TESTS[@]}") ;;
+    *) die "VPR_CROSS_TESTS=$TEST_SET: expected full or 32bit" ;;
+    esac
 }
 
 BUILD_ONLY=0
@@ -296,13 +337,32 @@ for p in json.loads(sys.stdin.read())["packages"]:
 size_of() { stat -c %s "$1"; }
 human() { python3 -c "import sys; print(f'{int(sys.argv[1]) / 1048576:.2f} MiB')" "$1"; }
 
+# The deployable binary alone (--build-only).
 build_release() {
     step "$TRIPLE: release build (static)"
     local t0
     t0=$(now)
     cross_cargo build --release --bin vpr
     BUILD_S=$(elapsed "$t0")
+    dist_binary
+}
+
+# The test set's binaries and, with them, the `vpr` the integration tests
+# run: steps 5-7 compare that one, so the dependencies are compiled once.
+build_tests() {
+    step "$TRIPLE: release build of the test set ($TEST_SET) and of vpr (static)"
+    local t0
+    t0=$(now)
+    cross_cargo test --release --no-run "${TEST_ARGS[@]}"
+    BUILD_S=$(elapsed "$t0")
+    dist_binary
+}
+
+# Checks that target/cross/T/release/vpr is static and runs, and keeps a copy
+# (and a stripped one) in target/cross/dist.
+dist_binary() {
     local bin=$TARGET_DIR/$TRIPLE/release/vpr
+    [ -x "$bin" ] || die "$bin missing after the build"
     # A program interpreter (ld-linux) means dynamic linking, which hangs
     # under qemu-user and needs a matching glibc on the board.
     if grep -q 'Requesting program interpreter' <<<"$("$READELF" -l "$bin")"; then
@@ -320,14 +380,11 @@ build_release() {
 }
 
 run_tests() {
-    step "$TRIPLE: cargo test --release under $QEMU (VPR_REDUCED=${VPR_REDUCED:-1})"
+    step "$TRIPLE: cargo test --release ($TEST_SET) under $QEMU (VPR_REDUCED=${VPR_REDUCED:-1})"
     local t0 log=$TARGET_DIR/test-$TRIPLE.log
     t0=$(now)
-    cross_cargo test --release --no-run
-    TEST_BUILD_S=$(elapsed "$t0")
-    t0=$(now)
-    if ! VPR_REDUCED=${VPR_REDUCED:-1} VPR_TEST_RUNNER=$QEMU cross_cargo test --release 2>&1 | tee "$log"; then
-        die "cargo test --release --target $TRIPLE failed under $QEMU (log: $log)"
+    if ! VPR_REDUCED=${VPR_REDUCED:-1} VPR_TEST_RUNNER=$QEMU cross_cargo test --release "${TEST_ARGS[@]}" 2>&1 | tee "$log"; then
+        die "cargo test --release --target $TRIPLE ($TEST_SET) failed under $QEMU (log: $log)"
     fi
     TEST_S=$(elapsed "$t0")
     # Sum the per-binary "test result:" lines.
@@ -338,7 +395,7 @@ run_tests() {
                 if ($(i + 1) ~ /^ignored/) g += $i
             }
         } END { print p + 0, f + 0, g + 0 }' "$log")
-    echo "tests: $TESTS_PASSED passed, $TESTS_FAILED failed, $TESTS_IGNORED ignored; build ${TEST_BUILD_S}s, emulated run ${TEST_S}s"
+    echo "tests: $TESTS_PASSED passed, $TESTS_FAILED failed, $TESTS_IGNORED ignored; emulated run ${TEST_S}s"
 }
 
 # ---------------------------------------------------------------- native
@@ -604,10 +661,11 @@ for t in "${TARGETS[@]}"; do
     (
         cross_env
         check_no_c
-        build_release
         if [ "$BUILD_ONLY" = 1 ]; then
+            build_release
             exit 0
         fi
+        build_tests
         run_tests
         build_native
         compare_features
@@ -618,10 +676,9 @@ for t in "${TARGETS[@]}"; do
         {
             echo "target:            $TRIPLE (static, rustc $("$CROSS_RUSTC" -V | awk '{print $2}'), $($QEMU --version | head -n1))"
             echo "binary:            $(human "$SIZE") ($SIZE bytes), stripped $(human "$SIZE_STRIPPED") ($SIZE_STRIPPED bytes): $DIST"
-            echo "release build:     ${BUILD_S}s"
-            echo "test build:        ${TEST_BUILD_S}s"
+            echo "build (tests+vpr): ${BUILD_S}s"
             echo "x86_64 ref. build: ${NATIVE_BUILD_S:-not built (VPR_NATIVE_BIN)}${NATIVE_BUILD_S:+s}"
-            echo "tests:             $TESTS_PASSED passed, $TESTS_FAILED failed, $TESTS_IGNORED ignored (VPR_REDUCED=${VPR_REDUCED:-1})"
+            echo "tests ($TEST_SET):      $TESTS_PASSED passed, $TESTS_FAILED failed, $TESTS_IGNORED ignored (VPR_REDUCED=${VPR_REDUCED:-1})"
             echo "emulated tests:    ${TEST_S}s"
             echo "features vs x86_64: $FEATURES_RESULT${FEATURES_S:+, ${FEATURES_S}s}"
             echo "eval vs x86_64:     $EVAL_RESULT${EVAL_S:+, emulated ${EVAL_S}s}"

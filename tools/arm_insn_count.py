@@ -18,6 +18,13 @@ Sides, both single-threaded, on the same PNG files:
   parameters vpr's defaults reproduce), `detectAndCompute(img, None)`. SURF
   is not in the wheel (nonfree): its row gives vpr's figures only.
 
+Each measurement is remembered in ~/.cache/vpr-qemu/insn-counts.json, keyed
+by side, detector, the image files and (for vpr) the binary and
+VPR_FORCE_SCALAR, so a second run reprints without emulating again. Under
+VPR_FORCE_SCALAR=1 (QEMU passes the environment to the guest) vpr runs its
+portable loops instead of the NEON ones, which measures what each NEON
+path saves.
+
 Start-up is subtracted exactly: `vpr bench --repeat R` extracts every image
 1 + 2R times (a warm-up, R timed runs, R batch runs), and the OpenCV script
 does the same; the difference of the R = 2 and R = 1 runs is 2 extractions
@@ -37,13 +44,24 @@ the default parameters; see `traffic`), which the instruction count does not
 show: cache misses, memory latency, and how a Cortex-A53 (in order, 2-wide)
 differs from an A76 (out of order, 4-wide) at the same count.
 
+With --profile, instead: where vpr's instructions go, per function. One
+`vpr bench --repeat 1` run per detector under the libhotblocks plugin (every
+translated block with its instruction and execution counts), each block's
+instructions charged to the function of the unstripped binary's symbol table
+(`nm`) that holds its first address; the TOP functions are printed with
+their share of the run (start-up included, a few per cent at these sizes).
+This is what picks the loops worth a NEON path.
+
 Usage: python3 tools/arm_insn_count.py [--detectors orb,brisk,akaze,sift,surf]
-       [--vpr BIN] [--sides vpr,opencv] [--jobs N] [--markdown] [IMAGE ...]
+       [--vpr BIN] [--sides vpr,opencv] [--jobs N] [--markdown]
+       [--profile [--top N]] [IMAGE ...]
        (default images: fixtures/images/aero1.png graf1.png)
 """
+import bisect
 import argparse
 import concurrent.futures
 import glob
+import json
 import math
 import os
 import re
@@ -51,6 +69,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import threading
 import zipfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -64,6 +83,7 @@ ARM64_DEBS = ["python3.11-minimal", "libpython3.11-minimal", "libpython3.11-stdl
               "libexpat1", "zlib1g", "libffi8", "libssl3", "libbz2-1.0", "liblzma5",
               "libstdc++6", "libgcc-s1", "libcrypt1", "libuuid1"]
 WHEELS = ["opencv-python-headless==4.10.0.84", "numpy==1.26.4"]
+CACHE_LOCK = threading.Lock()
 VECTOR_CLASSES = ("AdvSIMD vector", "AdvSimd ldstmult", "AdvSimd ldstmult++",
                   "AdvSimd ldst", "AdvSimd ldst++")
 
@@ -151,6 +171,33 @@ def vector_share(classes, total):
     return sum(classes.get(c, 0) for c in VECTOR_CLASSES) / total if total else 0.0
 
 
+def cache_key(side, det, images, vpr):
+    """What a measurement depends on: the side, detector, image files, and for
+    vpr the binary and VPR_FORCE_SCALAR (QEMU passes the environment on)."""
+    files = [(os.path.abspath(p), os.path.getsize(p), int(os.path.getmtime(p))) for p in images]
+    if side == "vpr":
+        files.append((os.path.abspath(vpr), os.path.getsize(vpr), int(os.path.getmtime(vpr))))
+    return json.dumps([side, det, files, os.environ.get("VPR_FORCE_SCALAR", "")])
+
+
+def measure_cached(prefix, side, det, images, vpr, root):
+    """[`measure`], remembered in the cache directory (emulation is slow)."""
+    path = os.path.join(CACHE, "insn-counts.json")
+    key = cache_key(side, det, images, vpr)
+    with CACHE_LOCK:
+        known = json.load(open(path)) if os.path.exists(path) else {}
+    if key in known:
+        return known[key]
+    res = measure(prefix, side, det, images, vpr, root)
+    with CACHE_LOCK:
+        known = json.load(open(path)) if os.path.exists(path) else {}
+        known[key] = res
+        with open(path + ".tmp", "w") as f:
+            json.dump(known, f, indent=1)
+        os.replace(path + ".tmp", path)
+    return res
+
+
 def measure(prefix, side, det, images, vpr, root):
     """Per-extraction-set instructions and vector share of one side."""
     runs = {}
@@ -168,6 +215,44 @@ def measure(prefix, side, det, images, vpr, root):
     work = (n2 - n1) / 2
     dclass = {k: c2.get(k, 0) - c1.get(k, 0) for k in c2}
     return {"insns": work, "startup": n1 - 3 * work, "vector": vector_share(dclass, n2 - n1)}
+
+
+def profile(prefix, det, images, vpr, top):
+    """vpr's instructions per function for one detector: [(share, insns, name)]."""
+    symbols = []
+    nm = subprocess.run(["nm", "-n", "-C", "--defined-only", vpr], check=True,
+                        stdout=subprocess.PIPE, text=True).stdout
+    for line in nm.splitlines():
+        parts = line.split(" ", 2)
+        if len(parts) == 3 and parts[1] in "tTwW":
+            symbols.append((int(parts[0], 16), parts[2]))
+    if not symbols:
+        sys.exit(f"{vpr} has no symbol table (pass the unstripped binary)")
+    starts = [a for a, _ in symbols]
+    with tempfile.NamedTemporaryFile(suffix=".log") as log:
+        run([os.path.join(prefix, "bin", "qemu-aarch64"),
+             "-plugin", os.path.join(prefix, "plugins", "libhotblocks.so") + ",inline=on",
+             "-d", "plugin", "-D", log.name,
+             vpr, "--threads", "1", "bench", "--detector", det, "--repeat", "1"] + images,
+            stdout=subprocess.DEVNULL)
+        text = open(log.name, encoding="utf-8", errors="replace").read()
+    per_fn = {}
+    for m in re.finditer(r"^0x([0-9a-f]+), \d+, (\d+), (\d+)$", text, re.M):
+        pc, insns, execs = int(m.group(1), 16), int(m.group(2)), int(m.group(3))
+        i = bisect.bisect_right(starts, pc) - 1
+        name = symbols[i][1] if i >= 0 else "?"
+        per_fn[name] = per_fn.get(name, 0) + insns * execs
+    total = sum(per_fn.values())
+    if not total:
+        sys.exit(f"no libhotblocks blocks in the plugin log: {text[:400]!r}")
+    rows = sorted(((n / total, n, name) for name, n in per_fn.items()), reverse=True)
+    return total, rows[:top]
+
+
+def short(name, width=110):
+    """A demangled Rust symbol without its hash and generic noise, for a table."""
+    name = re.sub(r"::h[0-9a-f]{16}$", "", name)
+    return name if len(name) <= width else name[:width - 1] + "…"
 
 
 # ---------------------------------------------------------------- traffic
@@ -240,10 +325,23 @@ def main():
     ap.add_argument("--sides", default="vpr,opencv", help="vpr, opencv or both")
     ap.add_argument("--jobs", type=int, default=4, help="QEMU runs at a time")
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--profile", action="store_true", help="vpr's instructions per function instead")
+    ap.add_argument("--top", type=int, default=12, help="functions per detector with --profile")
     ap.add_argument("images", nargs="*")
     args = ap.parse_args()
     images = args.images or [os.path.join(ROOT, "fixtures", "images", n + ".png") for n in DEFAULT_IMAGES]
     dets = args.detectors.split(",")
+    if args.profile:
+        prefix = qemu_prefix()
+        with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
+            jobs = {d: pool.submit(profile, prefix, d, images, args.vpr, args.top) for d in dets}
+            for d in dets:
+                total, rows = jobs[d].result()
+                print(f"{d}: {human(total)} instructions (`vpr bench --repeat 1`, "
+                      f"{', '.join(os.path.basename(p) for p in images)}), by function:")
+                for share, n, name in rows:
+                    print(f"  {100 * share:5.1f}%  {human(n):>9}  {short(name)}")
+        return
     sides = set(args.sides.split(","))
     if "vpr" in sides and not os.path.exists(args.vpr):
         run(["bash", os.path.join(ROOT, "scripts", "cross-test.sh"), "--build-only", "aarch64"])
@@ -255,9 +353,9 @@ def main():
     with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
         for d in dets:
             if "vpr" in sides:
-                jobs[d, "vpr"] = pool.submit(measure, prefix, "vpr", d, images, args.vpr, root)
+                jobs[d, "vpr"] = pool.submit(measure_cached, prefix, "vpr", d, images, args.vpr, root)
             if d in OPENCV and "opencv" in sides:
-                jobs[d, "cv"] = pool.submit(measure, prefix, "cv", d, images, args.vpr, root)
+                jobs[d, "cv"] = pool.submit(measure_cached, prefix, "cv", d, images, args.vpr, root)
         res = {k: f.result() for k, f in jobs.items()}
     names = ", ".join(f"{os.path.basename(p)} {w}x{h}" for p, (w, h) in zip(images, sizes))
     qemu_version = run([os.path.join(prefix, "bin", "qemu-aarch64"), "--version"],

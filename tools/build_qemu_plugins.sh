@@ -16,7 +16,8 @@
 # Cached outside the repository in ${VPR_QEMU_CACHE:-~/.cache/vpr-qemu}:
 #   src/      the source package (.dsc, .orig.tar.xz, .debian.tar.xz)
 #   build/    the configured tree
-#   bin/qemu-aarch64, plugins/libinsn.so, plugins/libhowvec.so
+#   bin/qemu-aarch64, plugins/libinsn.so, plugins/libhowvec.so,
+#   plugins/libhotblocks.so
 # A second run with everything present does nothing. Needs root (or
 # password-less sudo) for the apt steps only.
 set -euo pipefail
@@ -27,7 +28,7 @@ UPSTREAM=7.2
 BUILD_DEPS=(meson ninja-build libglib2.0-dev pkg-config python3 flex bison dpkg-dev)
 
 if [ -x "$CACHE/bin/qemu-aarch64" ] && [ -f "$CACHE/plugins/libinsn.so" ] &&
-    [ -f "$CACHE/plugins/libhowvec.so" ]; then
+    [ -f "$CACHE/plugins/libhowvec.so" ] && [ -f "$CACHE/plugins/libhotblocks.so" ]; then
     echo "$CACHE"
     exit 0
 fi
@@ -77,6 +78,11 @@ if [ ! -f "$TREE/configure" ]; then
         { echo "build_qemu_plugins: howvec.c patch did not apply" >&2; exit 1; }
 fi
 
+# hotblocks prints its 20 most executed blocks; the profile needs them all.
+sed -i 's|^static guint64 limit = 20;|static guint64 limit = 1 << 30;|' "$TREE/contrib/plugins/hotblocks.c"
+grep -q 'limit = 1 << 30;' "$TREE/contrib/plugins/hotblocks.c" ||
+    { echo "build_qemu_plugins: hotblocks.c patch did not apply" >&2; exit 1; }
+
 mkdir -p "$CACHE/build"
 cd "$CACHE/build"
 if [ ! -f build.ninja ]; then
@@ -88,10 +94,10 @@ ninja -j "${VPR_QEMU_JOBS:-2}" qemu-aarch64
 # The plugins are shared objects built against the tree's qemu-plugin.h:
 # tests/plugin by meson, contrib/plugins by its own Makefile.
 ninja -j "${VPR_QEMU_JOBS:-2}" tests/plugin/libinsn.so
-make -C "$CACHE/build/contrib/plugins" libhowvec.so
+make -C "$CACHE/build/contrib/plugins" libhowvec.so libhotblocks.so
 
 mkdir -p "$CACHE/bin" "$CACHE/plugins"
 cp qemu-aarch64 "$CACHE/bin/"
-cp tests/plugin/libinsn.so contrib/plugins/libhowvec.so "$CACHE/plugins/"
+cp tests/plugin/libinsn.so contrib/plugins/libhowvec.so contrib/plugins/libhotblocks.so "$CACHE/plugins/"
 "$CACHE/bin/qemu-aarch64" --version | head -n1 >&2
 echo "$CACHE"
