@@ -162,10 +162,21 @@ pub fn encode_vectors(rows: &[f32], dim: usize, format: Format) -> Result<Vec<u8
         )));
     }
     let n = rows.len() / dim;
+    // Checked: on 32 bits four bytes per value can exceed the address space.
+    let bytes = rows
+        .len()
+        .checked_add(n)
+        .and_then(|v| v.checked_mul(4))
+        .ok_or_else(|| {
+            Error::invalid(format!(
+                "{n} rows of {dim} values do not fit in memory here"
+            ))
+        })?;
     let mut out = match format {
         Format::Npy => npy_header(n, dim),
-        Format::Fvecs => Vec::with_capacity(rows.len() * 4 + n * 4),
+        Format::Fvecs => Vec::new(),
     };
+    out.reserve(bytes);
     let d = i32::try_from(dim)
         .map_err(|_| Error::invalid(format!("{dim} dimensions do not fit fvecs' i32")))?;
     for row in rows.chunks_exact(dim) {
@@ -192,7 +203,7 @@ fn npy_header(n: usize, d: usize) -> Vec<u8> {
     let unpadded = 10 + dict.len() + 1;
     let pad = (64 - unpadded % 64) % 64;
     let len = (dict.len() + pad + 1) as u16;
-    let mut out = Vec::with_capacity(unpadded + pad + 4 * n * d);
+    let mut out = Vec::with_capacity(unpadded + pad);
     out.extend_from_slice(b"\x93NUMPY\x01\x00");
     out.extend_from_slice(&len.to_le_bytes());
     out.extend_from_slice(dict.as_bytes());
