@@ -386,8 +386,8 @@ def main():
                  for s, _ in traffic(d, *sizes[0])]
         total = sum(b for _, b in parts)
         per_px = total / pixels
-        print(f"  {d}: {total / 2**20:.0f} MiB ({per_px:.0f} B/px): " +
-              ", ".join(f"{s} {b / 2**20:.0f} MiB" for s, b in parts))
+        print(f"  {d}: {total / 2**20:.1f} MiB ({per_px:.0f} B/px): " +
+              ", ".join(f"{s} {b / 2**20:.1f} MiB" for s, b in parts))
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@
 //! same bits: the wider builds only have wider registers to vectorise into.
 //! The portable loops are plain fixed-width blocks, which LLVM vectorises
 //! for NEON on aarch64 as well; where it does so badly, `super::neon` has a
-//! NEON build with the same bits, chosen by [`neon`].
+//! NEON build with the same bits, chosen by `neon()`.
 //!
 //! Set `VPR_FORCE_SCALAR=1` to run the portable build on an AVX2 (or ARM) machine:
 //! CI runs the OpenCV parity tests both ways, so the build that ARM and
