@@ -20,10 +20,9 @@ Sides, both single-threaded, on the same PNG files:
 
 Each measurement is remembered in ~/.cache/vpr-qemu/insn-counts.json, keyed
 by side, detector, the image files and (for vpr) the binary and
-VPR_FORCE_SCALAR, so a second run reprints without emulating again. Under
-VPR_FORCE_SCALAR=1 (QEMU passes the environment to the guest) vpr runs its
-portable loops instead of the NEON ones, which measures what each NEON
-path saves.
+VPR_FORCE_SCALAR, so a second run reprints without emulating again. QEMU
+passes the environment to the guest, so VPR_FORCE_SCALAR=1 measures vpr's
+portable loops against its default build on one binary.
 
 Start-up is subtracted exactly: `vpr bench --repeat R` extracts every image
 1 + 2R times (a warm-up, R timed runs, R batch runs), and the OpenCV script
