@@ -94,9 +94,10 @@
 #   VPR_CROSS_TESTS  full: `cargo test --release` (the aarch64 default);
 #                 32bit: THIRTY_TWO_BIT_TESTS (the armv7 default).
 #
-# .ci/run calls `scripts/cross-test.sh all`: one apt run installs both
-# targets' packages, and the x86_64 reference binary is built once (the
-# targets share the cargo target dir) and compared against both.
+# .ci/run calls `scripts/cross-test.sh aarch64`. With `all`, one apt run
+# installs both targets' packages, and the x86_64 reference binary is built
+# once (the targets share the cargo target dir) and compared against both;
+# docs/arm.md estimates what `all` would add to CI.
 
 set -euo pipefail
 
