@@ -227,9 +227,22 @@ const BLOCK_AVX512: usize = 64;
 /// The block of a row shorter than the build's block.
 const TAIL_BLOCK: usize = 16;
 
-/// `R(x) = Σₖ k[k]·ext[x + k]` in increasing `k` (OpenCV's row order).
+/// `R(x) = Σₖ k[k]·ext[x + k]` in increasing `k` (OpenCV's row order). On
+/// aarch64 the whole blocks go through the NEON build (the same bits: LLVM
+/// leaves much of this loop's adds scalar there).
 #[inline(always)]
 fn row_filter<const B: usize>(ext: &[f32], k: &[f32], dst: &mut [f32]) {
+    #[cfg(target_arch = "aarch64")]
+    if super::simd::neon() {
+        let done = super::neon::row_filter(ext, k, dst);
+        return row_filter_portable::<B>(&ext[done..], k, &mut dst[done..]);
+    }
+    row_filter_portable::<B>(ext, k, dst)
+}
+
+/// The portable body of [`row_filter`].
+#[inline(always)]
+fn row_filter_portable<const B: usize>(ext: &[f32], k: &[f32], dst: &mut [f32]) {
     let w = dst.len();
     let mut x0 = 0;
     while x0 < w {
@@ -249,7 +262,7 @@ fn row_filter<const B: usize>(ext: &[f32], k: &[f32], dst: &mut [f32]) {
             dst[x0..x0 + B].copy_from_slice(&acc);
         } else if B > TAIL_BLOCK && n >= TAIL_BLOCK {
             // A short run (narrow ORB tiles) in narrower blocks, not scalar.
-            row_filter::<TAIL_BLOCK>(&ext[x0..], k, &mut dst[x0..x0 + n]);
+            row_filter_portable::<TAIL_BLOCK>(&ext[x0..], k, &mut dst[x0..x0 + n]);
         } else {
             for x in x0..x0 + n {
                 let mut s = k[0] * ext[x];
@@ -382,6 +395,31 @@ mod tests {
             prop_assert_eq!(&filter_impl::<TAIL_BLOCK>(&img, roi, &k, &k, b), &expect);
             #[cfg(target_arch = "x86_64")]
             prop_assert_eq!(&filter_impl::<BLOCK_AVX512>(&img, roi, &k, &k, b), &expect);
+        }
+
+        /// The NEON row filter (whole blocks, then the portable tail) gives
+        /// the portable loop's bits on any values and kernel length.
+        #[cfg(target_arch = "aarch64")]
+        #[test]
+        fn neon_row_filter_gives_the_portable_bits(
+            w in 1usize..150, taps in 0usize..8, seed in any::<u64>()
+        ) {
+            let n = 2 * taps + 1;
+            let mut s = seed;
+            let mut next = || {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((s >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 600.0
+            };
+            let k: Vec<f32> = (0..n).map(|_| next() / 300.0).collect();
+            let ext: Vec<f32> = (0..w + n - 1).map(|_| next()).collect();
+            let mut want = vec![0f32; w];
+            row_filter_portable::<BLOCK>(&ext, &k, &mut want);
+            let mut got = vec![0f32; w];
+            let done = crate::image::neon::row_filter(&ext, &k, &mut got);
+            row_filter_portable::<BLOCK>(&ext[done..], &k, &mut got[done..]);
+            prop_assert_eq!(done, w / crate::image::neon::ROW_BLOCK * crate::image::neon::ROW_BLOCK);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            prop_assert_eq!(bits(&got), bits(&want));
         }
     }
 }

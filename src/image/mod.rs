@@ -78,6 +78,8 @@ pub mod float;
 pub mod integral;
 #[doc(hidden)]
 pub mod kernel;
+#[cfg(target_arch = "aarch64")]
+pub(crate) mod neon;
 #[doc(hidden)]
 pub mod resize;
 #[doc(hidden)]

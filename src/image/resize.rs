@@ -134,8 +134,8 @@ fn linear_exact_impl<const GATHER: bool>(
     let mut pairs = vec![0u32; sw];
     let ofs32: Vec<u32> = ax.ofs.iter().map(|&o| o as u32).collect();
     // Both weights of a pixel in one word, for the multiply-add of the
-    // AVX2 gather.
-    #[cfg(target_arch = "x86_64")]
+    // AVX2 gather (and NEON's multiplies).
+    #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
     let wpk: Vec<u32> = ax
         .w0
         .iter()
@@ -169,7 +169,15 @@ fn linear_exact_impl<const GATHER: bool>(
         } else {
             0
         };
-        #[cfg(not(target_arch = "x86_64"))]
+        #[cfg(target_arch = "aarch64")]
+        let done = if super::simd::neon() {
+            // SAFETY: every offset indexes `pairs` (asserted above); `ofs32`
+            // and `wpk` have one entry per output pixel.
+            unsafe { super::neon::resize_hpass(&pairs, &ofs32, &wpk, drow) }
+        } else {
+            0
+        };
+        #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
         let done = 0;
         for (((d, &i), &a), &b) in drow
             .iter_mut()

@@ -9,23 +9,24 @@
 //! contract `a * b + c`, whatever the target features), so they give the
 //! same bits: the wider builds only have wider registers to vectorise into.
 //! The portable loops are plain fixed-width blocks, which LLVM vectorises
-//! for NEON on aarch64 as well.
+//! for NEON on aarch64 as well; where it does so badly, `super::neon` has a
+//! NEON build with the same bits, chosen by `neon()`.
 //!
-//! Set `VPR_FORCE_SCALAR=1` to run the portable build on an AVX2 machine:
+//! Set `VPR_FORCE_SCALAR=1` to run the portable build on an AVX2 (or ARM) machine:
 //! CI runs the OpenCV parity tests both ways, so the build that ARM and
 //! older x86 machines run is checked on x86 too. `VPR_FORCE_AVX2=1` caps the
 //! choice at the AVX2 builds (to compare them with the AVX-512 builds on one
 //! machine). Property tests also call the builds directly and compare them.
 
 /// Whether the environment variable `name` was set to `1` at the first call.
-#[cfg(target_arch = "x86_64")]
+#[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
 fn env_flag(name: &str, cell: &'static std::sync::OnceLock<bool>) -> bool {
     *cell.get_or_init(|| std::env::var(name).is_ok_and(|v| v == "1"))
 }
 
 /// `true` when `VPR_FORCE_SCALAR=1` was set at the first call (only x86_64
-/// has builds to choose between).
-#[cfg(target_arch = "x86_64")]
+/// and aarch64 have builds to choose between).
+#[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
 fn scalar_forced() -> bool {
     static FORCED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     env_flag("VPR_FORCE_SCALAR", &FORCED)
@@ -53,6 +54,14 @@ pub fn avx2() -> bool {
 pub fn avx512() -> bool {
     static CAPPED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     avx2() && !env_flag("VPR_FORCE_AVX2", &CAPPED) && std::arch::is_x86_feature_detected!("avx512f")
+}
+
+/// Whether to run the NEON builds of `super::neon`: always on aarch64 (NEON
+/// is in its base architecture), unless `VPR_FORCE_SCALAR=1` is set.
+#[cfg(target_arch = "aarch64")]
+#[inline]
+pub fn neon() -> bool {
+    !scalar_forced()
 }
 
 /// A build of a hot loop: the portable one or one of its x86_64 builds.
