@@ -97,6 +97,37 @@ pub(crate) struct Neighbourhood {
 }
 
 #[cfg_attr(not(feature = "stages"), allow(dead_code))]
+impl Neighbourhood {
+    /// The patch read at `(x, y)` of `layer` over `window`, with its fit;
+    /// `max`, `dx` and `dy` are left for the caller, which knows them later.
+    fn read(
+        layer: Option<usize>,
+        x: i32,
+        y: i32,
+        window: (f32, f32, f32, f32),
+        patch: Patch,
+        fit: (f32, f32, f32),
+    ) -> Self {
+        Neighbourhood {
+            layer,
+            x,
+            y,
+            window,
+            patch,
+            fit,
+            ..Neighbourhood::default()
+        }
+    }
+
+    /// The 3×3 patch centred on `(x, y)` itself, fitted.
+    fn centred(layer: Option<usize>, x: i32, y: i32, patch: Patch) -> Self {
+        let (xf, yf) = (x as f32, y as f32);
+        let window = (xf - 1.0, xf + 1.0, yf - 1.0, yf + 1.0);
+        Self::read(layer, x, y, window, patch, subpixel_2d(&patch))
+    }
+}
+
+#[cfg_attr(not(feature = "stages"), allow(dead_code))]
 /// How one keypoint was refined (feature `stages`): the neighbourhoods
 /// of its layer and of the layers below and above, and the scale parabola.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -190,8 +221,9 @@ pub(crate) fn get_keypoints_tapped<const TAP: bool>(
         }
         return out;
     }
-    // The tap's records, reset per corner only with the tap: the normal
-    // path neither fills nor clears them.
+    // The tap's records (`r` reset per corner only with the tap, `below`
+    // written whole by each read): the normal path neither fills nor
+    // clears them.
     let mut below = Neighbourhood::default();
     let mut r = Refinement::default();
     for i in 0..layers {
@@ -204,9 +236,6 @@ pub(crate) fn get_keypoints_tapped<const TAP: bool>(
                     tap.counts[i][1] += 1;
                 }
                 let center = pyr[i].score_f(x as f32, y as f32, safe_threshold);
-                if TAP {
-                    below = Neighbourhood::default();
-                }
                 let (max_below, ismax, dx_below, dy_below) =
                     score_max_below::<TAP>(pyr, i, x, y, center, &mut below);
                 if !ismax {
@@ -273,25 +302,14 @@ fn flat_refinement(
     patch: Patch,
     keypoint: KeyPoint,
 ) -> Refinement {
-    let fit = subpixel_2d(&patch);
-    let (xf, yf) = (x as f32, y as f32);
     Refinement {
         layer,
         x,
         y,
         center: 0,
         below,
-        here: Neighbourhood {
-            layer: Some(layer),
-            x,
-            y,
-            window: (xf - 1.0, xf + 1.0, yf - 1.0, yf + 1.0),
-            patch,
-            fit,
-            max: fit.0,
-            dx: fit.1,
-            dy: fit.2,
-        },
+        // The keypoint's response is its own patch's fitted maximum.
+        here: own_neighbourhood(layer, x, y, patch, keypoint.response),
         above: None,
         samples: [0.0; 3],
         relative_scale: 1.0,
@@ -346,20 +364,10 @@ fn refine_3d<const TAP: bool>(
                     m = m.max(*v);
                 }
             }
-            let fit = subpixel_2d(&p);
-            let (_, dxb, dyb) = fit;
+            let (_, dxb, dyb) = subpixel_2d(&p);
             (max_below, dx_below, dy_below) = (m as f32, dxb, dyb);
             if TAP {
-                let (xf, yf) = (x as f32, y as f32);
-                below = Neighbourhood {
-                    layer: None,
-                    x,
-                    y,
-                    window: (xf - 1.0, xf + 1.0, yf - 1.0, yf + 1.0),
-                    patch: p,
-                    fit,
-                    ..below
-                };
+                below = Neighbourhood::centred(None, x, y, p);
             }
         } else {
             let (mb, ok, dxb, dyb) = score_max_below::<TAP>(pyr, layer, x, y, center, &mut below);
@@ -440,18 +448,12 @@ fn refine_3d<const TAP: bool>(
 #[cfg_attr(not(feature = "stages"), allow(dead_code))]
 /// The record of the keypoint's own 3×3 neighbourhood (feature `stages`).
 fn own_neighbourhood(layer: usize, x: i32, y: i32, patch: Patch, max: f32) -> Neighbourhood {
-    let fit = subpixel_2d(&patch);
-    let (xf, yf) = (x as f32, y as f32);
+    let here = Neighbourhood::centred(Some(layer), x, y, patch);
     Neighbourhood {
-        layer: Some(layer),
-        x,
-        y,
-        window: (xf - 1.0, xf + 1.0, yf - 1.0, yf + 1.0),
-        patch,
-        fit,
         max,
-        dx: fit.1,
-        dy: fit.2,
+        dx: here.fit.1,
+        dy: here.fit.2,
+        ..here
     }
 }
 
@@ -488,15 +490,14 @@ fn score_max_above<const TAP: bool>(
     let p = patch(above, max_x, max_y);
     let (refined, dx_1, dy_1) = subpixel_2d(&p);
     if TAP {
-        *rec = Neighbourhood {
-            layer: Some(layer + 1),
-            x: max_x,
-            y: max_y,
-            window: (x_1, x1, y_1, y1),
-            patch: p,
-            fit: (refined, dx_1, dy_1),
-            ..*rec
-        };
+        *rec = Neighbourhood::read(
+            Some(layer + 1),
+            max_x,
+            max_y,
+            (x_1, x1, y_1, y1),
+            p,
+            (refined, dx_1, dy_1),
+        );
     }
     let real_x = max_x as f32 + dx_1;
     let real_y = max_y as f32 + dy_1;
@@ -547,15 +548,14 @@ fn score_max_below<const TAP: bool>(
     let p = patch(below, max_x, max_y);
     let (refined, dx_1, dy_1) = subpixel_2d(&p);
     if TAP {
-        *rec = Neighbourhood {
-            layer: Some(layer - 1),
-            x: max_x,
-            y: max_y,
-            window: (x_1, x1, y_1, y1),
-            patch: p,
-            fit: (refined, dx_1, dy_1),
-            ..*rec
-        };
+        *rec = Neighbourhood::read(
+            Some(layer - 1),
+            max_x,
+            max_y,
+            (x_1, x1, y_1, y1),
+            p,
+            (refined, dx_1, dy_1),
+        );
     }
     let real_x = (max_x as f32 + dx_1) as f64;
     let real_y = (max_y as f32 + dy_1) as f64;
