@@ -39,7 +39,8 @@
 //! the matcher therefore copies them to `i16` and sums the squares in
 //! integers, which the compiler vectorises freely (`pmaddwd` under AVX2,
 //! chosen at run time; an `f32` sum in index order cannot be reordered),
-//! then takes the same `libm::sqrtf`: the same distances bit for bit, so
+//! then takes the same square root (`f32::sqrt`, correctly rounded like
+//! `libm::sqrtf`): the same distances bit for bit, so
 //! the same matches, about ten times faster. Other float sets (SURF's) take
 //! the `f32` path.
 
@@ -200,6 +201,17 @@ struct ByteScratch {
     column_i: Vec<u32>,
 }
 
+impl ByteScratch {
+    /// Copies both sets to `i16` and says whether the byte path holds for
+    /// them: every value an integer in 0..=255, and every squared distance
+    /// below [`INJECTIVE_SQUARES`] (for rows ≥ 0, `‖a − b‖² ≤ ‖a‖² + ‖b‖²`).
+    fn load(&mut self, query: &[f32], reference: &[f32], cols: usize) -> bool {
+        bytes_exactly(query, cols, &mut self.query)
+            .and_then(|nq| bytes_exactly(reference, cols, &mut self.reference).map(|nr| nq + nr))
+            .is_some_and(|bound| bound < INJECTIVE_SQUARES)
+    }
+}
+
 /// The matcher's loop over byte-valued rows of `cols` values whose squared
 /// distances are all below [`INJECTIVE_SQUARES`]: every comparison of the
 /// `f32` path is made on the integer squares instead, which orders them
@@ -322,10 +334,7 @@ impl Matcher {
                 DescriptorView::Float { cols: a, data: q },
                 DescriptorView::Float { cols: b, data: r },
             ) if a == b && a > 0 => {
-                let bound = bytes_exactly(q, a, &mut self.bytes.query).and_then(|nq| {
-                    bytes_exactly(r, a, &mut self.bytes.reference).map(|nr| nq + nr)
-                });
-                if bound.is_some_and(|b| b < INJECTIVE_SQUARES) {
+                if self.bytes.load(q, r, a) {
                     let build = crate::image::simd::Build::pick();
                     match_bytes(build, &mut self.bytes, a, self.params, out);
                 } else {
@@ -519,9 +528,7 @@ mod tests {
             ).unwrap();
             prop_assert_eq!(&out, &naive);
             let mut s = ByteScratch::default();
-            let bound = bytes_exactly(&q, cols, &mut s.query)
-                .and_then(|a| bytes_exactly(&r, cols, &mut s.reference).map(|b| a + b));
-            if bound.is_some_and(|b| b < INJECTIVE_SQUARES) {
+            if s.load(&q, &r, cols) {
                 out.clear();
                 match_bytes(crate::image::simd::Build::Portable, &mut s, cols, params, &mut out);
                 prop_assert_eq!(&out, &naive);
