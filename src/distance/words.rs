@@ -131,7 +131,7 @@
 //! four accumulator chains; 6 × 32 tiles and blocks of 24 or 32 rows
 //! measured the same as 8 × 32 and 16.
 
-use super::{dot64, nearest, sq_dist, LANES};
+use super::{dot64, nearest, sq_dist};
 use crate::image::simd::Build;
 
 /// Words per panel: the vector lanes of the widest kernel (two AVX-512
@@ -408,6 +408,7 @@ fn tile_dots_avx2<const R: usize>(tile: &[f32], panel: &[f32], h: usize) -> [[[f
 #[target_feature(enable = "avx2")]
 #[inline]
 fn sq_dist_avx2(a: &[f32], b: &[f32]) -> f32 {
+    use super::LANES;
     use std::arch::x86_64::{_mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_setzero_ps};
     use std::arch::x86_64::{_mm256_storeu_ps, _mm256_sub_ps};
     debug_assert_eq!(a.len(), b.len());
