@@ -42,6 +42,16 @@ pub struct StudyArgs {
     /// Output folder (figures, tables, reports and the feature cache).
     #[arg(long, value_name = "DIR", default_value = "target/vpr-study")]
     out: PathBuf,
+    /// The localiser's steps: verify the top K candidates (0: no
+    /// verification step; with --sequence 0 too, no step rows at all).
+    #[arg(long, default_value_t = 5, value_name = "K")]
+    verify: usize,
+    /// The localiser's steps: sequence matching over the last L frames (0: off).
+    #[arg(long, default_value_t = 5, value_name = "L")]
+    sequence: usize,
+    /// Keypoints kept per reference for the verification step.
+    #[arg(long, default_value_t = vpr::map::DEFAULT_VERIFY_KEYPOINTS, value_name = "N")]
+    verify_keypoints: usize,
 }
 
 /// Runs `vpr study`.
@@ -70,6 +80,9 @@ pub fn run(args: StudyArgs, loader: Loader) -> Result<()> {
         out: args.out.clone(),
         loader,
         folders,
+        verify: args.verify,
+        sequence: args.sequence,
+        verify_keypoints: args.verify_keypoints,
     })?;
     for (name, why) in &outcome.skipped {
         println!("skipped {name}: {why}");

@@ -18,11 +18,16 @@
 //! 3. **Correlation** ([`correlation`]): the training/mapping coefficients.
 //! 4. **Figures** ([`figures`]) and pictures ([`crate::eval::draw`]).
 //! 5. **Results** ([`results`]) and **claims** ([`claims`]).
-//! 6. **Report** ([`report`]): `report.md` and a self-contained `report.html`.
+//! 6. **Localiser steps** ([`mod@steps`], on unless [`StudyOptions::verify`]
+//!    and [`StudyOptions::sequence`] are both off): single-image,
+//!    + verification, + sequence, both, under the study's truth and the
+//!    geometric one.
+//! 7. **Report** ([`report`]): `report.md` and a self-contained `report.html`.
 //!
 //! # Files written into the output folder
 //! `pr_<dataset>.svg`, `timing_<dataset>.svg`, `training_<dataset>.svg`,
-//! `correlation.csv`, `results.json`, `results.csv`, `report.md`,
+//! `correlation.csv`, `results.json`, `results.csv`, `steps.csv` (with the
+//! steps on; `results.json` then holds them too, under `steps`), `report.md`,
 //! `report.html`, `features_<dataset>_<detector>.png` (the keypoints of
 //! one query frame), `match_<dataset>_<query>.png` (a query beside its best
 //! match), and the feature cache under `cache/`.
@@ -50,6 +55,9 @@
 //!     out: "target/vpr-study".into(),
 //!     loader: vpr::image::Loader::default(),
 //!     folders: None,
+//!     verify: 5,
+//!     sequence: 5,
+//!     verify_keypoints: vpr::map::DEFAULT_VERIFY_KEYPOINTS,
 //! })?;
 //! for c in &outcome.claims {
 //!     println!("{}: {}", c.claim, c.verdict.text());
@@ -71,9 +79,11 @@ pub mod report;
 pub mod results;
 #[doc(hidden)]
 pub mod run;
+#[doc(hidden)]
+pub mod steps;
 
 use crate::dataset::config::{DatasetsFile, Kind, OpenOptions, DEFAULT_DATASET};
-use crate::dataset::{synthetic, Dataset};
+use crate::dataset::{synthetic, Dataset, GroundTruth};
 use crate::error::{Error, Result};
 use crate::eval::chart::detector_colour;
 use crate::eval::draw;
@@ -117,6 +127,9 @@ pub const REPORT_HTML: &str = "report.html";
 /// The correlation table.
 #[doc(hidden)]
 pub const CORRELATION_CSV: &str = "correlation.csv";
+/// The localiser's step rows (written with the steps on).
+#[doc(hidden)]
+pub const STEPS_CSV: &str = "steps.csv";
 
 /// What to run.
 #[derive(Clone, Debug)]
@@ -140,6 +153,12 @@ pub struct StudyOptions {
     /// An ad-hoc dataset of the user's folders, run after the named ones;
     /// with no names given it is the only dataset run.
     pub folders: Option<Folders>,
+    /// The localiser's steps: candidates verified (`--verify K`; 0: off).
+    pub verify: usize,
+    /// The localiser's steps: sequence window (`--sequence L`; below 2: off).
+    pub sequence: usize,
+    /// Keypoints kept per reference for verification.
+    pub verify_keypoints: usize,
 }
 
 /// An ad-hoc dataset's folders and ground truth, as
@@ -155,6 +174,17 @@ pub struct Folders {
     pub ground_truth: PathBuf,
     /// Folder of training images; `None` trains on the references.
     pub training: Option<PathBuf>,
+}
+
+impl StudyOptions {
+    /// The localiser's steps asked for.
+    fn steps(&self) -> steps::StepsOptions {
+        steps::StepsOptions {
+            verify: self.verify,
+            sequence: self.sequence,
+            verify_keypoints: self.verify_keypoints,
+        }
+    }
 }
 
 /// What a study produced.
@@ -174,21 +204,34 @@ pub struct Outcome {
     pub cache: cache::CacheStats,
 }
 
-fn open(opts: &StudyOptions, name: &str) -> Result<Dataset> {
+/// A dataset, with the geometric truth of its query sequences when it is
+/// synthetic.
+type Opened = (Dataset, Option<Vec<GroundTruth>>);
+
+fn open(opts: &StudyOptions, name: &str) -> Result<Opened> {
     let entry = opts.catalogue.get(name)?;
-    if opts.quick && entry.kind == Kind::Synthetic {
-        let mut params = entry.synthetic.clone().unwrap_or_default();
+    let mut params = entry.synthetic.clone().unwrap_or_default();
+    let dataset = if opts.quick && entry.kind == Kind::Synthetic {
         params.frames = QUICK_FRAMES;
         params.half_size = true;
         params.supersample = 1;
         params.match_radius_px = QUICK_MATCH_RADIUS_PX;
-        return synthetic::dataset(name, &params);
-    }
-    let options = OpenOptions {
-        loader: opts.loader,
-        ..OpenOptions::with_data_root(opts.data_root.clone())
+        synthetic::dataset(name, &params)?
+    } else {
+        let options = OpenOptions {
+            loader: opts.loader,
+            ..OpenOptions::with_data_root(opts.data_root.clone())
+        };
+        opts.catalogue.open(name, &options)?
     };
-    opts.catalogue.open(name, &options)
+    let geometric = match entry.kind {
+        Kind::Synthetic if opts.steps().ladder().is_some() => Some(synthetic::footprint_truths(
+            &params,
+            synthetic::FOOTPRINT_OVERLAP,
+        )?),
+        _ => None,
+    };
+    Ok((dataset, geometric))
 }
 
 /// Runs the study and writes every file into `opts.out`.
@@ -229,13 +272,14 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
         }
     }
     if let Some(f) = &opts.folders {
-        datasets.push(crate::dataset::adhoc(
+        let adhoc = crate::dataset::adhoc(
             &f.reference,
             &f.query,
             &f.ground_truth,
             f.training.as_deref(),
             opts.loader,
-        )?);
+        )?;
+        datasets.push((adhoc, None));
     }
     for (name, why) in &skipped {
         eprintln!("vpr study: skipping `{name}`: {why}");
@@ -249,6 +293,7 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
         training_limit: opts.quick.then_some(QUICK_TRAINING_IMAGES),
         cache_dir: &out.join("cache"),
         scratch_dir: &out.join("cache").join("scratch"),
+        steps: Some(opts.steps()),
     };
     let mut runs: Vec<DatasetRun> = Vec::new();
     let context = Context {
@@ -258,9 +303,9 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
         skipped: &skipped,
         start,
     };
-    for (k, d) in datasets.iter().enumerate() {
+    for (k, (d, geometric)) in datasets.iter().enumerate() {
         let remaining = datasets.len() - k - 1;
-        let run = run::run_dataset(d, &run_opts, &mut |partial| {
+        let run = run::run_dataset(d, &run_opts, geometric.as_deref(), &mut |partial| {
             let mut so_far: Vec<&DatasetRun> = runs.iter().collect();
             so_far.push(partial);
             let pending = partial.detectors.len() < detectors.len() || remaining > 0;
@@ -341,8 +386,14 @@ fn write_files(
         runs.iter()
             .flat_map(|r| r.cells.iter().map(move |c| (r.name.as_str(), c))),
     );
-    write("results.json", results::json(&rows).as_bytes())?;
+    let step_values = steps::values(runs.iter().map(|r| (r.name.as_str(), r.steps.as_slice())));
+    let any_steps = runs.iter().any(|r| !r.steps.is_empty());
+    let steps_json = any_steps.then(|| steps::json(&step_values));
+    write("results.json", results::json(&rows, steps_json).as_bytes())?;
     write("results.csv", results::csv(&rows).as_bytes())?;
+    if any_steps {
+        write(STEPS_CSV, steps::csv(&step_values).as_bytes())?;
+    }
     write(CORRELATION_CSV, correlation_csv(runs).as_bytes())?;
     for r in runs {
         blocks.push(Block::Heading(2, format!("Dataset `{}`", r.name)));
@@ -368,6 +419,7 @@ fn write_files(
             write(&file, &png)?;
             blocks.push(Block::Png(file, png, caption));
         }
+        steps_section(r, &mut blocks);
     }
     blocks.push(Block::Heading(2, "Claims".into()));
     blocks.push(Block::Para(
@@ -454,6 +506,41 @@ fn summary_table(r: &DatasetRun) -> Block {
         .collect(),
         rows,
     )
+}
+
+/// The localiser's steps of a dataset: the table, then one sentence per
+/// (detector, query) row set generated from its figures. Nothing when the
+/// steps were off.
+fn steps_section(r: &DatasetRun, blocks: &mut Vec<Block>) {
+    let Some(first) = r.steps.first() else {
+        return;
+    };
+    let o = first.options;
+    blocks.push(Block::Heading(
+        3,
+        format!(
+            "Localiser steps (K = {}, L = {}, {} kept keypoints)",
+            o.verify, o.sequence, o.verify_keypoints
+        ),
+    ));
+    let geometric = if first.geometric.is_some() {
+        format!(
+            " and under the geometric truth (a reference is right when at least {:.0} % of its footprint on the plane lies inside the query's view)",
+            synthetic::FOOTPRINT_OVERLAP * 100.0
+        )
+    } else {
+        " (no geometric truth: the dataset is not synthetic)".into()
+    };
+    blocks.push(Block::Para(format!(
+        "The streaming localiser (`vpr::localise`) with the first seed's unrelated dictionary: single-image, + verification of the top K candidates, + sequence matching over the last L frames, and both, on the same frames, scored under the study's truth{geometric}. A fix is confident when its verification confidence reaches the localiser's threshold; precision is the fraction of confident fixes that are right. The single row equals the study's single-image figures; query ms is the median time per query of every stage on one thread, × single its ratio to the single row."
+    )));
+    blocks.push(Block::Table(
+        steps::table_header(),
+        steps::table_rows(&r.steps),
+    ));
+    for sentence in steps::explain(&r.steps) {
+        blocks.push(Block::Para(sentence));
+    }
 }
 
 fn correlation_table(r: &DatasetRun) -> Block {

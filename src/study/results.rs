@@ -23,7 +23,9 @@
 //!
 //! `results.json` is `{"columns": [...], "rows": [{column: value}, ...]}`;
 //! `columns` gives the order (JSON objects have none). Undefined figures
-//! are `null` in JSON and empty in CSV.
+//! are `null` in JSON and empty in CSV. With the localiser's steps on,
+//! `results.json` also has `"steps": {"columns": [...], "rows": [...]}`,
+//! the rows of `steps.csv` (columns in [`super::steps::COLUMNS`]).
 
 use super::run::Cell;
 use crate::eval::metrics::RECALL_AT;
@@ -109,8 +111,9 @@ pub fn rows<'a>(runs: impl IntoIterator<Item = (&'a str, &'a Cell)>) -> Vec<Vec<
     runs.into_iter().map(|(d, c)| values(d, c)).collect()
 }
 
-/// `results.json`.
-pub fn json(rows: &[Vec<Value>]) -> String {
+/// `results.json`; `steps`, when given, is added under the key `steps`
+/// (the localiser's step rows, [`super::steps::json`]).
+pub fn json(rows: &[Vec<Value>], steps: Option<Value>) -> String {
     let objects: Vec<Value> = rows
         .iter()
         .map(|r| {
@@ -124,6 +127,9 @@ pub fn json(rows: &[Vec<Value>]) -> String {
     let mut doc = Map::new();
     doc.insert("columns".into(), Value::from(COLUMNS.to_vec()));
     doc.insert("rows".into(), Value::Array(objects));
+    if let Some(steps) = steps {
+        doc.insert("steps".into(), steps);
+    }
     let mut text = serde_json::to_string_pretty(&Value::Object(doc))
         .expect("rows hold only strings, integers, finite floats and nulls");
     text.push('\n');
@@ -132,7 +138,12 @@ pub fn json(rows: &[Vec<Value>]) -> String {
 
 /// `results.csv`.
 pub fn csv(rows: &[Vec<Value>]) -> String {
-    let mut out = COLUMNS.join(",");
+    csv_with(&COLUMNS, rows)
+}
+
+/// A CSV file of `rows` under the header `columns` (`null` an empty field).
+pub fn csv_with(columns: &[&str], rows: &[Vec<Value>]) -> String {
+    let mut out = columns.join(",");
     out.push('\n');
     for r in rows {
         let fields: Vec<String> = r

@@ -19,7 +19,10 @@
 //!       ([`crate::map::Map::query_descriptors`], VLAD and search timed)
 //!       and evaluate the sequence ([`crate::eval::metrics::evaluate`]).
 //!    4. With the first seed's unrelated dictionary, compute the
-//!       correlation coefficients ([`super::correlation`]).
+//!       correlation coefficients ([`super::correlation`]) and, when
+//!       [`RunOptions::steps`] is set, run the localiser's steps
+//!       ([`super::steps`]) on a map of the same dictionary that keeps
+//!       keypoints for verification.
 //!
 //! `train_ms` is the dictionary's k-means time and `build_ms` the map's
 //! VLAD encoding and search, both with features already extracted (from
@@ -27,7 +30,8 @@
 
 use super::cache::{CacheStats, CachedDetector};
 use super::correlation::{self, Correlation};
-use crate::dataset::{Dataset, ImageSource};
+use super::steps::{self, StepRow, StepsOptions};
+use crate::dataset::{Dataset, GroundTruth, ImageSource};
 use crate::error::{Error, Result};
 use crate::eval::metrics::{evaluate, Metrics};
 use crate::eval::QueryRecord;
@@ -134,6 +138,9 @@ pub struct DatasetRun {
     pub query_images: Vec<Vec<GrayImage>>,
     /// Feature cache counters, summed over detectors.
     pub cache: CacheStats,
+    /// The localiser's steps per detector and query sequence, in run order
+    /// (empty when the steps are off).
+    pub steps: Vec<StepRow>,
 }
 
 /// Loads the first `limit` images of `source`, in parallel.
@@ -190,16 +197,28 @@ pub struct RunOptions<'a> {
     pub cache_dir: &'a Path,
     /// Folder for the temporary map files (their size is measured).
     pub scratch_dir: &'a Path,
+    /// The localiser's steps to run (`None`: none).
+    pub steps: Option<StepsOptions>,
 }
 
 /// Runs the study on one dataset, calling `done` after each detector with
 /// the results so far (so that an interrupted study leaves its files
-/// written for the detectors finished).
+/// written for the detectors finished). `geometric`, one truth per query
+/// sequence, scores the localiser's steps a second time (synthetic
+/// datasets: the footprint truth).
 pub fn run_dataset(
     dataset: &Dataset,
     opts: &RunOptions,
+    geometric: Option<&[GroundTruth]>,
     done: &mut dyn FnMut(&DatasetRun) -> Result<()>,
 ) -> Result<DatasetRun> {
+    if geometric.is_some_and(|g| g.len() != dataset.queries.len()) {
+        return Err(Error::invalid(format!(
+            "{}: a geometric truth per query sequence is needed",
+            dataset.name
+        )));
+    }
+    let ladder = opts.steps.and_then(|s| s.ladder().map(|l| (s, l)));
     if opts.seeds.is_empty() || opts.detectors.is_empty() {
         return Err(Error::invalid(
             "the study needs at least one seed and one detector",
@@ -227,6 +246,7 @@ pub fn run_dataset(
         reference_images,
         query_images,
         cache: CacheStats::default(),
+        steps: Vec::new(),
     };
     let (reference_images, query_images) = (&out.reference_images, &out.query_images);
     let training_src = Loaded {
@@ -287,6 +307,8 @@ pub fn run_dataset(
                     )?;
                     out.correlations.push((short.clone(), c));
                 }
+                let first = training == TrainingSet::Unrelated && seed == opts.seeds[0];
+                let steps_vocab = ladder.as_ref().filter(|_| first).map(|_| vocab.clone());
                 let t = Instant::now();
                 let map = Map::build(&params, vocab, &cached, &reference_src)?;
                 let build_ms = millis(t);
@@ -339,6 +361,32 @@ pub fn run_dataset(
                         train_ms,
                         build_ms,
                     });
+                }
+                if let (Some(vocab), Some((steps_opts, ladder))) = (steps_vocab, &ladder) {
+                    let map = Map::build_verified(
+                        &params,
+                        vocab,
+                        &cached,
+                        &reference_src,
+                        steps_opts.verify_keypoints,
+                    )?;
+                    for (qi, seq) in dataset.queries.iter().enumerate() {
+                        let images = Loaded {
+                            names: names(seq.images.as_ref()),
+                            images: &query_images[qi],
+                        };
+                        out.steps.extend(steps::run_sequence(
+                            &queries,
+                            &map,
+                            detector.as_ref(),
+                            &images,
+                            &seq.ground_truth,
+                            geometric.map(|g| &g[qi]),
+                            *steps_opts,
+                            ladder,
+                            (&short, &seq.name),
+                        )?);
+                    }
                 }
             }
         }
