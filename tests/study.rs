@@ -4,7 +4,12 @@
 //! feature cache refuses damaged and foreign entries without changing any
 //! result.
 //!
-//! Cost: two quick runs (≈ 30 s of CPU in release on the 2-core VM). Under
+//! The localiser's step rows (`--verify K --sequence L`) are checked on ORB
+//! alone: they appear, `single` equals the single-image figures, and a run
+//! with other settings rewrites them.
+//!
+//! Cost: two quick runs of every detector with the steps off (≈ 30 s of CPU
+//! in release on the 2-core VM) and three of ORB with them. Under
 //! `VPR_REDUCED=1` (the emulated ARM run of scripts/cross-test.sh) only ORB
 //! runs, which keeps the test to a few minutes under qemu.
 
@@ -12,15 +17,21 @@ mod common;
 
 use std::path::Path;
 use vpr::study::results::COLUMNS;
+use vpr::study::steps::COLUMNS as STEP_COLUMNS;
 
 fn reduced() -> bool {
     std::env::var("VPR_REDUCED").is_ok_and(|v| v == "1")
 }
 
 fn study(out: &Path, detectors: &str) -> String {
+    study_with(out, detectors, &["--verify", "0", "--sequence", "0"])
+}
+
+fn study_with(out: &Path, detectors: &str, extra: &[&str]) -> String {
     let output = common::vpr_command()
         .args(["study", "--quick", "--detector", detectors, "--out"])
         .arg(out)
+        .args(extra)
         .env_remove("VPR_DATA_ROOT")
         .output()
         .expect("vpr runs");
@@ -154,6 +165,9 @@ fn quick_study_writes_every_documented_file() {
 
     let md = read(&out.join("report.md"));
     let html = read(&out.join("report.html"));
+    // Steps off: none of their outputs.
+    assert!(json.get("steps").is_none() && !out.join("steps.csv").exists());
+    assert!(!md.contains("Localiser steps"));
     let claims = [
         "SURF is the most accurate",
         "ORB is 10 to 20 times faster",
@@ -241,4 +255,119 @@ fn features_draw_writes_a_png_of_the_image_size() {
     assert_eq!(drawn.dimensions(), (gray.width(), gray.height()));
     // Keypoints are drawn in ORB's colour (#0072B2) over a gray image.
     assert!(drawn.pixels().any(|p| p.0 == [0x00, 0x72, 0xB2]));
+}
+
+/// Column `name` of a CSV row under `header`.
+fn field<'a>(header: &[String], row: &'a [String], name: &str) -> &'a str {
+    let i = header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    &row[i]
+}
+
+#[test]
+fn quick_study_reports_the_localiser_steps() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("study");
+    study_with(&out, "orb", &[]);
+    let steps = csv_rows(&read(&out.join("steps.csv")));
+    assert_eq!(steps[0], STEP_COLUMNS.to_vec(), "steps.csv header");
+    let queries = ["15deg", "30deg", "45deg"];
+    let ladder = ["single", "+verify", "+sequence", "+both"];
+    assert_eq!(steps.len() - 1, queries.len() * ladder.len());
+    let results = csv_rows(&read(&out.join("results.csv")));
+    let (h, rh) = (&steps[0], &results[0]);
+    for (i, r) in steps[1..].iter().enumerate() {
+        assert_eq!(field(h, r, "query"), queries[i / 4], "{r:?}");
+        assert_eq!(field(h, r, "step"), ladder[i % 4], "{r:?}");
+        assert_eq!((field(h, r, "verify"), field(h, r, "sequence")), ("5", "5"));
+        for c in [
+            "recall_at_1",
+            "auc_pr",
+            "geometric_recall_at_1",
+            "geometric_auc_pr",
+        ] {
+            let x: f64 = field(h, r, c)
+                .parse()
+                .unwrap_or_else(|_| panic!("{c}: {r:?}"));
+            assert!((0.0..=1.0).contains(&x), "{c}: {r:?}");
+        }
+        let confident: usize = field(h, r, "confident").parse().unwrap();
+        if field(h, r, "step").contains("verify") || field(h, r, "step") == "+both" {
+            assert!(
+                confident > 0,
+                "verified fixes on the quick 15-45° passes: {r:?}"
+            );
+        } else {
+            assert_eq!(
+                confident, 0,
+                "no fix is confident without verification: {r:?}"
+            );
+            assert!(field(h, r, "confident_precision").is_empty());
+        }
+        if field(h, r, "step") == "single" {
+            // The single step is the study's single-image query with the
+            // first seed's unrelated dictionary: the same figures, exactly.
+            let same = results[1..]
+                .iter()
+                .find(|x| {
+                    field(rh, x, "query") == queries[i / 4]
+                        && field(rh, x, "training") == "unrelated"
+                        && field(rh, x, "seed") == "0"
+                })
+                .expect("the single-image row");
+            assert_eq!(field(h, r, "recall_at_1"), field(rh, same, "recall_at_1"));
+            assert_eq!(field(h, r, "auc_pr"), field(rh, same, "auc_pr"));
+            assert_eq!(field(h, r, "ratio_to_single"), "1.0");
+        }
+    }
+    let json: serde_json::Value = serde_json::from_str(&read(&out.join("results.json"))).unwrap();
+    assert_eq!(
+        json["steps"]["columns"].as_array().unwrap().len(),
+        STEP_COLUMNS.len()
+    );
+    assert_eq!(
+        json["steps"]["rows"].as_array().unwrap().len(),
+        steps.len() - 1
+    );
+    assert_eq!(json["steps"]["rows"][1]["step"], "+verify");
+    let md = read(&out.join("report.md"));
+    let html = read(&out.join("report.html"));
+    let section = md
+        .split("### Localiser steps (K = 5, L = 5, 200 kept keypoints)")
+        .nth(1)
+        .expect("the steps section")
+        .split("## Claims")
+        .next()
+        .unwrap();
+    assert_eq!(
+        section.lines().filter(|l| l.starts_with("| orb |")).count(),
+        12
+    );
+    for q in queries {
+        let sentence = section
+            .lines()
+            .find(|l| l.starts_with(&format!("orb {q}: +verify ")))
+            .unwrap_or_else(|| panic!("no sentence for {q}: {section}"));
+        assert!(sentence.contains("the best step under the study's truth is "));
+    }
+    assert!(html.contains("Localiser steps (K = 5, L = 5"));
+
+    // Other settings: the feature cache (features do not depend on K or L)
+    // answers every image, and every step row is recomputed with them.
+    let again = study_with(&out, "orb", &["--verify", "2", "--sequence", "3"]);
+    assert!(again.contains("0 misses, 0 rejected"), "{again}");
+    let steps2 = csv_rows(&read(&out.join("steps.csv")));
+    assert_eq!(steps2.len(), steps.len());
+    for r in &steps2[1..] {
+        assert_eq!((field(h, r, "verify"), field(h, r, "sequence")), ("2", "3"));
+    }
+    assert!(read(&out.join("report.md")).contains("### Localiser steps (K = 2, L = 3,"));
+    // Steps off: the rows of the earlier run are not left behind.
+    study(&out, "orb");
+    assert!(!out.join("steps.csv").exists());
+    let json: serde_json::Value = serde_json::from_str(&read(&out.join("results.json"))).unwrap();
+    assert!(json.get("steps").is_none());
+    assert!(!read(&out.join("report.md")).contains("Localiser steps"));
 }

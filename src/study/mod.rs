@@ -393,6 +393,14 @@ fn write_files(
     write("results.csv", results::csv(&rows).as_bytes())?;
     if any_steps {
         write(STEPS_CSV, steps::csv(&step_values).as_bytes())?;
+    } else {
+        // A steps.csv left by an earlier run with other settings would be
+        // read as this run's.
+        let stale = out.join(STEPS_CSV);
+        match std::fs::remove_file(&stale) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(Error::io(&stale, e)),
+            _ => {}
+        }
     }
     write(CORRELATION_CSV, correlation_csv(runs).as_bytes())?;
     for r in runs {
