@@ -19,9 +19,9 @@
 //! 4. **Figures** ([`figures`]) and pictures ([`crate::eval::draw`]).
 //! 5. **Results** ([`results`]) and **claims** ([`claims`]).
 //! 6. **Localiser steps** ([`mod@steps`], on unless [`StudyOptions::verify`]
-//!    and [`StudyOptions::sequence`] are both off): single-image,
-//!    + verification, + sequence, both, under the study's truth and the
-//!    geometric one.
+//!    and [`StudyOptions::sequence`] are both off): single-image, with
+//!    verification, with sequence matching and with both, under the study's
+//!    truth and the geometric one.
 //! 7. **Report** ([`report`]): `report.md` and a self-contained `report.html`.
 //!
 //! # Files written into the output folder
