@@ -546,6 +546,7 @@ fn steps_section(r: &DatasetRun, blocks: &mut Vec<Block>) {
         steps::table_header(),
         steps::table_rows(&r.steps),
     ));
+    blocks.extend(steps::overview(&r.steps).map(Block::Para));
     for sentence in steps::explain(&r.steps) {
         blocks.push(Block::Para(sentence));
     }

@@ -296,7 +296,10 @@ pub fn run_dataset(
                 let t = Instant::now();
                 let vocab = map::train_vocabulary(&params, &cached, train_src)?;
                 let train_ms = millis(t);
-                if training == TrainingSet::Unrelated && seed == opts.seeds[0] {
+                // The first seed's unrelated dictionary: the correlation,
+                // the pictures' matches and the localiser's steps use it.
+                let first = training == TrainingSet::Unrelated && seed == opts.seeds[0];
+                if first {
                     let c = correlation::compute(
                         &vocab,
                         &params,
@@ -307,7 +310,6 @@ pub fn run_dataset(
                     )?;
                     out.correlations.push((short.clone(), c));
                 }
-                let first = training == TrainingSet::Unrelated && seed == opts.seeds[0];
                 let steps_vocab = ladder.as_ref().filter(|_| first).map(|_| vocab.clone());
                 let t = Instant::now();
                 let map = Map::build(&params, vocab, &cached, &reference_src)?;
@@ -332,7 +334,7 @@ pub fn run_dataset(
                         })
                     });
                     let records = records?;
-                    if training == TrainingSet::Unrelated && seed == opts.seeds[0] {
+                    if first {
                         let mid = records.len() / 2;
                         if let Some(r) = records.get(mid) {
                             let best = r.ranked.first().filter(|_| !r.empty).map(|b| b.0);

@@ -308,6 +308,47 @@ pub fn explain(rows: &[StepRow]) -> Vec<String> {
     out
 }
 
+/// One sentence over every row set: for each step, in how many sets it
+/// raises, keeps or lowers R@1 from the single-image query, under each
+/// truth. `None` without row sets.
+pub fn overview(rows: &[StepRow]) -> Option<String> {
+    let sets = sets(rows);
+    let first = sets.first()?;
+    let count = |step: &str, truth: fn(&StepRow) -> Option<f64>| {
+        let mut c = [0usize; 3];
+        for set in &sets {
+            let at = |name: &str| set.iter().find(|r| r.step == name).and_then(|r| truth(r));
+            if let (Some(a), Some(b)) = (at("single"), at(step)) {
+                c[usize::from(b >= a) + usize::from(b > a)] += 1;
+            }
+        }
+        format!(
+            "raises it in {}, keeps it in {}, lowers it in {}",
+            c[2], c[1], c[0]
+        )
+    };
+    let mut parts = Vec::new();
+    for r in first.iter().filter(|r| r.step != "single") {
+        let mut p = format!(
+            "{} {} under the study's truth",
+            r.step,
+            count(&r.step, |r| r.study.recall_at_1)
+        );
+        if r.geometric.is_some() {
+            p.push_str(&format!(
+                " and {} under the geometric truth",
+                count(&r.step, |r| r.geometric.and_then(|g| g.recall_at_1))
+            ));
+        }
+        parts.push(p);
+    }
+    Some(format!(
+        "Over the {} (detector, query) sets, against the single-image R@1: {}.",
+        sets.len(),
+        parts.join("; ")
+    ))
+}
+
 /// The columns of `steps.csv` and of `results.json`'s `steps`, in order.
 pub const COLUMNS: [&str; 19] = [
     "dataset",
@@ -445,6 +486,15 @@ mod tests {
              0.900 R@1 under the study's truth and lowers 0.950 to 0.900 under the geometric \
              truth, at 1.00× the single-image time; the best step under the study's truth is single."
         );
+        assert_eq!(
+            overview(&rows).unwrap(),
+            "Over the 1 (detector, query) sets, against the single-image R@1: +verify raises it \
+             in 0, keeps it in 0, lowers it in 1 under the study's truth and raises it in 1, \
+             keeps it in 0, lowers it in 0 under the geometric truth; +sequence raises it in 0, \
+             keeps it in 1, lowers it in 0 under the study's truth and raises it in 0, keeps it \
+             in 0, lowers it in 1 under the geometric truth."
+        );
+        assert!(overview(&[]).is_none());
         let mut better = rows.clone();
         better[2].study.recall_at_1 = Some(0.95);
         assert!(explain(&better)[0].ends_with("is +sequence."));
