@@ -30,10 +30,14 @@
 //! # Cost and default
 //! The steps run once per detector and query sequence (one map, not one per
 //! seed and training set), K = 5 and L = 5 by default (docs/localise.md's
-//! recommendation for near-nadir flight). What they add is one more
-//! extraction per query frame, a second map build on cached features and
-//! the verification itself; `vpr study --verify 0 --sequence 0` turns them
-//! off and then every file is what it was without them, byte for byte.
+//! recommendation for near-nadir flight): issue 28 asks the study's report
+//! to carry them. What they add is one more extraction per query frame, a
+//! second map build on cached features and the verification itself:
+//! `vpr study --quick`, all five detectors, took 1.78× the CPU time
+//! (40.7 s against 22.9 s) with them as without (docs/guide.md). `vpr study
+//! --verify 0 --sequence 0` turns them off: then no step runs, and no
+//! `steps.csv`, `steps` key or report section is written (a `steps.csv`
+//! left by an earlier run is removed).
 //!
 //! # The feature cache
 //! The cache ([`super::cache`]) holds only per-image features, which do not
