@@ -364,6 +364,22 @@ fn quick_study_reports_the_localiser_steps() {
         assert_eq!((field(h, r, "verify"), field(h, r, "sequence")), ("2", "3"));
     }
     assert!(read(&out.join("report.md")).contains("### Localiser steps (K = 2, L = 3,"));
+    // Verification without kept keypoints is refused before any work.
+    let refused = common::vpr_command()
+        .args([
+            "study",
+            "--quick",
+            "--detector",
+            "orb",
+            "--verify-keypoints",
+            "0",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .expect("vpr runs");
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--verify-keypoints N ≥ 1"));
     // Steps off: the rows of the earlier run are not left behind.
     study(&out, "orb");
     assert!(!out.join("steps.csv").exists());

@@ -248,6 +248,11 @@ pub fn run(opts: &StudyOptions) -> Result<Outcome> {
     if detectors.is_empty() {
         return Err(Error::invalid("the study needs at least one detector"));
     }
+    if opts.verify > 0 && opts.verify_keypoints == 0 {
+        return Err(Error::invalid(
+            "the verification step (--verify K) needs kept keypoints: --verify-keypoints N ≥ 1, or --verify 0",
+        ));
+    }
     let mut seeds = if opts.seeds.is_empty() {
         DEFAULT_SEEDS.to_vec()
     } else {
