@@ -134,22 +134,22 @@ const EXP_TAB_F32: [f32; 64] = {
     t
 };
 
-/// `1.5·2²³`: adding it moves any |v| < 2²² into [2²³, 2²⁴), where the
-/// float spacing is exactly 1.
-const ROUND_MAGIC: f32 = 12_582_912.0;
-
 /// `cvRound(v)` (half to even) for |v| < 2²², without a libm call: the
-/// addition of `1.5·2²³` rounds to an integer in the current
-/// (nearest-even) mode and the subtraction is exact. Vectorises.
+/// integer is read from the bits of `v + 1.5·2²³`
+/// ([`round_small_to_i32`](super::fastmath::round_small_to_i32)), not by a
+/// float-to-int conversion, so loops using it vectorise (Rust's saturating
+/// `as i32` is compiled lane by lane).
 #[inline(always)]
 pub fn cv_round_small(v: f32) -> i32 {
-    ((v + ROUND_MAGIC) - ROUND_MAGIC) as i32
+    super::fastmath::round_small_to_i32(v)
 }
 
-/// `cvFloor(v)` for |v| < 2³¹, without a libm call.
+/// `cvFloor(v)` for |v| < 2²², without a libm call: the nearest integer,
+/// minus one where it lies above `v` (an int-to-float conversion, exact
+/// below 2²⁴, which vectorises).
 #[inline(always)]
 pub fn cv_floor_small(v: f32) -> i32 {
-    let t = v as i32;
+    let t = cv_round_small(v);
     t - i32::from((t as f32) > v)
 }
 
@@ -285,6 +285,14 @@ mod tests {
     proptest::proptest! {
         #[test]
         fn small_rounding_matches_cv_round_and_floor(v in -4_194_303f32..4_194_303.0) {
+            proptest::prop_assert_eq!(cv_round_small(v), super::super::fastmath::cv_round(v));
+            proptest::prop_assert_eq!(cv_floor_small(v), super::super::fastmath::cv_floor(v as f64));
+        }
+
+        /// Fine fractions near the bins' range, where the floor and the
+        /// tie cases of every SIFT bin coordinate lie.
+        #[test]
+        fn small_rounding_matches_near_zero(v in -16f32..16.0) {
             proptest::prop_assert_eq!(cv_round_small(v), super::super::fastmath::cv_round(v));
             proptest::prop_assert_eq!(cv_floor_small(v), super::super::fastmath::cv_floor(v as f64));
         }

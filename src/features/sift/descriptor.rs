@@ -171,16 +171,27 @@ fn sift_descriptor_body(
         let (xs, ys) = (&mut s.x[len..len + n], &mut s.y[len..len + n]);
         let (rbs, cbs) = (&mut s.rbin[len..len + n], &mut s.cbin[len..len + n]);
         let ws = &mut s.w[len..len + n];
+        // Three loops over zipped slices rather than one indexed loop
+        // writing five arrays, which the compiler left scalar.
+        for ((x, &a), &b) in xs.iter_mut().zip(right).zip(left) {
+            *x = a - b;
+        }
+        for ((y, &a), &b) in ys.iter_mut().zip(up).zip(down) {
+            *y = a - b;
+        }
         let j0 = ja as i32;
-        for k in 0..n {
+        for (k, ((rb, cb), w)) in rbs
+            .iter_mut()
+            .zip(cbs.iter_mut())
+            .zip(ws.iter_mut())
+            .enumerate()
+        {
             let j = (j0 + k as i32) as f32;
             let c_rot = j * cos_t - fi * sin_t;
             let r_rot = j * sin_t + fi * cos_t;
-            xs[k] = right[k] - left[k];
-            ys[k] = up[k] - down[k];
-            rbs[k] = r_rot + half - 0.5;
-            cbs[k] = c_rot + half - 0.5;
-            ws[k] = (c_rot * c_rot + r_rot * r_rot) * exp_scale;
+            *rb = r_rot + half - 0.5;
+            *cb = c_rot + half - 0.5;
+            *w = (c_rot * c_rot + r_rot * r_rot) * exp_scale;
         }
         len += n;
     }
@@ -255,20 +266,25 @@ fn sift_descriptor_body(
     }
     let mut hist = [0.0f32; (D + 2) * (D + 2) * (N + 2)];
     let [r000, r001, r010, r011, r100, r101, r110, r111] = &s.rco;
-    for k in 0..len {
-        let idx = s.idx[k] as usize;
+    // Every share array re-sliced to `len`, so that indexing by `k < len`
+    // needs no bounds check of its own.
+    let (r000, r001, r010, r011) = (&r000[..len], &r001[..len], &r010[..len], &r011[..len]);
+    let (r100, r101, r110, r111) = (&r100[..len], &r101[..len], &r110[..len], &r111[..len]);
+    for (k, &idx) in s.idx[..len].iter().enumerate() {
+        let idx = idx as usize;
         // One bounds check for the 2×2×2 cell block instead of eight.
         let cell: &mut [f32; (D + 3) * (N + 2) + 2] = (&mut hist[idx..idx + (D + 3) * (N + 2) + 2])
             .try_into()
             .expect("bins lie inside the padded histogram");
-        cell[0] += r000[k];
-        cell[1] += r001[k];
-        cell[N + 2] += r010[k];
-        cell[N + 3] += r011[k];
-        cell[(D + 2) * (N + 2)] += r100[k];
-        cell[(D + 2) * (N + 2) + 1] += r101[k];
-        cell[(D + 3) * (N + 2)] += r110[k];
-        cell[(D + 3) * (N + 2) + 1] += r111[k];
+        // Each pair of neighbouring orientation bins in one two-lane add
+        // (the same two `f32` additions, in the same order per bin).
+        // Histogram strides: one column of bins, one row of columns.
+        const C: usize = N + 2;
+        const R: usize = (D + 2) * (N + 2);
+        add_pair(&mut cell[0..2], r000[k], r001[k]);
+        add_pair(&mut cell[C..C + 2], r010[k], r011[k]);
+        add_pair(&mut cell[R..R + 2], r100[k], r101[k]);
+        add_pair(&mut cell[R + C..R + C + 2], r110[k], r111[k]);
     }
 
     let mut raw = [0.0f32; SIFT_DESCR_LEN];
@@ -282,6 +298,15 @@ fn sift_descriptor_body(
     }
     finalize(&mut raw);
     raw
+}
+
+/// `pair[0] += a; pair[1] += b`, written so the compiler can fuse the two
+/// into one vector add.
+#[inline(always)]
+fn add_pair(pair: &mut [f32], a: f32, b: f32) {
+    let [p, q] = <&mut [f32; 2]>::try_from(pair).expect("a pair of bins");
+    *p += a;
+    *q += b;
 }
 
 /// A range of window columns `j` that contains every `j` of row `i` whose
