@@ -350,6 +350,14 @@ fn row_general_body<const B: usize>(ext: &[f32], k: &[f32], dst: &mut [f32]) {
     row_general_blocks::<B>(ext, k, &mut dst[..full], 0);
     let part = full + (w - full) / TAIL_BLOCK * TAIL_BLOCK;
     row_general_blocks::<TAIL_BLOCK>(ext, k, &mut dst[full..part], full);
+    if part < w && w >= TAIL_BLOCK {
+        // The last few outputs as one block ending at the row's end: it
+        // recomputes some outputs already written, with the same
+        // operations, so the same bits (a vector block instead of a
+        // scalar loop over every tap).
+        row_general_blocks::<TAIL_BLOCK>(ext, k, &mut dst[w - TAIL_BLOCK..], w - TAIL_BLOCK);
+        return;
+    }
     for x in part..w {
         let mut s = ext[x] * k[0];
         for (i, &ki) in k.iter().enumerate().skip(1) {
@@ -447,6 +455,13 @@ fn column_row_body<const B: usize>(
     column_row_blocks::<B>(centre, below, above, kc, &mut dst[..full], x0);
     let part = full + (w - full) / TAIL_BLOCK * TAIL_BLOCK;
     column_row_blocks::<TAIL_BLOCK>(centre, below, above, kc, &mut dst[full..part], x0 + full);
+    if part < w && w >= TAIL_BLOCK {
+        // One overlapping block ending at the row's end, as in
+        // `row_general_body`: the same operations per output.
+        let last = w - TAIL_BLOCK;
+        column_row_blocks::<TAIL_BLOCK>(centre, below, above, kc, &mut dst[last..], x0 + last);
+        return;
+    }
     for (x, d) in (x0 + part..).zip(&mut dst[part..]) {
         let mut s = centre[x] * kc[0];
         for ((p, q), &kj) in below.iter().zip(above).zip(&kc[1..]) {
