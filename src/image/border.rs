@@ -87,19 +87,45 @@ pub fn copy_make_border(
         .map(|x| index(x as isize - left as isize, w))
         .collect();
     let right_tab: Vec<Option<usize>> = (0..right).map(|x| index((w + x) as isize, w)).collect();
+    let (left_run, right_run) = (descending_run(&left_tab), descending_run(&right_tab));
     let mut data = Vec::with_capacity(ow * oh);
     for y in 0..oh {
         match index(y as isize - top as isize, h) {
             None => data.resize(data.len() + ow, fill),
             Some(sy) => {
                 let srow = src.row(sy);
-                data.extend(left_tab.iter().map(|t| t.map_or(fill, |sx| srow[sx])));
+                extend_side(&mut data, srow, &left_tab, left_run, fill);
                 data.extend_from_slice(srow);
-                data.extend(right_tab.iter().map(|t| t.map_or(fill, |sx| srow[sx])));
+                extend_side(&mut data, srow, &right_tab, right_run, fill);
             }
         }
     }
     GrayImage::from_vec(ow, oh, data).expect("copy_make_border builds exactly ow × oh pixels")
+}
+
+/// `Some((lo, hi))` when `tab` is `hi, hi − 1, …, lo` (a reflected run of
+/// source columns, as every reflecting border narrower than the image
+/// gives), so that its pixels can be copied as one reversed slice.
+fn descending_run(tab: &[Option<usize>]) -> Option<(usize, usize)> {
+    let hi = (*tab.first()?)?;
+    let lo = hi.checked_sub(tab.len() - 1)?;
+    let run = tab.iter().enumerate().all(|(i, &t)| t == Some(hi - i));
+    run.then_some((lo, hi))
+}
+
+/// Appends one side border of a row: the reversed run when the table is
+/// one, else the table's pixels one by one.
+fn extend_side(
+    data: &mut Vec<u8>,
+    srow: &[u8],
+    tab: &[Option<usize>],
+    run: Option<(usize, usize)>,
+    fill: u8,
+) {
+    match run {
+        Some((lo, hi)) => data.extend(srow[lo..=hi].iter().rev()),
+        None => data.extend(tab.iter().map(|t| t.map_or(fill, |sx| srow[sx]))),
+    }
 }
 
 #[cfg(test)]
@@ -140,5 +166,37 @@ mod tests {
         let c = copy_make_border(&src, 1, 0, 0, 1, BorderMode::Constant(9));
         assert_eq!(c.row(0), &[9, 9, 9, 9]);
         assert_eq!(c.row(1), &[1, 2, 3, 9]);
+    }
+
+    proptest::proptest! {
+        /// Every padded pixel is the source pixel `border_interpolate`
+        /// names (or the constant), whichever way its row was built:
+        /// reversed runs, repeated reflections on narrow images, every mode.
+        #[test]
+        fn copy_make_border_is_border_interpolate(
+            w in 1usize..12, h in 1usize..6, l in 0usize..20, r in 0usize..20,
+            t in 0usize..4, b in 0usize..4, mode in 0u8..4, seed in 0u8..255,
+        ) {
+            let mode = match mode {
+                0 => BorderMode::Reflect101,
+                1 => BorderMode::Reflect,
+                2 => BorderMode::Replicate,
+                _ => BorderMode::Constant(seed),
+            };
+            let data: Vec<u8> = (0..w * h).map(|i| (i as u8).wrapping_mul(37).wrapping_add(seed)).collect();
+            let src = GrayImage::from_vec(w, h, data).unwrap();
+            let out = copy_make_border(&src, t, b, l, r, mode);
+            for y in 0..h + t + b {
+                for x in 0..w + l + r {
+                    let sy = border_interpolate(y as isize - t as isize, h, mode);
+                    let sx = border_interpolate(x as isize - l as isize, w, mode);
+                    let want = match (sy, sx) {
+                        (Some(sy), Some(sx)) => src.row(sy)[sx],
+                        _ => seed,
+                    };
+                    proptest::prop_assert_eq!(out.row(y)[x], want, "({}, {})", x, y);
+                }
+            }
+        }
     }
 }
