@@ -246,8 +246,44 @@ pub(crate) fn rotate(x: f32, y: f32, a: f32, b: f32) -> (i32, i32) {
 /// First every pattern point is rotated and rounded (`cvRound(x·a − y·b)`,
 /// `cvRound(x·b + y·a)`, the products and the difference in `f32`, as the
 /// `GET_VALUE` macro) into a buffer offset, in one vectorisable loop; then
-/// the intensities are gathered and compared.
+/// the intensities are gathered and compared. On x86_64 with AVX2 the same
+/// body is compiled for 8 lanes (`f32` products and differences without
+/// FMA, integer offsets: the same bits).
 pub(crate) fn describe(
+    img: &GrayImage,
+    border: usize,
+    scale: f32,
+    kp: &KeyPoint,
+    pattern: &PatternF32,
+    wta_k: usize,
+    out: &mut [u8],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx2() {
+        // SAFETY: `avx2()` checked that the CPU supports AVX2.
+        return unsafe { describe_avx2(img, border, scale, kp, pattern, wta_k, out) };
+    }
+    describe_body(img, border, scale, kp, pattern, wta_k, out)
+}
+
+/// [`describe_body`] compiled for AVX2 (no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn describe_avx2(
+    img: &GrayImage,
+    border: usize,
+    scale: f32,
+    kp: &KeyPoint,
+    pattern: &PatternF32,
+    wta_k: usize,
+    out: &mut [u8],
+) {
+    describe_body(img, border, scale, kp, pattern, wta_k, out)
+}
+
+/// The descriptor computation itself (see [`describe`]).
+#[inline(always)]
+fn describe_body(
     img: &GrayImage,
     border: usize,
     scale: f32,
@@ -328,6 +364,34 @@ pub(crate) fn describe(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(target_arch = "x86_64")]
+    proptest::proptest! {
+        /// The AVX2 build gives the portable build's bytes, for every
+        /// WTA_K, at any angle, scale and position.
+        #[test]
+        fn avx2_build_equals_portable_build(
+            x in 0f32..40.0, y in 0f32..30.0, angle in 0f32..360.0,
+            scale in 1f32..1.5, wta in 2usize..5, seed in 0u32..1000,
+        ) {
+            if !std::arch::is_x86_feature_detected!("avx2") {
+                return Ok(());
+            }
+            let border = 32;
+            let (w, h) = (40 + 2 * border, 30 + 2 * border);
+            let data = (0..w * h)
+                .map(|i| ((i as u32).wrapping_mul(2_654_435_761).wrapping_add(seed) >> 24) as u8)
+                .collect();
+            let img = GrayImage::from_vec(w, h, data).unwrap();
+            let kp = KeyPoint { x: x * scale, y: y * scale, size: 31.0, angle, response: 0.0, octave: 0, class_id: -1 };
+            let pat = PatternF32::new(&pattern(31, wta));
+            let (mut a, mut b) = ([0u8; DESCRIPTOR_BYTES], [0u8; DESCRIPTOR_BYTES]);
+            describe_body(&img, border, scale, &kp, &pat, wta, &mut a);
+            // SAFETY: AVX2 was detected just above.
+            unsafe { describe_avx2(&img, border, scale, &kp, &pat, wta, &mut b) };
+            proptest::prop_assert_eq!(a, b);
+        }
+    }
 
     #[test]
     fn pattern_shapes() {
