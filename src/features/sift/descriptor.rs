@@ -276,11 +276,11 @@ fn sift_descriptor_body(
         let cell: &mut [f32; (D + 3) * (N + 2) + 2] = (&mut hist[idx..idx + (D + 3) * (N + 2) + 2])
             .try_into()
             .expect("bins lie inside the padded histogram");
-        // Each pair of neighbouring orientation bins in one two-lane add
-        // (the same two `f32` additions, in the same order per bin).
         // Histogram strides: one column of bins, one row of columns.
         const C: usize = N + 2;
         const R: usize = (D + 2) * (N + 2);
+        // Each pair of neighbouring orientation bins in one two-lane add
+        // (the same two `f32` additions, in the same order per bin).
         add_pair(&mut cell[0..2], r000[k], r001[k]);
         add_pair(&mut cell[C..C + 2], r010[k], r011[k]);
         add_pair(&mut cell[R..R + 2], r100[k], r101[k]);
