@@ -5,6 +5,7 @@
 use vpr::compact::CompactParams;
 use vpr::dataset::{synthetic::TrainingSource, ImageSource, MemorySource};
 use vpr::map::{train_vocabulary, Map, MapParams};
+use vpr::vocab::Vocabulary;
 
 fn refs() -> MemorySource {
     let photos = TrainingSource;
@@ -15,20 +16,30 @@ fn refs() -> MemorySource {
     }
 }
 
-fn build(spec: &str, threads: usize) -> Map {
+fn params(spec: &str) -> MapParams {
     let detector = vpr::features::detector("orb:nfeatures=300").unwrap();
-    let params = MapParams {
+    MapParams {
         words: 16,
         compact: CompactParams::parse(spec).unwrap(),
         ..MapParams::for_detector(&detector.spec()).unwrap()
-    };
-    let pool = rayon::ThreadPoolBuilder::new()
+    }
+}
+
+fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .unwrap();
-    pool.install(|| {
-        let vocab = train_vocabulary(&params, detector.as_ref(), &TrainingSource).unwrap();
-        Map::build(&params, vocab, detector.as_ref(), &refs()).unwrap()
+        .unwrap()
+        .install(f)
+}
+
+/// The map of `spec` built on `threads` threads from `vocab`. The dictionary
+/// is trained once per thread count (training does not depend on the compact
+/// option), which keeps the test affordable under emulation.
+fn build(spec: &str, threads: usize, vocab: &Vocabulary) -> Map {
+    let detector = vpr::features::detector("orb:nfeatures=300").unwrap();
+    on_threads(threads, || {
+        Map::build(&params(spec), vocab.clone(), detector.as_ref(), &refs()).unwrap()
     })
 }
 
@@ -64,6 +75,14 @@ fn brute(map: &Map, q: &[f32], k: usize) -> Vec<(usize, f32)> {
 fn compact_maps_are_deterministic_round_trip_and_rank_as_brute_force() {
     let detector = vpr::features::detector("orb:nfeatures=300").unwrap();
     let dir = tempfile::tempdir().unwrap();
+    let train = |threads| {
+        on_threads(threads, || {
+            train_vocabulary(&params("none"), detector.as_ref(), &TrainingSource).unwrap()
+        })
+    };
+    let (vocab1, vocab2) = (train(1), train(2));
+    assert_eq!(vocab1, vocab2, "the dictionary differs on 2 threads");
+    let full = build("none", 1, &vocab1);
     for spec in [
         "f16",
         "int8",
@@ -71,9 +90,9 @@ fn compact_maps_are_deterministic_round_trip_and_rank_as_brute_force() {
         "whiten:dims=5",
         "pca:dims=4,store=int8",
     ] {
-        let map = build(spec, 1);
-        assert_eq!(map, build(spec, 2), "{spec}: differs on 2 threads");
-        let derived = build("none", 1)
+        let map = build(spec, 1, &vocab1);
+        assert_eq!(map, build(spec, 2, &vocab2), "{spec}: differs on 2 threads");
+        let derived = full
             .compacted(&CompactParams::parse(spec).unwrap())
             .unwrap();
         assert_eq!(derived, map, "{spec}: compacted() differs from build()");
