@@ -76,7 +76,11 @@
 #                 640x480 photograph plus the edge cases blank/tiny24/noise),
 #                 pipeline and CLI end-to-end tests use a
 #                 smaller synthetic dataset (fewer frames, half size, fewer
-#                 words). No test is skipped and no tolerance changes.
+#                 words), and property tests with proptest's default
+#                 configuration draw 64 cases instead of 256 (PROPTEST_CASES,
+#                 unless already set; the native run draws all 256, and the
+#                 emulated run is there to show the same bits on ARM). No
+#                 test is skipped and no tolerance changes.
 #                 Unset, empty or 0 means full workloads.
 #   VPR_TEST_RUNNER  Set by the script for step 4 to the qemu binary
 #                 (qemu-aarch64 / qemu-arm). qemu-user cannot exec a binary of
@@ -94,10 +98,10 @@
 #   VPR_CROSS_TESTS  full: `cargo test --release` (the aarch64 default);
 #                 32bit: THIRTY_TWO_BIT_TESTS (the armv7 default).
 #
-# .ci/run calls `scripts/cross-test.sh aarch64`. With `all`, one apt run
-# installs both targets' packages, and the x86_64 reference binary is built
-# once (the targets share the cargo target dir) and compared against both;
-# docs/arm.md estimates what `all` would add to CI.
+# .ci/run calls `VPR_NATIVE_BIN=target/release/vpr scripts/cross-test.sh
+# all`. With `all`, one apt run installs both targets' packages, and the
+# x86_64 reference binary (built once, or VPR_NATIVE_BIN) is compared against
+# both; docs/arm.md has the measured cost.
 
 set -euo pipefail
 
@@ -384,7 +388,11 @@ run_tests() {
     step "$TRIPLE: cargo test --release ($TEST_SET) under $QEMU (VPR_REDUCED=${VPR_REDUCED:-1})"
     local t0 log=$TARGET_DIR/test-$TRIPLE.log
     t0=$(now)
-    if ! VPR_REDUCED=${VPR_REDUCED:-1} VPR_TEST_RUNNER=$QEMU cross_cargo test --release "${TEST_ARGS[@]}" 2>&1 | tee "$log"; then
+    local reduced=${VPR_REDUCED:-1} cases=()
+    [ "$reduced" = 1 ] && [ -z "${PROPTEST_CASES:-}" ] && cases=(PROPTEST_CASES=64)
+    if ! env "${cases[@]}" VPR_REDUCED="$reduced" VPR_TEST_RUNNER="$QEMU" \
+        "$CROSS_CARGO" test --release --target "$TRIPLE" --target-dir "$TARGET_DIR" \
+        "${TEST_ARGS[@]}" 2>&1 | tee "$log"; then
         die "cargo test --release --target $TRIPLE ($TEST_SET) failed under $QEMU (log: $log)"
     fi
     TEST_S=$(elapsed "$t0")
