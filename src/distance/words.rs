@@ -335,7 +335,8 @@ fn run<F: Finish>(
     match build {
         Build::Portable => {
             let dist = |a: &[f32], b: &[f32]| sq_dist(a, b);
-            assign_body::<4, 1, _, _, _>(words, x, labels, dists, tile_dots, dist, finish)
+            let ops = Ops { dist, le: le_mask };
+            assign_body::<4, 1, _, _, _, _>(words, x, labels, dists, tile_e::<4, 1>, &ops, finish)
         }
         // SAFETY: `Build::pick` checked that the CPU has the feature.
         #[cfg(target_arch = "x86_64")]
@@ -356,22 +357,37 @@ fn assign_avx2<F: Finish>(
     dists: &mut [f32],
     finish: &F,
 ) {
-    let dots = |t: &[f32], p: &[f32], h| tile_dots_avx2::<4>(t, p, h);
-    let dist = |a: &[f32], b: &[f32]| sq_dist_avx2(a, b);
-    assign_body::<4, 1, _, _, _>(words, x, labels, dists, dots, dist, finish)
+    let tiles = |t: &[f32], p: &[f32], h, n: &[f32], e: &mut [f32], at, kp| {
+        tile_e_avx2::<4>(t, p, h, n, e, at, kp)
+    };
+    let ops = Ops {
+        dist: |a: &[f32], b: &[f32]| sq_dist_avx2(a, b),
+        le: |c: &[f32; PANEL], t| le_mask_avx2(c, t),
+    };
+    assign_body::<4, 1, _, _, _, _>(words, x, labels, dists, tiles, &ops, finish)
 }
 
-/// [`tile_dots`] for 16 words, written with AVX2 intrinsics: passed as a
+/// [`tile_e`] for 16 words, written with AVX2 intrinsics: passed as a
 /// function, the portable body was compiled apart from the AVX2 build,
 /// for SSE2, with its accumulators in memory (a third of BRISK's VLAD
-/// time). The same multiplications and additions in the same order (no
-/// FMA), so the same bits.
+/// time), and inlined, its `e` values were still written one at a time
+/// (a fifth of the assignment). The same multiplications and additions in
+/// the same order (no FMA), and the same `‖c‖² − 2 x·c` a vector at a time,
+/// so the same bits.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-fn tile_dots_avx2<const R: usize>(tile: &[f32], panel: &[f32], h: usize) -> [[[f32; 16]; 1]; R] {
+fn tile_e_avx2<const R: usize>(
+    tile: &[f32],
+    panel: &[f32],
+    h: usize,
+    norms: &[f32],
+    e: &mut [f32],
+    at: usize,
+    kp: usize,
+) {
     use std::arch::x86_64::{_mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps};
-    use std::arch::x86_64::{_mm256_setzero_ps, _mm256_storeu_ps};
+    use std::arch::x86_64::{_mm256_setzero_ps, _mm256_storeu_ps, _mm256_sub_ps};
     let mut acc = [[_mm256_setzero_ps(); 2]; R];
     let (xs, _) = tile.as_chunks::<R>();
     let (cs, _) = panel.as_chunks::<PANEL>();
@@ -390,14 +406,42 @@ fn tile_dots_avx2<const R: usize>(tile: &[f32], panel: &[f32], h: usize) -> [[[f
             a[1] = _mm256_add_ps(a[1], _mm256_mul_ps(x, c1));
         }
     }
-    let mut out = [[[0.0f32; 16]; 1]; R];
-    for (o, a) in out.iter_mut().zip(&acc) {
-        for (o, &a) in o[0].chunks_exact_mut(8).zip(a) {
+    let norms = &norms[..16];
+    // SAFETY: `norms` holds 16 values.
+    let n = unsafe {
+        [
+            _mm256_loadu_ps(norms.as_ptr()),
+            _mm256_loadu_ps(norms.as_ptr().add(8)),
+        ]
+    };
+    let two = _mm256_set1_ps(2.0);
+    for (r, a) in acc.iter().enumerate() {
+        let out = &mut e[at + r * kp..][..16];
+        for (o, (&n, &a)) in out.chunks_exact_mut(8).zip(n.iter().zip(a)) {
             // SAFETY: `o` holds 8 values.
-            unsafe { _mm256_storeu_ps(o.as_mut_ptr(), a) };
+            unsafe { _mm256_storeu_ps(o.as_mut_ptr(), _mm256_sub_ps(n, _mm256_mul_ps(two, a))) };
         }
     }
-    out
+}
+
+/// [`le_mask`] with AVX2 intrinsics: one comparison (ordered, so `false`
+/// for NaN, as `<=`) and one `movemask` per eight words; the compiler built
+/// part of the mask a bit at a time.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn le_mask_avx2(c: &[f32; PANEL], limit: f32) -> u32 {
+    use std::arch::x86_64::_CMP_LE_OQ;
+    use std::arch::x86_64::{_mm256_cmp_ps, _mm256_loadu_ps, _mm256_movemask_ps, _mm256_set1_ps};
+    let t = _mm256_set1_ps(limit);
+    let mut mask = 0u32;
+    for (i, c) in c.chunks_exact(8).enumerate() {
+        // SAFETY: `c` holds 8 values.
+        let v = unsafe { _mm256_loadu_ps(c.as_ptr()) };
+        let bits = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(v, t));
+        mask |= (bits as u32) << (8 * i);
+    }
+    mask
 }
 
 /// [`sq_dist`] with AVX2 intrinsics: its eight partial sums are one
@@ -441,10 +485,15 @@ fn assign_avx512<F: Finish>(
     dists: &mut [f32],
     finish: &F,
 ) {
-    let dots = |t: &[f32], p: &[f32], _| tile_dots_avx512(t, p);
-    // AVX-512 F implies AVX2, so the closure may call the AVX2 build.
-    let dist = |a: &[f32], b: &[f32]| sq_dist_avx2(a, b);
-    assign_body::<8, 2, _, _, _>(words, x, labels, dists, dots, dist, finish)
+    let tiles = |t: &[f32], p: &[f32], _, n: &[f32], e: &mut [f32], at, kp| {
+        write_e(&tile_dots_avx512::<8>(t, p), n, e, at, kp)
+    };
+    // AVX-512 F implies AVX2, so the closures may call the AVX2 builds.
+    let ops = Ops {
+        dist: |a: &[f32], b: &[f32]| sq_dist_avx2(a, b),
+        le: |c: &[f32; PANEL], t| le_mask_avx2(c, t),
+    };
+    assign_body::<8, 2, _, _, _, _>(words, x, labels, dists, tiles, &ops, finish)
 }
 
 /// [`tile_dots`] for a whole panel, written with AVX-512 intrinsics: the
@@ -485,22 +534,30 @@ fn tile_dots_avx512<const R: usize>(tile: &[f32], panel: &[f32]) -> [[[f32; 16];
     out
 }
 
+/// A build's kernels for steps 3 and 4: [`sq_dist`] and [`le_mask`].
+struct Ops<S, M> {
+    dist: S,
+    le: M,
+}
+
 /// Steps 2–4 over blocks of [`BLOCK`] rows, with tiles of `R` rows × `16 H`
-/// words (`16 H` divides [`PANEL`], `R` divides [`BLOCK`]) whose dot
-/// products `dots(tile, panel, first word)` computes.
+/// words (`16 H` divides [`PANEL`], `R` divides [`BLOCK`]) whose `e` values
+/// `tiles(tile, panel, first word, norms, e, at, kp)` writes as
+/// [`tile_e`] does.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn assign_body<const R: usize, const H: usize, D, S, F>(
+fn assign_body<const R: usize, const H: usize, T, S, M, F>(
     words: &Words,
     x: &[f32],
     labels: &mut [usize],
     dists: &mut [f32],
-    dots: D,
-    dist: S,
+    tiles_e: T,
+    ops: &Ops<S, M>,
     finish: &F,
 ) where
-    D: Fn(&[f32], &[f32], usize) -> [[[f32; 16]; H]; R],
+    T: Fn(&[f32], &[f32], usize, &[f32], &mut [f32], usize, usize),
     S: Fn(&[f32], &[f32]) -> f32,
+    M: Fn(&[f32; PANEL], f32) -> u32,
     F: Finish,
 {
     let dim = words.dim;
@@ -534,18 +591,54 @@ fn assign_body<const R: usize, const H: usize, D, S, F>(
             for h in (0..PANEL).step_by(w) {
                 let norms = &norms[h..h + w];
                 for (t, tile) in xt.chunks_exact(R * dim).take(tiles).enumerate() {
-                    let acc = dots(tile, panel, h);
-                    for (r, a) in acc.iter().enumerate() {
-                        let out = &mut e[(t * R + r) * kp + p * PANEL + h..][..w];
-                        for ((o, &nc), &dot) in out.iter_mut().zip(norms).zip(a.as_flattened()) {
-                            *o = nc - 2.0 * dot;
-                        }
-                    }
+                    tiles_e(
+                        tile,
+                        panel,
+                        h,
+                        norms,
+                        &mut e,
+                        t * R * kp + p * PANEL + h,
+                        kp,
+                    );
                 }
             }
         }
         for r in 0..n {
-            (labels[r], dists[r]) = finish.finish(b * BLOCK + r, &e[r * kp..(r + 1) * kp], &dist);
+            (labels[r], dists[r]) = finish.finish(b * BLOCK + r, &e[r * kp..(r + 1) * kp], ops);
+        }
+    }
+}
+
+/// Step 2 for a tile: `e = ‖c‖² − 2 x·c` (`norms` the `‖c‖²`) of the `R`
+/// transposed rows of `tile` and the `16 H` words of `panel` from lane
+/// `h` on, row `r`'s at `e[at + r · kp..]`.
+#[inline(always)]
+fn tile_e<const R: usize, const H: usize>(
+    tile: &[f32],
+    panel: &[f32],
+    h: usize,
+    norms: &[f32],
+    e: &mut [f32],
+    at: usize,
+    kp: usize,
+) {
+    write_e(&tile_dots::<R, H>(tile, panel, h), norms, e, at, kp)
+}
+
+/// `e = ‖c‖² − 2 x·c` from a tile's dot products `acc`, each rounded once,
+/// row `r`'s at `e[at + r · kp..]`.
+#[inline(always)]
+fn write_e<const R: usize, const H: usize>(
+    acc: &[[[f32; 16]; H]; R],
+    norms: &[f32],
+    e: &mut [f32],
+    at: usize,
+    kp: usize,
+) {
+    for (r, a) in acc.iter().enumerate() {
+        let out = &mut e[at + r * kp..][..16 * H];
+        for ((o, &nc), &dot) in out.iter_mut().zip(norms).zip(a.as_flattened()) {
+            *o = nc - 2.0 * dot;
         }
     }
 }
@@ -577,9 +670,12 @@ fn tile_dots<const R: usize, const H: usize>(
 /// What becomes of a row once its `e` values are known: its word and that
 /// word's [`sq_dist`].
 trait Finish {
-    /// Row `r` of the call, given its `e` values (`PANEL`-padded).
-    /// `dist` is [`sq_dist`] in this build.
-    fn finish(&self, r: usize, e: &[f32], dist: &impl Fn(&[f32], &[f32]) -> f32) -> (usize, f32);
+    /// Row `r` of the call, given its `e` values (`PANEL`-padded), by
+    /// this build's kernels `ops`.
+    fn finish<S, M>(&self, r: usize, e: &[f32], ops: &Ops<S, M>) -> (usize, f32)
+    where
+        S: Fn(&[f32], &[f32]) -> f32,
+        M: Fn(&[f32; PANEL], f32) -> u32;
 }
 
 /// The plain search: steps 3 and 4 ([`pick`]) on the rows `x`.
@@ -590,9 +686,13 @@ struct Plain<'a> {
 
 impl Finish for Plain<'_> {
     #[inline(always)]
-    fn finish(&self, r: usize, e: &[f32], dist: &impl Fn(&[f32], &[f32]) -> f32) -> (usize, f32) {
+    fn finish<S, M>(&self, r: usize, e: &[f32], ops: &Ops<S, M>) -> (usize, f32)
+    where
+        S: Fn(&[f32], &[f32]) -> f32,
+        M: Fn(&[f32; PANEL], f32) -> u32,
+    {
         let dim = self.words.dim;
-        pick(self.words, &self.x[r * dim..(r + 1) * dim], e, dist)
+        pick(self.words, &self.x[r * dim..(r + 1) * dim], e, ops)
     }
 }
 
@@ -607,11 +707,15 @@ struct Pruned<'a> {
 
 impl Finish for Pruned<'_> {
     #[inline(always)]
-    fn finish(&self, r: usize, e: &[f32], dist: &impl Fn(&[f32], &[f32]) -> f32) -> (usize, f32) {
+    fn finish<S, M>(&self, r: usize, e: &[f32], ops: &Ops<S, M>) -> (usize, f32)
+    where
+        S: Fn(&[f32], &[f32]) -> f32,
+        M: Fn(&[f32; PANEL], f32) -> u32,
+    {
         let (dim, p) = (self.words.dim, self.projection.words.dim);
         let x = &self.x[r * dim..(r + 1) * dim];
         let y = &self.y[r * p..(r + 1) * p];
-        pick_pruned(self.words, self.projection, x, y, e, dist)
+        pick_pruned(self.words, self.projection, x, y, e, ops)
     }
 }
 
@@ -670,8 +774,9 @@ fn pick_pruned(
     x: &[f32],
     y: &[f32],
     e: &[f32],
-    dist: &impl Fn(&[f32], &[f32]) -> f32,
+    ops: &Ops<impl Fn(&[f32], &[f32]) -> f32, impl Fn(&[f32; PANEL], f32) -> u32>,
 ) -> (usize, f32) {
+    let Ops { dist, le } = ops;
     let (dim, p) = (words.dim, pr.words.dim);
     let xx = sum_of_squares(x);
     let yy = sum_of_squares(y);
@@ -687,7 +792,7 @@ fn pick_pruned(
         }
     }
     let m = low.iter().copied().fold(f32::INFINITY, f32::min);
-    let first = first_equal(es, m);
+    let first = first_equal(es, m, le);
     let word = |j: usize| &words.centroids[j * dim..(j + 1) * dim];
     let mut best = (first, dist(x, word(first)));
     // The bound's parts that do not depend on the best distance so far.
@@ -705,10 +810,7 @@ fn pick_pruned(
     };
     let mut limit = threshold(best.1);
     for (q, c) in es.iter().enumerate() {
-        let mut mask = 0u32;
-        for (l, &v) in c.iter().enumerate() {
-            mask |= u32::from(v <= limit) << l;
-        }
+        let mut mask = le(c, limit);
         while mask != 0 {
             let j = q * PANEL + mask.trailing_zeros() as usize;
             mask &= mask - 1;
@@ -725,20 +827,29 @@ fn pick_pruned(
     best
 }
 
-/// The first index of `m` in the panels `es`, a panel at a time (one
-/// vector comparison each), or 0 when it is absent.
+/// The first index of the minimum `m` of the panels `es`, a panel at a
+/// time (`le`, [`le_mask`] in this build: as no value lies below the
+/// minimum, `v ≤ m` holds exactly when `v = m`, and neither when `v` is
+/// NaN), or 0 when it is absent.
 #[inline(always)]
-fn first_equal(es: &[[f32; PANEL]], m: f32) -> usize {
+fn first_equal(es: &[[f32; PANEL]], m: f32, le: impl Fn(&[f32; PANEL], f32) -> u32) -> usize {
     for (q, c) in es.iter().enumerate() {
-        let mut mask = 0u32;
-        for (l, &v) in c.iter().enumerate() {
-            mask |= u32::from(v == m) << l;
-        }
+        let mask = le(c, m);
         if mask != 0 {
             return q * PANEL + mask.trailing_zeros() as usize;
         }
     }
     0
+}
+
+/// Bit `l` set when `c[l] ≤ t` (`false` for NaN): one panel's candidates.
+#[inline(always)]
+fn le_mask(c: &[f32; PANEL], t: f32) -> u32 {
+    let mut mask = 0u32;
+    for (l, &v) in c.iter().enumerate() {
+        mask |= u32::from(v <= t) << l;
+    }
+    mask
 }
 
 /// Steps 3 and 4 for one row, given its `e` values (`PANEL`-padded).
@@ -747,8 +858,9 @@ fn pick(
     words: &Words,
     x: &[f32],
     e: &[f32],
-    dist: &impl Fn(&[f32], &[f32]) -> f32,
+    ops: &Ops<impl Fn(&[f32], &[f32]) -> f32, impl Fn(&[f32; PANEL], f32) -> u32>,
 ) -> (usize, f32) {
+    let Ops { dist, le } = ops;
     let xx = sum_of_squares(x);
     // `false` for NaN (a non-finite row) as well as for values that could
     // overflow; with finite rows and words every `e` is then finite.
@@ -767,10 +879,7 @@ fn pick(
     let threshold = below(f64::from(m) + words.slack(xx));
     let mut best = (0, f32::INFINITY);
     for (p, c) in es.iter().enumerate() {
-        let mut mask = 0u32;
-        for (l, &v) in c.iter().enumerate() {
-            mask |= u32::from(v <= threshold) << l;
-        }
+        let mut mask = le(c, threshold);
         while mask != 0 {
             let j = p * PANEL + mask.trailing_zeros() as usize;
             mask &= mask - 1;
@@ -923,14 +1032,26 @@ mod tests {
         }
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
+            // Norms of every magnitude and sign, so that the rounding of
+            // `‖c‖² − 2 x·c` shows; rows 3 apart in `e`, words at lane 5 on.
+            let norms: Vec<f32> = (0..PANEL)
+                .map(|_| rng.gen_range(-40f32..40.0) * 2f32.powi(rng.gen_range(-20..20)))
+                .collect();
+            let (kp, at) = (3 * PANEL, 5);
             for h in [0, 16] {
+                let mut e = vec![f32::NAN; at + 4 * kp];
                 // SAFETY: checked just above.
-                let acc = unsafe { tile_dots_avx2::<4>(&t[..4 * dim], &p, h) };
-                for (r, a) in acc.iter().enumerate() {
-                    for (l, v) in a.as_flattened().iter().enumerate() {
-                        assert_eq!(v.to_bits(), dot(4, r, h + l).to_bits());
+                unsafe { tile_e_avx2::<4>(&t[..4 * dim], &p, h, &norms[h..], &mut e, at, kp) };
+                let mut want = vec![f32::NAN; at + 4 * kp];
+                tile_e::<4, 1>(&t[..4 * dim], &p, h, &norms[h..], &mut want, at, kp);
+                for r in 0..4 {
+                    for l in 0..16 {
+                        let v = norms[h + l] - 2.0 * dot(4, r, h + l);
+                        assert_eq!(e[at + r * kp + l].to_bits(), v.to_bits());
                     }
                 }
+                let bits = |v: &[f32]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&e), bits(&want), "only the tile's values are written");
             }
         }
         #[cfg(target_arch = "x86_64")]
@@ -1067,6 +1188,35 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn avx2_le_mask_is_the_portable_mask(
+            v in proptest::collection::vec(
+                prop_oneof![
+                    -4f32..4.0,
+                    Just(0.0f32), Just(-0.0f32), Just(f32::NAN),
+                    Just(f32::INFINITY), Just(f32::NEG_INFINITY),
+                ],
+                PANEL..=PANEL,
+            ),
+            pick in 0usize..PANEL + 3,
+        ) {
+            // The threshold is one of the values (ties), or NaN, ±∞.
+            let c: [f32; PANEL] = v.clone().try_into().expect("PANEL values");
+            let t = match pick {
+                PANEL => f32::NAN,
+                n if n == PANEL + 1 => f32::INFINITY,
+                n if n == PANEL + 2 => f32::NEG_INFINITY,
+                n => c[n],
+            };
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: checked just above.
+                prop_assert_eq!(unsafe { le_mask_avx2(&c, t) }, le_mask(&c, t));
+            }
+            let want = c.iter().enumerate().fold(0u32, |m, (l, &x)| m | (u32::from(x <= t) << l));
+            prop_assert_eq!(le_mask(&c, t), want);
+        }
+
         #[test]
         fn avx2_sq_dist_has_the_portable_bits(
             v in proptest::collection::vec((-300f32..300f32, -300f32..300f32), 0..200),
