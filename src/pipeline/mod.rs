@@ -10,12 +10,18 @@
 //!    reference sequence ([`Map::build`]). Both extract their images in
 //!    parallel on every core, one image per task, results in image order,
 //!    so the map is the same on any thread count.
-//! 3. **Query** on the [`QueryThread`]: every query image, in sequence
-//!    order, is answered alone on a one-thread pool. A detector's
-//!    intra-image parallelism is then off, no other query shares the cores,
+//! 3. **Query**: every query image is answered alone on a one-thread pool
+//!    ([`QueryThread`]). A detector's intra-image parallelism is then off,
 //!    and the times recorded are those of one query on one core, as on a
-//!    drone that localises one frame at a time. Loading (or rendering) a
-//!    query image is not timed.
+//!    drone that localises one frame at a time. [`run`] keeps one such
+//!    pool per thread of the calling pool (`--threads`) and hands the
+//!    images of all query sequences to them in sequence order, each taking
+//!    the next when it is done: on two cores two queries run at once, each
+//!    on its own core (sharing the memory bus and last-level cache), where
+//!    one query thread left a core idle for half the run. A record depends
+//!    on its image alone, so the records are the same on any thread count;
+//!    on one thread the queries run one after another, as before. Loading
+//!    (or rendering) a query image is not timed.
 //!
 //! [`run`] is the whole of it for one detector on one dataset (`vpr eval`).
 //! [`QueryThread::localise_steps`] is step 3 for the streaming localiser's
@@ -61,6 +67,7 @@ use crate::eval::QueryRecord;
 use crate::features::{self, Detector};
 use crate::map::{self, Map, MapParams};
 use crate::source::ImageSource;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// References ranked per query (enough for Recall@10).
 #[doc(hidden)]
@@ -205,8 +212,22 @@ pub fn run_steps(
         dataset.reference.as_ref(),
         verify_keypoints,
     )?;
-    let thread = QueryThread::new()?;
     let short = features::registry::short(&params.detector);
+    if steps.is_empty() {
+        let mut records = localise_all(&map, detector, dataset)?.into_iter();
+        return Ok(dataset
+            .queries
+            .iter()
+            .map(|seq| SequenceRun {
+                detector: short.clone(),
+                query: seq.name.clone(),
+                words: params.words,
+                references: map.len(),
+                records: records.by_ref().take(seq.images.len()).collect(),
+            })
+            .collect());
+    }
+    let thread = QueryThread::new()?;
     let mut out = Vec::new();
     for seq in &dataset.queries {
         let run = |detector: String, records| SequenceRun {
@@ -216,19 +237,6 @@ pub fn run_steps(
             references: map.len(),
             records,
         };
-        if steps.is_empty() {
-            let picks: Vec<usize> = (0..seq.images.len()).collect();
-            let records = thread.localise(
-                &map,
-                detector,
-                seq.images.as_ref(),
-                &picks,
-                &seq.ground_truth,
-                &seq.name,
-            )?;
-            out.push(run(short.clone(), records));
-            continue;
-        }
         let runs = thread.localise_steps(
             &map,
             detector,
@@ -242,6 +250,62 @@ pub fn run_steps(
         }
     }
     Ok(out)
+}
+
+/// Step 3 of [`run`]: every image of every query sequence of `dataset`,
+/// sequences in order, localised against `map` ([`Map::query`], the [`TOP`]
+/// best references) by one [`QueryThread`] per thread of the calling pool,
+/// each taking the next image when it is done (see the module docs); the
+/// records in that order. On a failure the others finish the image they
+/// hold and take no other, and the failing image that comes first in
+/// sequence order is named: every image before it was taken, so answered.
+fn localise_all(map: &Map, detector: &dyn Detector, dataset: &Dataset) -> Result<Vec<QueryRecord>> {
+    let jobs: Vec<(usize, usize)> = dataset
+        .queries
+        .iter()
+        .enumerate()
+        .flat_map(|(s, seq)| (0..seq.images.len()).map(move |i| (s, i)))
+        .collect();
+    let workers = rayon::current_num_threads().clamp(1, jobs.len().max(1));
+    let threads = (0..workers)
+        .map(|_| QueryThread::new())
+        .collect::<Result<Vec<_>>>()?;
+    let (next, stop) = (AtomicUsize::new(0), AtomicBool::new(false));
+    let bar = crate::util::progress(jobs.len() as u64, "queries");
+    let answer = |(s, i): (usize, usize)| {
+        let seq = &dataset.queries[s];
+        let image = seq.images.load(i)?;
+        let loc = map
+            .query(detector, &image, TOP)
+            .map_err(|e| e.context(seq.images.name(i)))?;
+        let matches = seq.ground_truth.matches.get(i).cloned().unwrap_or_default();
+        Ok(QueryRecord::new(seq.images.name(i), matches, &loc))
+    };
+    let work = || {
+        let mut done = Vec::new();
+        while !stop.load(Ordering::Relaxed) {
+            let j = next.fetch_add(1, Ordering::Relaxed);
+            let Some(&job) = jobs.get(j) else { break };
+            let r: Result<QueryRecord> = answer(job);
+            stop.fetch_or(r.is_err(), Ordering::Relaxed);
+            bar.inc(1);
+            done.push((j, r));
+        }
+        done
+    };
+    let mut done: Vec<(usize, Result<QueryRecord>)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = threads
+            .iter()
+            .map(|t| scope.spawn(|| t.pool.install(work)))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
+    });
+    bar.finish_and_clear();
+    done.sort_by_key(|&(j, _)| j);
+    done.into_iter().map(|(_, r)| r).collect()
 }
 
 #[cfg(test)]
