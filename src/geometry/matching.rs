@@ -30,6 +30,17 @@
 //! frame after frame does not allocate once the buffers have grown to the
 //! largest set.
 //!
+//! # Binary descriptors
+//! Hamming distances are integers, and their `f32` values (exact below
+//! 2²⁴ bits) order alike, so binary sets take an integer loop: one query's
+//! distances into a row, then the nearest, second nearest and each
+//! column's nearest on the integers, in the same order and with the same
+//! ties as above. On x86_64 with AVX2 it is compiled with the `popcnt`
+//! instruction (checked at run time); the baseline x86_64 target counts
+//! bits in software, at about five times the instructions. The same
+//! matches in every build; about four times faster than the generic loop
+//! for ORB's 500 × 200 descriptors.
+//!
 //! # Byte-valued float descriptors
 //! SIFT's descriptors are integers in 0..=255 stored as `f32` (OpenCV
 //! saturates them to `uchar` before the conversion). For such rows every
@@ -120,11 +131,13 @@ pub struct Match {
 pub struct Matcher {
     params: MatchParams,
     column_best: Vec<(f32, u32)>,
-    /// The byte path's scratch (see the module docs).
+    /// The integer paths' scratch, binary and byte-valued (see the module
+    /// docs).
     bytes: ByteScratch,
 }
 
 /// Hamming distance between two byte strings of equal length.
+#[inline(always)]
 pub(crate) fn hamming(a: &[u8], b: &[u8]) -> u32 {
     let mut d = 0;
     let (a8, at) = a.split_at(a.len() / 8 * 8);
@@ -190,15 +203,88 @@ fn sq_dist_i16(a: &[i16], b: &[i16]) -> u32 {
     s as u32
 }
 
-/// Scratch of the byte path: the `i16` copies, one query's squared
-/// distances, and each reference row's nearest query so far.
+/// The integer paths' per-query scratch: one query's distances, and each
+/// reference row's nearest query so far.
+#[derive(Clone, Debug, Default)]
+struct Rows {
+    row: Vec<u32>,
+    column_d: Vec<u32>,
+    column_i: Vec<u32>,
+}
+
+/// Integer distances between the rows of two descriptor sets, which order
+/// as the generic loop's `f32` distances do (ties included).
+trait IntegerDistances {
+    /// Query and reference rows.
+    fn rows(&self) -> (usize, usize);
+    /// Query `i`'s distances to every reference row, into `row`.
+    fn fill(&self, i: usize, row: &mut [u32]);
+    /// The `f32` distance the generic loop compares for `d`.
+    fn root(d: u32) -> f32;
+}
+
+impl Rows {
+    /// The matcher's loop on the integer distances `dist`: the nearest,
+    /// second nearest and each column's nearest are found as the generic
+    /// loop finds them, on the integers, and [`IntegerDistances::root`] is
+    /// taken only of a row's two nearest. (A trait rather than closures:
+    /// a closure is a function of its own, which a `target_feature`
+    /// caller does not always inline, and which is then compiled without
+    /// the caller's features.)
+    #[inline(always)]
+    fn run<D: IntegerDistances>(&mut self, dist: &D, params: MatchParams, out: &mut Vec<Match>) {
+        let (n, m) = dist.rows();
+        self.row.clear();
+        self.row.resize(m, 0);
+        self.column_d.clear();
+        self.column_d.resize(m, u32::MAX);
+        self.column_i.clear();
+        self.column_i.resize(m, u32::MAX);
+        for i in 0..n {
+            dist.fill(i, &mut self.row);
+            for ((&d, cd), ci) in self
+                .row
+                .iter()
+                .zip(&mut self.column_d)
+                .zip(&mut self.column_i)
+            {
+                if d < *cd {
+                    *cd = d;
+                    *ci = i as u32;
+                }
+            }
+            if m < 2 {
+                continue;
+            }
+            let d1 = self.row.iter().copied().fold(u32::MAX, u32::min);
+            let j1 = self.row.iter().position(|&d| d == d1).unwrap_or(0);
+            let d2 = self
+                .row
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != j1)
+                .fold(u32::MAX, |a, (_, &d)| a.min(d));
+            let (r1, r2) = (D::root(d1), D::root(d2));
+            if r1 < params.ratio * r2 {
+                out.push(Match {
+                    query: i as u32,
+                    reference: j1 as u32,
+                    distance: r1,
+                });
+            }
+        }
+        if params.mutual {
+            out.retain(|mt| self.column_i[mt.reference as usize] == mt.query);
+        }
+    }
+}
+
+/// Scratch of the byte path: the `i16` copies and the integer loop's rows.
 #[derive(Clone, Debug, Default)]
 struct ByteScratch {
     query: Vec<i16>,
     reference: Vec<i16>,
-    row: Vec<u32>,
-    column_d: Vec<u32>,
-    column_i: Vec<u32>,
+    rows: Rows,
 }
 
 impl ByteScratch {
@@ -218,47 +304,43 @@ impl ByteScratch {
 /// alike (ties included), and `sqrtf` is taken only of a row's two nearest.
 #[inline(always)]
 fn match_bytes_body(s: &mut ByteScratch, cols: usize, params: MatchParams, out: &mut Vec<Match>) {
-    let m = s.reference.len() / cols;
-    s.row.clear();
-    s.row.resize(m, 0);
-    s.column_d.clear();
-    s.column_d.resize(m, u32::MAX);
-    s.column_i.clear();
-    s.column_i.resize(m, u32::MAX);
-    for (i, q) in s.query.chunks_exact(cols).enumerate() {
-        for (d, r) in s.row.iter_mut().zip(s.reference.chunks_exact(cols)) {
+    let dist = Squares {
+        query: &s.query,
+        reference: &s.reference,
+        cols,
+    };
+    s.rows.run(&dist, params, out);
+}
+
+/// Squared distances between byte-valued rows held as `i16`.
+struct Squares<'a> {
+    query: &'a [i16],
+    reference: &'a [i16],
+    cols: usize,
+}
+
+impl IntegerDistances for Squares<'_> {
+    #[inline(always)]
+    fn rows(&self) -> (usize, usize) {
+        (
+            self.query.len() / self.cols,
+            self.reference.len() / self.cols,
+        )
+    }
+
+    #[inline(always)]
+    fn fill(&self, i: usize, row: &mut [u32]) {
+        let q = &self.query[i * self.cols..(i + 1) * self.cols];
+        for (d, r) in row.iter_mut().zip(self.reference.chunks_exact(self.cols)) {
             *d = sq_dist_i16(q, r);
         }
-        for ((&d, cd), ci) in s.row.iter().zip(&mut s.column_d).zip(&mut s.column_i) {
-            if d < *cd {
-                *cd = d;
-                *ci = i as u32;
-            }
-        }
-        if m < 2 {
-            continue;
-        }
-        let d1 = s.row.iter().copied().fold(u32::MAX, u32::min);
-        let j1 = s.row.iter().position(|&d| d == d1).unwrap_or(0);
-        let d2 = s
-            .row
-            .iter()
-            .enumerate()
-            .filter(|&(j, _)| j != j1)
-            .fold(u32::MAX, |a, (_, &d)| a.min(d));
-        // IEEE 754 rounds a square root correctly, so `f32::sqrt` of the
-        // exact squares (< 2²⁴) equals `libm::sqrtf`, as `l2` takes it.
-        let (r1, r2) = ((d1 as f32).sqrt(), (d2 as f32).sqrt());
-        if r1 < params.ratio * r2 {
-            out.push(Match {
-                query: i as u32,
-                reference: j1 as u32,
-                distance: r1,
-            });
-        }
     }
-    if params.mutual {
-        out.retain(|mt| s.column_i[mt.reference as usize] == mt.query);
+
+    /// IEEE 754 rounds a square root correctly, so `f32::sqrt` of the
+    /// exact squares (< 2²⁴) equals `libm::sqrtf`, as `l2` takes it.
+    #[inline(always)]
+    fn root(d: u32) -> f32 {
+        (d as f32).sqrt()
     }
 }
 
@@ -284,6 +366,95 @@ fn match_bytes(
             unsafe { match_bytes_avx2(s, cols, params, out) }
         }
         _ => match_bytes_body(s, cols, params, out),
+    }
+}
+
+/// The matcher's loop over binary rows of `cols` bytes: Hamming distances
+/// as integers, compared as the generic loop compares them as `f32` (exact
+/// below 2²⁴ bits), so the same matches and distances.
+#[inline(always)]
+fn match_binary_body(
+    rows: &mut Rows,
+    query: &[u8],
+    reference: &[u8],
+    cols: usize,
+    params: MatchParams,
+    out: &mut Vec<Match>,
+) {
+    let dist = Hamming {
+        query,
+        reference,
+        cols,
+    };
+    rows.run(&dist, params, out);
+}
+
+/// Hamming distances between binary rows.
+struct Hamming<'a> {
+    query: &'a [u8],
+    reference: &'a [u8],
+    cols: usize,
+}
+
+impl IntegerDistances for Hamming<'_> {
+    #[inline(always)]
+    fn rows(&self) -> (usize, usize) {
+        (
+            self.query.len() / self.cols,
+            self.reference.len() / self.cols,
+        )
+    }
+
+    #[inline(always)]
+    fn fill(&self, i: usize, row: &mut [u32]) {
+        let q = &self.query[i * self.cols..(i + 1) * self.cols];
+        for (d, r) in row.iter_mut().zip(self.reference.chunks_exact(self.cols)) {
+            *d = hamming(q, r);
+        }
+    }
+
+    #[inline(always)]
+    fn root(d: u32) -> f32 {
+        d as f32
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+fn match_binary_avx2(
+    rows: &mut Rows,
+    query: &[u8],
+    reference: &[u8],
+    cols: usize,
+    params: MatchParams,
+    out: &mut Vec<Match>,
+) {
+    match_binary_body(rows, query, reference, cols, params, out);
+}
+
+/// [`match_binary_body`] in `build`, with the `popcnt` instruction where
+/// the CPU has it (the portable x86_64 build counts bits in software, at
+/// about five times the instructions); integer arithmetic, so every build
+/// gives the same matches.
+fn match_binary(
+    build: crate::image::simd::Build,
+    rows: &mut Rows,
+    query: &[u8],
+    reference: &[u8],
+    cols: usize,
+    params: MatchParams,
+    out: &mut Vec<Match>,
+) {
+    match build {
+        #[cfg(target_arch = "x86_64")]
+        crate::image::simd::Build::Avx2 | crate::image::simd::Build::Avx512
+            if std::arch::is_x86_feature_detected!("popcnt") =>
+        {
+            // SAFETY: `Build::pick` chose AVX2 (or wider) and the CPU has
+            // `popcnt`, just checked.
+            unsafe { match_binary_avx2(rows, query, reference, cols, params, out) }
+        }
+        _ => match_binary_body(rows, query, reference, cols, params, out),
     }
 }
 
@@ -322,12 +493,9 @@ impl Matcher {
                 DescriptorView::Binary { cols: a, data: q },
                 DescriptorView::Binary { cols: b, data: r },
             ) if a == b && a > 0 => {
-                self.run(
-                    q.chunks_exact(a),
-                    r.chunks_exact(a),
-                    |x, y| hamming(x, y) as f32,
-                    out,
-                );
+                let build = crate::image::simd::Build::pick();
+                let (q, r) = (&q[..q.len() / a * a], &r[..r.len() / a * a]);
+                match_binary(build, &mut self.bytes.rows, q, r, a, self.params, out);
                 Ok(())
             }
             (
@@ -459,14 +627,21 @@ mod tests {
             let d: Vec<Vec<f32>> = q.chunks(cols)
                 .map(|a| r.chunks(cols).map(|b| hamming_naive(a, b) as f32).collect())
                 .collect();
-            let mut m = Matcher::new(MatchParams { ratio, mutual }).unwrap();
+            let naive = matches_naive(&d, ratio, mutual);
+            let params = MatchParams { ratio, mutual };
+            let mut m = Matcher::new(params).unwrap();
             let mut out = Vec::new();
             m.match_into(
                 DescriptorView::Binary { cols, data: q },
                 DescriptorView::Binary { cols, data: r },
                 &mut out,
             ).unwrap();
-            prop_assert_eq!(out, matches_naive(&d, ratio, mutual));
+            prop_assert_eq!(&out, &naive);
+            // The portable build too, which ARM and older x86 run.
+            out.clear();
+            let build = crate::image::simd::Build::Portable;
+            match_binary(build, &mut Rows::default(), q, r, cols, params, &mut out);
+            prop_assert_eq!(&out, &naive);
         }
 
         #[test]

@@ -179,16 +179,34 @@ impl Ransac {
         &self.inliers
     }
 
-    fn count(&mut self, m: &[f64; 9], src: &[[f64; 2]], dst: &[[f64; 2]]) -> usize {
+    /// The pairs within the threshold of `m`, listed in `trial`, if they
+    /// are more than `floor`. The count stops (`None`) as soon as the
+    /// outliers leave no room to exceed `floor`: such a model is never
+    /// kept, so stopping changes no result.
+    fn count(
+        &mut self,
+        m: &[f64; 9],
+        src: &[[f64; 2]],
+        dst: &[[f64; 2]],
+        floor: Option<usize>,
+    ) -> Option<usize> {
         let t2 = self.params.threshold * self.params.threshold;
+        let room = floor.map_or(usize::MAX, |f| src.len().saturating_sub(f));
+        let mut outliers = 0;
         self.trial.clear();
         for (i, (s, d)) in src.iter().zip(dst).enumerate() {
             // NaN errors (a point on the line at infinity) are outliers.
             if self.params.model.error(m, *s, *d) <= t2 {
                 self.trial.push(i);
+            } else {
+                outliers += 1;
+                if outliers >= room {
+                    return None;
+                }
             }
         }
-        self.trial.len()
+        let count = self.trial.len();
+        floor.is_none_or(|f| count > f).then_some(count)
     }
 
     /// Estimates the model mapping `src[i]` to `dst[i]`. `None` when there
@@ -236,8 +254,7 @@ impl Ransac {
             let fitted = model.fit(src, dst, &sample);
             self.sample = sample;
             let Some(h) = fitted else { continue };
-            let count = self.count(&h, src, dst);
-            if best.is_none_or(|(_, b)| count > b) {
+            if let Some(count) = self.count(&h, src, dst, best.map(|(_, b)| b)) {
                 best = Some((h, count));
                 std::mem::swap(&mut self.inliers, &mut self.trial);
                 let outliers = (n - count) as f64 / n as f64;
@@ -252,10 +269,9 @@ impl Ransac {
             let refit = model.fit(src, dst, &inliers);
             self.inliers = inliers;
             let Some(r) = refit else { break };
-            let c = self.count(&r, src, dst);
-            if c <= count {
+            let Some(c) = self.count(&r, src, dst, Some(count)) else {
                 break;
-            }
+            };
             (h, count) = (r, c);
             std::mem::swap(&mut self.inliers, &mut self.trial);
         }

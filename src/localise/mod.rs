@@ -178,6 +178,9 @@ pub struct Localiser {
     matches: Vec<Match>,
     src: Vec<[f64; 2]>,
     dst: Vec<[f64; 2]>,
+    /// Per verified candidate: its rank, and the start and length of its
+    /// pairs in `src`/`dst`.
+    spans: Vec<(usize, usize, usize)>,
     /// Candidates of the current frame: reference, VLAD distance, sequence score.
     candidates: Vec<(usize, f32, f32)>,
     frames: u64,
@@ -267,6 +270,7 @@ impl Localiser {
             matches: Vec::new(),
             src: Vec::new(),
             dst: Vec::new(),
+            spans: Vec::with_capacity(params.verify),
             candidates: Vec::with_capacity(candidates),
             params: LocaliserParams {
                 candidates,
@@ -302,6 +306,7 @@ impl Localiser {
             + 24 * self.candidates.capacity()
             + 12 * self.matches.capacity()
             + 16 * (self.src.capacity() + self.dst.capacity())
+            + 24 * self.spans.capacity()
     }
 
     /// Localises the next frame of the stream. Fails (the frame is not
@@ -374,21 +379,12 @@ impl Localiser {
         if self.params.verify > 0 {
             let t = Instant::now();
             let area = (size.0 * size.1) as f64;
-            let mut best = (0usize, 0.0f64, 0usize);
-            let first = self.params.first_confident;
-            for k in 0..self.params.verify.min(self.candidates.len()) {
-                // A candidate with fewer inliers than the best may still be
-                // the first confident one: no skipping then.
-                let to_beat = if first { 0 } else { best.0 };
-                let (inliers, conf) = self.verify(features, self.candidates[k].0, area, to_beat)?;
-                let accepted = first && conf >= self.params.min_confidence;
-                if inliers > best.0 || accepted {
-                    best = (inliers, conf, k);
-                }
-                if accepted {
-                    break;
-                }
-            }
+            let k_max = self.params.verify.min(self.candidates.len());
+            let best = if self.params.first_confident {
+                self.verify_first_confident(features, k_max, area)?
+            } else {
+                self.verify_most_inliers(features, k_max, area)?
+            };
             let (inliers, conf, k) = best;
             let (place, d, s) = self.candidates[k];
             fix.place = Some(place);
@@ -402,46 +398,112 @@ impl Localiser {
         Ok(fix)
     }
 
-    /// Inliers and confidence of reference `r` for the frame's `features`;
-    /// `(0, 0)` without RANSAC when the putative matches are no more than
-    /// `to_beat`, the most inliers of an earlier candidate: inliers are a
-    /// subset of the matches, so `r` could not be the place (the most
-    /// inliers, ties to the earlier), and skipping changes no fix.
-    fn verify(
+    /// The first of the first `k_max` candidates, in order, whose fix is
+    /// confident, else the one with the most inliers (ties: the earlier):
+    /// `(inliers, confidence, candidate)`.
+    fn verify_first_confident(
         &mut self,
         features: &Features,
-        r: usize,
+        k_max: usize,
         area: f64,
-        to_beat: usize,
-    ) -> Result<(usize, f64)> {
-        let Some(data) = self.map.verification() else {
-            return Ok((0, 0.0));
-        };
-        let reference = data.descriptors(r);
-        let points = data.points(r);
-        self.matcher.match_into(
-            DescriptorView::from(&features.descriptors),
-            reference,
-            &mut self.matches,
-        )?;
-        if self.matches.len() <= to_beat {
-            return Ok((0, 0.0));
+    ) -> Result<(usize, f64, usize)> {
+        let mut best = (0usize, 0.0f64, 0usize);
+        for k in 0..k_max {
+            // A candidate with fewer inliers than the best may still be
+            // the first confident one: every candidate gets RANSAC.
+            self.spans.clear();
+            self.src.clear();
+            self.dst.clear();
+            self.collect_matches(features, k)?;
+            let (inliers, conf) = self.estimate(0, area)?;
+            let accepted = conf >= self.params.min_confidence;
+            if inliers > best.0 || accepted {
+                best = (inliers, conf, k);
+            }
+            if accepted {
+                break;
+            }
         }
+        Ok(best)
+    }
+
+    /// The candidate with the most inliers among the first `k_max` (ties:
+    /// the earlier; none with an inlier: the first), `(inliers, confidence,
+    /// candidate)`. Every candidate is matched first; RANSAC then runs in
+    /// the order of decreasing putative matches (ties: the earlier
+    /// candidate), and stops at the first candidate that cannot win: its
+    /// inliers (a subset of its matches) would be fewer than the best's, or
+    /// as many with a later candidate. Each candidate's RANSAC is seeded
+    /// alike, so its result does not depend on the order, and the place is
+    /// the one the search order gives; the right place, whose matches are
+    /// usually the most, so comes first and spares RANSAC on the wrong
+    /// ones, which run to its iteration cap.
+    fn verify_most_inliers(
+        &mut self,
+        features: &Features,
+        k_max: usize,
+        area: f64,
+    ) -> Result<(usize, f64, usize)> {
+        self.spans.clear();
         self.src.clear();
         self.dst.clear();
-        for m in &self.matches {
-            let q = &features.keypoints[m.query as usize];
-            let p = points[m.reference as usize];
-            self.src.push([f64::from(q.x), f64::from(q.y)]);
-            self.dst.push([f64::from(p[0]), f64::from(p[1])]);
+        for k in 0..k_max {
+            self.collect_matches(features, k)?;
         }
-        let Some(e) = self.ransac.estimate(&self.src, &self.dst)? else {
+        // Stable: equal match counts keep the search order.
+        self.spans.sort_by(|a, b| b.2.cmp(&a.2));
+        let mut best = (0usize, 0.0f64, 0usize);
+        for s in 0..self.spans.len() {
+            let (k, _, matches) = self.spans[s];
+            if matches < best.0 || (matches == best.0 && best.0 > 0 && k > best.2) {
+                break;
+            }
+            let (inliers, conf) = self.estimate(s, area)?;
+            if inliers > best.0 || (inliers == best.0 && inliers > 0 && k < best.2) {
+                best = (inliers, conf, k);
+            }
+        }
+        Ok(best)
+    }
+
+    /// Matches the frame's `features` against candidate `k`'s reference and
+    /// appends the putative pairs' points to `src`/`dst` and their span to
+    /// `spans`.
+    fn collect_matches(&mut self, features: &Features, k: usize) -> Result<()> {
+        let start = self.src.len();
+        if let Some(data) = self.map.verification() {
+            let r = self.candidates[k].0;
+            let points = data.points(r);
+            self.matcher.match_into(
+                DescriptorView::from(&features.descriptors),
+                data.descriptors(r),
+                &mut self.matches,
+            )?;
+            for m in &self.matches {
+                let q = &features.keypoints[m.query as usize];
+                let p = points[m.reference as usize];
+                self.src.push([f64::from(q.x), f64::from(q.y)]);
+                self.dst.push([f64::from(p[0]), f64::from(p[1])]);
+            }
+        }
+        self.spans.push((k, start, self.src.len() - start));
+        Ok(())
+    }
+
+    /// Inliers and confidence of the pairs of `spans[s]`.
+    fn estimate(&mut self, s: usize, area: f64) -> Result<(usize, f64)> {
+        let (_, start, matches) = self.spans[s];
+        let range = start..start + matches;
+        let Some(e) = self
+            .ransac
+            .estimate(&self.src[range.clone()], &self.dst[range])?
+        else {
             return Ok((0, 0.0));
         };
         let rp = self.ransac.params();
         let c = confidence(
             e.inliers,
-            self.matches.len(),
+            matches,
             rp.model.sample_size(),
             e.iterations,
             rp.threshold,
