@@ -408,14 +408,33 @@ impl IntegerDistances for Hamming<'_> {
     #[inline(always)]
     fn fill(&self, i: usize, row: &mut [u32]) {
         let q = &self.query[i * self.cols..(i + 1) * self.cols];
-        for (d, r) in row.iter_mut().zip(self.reference.chunks_exact(self.cols)) {
-            *d = hamming(q, r);
+        // ORB's and BRISK's widths as constants: the rows' words unrolled,
+        // without the loop a width known only at run time costs per pair.
+        match self.cols {
+            32 => hamming_rows::<32>(q, self.reference, row),
+            64 => hamming_rows::<64>(q, self.reference, row),
+            _ => {
+                for (d, r) in row.iter_mut().zip(self.reference.chunks_exact(self.cols)) {
+                    *d = hamming(q, r);
+                }
+            }
         }
     }
 
     #[inline(always)]
     fn root(d: u32) -> f32 {
         d as f32
+    }
+}
+
+/// [`hamming`] of the `B`-byte row `q` against each row of `reference`,
+/// into `row`.
+#[inline(always)]
+fn hamming_rows<const B: usize>(q: &[u8], reference: &[u8], row: &mut [u32]) {
+    let q: &[u8; B] = q.try_into().expect("a row of B bytes");
+    for (d, r) in row.iter_mut().zip(reference.chunks_exact(B)) {
+        let r: &[u8; B] = r.try_into().expect("a row of B bytes");
+        *d = hamming(q, r);
     }
 }
 
