@@ -37,9 +37,9 @@
 //! column's nearest on the integers, in the same order and with the same
 //! ties as above. On x86_64 with AVX2 it is compiled with the `popcnt`
 //! instruction (checked at run time); the baseline x86_64 target counts
-//! bits in software, at about five times the instructions. The same
-//! matches in every build; about four times faster than the generic loop
-//! for ORB's 500 × 200 descriptors.
+//! bits in software. The same matches in every build; for ORB (a frame's
+//! 500 descriptors against 200 kept ones, 40 frames × 5 candidates)
+//! callgrind counts 542 M instructions against the generic loop's 1,626 M.
 //!
 //! # Byte-valued float descriptors
 //! SIFT's descriptors are integers in 0..=255 stored as `f32` (OpenCV
@@ -452,9 +452,8 @@ fn match_binary_avx2(
 }
 
 /// [`match_binary_body`] in `build`, with the `popcnt` instruction where
-/// the CPU has it (the portable x86_64 build counts bits in software, at
-/// about five times the instructions); integer arithmetic, so every build
-/// gives the same matches.
+/// the CPU has it (the baseline x86_64 target counts bits in software);
+/// integer arithmetic, so every build gives the same matches.
 fn match_binary(
     build: crate::image::simd::Build,
     rows: &mut Rows,

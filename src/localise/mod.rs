@@ -13,9 +13,10 @@
 //!    frame's descriptors with the keypoints the map keeps for the
 //!    reference ([`crate::geometry::Matcher`]) and estimate a homography (or
 //!    a fundamental matrix) by RANSAC; the place is the candidate with the
-//!    most inliers (ties: the earlier one). A candidate with no more
-//!    putative matches than an earlier candidate's inliers cannot win and
-//!    skips RANSAC. With [`LocaliserParams::first_confident`] the place is
+//!    most inliers (ties: the earlier one). RANSAC runs on the candidates
+//!    in the order of decreasing putative matches and stops at the first
+//!    that cannot win (its matches fewer than the best's inliers), which
+//!    changes no fix. With [`LocaliserParams::first_confident`] the place is
 //!    instead the first candidate (in the search's or the sequence's order)
 //!    whose fix is confident, and verification stops there.
 //!
