@@ -452,7 +452,7 @@ impl Localiser {
             self.collect_matches(features, k)?;
         }
         // Stable: equal match counts keep the search order.
-        self.spans.sort_by(|a, b| b.2.cmp(&a.2));
+        self.spans.sort_by_key(|s| std::cmp::Reverse(s.2));
         let mut best = (0usize, 0.0f64, 0usize);
         for s in 0..self.spans.len() {
             let (k, _, matches) = self.spans[s];
