@@ -298,30 +298,17 @@ impl ByteScratch {
     }
 }
 
-/// The matcher's loop over byte-valued rows of `cols` values whose squared
-/// distances are all below [`INJECTIVE_SQUARES`]: every comparison of the
-/// `f32` path is made on the integer squares instead, which orders them
-/// alike (ties included), and `sqrtf` is taken only of a row's two nearest.
-#[inline(always)]
-fn match_bytes_body(s: &mut ByteScratch, cols: usize, params: MatchParams, out: &mut Vec<Match>) {
-    let dist = Squares {
-        query: &s.query,
-        reference: &s.reference,
-        cols,
-    };
-    s.rows.run(&dist, params, out);
-}
-
-/// Squared distances between byte-valued rows held as `i16`.
-struct Squares<'a> {
-    query: &'a [i16],
-    reference: &'a [i16],
+/// Two descriptor sets as rows of `cols` values, for the integer paths:
+/// bytes held as `i16` (squared distances) or binary rows (Hamming).
+struct Pairs<'a, T> {
+    query: &'a [T],
+    reference: &'a [T],
     cols: usize,
 }
 
-impl IntegerDistances for Squares<'_> {
+impl<T> Pairs<'_, T> {
     #[inline(always)]
-    fn rows(&self) -> (usize, usize) {
+    fn counts(&self) -> (usize, usize) {
         (
             self.query.len() / self.cols,
             self.reference.len() / self.cols,
@@ -329,8 +316,24 @@ impl IntegerDistances for Squares<'_> {
     }
 
     #[inline(always)]
+    fn query_row(&self, i: usize) -> &[T] {
+        &self.query[i * self.cols..(i + 1) * self.cols]
+    }
+}
+
+/// The byte path: byte-valued rows whose squared distances are all below
+/// [`INJECTIVE_SQUARES`]. Every comparison of the `f32` path is made on the
+/// integer squares instead, which orders them alike (ties included), and
+/// `sqrtf` is taken only of a row's two nearest.
+impl IntegerDistances for Pairs<'_, i16> {
+    #[inline(always)]
+    fn rows(&self) -> (usize, usize) {
+        self.counts()
+    }
+
+    #[inline(always)]
     fn fill(&self, i: usize, row: &mut [u32]) {
-        let q = &self.query[i * self.cols..(i + 1) * self.cols];
+        let q = self.query_row(i);
         for (d, r) in row.iter_mut().zip(self.reference.chunks_exact(self.cols)) {
             *d = sq_dist_i16(q, r);
         }
@@ -344,70 +347,18 @@ impl IntegerDistances for Squares<'_> {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn match_bytes_avx2(s: &mut ByteScratch, cols: usize, params: MatchParams, out: &mut Vec<Match>) {
-    match_bytes_body(s, cols, params, out);
-}
-
-/// [`match_bytes_body`] in `build` (integer arithmetic: every build gives
-/// the same matches).
-fn match_bytes(
-    build: crate::image::simd::Build,
-    s: &mut ByteScratch,
-    cols: usize,
-    params: MatchParams,
-    out: &mut Vec<Match>,
-) {
-    match build {
-        #[cfg(target_arch = "x86_64")]
-        crate::image::simd::Build::Avx2 | crate::image::simd::Build::Avx512 => {
-            // SAFETY: `Build::pick` chose AVX2 (or wider), so the CPU has it.
-            unsafe { match_bytes_avx2(s, cols, params, out) }
-        }
-        _ => match_bytes_body(s, cols, params, out),
-    }
-}
-
-/// The matcher's loop over binary rows of `cols` bytes: Hamming distances
-/// as integers, compared as the generic loop compares them as `f32` (exact
-/// below 2²⁴ bits), so the same matches and distances.
-#[inline(always)]
-fn match_binary_body(
-    rows: &mut Rows,
-    query: &[u8],
-    reference: &[u8],
-    cols: usize,
-    params: MatchParams,
-    out: &mut Vec<Match>,
-) {
-    let dist = Hamming {
-        query,
-        reference,
-        cols,
-    };
-    rows.run(&dist, params, out);
-}
-
-/// Hamming distances between binary rows.
-struct Hamming<'a> {
-    query: &'a [u8],
-    reference: &'a [u8],
-    cols: usize,
-}
-
-impl IntegerDistances for Hamming<'_> {
+/// Binary rows: Hamming distances as integers, compared as the generic
+/// loop compares them as `f32` (exact below 2²⁴ bits), so the same matches
+/// and distances.
+impl IntegerDistances for Pairs<'_, u8> {
     #[inline(always)]
     fn rows(&self) -> (usize, usize) {
-        (
-            self.query.len() / self.cols,
-            self.reference.len() / self.cols,
-        )
+        self.counts()
     }
 
     #[inline(always)]
     fn fill(&self, i: usize, row: &mut [u32]) {
-        let q = &self.query[i * self.cols..(i + 1) * self.cols];
+        let q = self.query_row(i);
         // ORB's and BRISK's widths as constants: the rows' words unrolled,
         // without the loop a width known only at run time costs per pair.
         match self.cols {
@@ -440,26 +391,23 @@ fn hamming_rows<const B: usize>(q: &[u8], reference: &[u8], row: &mut [u32]) {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,popcnt")]
-fn match_binary_avx2(
+fn run_integer_avx2<D: IntegerDistances>(
     rows: &mut Rows,
-    query: &[u8],
-    reference: &[u8],
-    cols: usize,
+    dist: &D,
     params: MatchParams,
     out: &mut Vec<Match>,
 ) {
-    match_binary_body(rows, query, reference, cols, params, out);
+    rows.run(dist, params, out);
 }
 
-/// [`match_binary_body`] in `build`, with the `popcnt` instruction where
-/// the CPU has it (the baseline x86_64 target counts bits in software);
-/// integer arithmetic, so every build gives the same matches.
-fn match_binary(
+/// [`Rows::run`] on `dist` in `build`: with AVX2 (the byte path's squares)
+/// and the `popcnt` instruction (the baseline x86_64 target counts bits in
+/// software) where the CPU has them. Integer arithmetic, so every build
+/// gives the same matches.
+fn run_integer<D: IntegerDistances>(
     build: crate::image::simd::Build,
     rows: &mut Rows,
-    query: &[u8],
-    reference: &[u8],
-    cols: usize,
+    dist: &D,
     params: MatchParams,
     out: &mut Vec<Match>,
 ) {
@@ -470,9 +418,9 @@ fn match_binary(
         {
             // SAFETY: `Build::pick` chose AVX2 (or wider) and the CPU has
             // `popcnt`, just checked.
-            unsafe { match_binary_avx2(rows, query, reference, cols, params, out) }
+            unsafe { run_integer_avx2(rows, dist, params, out) }
         }
-        _ => match_binary_body(rows, query, reference, cols, params, out),
+        _ => rows.run(dist, params, out),
     }
 }
 
@@ -513,7 +461,12 @@ impl Matcher {
             ) if a == b && a > 0 => {
                 let build = crate::image::simd::Build::pick();
                 let (q, r) = (&q[..q.len() / a * a], &r[..r.len() / a * a]);
-                match_binary(build, &mut self.bytes.rows, q, r, a, self.params, out);
+                let dist = Pairs {
+                    query: q,
+                    reference: r,
+                    cols: a,
+                };
+                run_integer(build, &mut self.bytes.rows, &dist, self.params, out);
                 Ok(())
             }
             (
@@ -522,7 +475,13 @@ impl Matcher {
             ) if a == b && a > 0 => {
                 if self.bytes.load(q, r, a) {
                     let build = crate::image::simd::Build::pick();
-                    match_bytes(build, &mut self.bytes, a, self.params, out);
+                    let s = &mut self.bytes;
+                    let dist = Pairs {
+                        query: &s.query,
+                        reference: &s.reference,
+                        cols: a,
+                    };
+                    run_integer(build, &mut s.rows, &dist, self.params, out);
                 } else {
                     self.run(q.chunks_exact(a), r.chunks_exact(a), l2, out);
                 }
@@ -658,7 +617,8 @@ mod tests {
             // The portable build too, which ARM and older x86 run.
             out.clear();
             let build = crate::image::simd::Build::Portable;
-            match_binary(build, &mut Rows::default(), q, r, cols, params, &mut out);
+            let dist = Pairs { query: q, reference: r, cols };
+            run_integer(build, &mut Rows::default(), &dist, params, &mut out);
             prop_assert_eq!(&out, &naive);
         }
 
@@ -723,7 +683,8 @@ mod tests {
             let mut s = ByteScratch::default();
             if s.load(&q, &r, cols) {
                 out.clear();
-                match_bytes(crate::image::simd::Build::Portable, &mut s, cols, params, &mut out);
+                let dist = Pairs { query: &s.query, reference: &s.reference, cols };
+                run_integer(crate::image::simd::Build::Portable, &mut s.rows, &dist, params, &mut out);
                 prop_assert_eq!(&out, &naive);
             }
         }
