@@ -81,6 +81,25 @@ fn remove_stale_temporaries(dir: &Path, prefix: &str) {
     }
 }
 
+/// `s` with the four characters that markup gives a meaning escaped
+/// (`&`, `<`, `>`, `"`), for text and double-quoted attribute values of the
+/// HTML and SVG that vpr writes (reports, charts, stage pages). A single
+/// quote is left as it is: vpr quotes every attribute with `"`.
+#[doc(hidden)]
+pub fn escape_markup(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
 /// A progress bar on stderr for a loop of `len` steps, drawn only when stderr
 /// is a terminal (quiet in CI, pipes and tests), and only in builds with the
 /// `cli` feature: a library embedded on a flight computer draws nothing.

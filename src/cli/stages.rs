@@ -29,11 +29,11 @@ use vpr::features::registry::DetectorSpec;
 use vpr::features::sift::{Sift, SiftParams};
 use vpr::features::stages::{Content, Mark, Picture, Stages, Tone};
 use vpr::features::surf::{Surf, SurfParams};
-use vpr::util::write_atomic;
+use vpr::util::{escape_markup as escape, write_atomic};
 use vpr::{Error, Result};
 
 mod markdown;
-use markdown::{escape, to_html as markdown};
+use markdown::to_html as markdown;
 
 /// Levels of each half of the diverging map: 2·120 + 1 colours, leaving
 /// room in a 256-colour palette for the marks.

@@ -30,6 +30,7 @@
 //! ```
 
 use crate::features::registry::STUDY_DETECTORS;
+use crate::util::escape_markup as escape;
 use std::fmt::Write as _;
 
 /// The colours of the study's detectors (Okabe-Ito, distinguishable with
@@ -104,22 +105,6 @@ const LINE: f64 = 16.0;
 const TITLE_BAND: f64 = 36.0;
 /// Approximate advance of a character at 11 px, for legend widths.
 const CHAR_W: f64 = 6.4;
-
-/// Escapes text for an SVG element or attribute.
-pub(crate) fn escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            c => out.push(c),
-        }
-    }
-    out
-}
 
 /// Writes the square frame of a plot (`left`, `top`, `side` in px) and its
 /// two axis labels: the x label `x_gap` px below the frame, the y label

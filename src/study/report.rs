@@ -6,6 +6,8 @@
 //! page, where SVG figures are inlined and PNG pictures embedded as
 //! `data:image/png;base64` URIs, so it opens from disk with nothing else.
 
+use crate::util::escape_markup;
+
 /// One element of the report.
 #[derive(Clone, Debug)]
 pub enum Block {
@@ -73,13 +75,6 @@ pub fn markdown(blocks: &[Block]) -> String {
     out
 }
 
-fn html_escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
 /// `s` escaped for HTML text, each pair of backticks (Markdown's code span)
 /// rendered as `<code>…</code>`; a backtick left unpaired stays as it is.
 fn html_text(s: &str) -> String {
@@ -87,7 +82,7 @@ fn html_text(s: &str) -> String {
     let paired = parts.len() - 1 - (parts.len() - 1) % 2;
     let mut out = String::new();
     for (i, part) in parts.iter().enumerate() {
-        let escaped = html_escape(part);
+        let escaped = escape_markup(part);
         match i {
             0 => out.push_str(&escaped),
             i if i > paired => {
@@ -127,7 +122,7 @@ pub fn base64(bytes: &[u8]) -> String {
 pub fn html(title: &str, blocks: &[Block]) -> String {
     let mut out = format!(
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>\n<style>\nbody {{ font-family: sans-serif; max-width: 1200px; margin: 2em auto; padding: 0 1em; color: #222; }}\ntable {{ border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }}\nth, td {{ border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; vertical-align: top; }}\nth {{ background: #f2f2f2; }}\nfigure {{ margin: 1.5em 0; overflow-x: auto; }}\nfigcaption {{ font-style: italic; color: #555; }}\nimg {{ max-width: 100%; }}\n</style>\n</head>\n<body>\n",
-        html_escape(title)
+        escape_markup(title)
     );
     for b in blocks {
         match b {
@@ -161,7 +156,7 @@ pub fn html(title: &str, blocks: &[Block]) -> String {
             Block::Png(file, bytes, caption) => {
                 out.push_str(&format!(
                     "<figure>\n<img alt=\"{}\" src=\"data:image/png;base64,{}\">\n<figcaption>{}</figcaption>\n</figure>\n",
-                    html_escape(file),
+                    escape_markup(file),
                     base64(bytes),
                     html_text(caption)
                 ));

@@ -18,14 +18,7 @@
 //! every element is closed (the page tests parse it as XML).
 
 use std::fmt::Write as _;
-
-/// HTML-escapes `s`.
-pub fn escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
+use vpr::util::escape_markup as escape;
 
 /// `text` (Markdown) as HTML.
 pub fn to_html(text: &str) -> String {
