@@ -150,6 +150,10 @@ fn filter_impl<const B: usize>(
         );
     }
     let dst = out.data_mut();
+    // Ring slot of each of the n_rows rows the current output row reads,
+    // refreshed per row (one allocation per call, not one per row).
+    let mut slots = vec![0usize; n_rows];
+    let mut acc = vec![0f32; w];
     for y in 0..h {
         let i = y as isize + ry as isize;
         let slot = (i + ry as isize) as usize % n_rows;
@@ -160,13 +164,10 @@ fn filter_impl<const B: usize>(
             &mut ring[slot * w..(slot + 1) * w],
         );
         // Row y − ry + j sits in slot (y + j) % n_rows.
-        let rows: Vec<&[f32]> = (0..n_rows)
-            .map(|j| {
-                let s = (y + j) % n_rows;
-                &ring[s * w..(s + 1) * w]
-            })
-            .collect();
-        column_filter_symm::<B>(&rows, ry, ky, &mut dst[y * w..(y + 1) * w]);
+        for (j, s) in slots.iter_mut().enumerate() {
+            *s = (y + j) % n_rows;
+        }
+        column_filter_symm(&ring, w, &slots, ky, &mut acc, &mut dst[y * w..(y + 1) * w]);
     }
     out
 }
@@ -240,69 +241,75 @@ fn row_filter<const B: usize>(ext: &[f32], k: &[f32], dst: &mut [f32]) {
     row_filter_portable::<B>(ext, k, dst)
 }
 
-/// The portable body of [`row_filter`].
+/// The portable body of [`row_filter`]: whole blocks of `B` pixels with
+/// fixed-size views of `ext` (bounds checked once per tap, not per lane),
+/// then the rest in blocks of [`TAIL_BLOCK`] or pixel by pixel.
 #[inline(always)]
 fn row_filter_portable<const B: usize>(ext: &[f32], k: &[f32], dst: &mut [f32]) {
     let w = dst.len();
     let mut x0 = 0;
-    while x0 < w {
-        let n = B.min(w - x0);
-        if n == B {
-            let mut acc = [0f32; B];
-            let e0 = &ext[x0..x0 + B];
+    while x0 + B <= w {
+        let e = &ext[x0..x0 + B + k.len() - 1];
+        let block = |j: usize| -> &[f32; B] { e[j..j + B].try_into().expect("B lanes") };
+        let mut acc = [0f32; B];
+        let e0 = block(0);
+        for i in 0..B {
+            acc[i] = k[0] * e0[i];
+        }
+        for (j, &kj) in k.iter().enumerate().skip(1) {
+            let ej = block(j);
             for i in 0..B {
-                acc[i] = k[0] * e0[i];
-            }
-            for (j, &kj) in k.iter().enumerate().skip(1) {
-                let e = &ext[x0 + j..x0 + j + B];
-                for i in 0..B {
-                    acc[i] += kj * e[i];
-                }
-            }
-            dst[x0..x0 + B].copy_from_slice(&acc);
-        } else if B > TAIL_BLOCK && n >= TAIL_BLOCK {
-            // A short run (narrow ORB tiles) in narrower blocks, not scalar.
-            row_filter_portable::<TAIL_BLOCK>(&ext[x0..], k, &mut dst[x0..x0 + n]);
-        } else {
-            for x in x0..x0 + n {
-                let mut s = k[0] * ext[x];
-                for (j, &kj) in k.iter().enumerate().skip(1) {
-                    s += kj * ext[x + j];
-                }
-                dst[x] = s;
+                acc[i] += kj * ej[i];
             }
         }
-        x0 += n;
+        dst[x0..x0 + B].copy_from_slice(&acc);
+        x0 += B;
+    }
+    if x0 == w {
+        return;
+    }
+    if B > TAIL_BLOCK && w - x0 >= TAIL_BLOCK {
+        // A short run (narrow ORB tiles) in narrower blocks, not scalar.
+        return row_filter_portable::<TAIL_BLOCK>(&ext[x0..], k, &mut dst[x0..]);
+    }
+    for x in x0..w {
+        let mut s = k[0] * ext[x];
+        for (j, &kj) in k.iter().enumerate().skip(1) {
+            s += kj * ext[x + j];
+        }
+        dst[x] = s;
     }
 }
 
 /// `D = ky[r]·R₀ + Σ_{k=1..r} ky[r+k]·(R_k + R_−k)`, rounded half to even
-/// and saturated; `rows[j]` is the row-filtered row at offset `j − r`.
+/// and saturated; the row-filtered row at offset `j − r` is the `w` values
+/// of `ring` from `slots[j]·w`. One pass over the row per tap pair, with
+/// the sums in `acc` (`w` values): simple streaming loops, which vectorise
+/// at any width, and each pixel still sees its operations in this order.
 #[inline(always)]
-fn column_filter_symm<const B: usize>(rows: &[&[f32]], r: usize, ky: &[f32], dst: &mut [u8]) {
-    let w = dst.len();
-    let mut x0 = 0;
-    while x0 < w {
-        let n = B.min(w - x0);
-        let mut acc = [0f32; B];
-        let acc = &mut acc[..n];
-        let c = &rows[r][x0..x0 + n];
-        let k0 = ky[r];
-        for i in 0..n {
-            acc[i] = k0 * c[i];
+fn column_filter_symm(
+    ring: &[f32],
+    w: usize,
+    slots: &[usize],
+    ky: &[f32],
+    acc: &mut [f32],
+    dst: &mut [u8],
+) {
+    let r = ky.len() / 2;
+    let row = |j: usize| &ring[slots[j] * w..slots[j] * w + w];
+    let (acc, dst) = (&mut acc[..w], &mut dst[..w]);
+    let k0 = ky[r];
+    for (a, &c) in acc.iter_mut().zip(row(r)) {
+        *a = k0 * c;
+    }
+    for k in 1..=r {
+        let kk = ky[r + k];
+        for ((a, &up), &dn) in acc.iter_mut().zip(row(r + k)).zip(row(r - k)) {
+            *a += kk * (up + dn);
         }
-        for k in 1..=r {
-            let kk = ky[r + k];
-            let up = &rows[r + k][x0..x0 + n];
-            let dn = &rows[r - k][x0..x0 + n];
-            for i in 0..n {
-                acc[i] += kk * (up[i] + dn[i]);
-            }
-        }
-        for (o, &a) in dst[x0..x0 + n].iter_mut().zip(acc.iter()) {
-            *o = round_small_to_i32(a).clamp(0, 255) as u8;
-        }
-        x0 += n;
+    }
+    for (o, &a) in dst.iter_mut().zip(acc.iter()) {
+        *o = round_small_to_i32(a).clamp(0, 255) as u8;
     }
 }
 
