@@ -147,6 +147,7 @@ pub(crate) fn compute_keypoints_tapped<const TAP: bool>(
     let harris = p.score_type == ScoreType::Harris;
     let half_patch = p.patch_size / 2;
     let umax = umax_table(half_patch);
+    let disc = DiscWeights::new(&umax, half_patch);
     // Levels are independent: detected in parallel, concatenated in level
     // order, so the output does not depend on the thread count.
     let per_level: Vec<(Vec<KeyPoint>, Cuts)> = levels
@@ -173,18 +174,22 @@ pub(crate) fn compute_keypoints_tapped<const TAP: bool>(
                 k.size = size;
             }
             if harris {
-                for k in &mut kps {
-                    let c = centre(k, border, stride);
-                    k.response = harris_response(data, c, stride);
-                }
+                harris_responses(&mut kps, data, border, stride);
                 retain_best(&mut kps, budget[l]);
             }
             #[cfg(feature = "profile")]
             let t = lap(&HARRIS_NS, t);
             let kept = if TAP { kps.clone() } else { Vec::new() };
+            orientations(
+                &mut kps,
+                data,
+                border,
+                stride,
+                &umax,
+                half_patch,
+                disc.as_ref(),
+            );
             for k in &mut kps {
-                let c = centre(k, border, stride);
-                k.angle = ic_angle(data, c, stride, &umax, half_patch);
                 k.x *= level.scale;
                 k.y *= level.scale;
             }
@@ -255,8 +260,6 @@ fn fast_on_level(level: &Level, border: usize, edge: usize, threshold: i32) -> V
 pub(crate) fn harris_response(data: &[u8], c: usize, stride: usize) -> f32 {
     const B: usize = HARRIS_RESPONSE_BLOCK;
     let r = B / 2;
-    let scale = 1.0f32 / ((1 << 2) as f32 * B as f32 * 255.0);
-    let scale_sq_sq = scale * scale * scale * scale;
     let (mut a, mut b, mut cc) = (0i32, 0i32, 0i32);
     // Rows −r−1 ..= r+1 around the centre, columns −r−1 ..= r+1.
     let row = |dy: isize| -> [i32; B + 2] {
@@ -280,8 +283,7 @@ pub(crate) fn harris_response(data: &[u8], c: usize, stride: usize) -> f32 {
         up = mid;
         mid = dn;
     }
-    let (fa, fb, fc) = (a as f32, b as f32, cc as f32);
-    (fa * fb - fc * fc - HARRIS_K * (fa + fb) * (fa + fb)) * scale_sq_sq
+    harris_from_sums(a, b, cc)
 }
 
 /// `ICAngles` at buffer index `c`: the intensity-centroid angle in degrees.
@@ -306,6 +308,220 @@ pub(crate) fn ic_angle(data: &[u8], c: usize, stride: usize, umax: &[usize], hal
         m01 += v as i32 * v_sum;
     }
     fast_atan2(m01 as f32, m10 as f32)
+}
+
+/// Harris responses of `kps` (level coordinates) on the padded level `data`.
+/// On x86_64 with AVX2 the same integer code is compiled for 8 lanes.
+fn harris_responses(kps: &mut [KeyPoint], data: &[u8], border: usize, stride: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx2() {
+        #[target_feature(enable = "avx2")]
+        fn avx2(kps: &mut [KeyPoint], data: &[u8], border: usize, stride: usize) {
+            harris_responses_body(kps, data, border, stride)
+        }
+        // SAFETY: `avx2()` checked that the CPU supports AVX2; the body is
+        // integer arithmetic then the same scalar `f32` expression.
+        return unsafe { avx2(kps, data, border, stride) };
+    }
+    harris_responses_body(kps, data, border, stride)
+}
+
+#[inline(always)]
+fn harris_responses_body(kps: &mut [KeyPoint], data: &[u8], border: usize, stride: usize) {
+    for k in kps {
+        let c = centre(k, border, stride);
+        k.response =
+            harris_rows(data, c, stride).unwrap_or_else(|| harris_response(data, c, stride));
+    }
+}
+
+/// Columns of [`harris_rows`]' window: the block's 7 Sobel columns and one
+/// more lane (zeroed), so that a row is one 8-lane vector.
+const HARRIS_LANES: usize = 8;
+
+/// [`harris_response`] with each block row's 7 Sobel values computed side
+/// by side in 8 lanes (the eighth zeroed) and summed per lane; the integer
+/// sums are exact, so their order does not matter. `None` when the 10-pixel
+/// rows it reads (one more pixel than the block needs) leave `data`.
+#[inline(always)]
+fn harris_rows(data: &[u8], c: usize, stride: usize) -> Option<f32> {
+    const B: usize = HARRIS_RESPONSE_BLOCK;
+    const W: usize = HARRIS_LANES + 2;
+    let r = B / 2;
+    let first = c.checked_sub((r + 1) * stride + r + 1)?;
+    if first + (B + 1) * stride + W > data.len() {
+        return None;
+    }
+    let row = |i: usize| -> [i32; W] {
+        let s = &data[first + i * stride..first + i * stride + W];
+        let mut out = [0i32; W];
+        for (o, &p) in out.iter_mut().zip(s) {
+            *o = p as i32;
+        }
+        out
+    };
+    let (mut a, mut b, mut cc) = (
+        [0i32; HARRIS_LANES],
+        [0i32; HARRIS_LANES],
+        [0i32; HARRIS_LANES],
+    );
+    let mut up = row(0);
+    let mut mid = row(1);
+    for i in 2..B + 2 {
+        let dn = row(i);
+        for j in 0..HARRIS_LANES {
+            let (ix, iy) = sobel_3x3(&up, &mid, &dn, j + 1);
+            let live = i32::from(j < B);
+            let (ix, iy) = (ix * live, iy * live);
+            a[j] += ix * ix;
+            b[j] += iy * iy;
+            cc[j] += ix * iy;
+        }
+        up = mid;
+        mid = dn;
+    }
+    let sum = |v: [i32; HARRIS_LANES]| v.iter().sum::<i32>();
+    Some(harris_from_sums(sum(a), sum(b), sum(cc)))
+}
+
+/// The `f32` tail of `HarrisResponses` from the integer sums, in OpenCV's order.
+#[inline(always)]
+fn harris_from_sums(a: i32, b: i32, cc: i32) -> f32 {
+    const B: usize = HARRIS_RESPONSE_BLOCK;
+    let scale = 1.0f32 / ((1 << 2) as f32 * B as f32 * 255.0);
+    let scale_sq_sq = scale * scale * scale * scale;
+    let (fa, fb, fc) = (a as f32, b as f32, cc as f32);
+    (fa * fb - fc * fc - HARRIS_K * (fa + fb) * (fa + fb)) * scale_sq_sq
+}
+
+/// Pixels of a disc row in [`DiscWeights`]: `2·half_patch + 1 ≤ 31` padded to 32.
+const DISC_LANES: usize = 32;
+
+/// The orientation disc as per-row weight vectors over a fixed window of
+/// [`DISC_LANES`] pixels starting at `u = −half_patch`: `u` and `v` inside
+/// the disc row (`|u| ≤ umax[v]`; the whole row for `v = 0`), 0 outside.
+pub(crate) struct DiscWeights {
+    half_k: usize,
+    /// Weight of each window pixel in `m₁₀`, per row `v = 0..=half_k`.
+    u: Vec<[i32; DISC_LANES]>,
+    /// Weight of each window pixel in `m₀₁` (`v`, the row index), per row.
+    v: Vec<[i32; DISC_LANES]>,
+}
+
+impl DiscWeights {
+    /// The weights for `umax` ([`umax_table`]); `None` when a row is wider
+    /// than the window (`patchSize > 31`).
+    pub(crate) fn new(umax: &[usize], half_k: usize) -> Option<DiscWeights> {
+        if 2 * half_k + 1 > DISC_LANES {
+            return None;
+        }
+        let (mut u, mut v) = (Vec::new(), Vec::new());
+        for row in 0..=half_k {
+            let d = if row == 0 { half_k } else { umax[row] };
+            let inside = |i: usize| i.abs_diff(half_k) <= d && i < 2 * half_k + 1;
+            u.push(std::array::from_fn(|i| {
+                if inside(i) {
+                    i as i32 - half_k as i32
+                } else {
+                    0
+                }
+            }));
+            v.push(std::array::from_fn(
+                |i| if inside(i) { row as i32 } else { 0 },
+            ));
+        }
+        Some(DiscWeights { half_k, u, v })
+    }
+}
+
+/// [`ic_angle`] as weighted sums over fixed windows: per lane
+/// `m₁₀ += u·(I₊ + I₋)` and `m₀₁ += v·(I₊ − I₋)` for the rows `±v`, then
+/// the lanes are summed. The moments are exact integers, so the order of
+/// the sums does not matter. `None` when a window leaves `data`.
+#[inline(always)]
+fn ic_angle_disc(data: &[u8], c: usize, stride: usize, w: &DiscWeights) -> Option<f32> {
+    let hk = w.half_k;
+    let top = c.checked_sub(hk * stride + hk)?;
+    if c - hk + hk * stride + DISC_LANES > data.len() {
+        return None;
+    }
+    let window = |at: usize| -> [i32; DISC_LANES] {
+        let s = &data[at..at + DISC_LANES];
+        let mut out = [0i32; DISC_LANES];
+        for (o, &p) in out.iter_mut().zip(s) {
+            *o = p as i32;
+        }
+        out
+    };
+    let mut m10 = [0i32; DISC_LANES];
+    let mut m01 = [0i32; DISC_LANES];
+    let mid = window(c - hk);
+    for i in 0..DISC_LANES {
+        m10[i] = w.u[0][i] * mid[i];
+    }
+    for v in 1..=hk {
+        let plus = window(c - hk + v * stride);
+        let minus = window(top + (hk - v) * stride);
+        let (wu, wv) = (&w.u[v], &w.v[v]);
+        for i in 0..DISC_LANES {
+            m10[i] += wu[i] * (plus[i] + minus[i]);
+            m01[i] += wv[i] * (plus[i] - minus[i]);
+        }
+    }
+    let sum = |v: [i32; DISC_LANES]| v.iter().sum::<i32>();
+    Some(fast_atan2(sum(m01) as f32, sum(m10) as f32))
+}
+
+/// Sets the intensity-centroid angle of `kps` (level coordinates) on the
+/// padded level `data`, with [`ic_angle_disc`] where `disc` exists and the
+/// window fits, else [`ic_angle`]. On x86_64 with AVX2 the same integer
+/// code is compiled for 8 lanes.
+fn orientations(
+    kps: &mut [KeyPoint],
+    data: &[u8],
+    border: usize,
+    stride: usize,
+    umax: &[usize],
+    half_k: usize,
+    disc: Option<&DiscWeights>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::image::simd::avx2() {
+        #[target_feature(enable = "avx2")]
+        fn avx2(
+            kps: &mut [KeyPoint],
+            data: &[u8],
+            border: usize,
+            stride: usize,
+            umax: &[usize],
+            half_k: usize,
+            disc: Option<&DiscWeights>,
+        ) {
+            orientations_body(kps, data, border, stride, umax, half_k, disc)
+        }
+        // SAFETY: `avx2()` checked that the CPU supports AVX2; the body is
+        // integer arithmetic then the same scalar `fast_atan2`.
+        return unsafe { avx2(kps, data, border, stride, umax, half_k, disc) };
+    }
+    orientations_body(kps, data, border, stride, umax, half_k, disc)
+}
+
+#[inline(always)]
+fn orientations_body(
+    kps: &mut [KeyPoint],
+    data: &[u8],
+    border: usize,
+    stride: usize,
+    umax: &[usize],
+    half_k: usize,
+    disc: Option<&DiscWeights>,
+) {
+    for k in kps {
+        let c = centre(k, border, stride);
+        k.angle = disc
+            .and_then(|d| ic_angle_disc(data, c, stride, d))
+            .unwrap_or_else(|| ic_angle(data, c, stride, umax, half_k));
+    }
 }
 
 /// Naive twins of the two measures above, index by index as OpenCV writes them.
@@ -375,12 +591,50 @@ mod tests {
                 ((s >> 40) as u32 % levels) as u8
             }).collect();
             let c = 20 * w + 20;
-            proptest::prop_assert_eq!(harris_response(&data, c, w).to_bits(), naive::harris(&data, c, w).to_bits());
+            let harris = naive::harris(&data, c, w).to_bits();
+            proptest::prop_assert_eq!(harris_response(&data, c, w).to_bits(), harris);
+            proptest::prop_assert_eq!(harris_rows(&data, c, w).map(f32::to_bits), Some(harris));
             let umax = umax_table(15);
-            proptest::prop_assert_eq!(
-                ic_angle(&data, c, w, &umax, 15).to_bits(),
-                naive::ic_angle(&data, c, w, &umax, 15).to_bits()
-            );
+            let angle = naive::ic_angle(&data, c, w, &umax, 15).to_bits();
+            proptest::prop_assert_eq!(ic_angle(&data, c, w, &umax, 15).to_bits(), angle);
+            let disc = DiscWeights::new(&umax, 15).unwrap();
+            proptest::prop_assert_eq!(ic_angle_disc(&data, c, w, &disc).map(f32::to_bits), Some(angle));
+        }
+
+        /// The batch measures (the AVX2 build where the CPU has it, the
+        /// windowed fast paths where they fit, the row loops near the end of
+        /// the buffer where they do not) equal the naive twins at every
+        /// position and patch size the buffer allows.
+        #[test]
+        fn batch_measures_match_naive(
+            seed in proptest::prelude::any::<u64>(), half_k in 1usize..18,
+            xs in proptest::collection::vec((0usize..60, 0usize..60), 1..12),
+        ) {
+            let (w, h) = (80usize, 80usize);
+            let mut s = seed;
+            let data: Vec<u8> = (0..w * h).map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (s >> 56) as u8
+            }).collect();
+            // Level coordinates on a buffer padded by `border` = 20, clamped
+            // so that every read of the naive twins stays inside it: centres
+            // near the right and bottom edges leave no room for the windows'
+            // extra pixels, which sends them to the row loops.
+            let border = 20;
+            let hk = half_k.min(border - 1);
+            let far = w - 1 - border - hk.max(4);
+            let mut kps: Vec<KeyPoint> = xs.iter().map(|&(x, y)| KeyPoint {
+                x: x.min(far) as f32, y: y.min(far) as f32, size: 31.0, angle: -1.0, response: 0.0,
+                octave: 0, class_id: -1,
+            }).collect();
+            harris_responses(&mut kps, &data, border, w);
+            let umax = umax_table(hk);
+            orientations(&mut kps, &data, border, w, &umax, hk, DiscWeights::new(&umax, hk).as_ref());
+            for k in &kps {
+                let c = centre(k, border, w);
+                proptest::prop_assert_eq!(k.response.to_bits(), naive::harris(&data, c, w).to_bits());
+                proptest::prop_assert_eq!(k.angle.to_bits(), naive::ic_angle(&data, c, w, &umax, hk as isize).to_bits());
+            }
         }
     }
 
