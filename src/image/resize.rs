@@ -129,8 +129,10 @@ fn linear_exact_impl<const GATHER: bool>(
     // One extra entry so that `ofs + 1` exists for a 1-pixel-wide source
     // (whose second weight is 0).
     let mut vline = vec![0u16; sw + 1];
-    // `pairs[x] = vline[x] | vline[x + 1] << 16`: one 32-bit load per output
-    // pixel in the gather below.
+    // On aarch64, `pairs[x] = vline[x] | vline[x + 1] << 16`: one 32-bit load
+    // per output pixel in NEON's pass. (The AVX2 gather reads the same word
+    // straight from `vline`, the portable loop reads the two entries.)
+    #[cfg(target_arch = "aarch64")]
     let mut pairs = vec![0u32; sw];
     let ofs32: Vec<u32> = ax.ofs.iter().map(|&o| o as u32).collect();
     // Both weights of a pixel in one word, for the multiply-add of the
@@ -143,7 +145,7 @@ fn linear_exact_impl<const GATHER: bool>(
         .map(|(&a, &b)| a as u32 | (b as u32) << 16)
         .collect();
     assert!(
-        ofs32.iter().all(|&o| (o as usize) < pairs.len()),
+        ofs32.iter().all(|&o| (o as usize) < sw),
         "resize offsets inside the row"
     );
     let dst = out.data_mut();
@@ -157,20 +159,22 @@ fn linear_exact_impl<const GATHER: bool>(
             *v = m0 * a as u16 + m1 * b as u16;
         }
         vline[sw] = vline[sw - 1];
-        for (p, v) in pairs.iter_mut().zip(vline.windows(2)) {
-            *p = v[0] as u32 | (v[1] as u32) << 16;
-        }
         let drow = &mut dst[dy * width..(dy + 1) * width];
         #[cfg(target_arch = "x86_64")]
         let done = if GATHER {
-            // SAFETY: only the AVX2 variant sets GATHER; every offset indexes
-            // `pairs` (asserted above).
-            unsafe { hpass_avx2(&pairs, &ofs32, &wpk, drow) }
+            // SAFETY: only the AVX2 variant sets GATHER; every offset is
+            // below `sw` (asserted above), so each 32-bit read of `vline`
+            // at entry `ofs` ends by entry `sw`, its last.
+            unsafe { hpass_avx2(&vline, &ofs32, &wpk, drow) }
         } else {
             0
         };
         #[cfg(target_arch = "aarch64")]
         let done = if super::simd::neon() {
+            let (lo, hi) = (&vline[..sw], &vline[1..]);
+            for ((p, &a), &b) in pairs.iter_mut().zip(lo).zip(hi) {
+                *p = a as u32 | (b as u32) << 16;
+            }
             // SAFETY: every offset indexes `pairs` (asserted above); `ofs32`
             // and `wpk` have one entry per output pixel.
             unsafe { super::neon::resize_hpass(&pairs, &ofs32, &wpk, drow) }
@@ -186,8 +190,8 @@ fn linear_exact_impl<const GATHER: bool>(
             .zip(&ax.w1)
             .skip(done)
         {
-            let p = pairs[i as usize];
-            let v = a as u32 * (p & 0xffff) + b as u32 * (p >> 16);
+            let i = i as usize;
+            let v = a as u32 * vline[i] as u32 + b as u32 * vline[i + 1] as u32;
             *d = ((v + (1 << 15)) >> 16) as u8;
         }
     }
@@ -196,32 +200,34 @@ fn linear_exact_impl<const GATHER: bool>(
 
 /// The horizontal pass of [`linear_exact_impl`] on 8 pixels at a time with
 /// AVX2 gathers, as OpenCV's `v_lut_pairs` + `v_dotprod`: each gathered
-/// `u32` holds the pair `(v[i], v[i+1])`; both are shifted by −2¹⁵ so that
-/// the signed 16-bit multiply-add applies (`madd = R − 2²³` since the
-/// weights sum to 256), and `(madd + 2²³ + 2¹⁵) >> 16` is the exact result.
-/// Returns how many leading pixels it wrote.
+/// `u32`, read at entry `ofs[i]` of `vline` (little endian), holds the pair
+/// `(v[i], v[i+1])`; both are shifted by −2¹⁵ so that the signed 16-bit
+/// multiply-add applies (`madd = R − 2²³` since the weights sum to 256),
+/// and `(madd + 2²³ + 2¹⁵) >> 16` is the exact result, at most 255, so the
+/// saturating packs to bytes keep it. Returns how many leading pixels it wrote.
 ///
 /// # Safety
-/// The CPU must support AVX2 and every `ofs[i]` must index `pairs`.
+/// The CPU must support AVX2 and every `ofs[i] + 1` must index `vline`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn hpass_avx2(pairs: &[u32], ofs: &[u32], wpk: &[u32], out: &mut [u8]) -> usize {
+unsafe fn hpass_avx2(vline: &[u16], ofs: &[u32], wpk: &[u32], out: &mut [u8]) -> usize {
     use std::arch::x86_64::*;
     let n = out.len() / 8 * 8;
     let bias = _mm256_set1_epi32((1 << 23) + (1 << 15));
     let flip = _mm256_set1_epi32(0x8000_8000u32 as i32);
-    let mut res = [0i32; 8];
     for x in (0..n).step_by(8) {
         let idx = _mm256_loadu_si256(ofs[x..x + 8].as_ptr() as *const __m256i);
         let w = _mm256_loadu_si256(wpk[x..x + 8].as_ptr() as *const __m256i);
-        // SAFETY: every index is inside `pairs` (caller's contract).
-        let p = unsafe { _mm256_i32gather_epi32::<4>(pairs.as_ptr() as *const i32, idx) };
+        // SAFETY: each read covers entries ofs and ofs + 1 of `vline`
+        // (scale 2: byte offset 2·ofs), inside it by the caller's contract.
+        let p = unsafe { _mm256_i32gather_epi32::<2>(vline.as_ptr() as *const i32, idx) };
         let m = _mm256_madd_epi16(_mm256_xor_si256(p, flip), w);
         let r = _mm256_srli_epi32::<16>(_mm256_add_epi32(m, bias));
-        _mm256_storeu_si256(res.as_mut_ptr() as *mut __m256i, r);
-        for (o, &v) in out[x..x + 8].iter_mut().zip(&res) {
-            *o = v as u8;
-        }
+        // Bytes 0..4 of each 128-bit half hold its four results.
+        let b = _mm256_packus_epi16(_mm256_packus_epi32(r, r), _mm256_setzero_si256());
+        let v = _mm_unpacklo_epi32(_mm256_castsi256_si128(b), _mm256_extracti128_si256::<1>(b));
+        // SAFETY: x + 8 ≤ n ≤ out.len(): the 8-byte store stays inside `out`.
+        unsafe { _mm_storel_epi64(out.as_mut_ptr().add(x) as *mut __m128i, v) };
     }
     n
 }
