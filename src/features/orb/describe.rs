@@ -208,15 +208,45 @@ pub(crate) fn pattern_reach(points: &[(i32, i32)]) -> usize {
 pub(crate) struct PatternF32 {
     xs: Vec<f32>,
     ys: Vec<f32>,
+    /// [`pattern_reach`] of the points.
+    reach: usize,
+    /// For the AVX2 build with `WTA_K = 2` (512 points): per descriptor
+    /// byte, the x of its 8 first points of the pairs, then of its 8
+    /// second points (`2k`, then `2k + 1`, for `k = 8j..8j + 8`); empty
+    /// for other patterns.
+    #[cfg(target_arch = "x86_64")]
+    pair_xs: Vec<f32>,
+    /// The y of the same points, in the same order as `pair_xs`.
+    #[cfg(target_arch = "x86_64")]
+    pair_ys: Vec<f32>,
 }
 
 impl PatternF32 {
     /// Converts integer pattern points (at most [`PATTERN_POINTS`]).
     pub(crate) fn new(points: &[(i32, i32)]) -> PatternF32 {
         assert!(points.len() <= PATTERN_POINTS);
+        #[cfg(target_arch = "x86_64")]
+        let (pair_xs, pair_ys) = if points.len() == PATTERN_POINTS {
+            let order: Vec<usize> = (0..DESCRIPTOR_BYTES)
+                .flat_map(|j| {
+                    (0..2).flat_map(move |second| (0..8).map(move |i| 16 * j + 2 * i + second))
+                })
+                .collect();
+            (
+                order.iter().map(|&i| points[i].0 as f32).collect(),
+                order.iter().map(|&i| points[i].1 as f32).collect(),
+            )
+        } else {
+            (Vec::new(), Vec::new())
+        };
         PatternF32 {
             xs: points.iter().map(|p| p.0 as f32).collect(),
             ys: points.iter().map(|p| p.1 as f32).collect(),
+            reach: pattern_reach(points),
+            #[cfg(target_arch = "x86_64")]
+            pair_xs,
+            #[cfg(target_arch = "x86_64")]
+            pair_ys,
         }
     }
 }
@@ -278,7 +308,80 @@ fn describe_avx2(
     wta_k: usize,
     out: &mut [u8],
 ) {
-    describe_body(img, border, scale, kp, pattern, wta_k, out)
+    if wta_k != 2 || pattern.pair_xs.is_empty() || !pairs_avx2(img, border, scale, kp, pattern, out)
+    {
+        describe_body(img, border, scale, kp, pattern, wta_k, out)
+    }
+}
+
+/// `WTA_K = 2` with AVX2 gathers: per descriptor byte, the 8 first and the
+/// 8 second points of its pairs are rotated and rounded in two 8-lane
+/// vectors (the same `f32` products, difference or sum, and magic-number
+/// rounding as [`rotate`], no FMA), their pixels gathered, and bit `i` is
+/// lane `i` of `first < second`. Returns `false`, writing nothing, when a
+/// 4-byte gather could leave the image (then [`describe_body`] runs).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn pairs_avx2(
+    img: &GrayImage,
+    border: usize,
+    scale: f32,
+    kp: &KeyPoint,
+    pattern: &PatternF32,
+    out: &mut [u8],
+) -> bool {
+    use std::arch::x86_64::*;
+    let inv = 1.0f32 / scale;
+    let (a, b) = rotation(kp.angle);
+    let stride = img.width() as i64;
+    let cx = cv_round(kp.x * inv) as i64 + border as i64;
+    let cy = cv_round(kp.y * inv) as i64 + border as i64;
+    let centre = cy * stride + cx;
+    // Every rotated point lies within `reach` of the centre on both axes,
+    // and a gather reads 4 bytes from its offset.
+    let span = pattern.reach as i64 * (stride + 1);
+    let data = img.data();
+    if centre - span < 0 || centre + span + 4 > data.len() as i64 || centre > i32::MAX as i64 {
+        return false;
+    }
+    let (va, vb) = (_mm256_set1_ps(a), _mm256_set1_ps(b));
+    let magic = _mm256_set1_ps(12_582_912.0);
+    let low = _mm256_set1_epi32(0x007F_FFFF);
+    let bias = _mm256_set1_epi32(0x0040_0000);
+    let vstride = _mm256_set1_epi32(stride as i32);
+    let vcentre = _mm256_set1_epi32(centre as i32);
+    let byte = _mm256_set1_epi32(0xff);
+    for (j, o) in out.iter_mut().enumerate().take(DESCRIPTOR_BYTES) {
+        let mut px = [_mm256_setzero_si256(); 2];
+        for (half, p) in px.iter_mut().enumerate() {
+            let at = 16 * j + 8 * half;
+            let (xs, ys) = (&pattern.pair_xs[at..at + 8], &pattern.pair_ys[at..at + 8]);
+            // SAFETY: `xs` and `ys` hold 8 `f32` each.
+            let (x, y) = unsafe { (_mm256_loadu_ps(xs.as_ptr()), _mm256_loadu_ps(ys.as_ptr())) };
+            let dx = _mm256_sub_ps(_mm256_mul_ps(x, va), _mm256_mul_ps(y, vb));
+            let dy = _mm256_add_ps(_mm256_mul_ps(x, vb), _mm256_mul_ps(y, va));
+            // `round_small_to_i32` per lane.
+            let ix = _mm256_sub_epi32(
+                _mm256_and_si256(_mm256_castps_si256(_mm256_add_ps(dx, magic)), low),
+                bias,
+            );
+            let iy = _mm256_sub_epi32(
+                _mm256_and_si256(_mm256_castps_si256(_mm256_add_ps(dy, magic)), low),
+                bias,
+            );
+            let ofs = _mm256_add_epi32(
+                vcentre,
+                _mm256_add_epi32(_mm256_mullo_epi32(iy, vstride), ix),
+            );
+            // SAFETY: every offset lies in [centre − span, centre + span] and
+            // its 4 bytes inside `data` (checked above).
+            let g = unsafe { _mm256_i32gather_epi32::<1>(data.as_ptr() as *const i32, ofs) };
+            *p = _mm256_and_si256(g, byte);
+        }
+        let less = _mm256_cmpgt_epi32(px[1], px[0]);
+        *o = _mm256_movemask_ps(_mm256_castsi256_ps(less)) as u8;
+    }
+    true
 }
 
 /// The descriptor computation itself (see [`describe`]).
