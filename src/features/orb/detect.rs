@@ -310,14 +310,19 @@ pub(crate) fn ic_angle(data: &[u8], c: usize, stride: usize, umax: &[usize], hal
     fast_atan2(m01 as f32, m10 as f32)
 }
 
-/// Harris responses of `kps` (level coordinates) on the padded level `data`.
-/// On x86_64 with AVX2 the same integer code is compiled for 8 lanes.
+/// Harris responses of `kps` (level coordinates) on the padded level `data`:
+/// [`harris_rows`], or [`harris_avx2`] on x86_64 with AVX2, where the
+/// window fits, else [`harris_response`].
 fn harris_responses(kps: &mut [KeyPoint], data: &[u8], border: usize, stride: usize) {
     #[cfg(target_arch = "x86_64")]
     if crate::image::simd::avx2() {
         #[target_feature(enable = "avx2")]
         fn avx2(kps: &mut [KeyPoint], data: &[u8], border: usize, stride: usize) {
-            harris_responses_body(kps, data, border, stride)
+            for k in kps {
+                let c = centre(k, border, stride);
+                k.response = harris_avx2(data, c, stride)
+                    .unwrap_or_else(|| harris_response(data, c, stride));
+            }
         }
         // SAFETY: `avx2()` checked that the CPU supports AVX2; the body is
         // integer arithmetic then the same scalar `f32` expression.
@@ -384,6 +389,78 @@ fn harris_rows(data: &[u8], c: usize, stride: usize) -> Option<f32> {
     Some(harris_from_sums(sum(a), sum(b), sum(cc)))
 }
 
+/// [`harris_rows`] with SSE4.1/AVX2 integer vectors: each window row is read
+/// at column offsets 0, 1 and 2 as 8 `i16` lanes, `Ix`, `Iy` (at most
+/// 4·255 in magnitude) are formed lane-wise with the eighth lane zeroed, and
+/// `pmaddwd` adds the products of lane pairs into `i32` (at most 2·1020²):
+/// the same exact integer sums.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn harris_avx2(data: &[u8], c: usize, stride: usize) -> Option<f32> {
+    use std::arch::x86_64::*;
+    const B: usize = HARRIS_RESPONSE_BLOCK;
+    let r = B / 2;
+    let first = c.checked_sub((r + 1) * stride + r + 1)?;
+    if first + (B + 1) * stride + HARRIS_LANES + 2 > data.len() {
+        return None;
+    }
+    let p = data.as_ptr();
+    // Row `i` of the window at column offsets 0, 1, 2, widened to i16.
+    macro_rules! row {
+        ($i:expr) => {{
+            let at = first + $i * stride;
+            // SAFETY: the last byte read, at + 2 + 7, is below
+            // first + (B + 1)·stride + 10 ≤ data.len() (checked above).
+            unsafe {
+                [
+                    _mm_cvtepu8_epi16(_mm_loadl_epi64(p.add(at) as *const __m128i)),
+                    _mm_cvtepu8_epi16(_mm_loadl_epi64(p.add(at + 1) as *const __m128i)),
+                    _mm_cvtepu8_epi16(_mm_loadl_epi64(p.add(at + 2) as *const __m128i)),
+                ]
+            }
+        }};
+    }
+    let live = _mm_setr_epi16(-1, -1, -1, -1, -1, -1, -1, 0);
+    let (mut a, mut b, mut cc) = (
+        _mm_setzero_si128(),
+        _mm_setzero_si128(),
+        _mm_setzero_si128(),
+    );
+    let mut up = row!(0);
+    let mut mid = row!(1);
+    for i in 2..B + 2 {
+        let dn = row!(i);
+        // sobel_3x3 at column j + 1 of each lane j.
+        let ix = _mm_add_epi16(
+            _mm_add_epi16(
+                _mm_slli_epi16::<1>(_mm_sub_epi16(mid[2], mid[0])),
+                _mm_sub_epi16(up[2], up[0]),
+            ),
+            _mm_sub_epi16(dn[2], dn[0]),
+        );
+        let iy = _mm_add_epi16(
+            _mm_add_epi16(
+                _mm_slli_epi16::<1>(_mm_sub_epi16(dn[1], up[1])),
+                _mm_sub_epi16(dn[0], up[0]),
+            ),
+            _mm_sub_epi16(dn[2], up[2]),
+        );
+        let (ix, iy) = (_mm_and_si128(ix, live), _mm_and_si128(iy, live));
+        a = _mm_add_epi32(a, _mm_madd_epi16(ix, ix));
+        b = _mm_add_epi32(b, _mm_madd_epi16(iy, iy));
+        cc = _mm_add_epi32(cc, _mm_madd_epi16(ix, iy));
+        up = mid;
+        mid = dn;
+    }
+    let sum = |v: __m128i| {
+        let mut lanes = [0i32; 4];
+        // SAFETY: `lanes` is 16 bytes.
+        unsafe { _mm_storeu_si128(lanes.as_mut_ptr() as *mut __m128i, v) };
+        lanes.iter().sum::<i32>()
+    };
+    Some(harris_from_sums(sum(a), sum(b), sum(cc)))
+}
+
 /// The `f32` tail of `HarrisResponses` from the integer sums, in OpenCV's order.
 #[inline(always)]
 fn harris_from_sums(a: i32, b: i32, cc: i32) -> f32 {
@@ -406,6 +483,12 @@ pub(crate) struct DiscWeights {
     u: Vec<[i32; DISC_LANES]>,
     /// Weight of each window pixel in `m₀₁` (`v`, the row index), per row.
     v: Vec<[i32; DISC_LANES]>,
+    /// `u` as bytes (|u| ≤ 15), for [`ic_angle_avx2`].
+    #[cfg(target_arch = "x86_64")]
+    u8s: Vec<[i8; DISC_LANES]>,
+    /// `v` as bytes, for [`ic_angle_avx2`].
+    #[cfg(target_arch = "x86_64")]
+    v8s: Vec<[i8; DISC_LANES]>,
 }
 
 impl DiscWeights {
@@ -430,7 +513,19 @@ impl DiscWeights {
                 |i| if inside(i) { row as i32 } else { 0 },
             ));
         }
-        Some(DiscWeights { half_k, u, v })
+        #[cfg(target_arch = "x86_64")]
+        let bytes = |w: &[[i32; DISC_LANES]]| -> Vec<[i8; DISC_LANES]> {
+            w.iter().map(|r| r.map(|x| x as i8)).collect()
+        };
+        Some(DiscWeights {
+            half_k,
+            #[cfg(target_arch = "x86_64")]
+            u8s: bytes(&u),
+            #[cfg(target_arch = "x86_64")]
+            v8s: bytes(&v),
+            u,
+            v,
+        })
     }
 }
 
@@ -472,10 +567,56 @@ fn ic_angle_disc(data: &[u8], c: usize, stride: usize, w: &DiscWeights) -> Optio
     Some(fast_atan2(sum(m01) as f32, sum(m10) as f32))
 }
 
+/// [`ic_angle_disc`] with AVX2 byte multiply-adds: `pmaddubsw` multiplies
+/// the 32 unsigned pixels of a row by its signed byte weights and adds lane
+/// pairs into `i16` (at most 2·255·15, no saturation), `pmaddwd` by ones
+/// widens them to `i32`: the same exact integer moments.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn ic_angle_avx2(data: &[u8], c: usize, stride: usize, w: &DiscWeights) -> Option<f32> {
+    use std::arch::x86_64::*;
+    let hk = w.half_k;
+    let top = c.checked_sub(hk * stride + hk)?;
+    if c - hk + hk * stride + DISC_LANES > data.len() {
+        return None;
+    }
+    let p = data.as_ptr();
+    // SAFETY (every load below): a window starts at `c − hk + v·stride` for
+    // |v| ≤ hk, at least `top` ≥ 0, and ends by `c − hk + hk·stride + 32`,
+    // within `data` (checked above); each weight row holds 32 bytes.
+    let load = |at: usize| unsafe { _mm256_loadu_si256(p.add(at) as *const __m256i) };
+    let weights =
+        |r: &[i8; DISC_LANES]| unsafe { _mm256_loadu_si256(r.as_ptr() as *const __m256i) };
+    let ones = _mm256_set1_epi16(1);
+    let mid = load(c - hk);
+    let mut m10 = _mm256_madd_epi16(_mm256_maddubs_epi16(mid, weights(&w.u8s[0])), ones);
+    let mut m01 = _mm256_setzero_si256();
+    for v in 1..=hk {
+        let (plus, minus) = (load(c - hk + v * stride), load(top + (hk - v) * stride));
+        let (wu, wv) = (weights(&w.u8s[v]), weights(&w.v8s[v]));
+        let s = _mm256_add_epi16(
+            _mm256_maddubs_epi16(plus, wu),
+            _mm256_maddubs_epi16(minus, wu),
+        );
+        let d = _mm256_sub_epi16(
+            _mm256_maddubs_epi16(plus, wv),
+            _mm256_maddubs_epi16(minus, wv),
+        );
+        m10 = _mm256_add_epi32(m10, _mm256_madd_epi16(s, ones));
+        m01 = _mm256_add_epi32(m01, _mm256_madd_epi16(d, ones));
+    }
+    let sum = |v: __m256i| {
+        let mut lanes = [0i32; 8];
+        // SAFETY: `lanes` is 32 bytes.
+        unsafe { _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, v) };
+        lanes.iter().sum::<i32>()
+    };
+    Some(fast_atan2(sum(m01) as f32, sum(m10) as f32))
+}
+
 /// Sets the intensity-centroid angle of `kps` (level coordinates) on the
-/// padded level `data`, with [`ic_angle_disc`] where `disc` exists and the
-/// window fits, else [`ic_angle`]. On x86_64 with AVX2 the same integer
-/// code is compiled for 8 lanes.
+/// padded level `data`, with [`ic_angle_disc`] ([`ic_angle_avx2`] on x86_64
+/// with AVX2) where `disc` exists and the window fits, else [`ic_angle`].
 fn orientations(
     kps: &mut [KeyPoint],
     data: &[u8],
@@ -497,7 +638,12 @@ fn orientations(
             half_k: usize,
             disc: Option<&DiscWeights>,
         ) {
-            orientations_body(kps, data, border, stride, umax, half_k, disc)
+            for k in kps {
+                let c = centre(k, border, stride);
+                k.angle = disc
+                    .and_then(|d| ic_angle_avx2(data, c, stride, d))
+                    .unwrap_or_else(|| ic_angle(data, c, stride, umax, half_k));
+            }
         }
         // SAFETY: `avx2()` checked that the CPU supports AVX2; the body is
         // integer arithmetic then the same scalar `fast_atan2`.
