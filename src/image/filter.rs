@@ -167,9 +167,176 @@ fn filter_impl<const B: usize>(
         for (j, s) in slots.iter_mut().enumerate() {
             *s = (y + j) % n_rows;
         }
-        column_filter_symm(&ring, w, &slots, ky, &mut acc, &mut dst[y * w..(y + 1) * w]);
+        column_filter_symm(
+            &ring,
+            w,
+            &slots,
+            ky,
+            0..w,
+            &mut acc,
+            &mut dst[y * w..(y + 1) * w],
+        );
     }
     out
+}
+
+/// Filters, in place, parts of the region `roi` of `img` with the symmetric
+/// kernel `k` on both axes: the region is cut into bands of `band` rows
+/// (the last one shorter), and band `t` is filtered only on the column
+/// ranges `runs[t]` (relative to `roi.x`, disjoint, each inside the
+/// region). Every filtered pixel gets exactly the byte
+/// [`sep_filter_symm_u8_roi`] gives it on the unfiltered `img` (the pixels
+/// around `roi` are read as they are), and every other pixel is left as it
+/// was.
+///
+/// Steps: one ring of row-filtered source rows for the whole region, each
+/// source row filtered once on the union of the ranges of the bands that
+/// read it; then each output row is column-filtered on its band's ranges
+/// and written back. A source row is row-filtered before any output row
+/// it feeds is written, and an output row is written only after the last
+/// source row that reads it (it lies `r` rows above the newest ring row),
+/// so the writes never reach a row still to be read.
+///
+/// # Panics
+/// If `k` is empty, of even length or not symmetric, if `roi` widened by
+/// the kernel radius leaves `img` (no border mode is applied), if there
+/// are more runs than bands or a run leaves the region.
+pub(crate) fn sep_filter_symm_u8_runs_in_place(
+    img: &mut GrayImage,
+    roi: Rect,
+    band: usize,
+    runs: &[Vec<std::ops::Range<usize>>],
+    k: &[f32],
+) {
+    assert!(k.len() % 2 == 1, "kernel length must be odd");
+    assert!(
+        (0..k.len()).all(|i| k[i] == k[k.len() - 1 - i]),
+        "kernel must be symmetric"
+    );
+    let r = k.len() / 2;
+    assert!(
+        roi.x >= r
+            && roi.y >= r
+            && roi.x + roi.width + r <= img.width()
+            && roi.y + roi.height + r <= img.height(),
+        "region and its kernel apron inside the image"
+    );
+    assert!(band > 0 && runs.len() <= roi.height.div_ceil(band));
+    assert!(runs
+        .iter()
+        .flatten()
+        .all(|c| c.start <= c.end && c.end <= roi.width));
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::avx512() {
+        #[target_feature(enable = "avx512f")]
+        fn avx512(
+            img: &mut GrayImage,
+            roi: Rect,
+            band: usize,
+            runs: &[Vec<std::ops::Range<usize>>],
+            k: &[f32],
+        ) {
+            runs_impl::<BLOCK_AVX512>(img, roi, band, runs, k)
+        }
+        // SAFETY: `avx512()` checked that AVX-512F is available; the lanes
+        // change no result (as in `sep_filter_symm_u8_roi`).
+        return unsafe { avx512(img, roi, band, runs, k) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::avx2() {
+        #[target_feature(enable = "avx2")]
+        fn avx2(
+            img: &mut GrayImage,
+            roi: Rect,
+            band: usize,
+            runs: &[Vec<std::ops::Range<usize>>],
+            k: &[f32],
+        ) {
+            runs_impl::<BLOCK>(img, roi, band, runs, k)
+        }
+        // SAFETY: `avx2()` checked that AVX2 is available; the lanes change
+        // no result.
+        return unsafe { avx2(img, roi, band, runs, k) };
+    }
+    runs_impl::<BLOCK>(img, roi, band, runs, k)
+}
+
+/// The body of [`sep_filter_symm_u8_runs_in_place`].
+#[inline(always)]
+fn runs_impl<const B: usize>(
+    img: &mut GrayImage,
+    roi: Rect,
+    band: usize,
+    runs: &[Vec<std::ops::Range<usize>>],
+    k: &[f32],
+) {
+    let (w, h) = (roi.width, roi.height);
+    let r = k.len() / 2;
+    let n_rows = 2 * r + 1;
+    // Columns of each band that are filtered (the union of its runs), or
+    // None.
+    let spans: Vec<Option<std::ops::Range<usize>>> = runs
+        .iter()
+        .map(|rs| {
+            let a = rs.iter().filter(|c| !c.is_empty()).map(|c| c.start).min()?;
+            let b = rs.iter().map(|c| c.end).max()?;
+            Some(a..b)
+        })
+        .collect();
+    let Some(first) = spans.iter().position(Option::is_some) else {
+        return;
+    };
+    let last = spans.iter().rposition(Option::is_some).unwrap_or(first);
+    let (y0, y1) = (first * band, ((last + 1) * band).min(h));
+    // The columns source row `s` (relative to the region top, from −r) must
+    // be row-filtered on: the union of the spans of the bands it feeds.
+    let need = |s: isize| -> Option<std::ops::Range<usize>> {
+        let lo = (s - r as isize).max(y0 as isize);
+        let hi = (s + r as isize).min(y1 as isize - 1);
+        if lo > hi {
+            return None;
+        }
+        let (t0, t1) = (lo as usize / band, hi as usize / band);
+        let spans = spans[t0..=t1.min(spans.len() - 1)].iter().flatten();
+        let a = spans.clone().map(|c| c.start).min()?;
+        let b = spans.map(|c| c.end).max()?;
+        Some(a..b)
+    };
+    let stride = img.width();
+    let mut ring = vec![0f32; n_rows * w];
+    let mut ext = vec![0f32; w + 2 * r];
+    let mut acc = vec![0f32; w];
+    let mut out = vec![0u8; w];
+    let mut slots = vec![0usize; n_rows];
+    // Source row `s` enters the ring; then output row `s − r`, whose last
+    // source row it is, is column-filtered and written back.
+    for s in y0 as isize - r as isize..(y1 + r) as isize {
+        if let Some(cols) = need(s) {
+            let slot = (s + r as isize) as usize % n_rows;
+            let at = (roi.y as isize + s) as usize * stride + roi.x + cols.start - r;
+            let src = &img.data()[at..at + cols.len() + 2 * r];
+            let e = &mut ext[..cols.len() + 2 * r];
+            e.iter_mut().zip(src).for_each(|(e, &p)| *e = p as f32);
+            row_filter::<B>(e, k, &mut ring[slot * w + cols.start..slot * w + cols.end]);
+        }
+        let y = s - r as isize;
+        if y < y0 as isize {
+            continue;
+        }
+        let y = y as usize;
+        let Some(rs) = runs.get(y / band) else {
+            continue;
+        };
+        for (j, slot) in slots.iter_mut().enumerate() {
+            *slot = (y + j) % n_rows;
+        }
+        let row = (roi.y + y) * stride + roi.x;
+        for cols in rs.iter().filter(|c| !c.is_empty()) {
+            let o = &mut out[..cols.len()];
+            column_filter_symm(&ring, w, &slots, k, cols.clone(), &mut acc, o);
+            img.data_mut()[row + cols.start..row + cols.end].copy_from_slice(o);
+        }
+    }
 }
 
 /// What [`row_pass`] needs to extend and filter one source row.
@@ -286,18 +453,22 @@ fn row_filter_portable<const B: usize>(ext: &[f32], k: &[f32], dst: &mut [f32]) 
 /// of `ring` from `slots[j]·w`. One pass over the row per tap pair, with
 /// the sums in `acc` (`w` values): simple streaming loops, which vectorise
 /// at any width, and each pixel still sees its operations in this order.
+/// Only columns `cols` of the rows are filtered, into `dst` (one byte per
+/// column of `cols`).
 #[inline(always)]
 fn column_filter_symm(
     ring: &[f32],
     w: usize,
     slots: &[usize],
     ky: &[f32],
+    cols: std::ops::Range<usize>,
     acc: &mut [f32],
     dst: &mut [u8],
 ) {
     let r = ky.len() / 2;
-    let row = |j: usize| &ring[slots[j] * w..slots[j] * w + w];
-    let (acc, dst) = (&mut acc[..w], &mut dst[..w]);
+    let n = cols.len();
+    let row = |j: usize| &ring[slots[j] * w + cols.start..slots[j] * w + cols.end];
+    let (acc, dst) = (&mut acc[..n], &mut dst[..n]);
     let k0 = ky[r];
     for (a, &c) in acc.iter_mut().zip(row(r)) {
         *a = k0 * c;
@@ -402,6 +573,52 @@ mod tests {
             prop_assert_eq!(&filter_impl::<TAIL_BLOCK>(&img, roi, &k, &k, b), &expect);
             #[cfg(target_arch = "x86_64")]
             prop_assert_eq!(&filter_impl::<BLOCK_AVX512>(&img, roi, &k, &k, b), &expect);
+        }
+
+        /// The banded in-place blur gives, on every run, the bytes of the
+        /// region filter on the unfiltered image, and leaves every other
+        /// pixel alone, for any bands and runs (overlapping aprons included).
+        #[test]
+        fn runs_in_place_equal_region_filters(
+            w in 8usize..120, h in 8usize..90, band in 1usize..40, seed in any::<u64>(),
+            marks in proptest::collection::vec(any::<bool>(), 64),
+        ) {
+            let mut s = seed;
+            let data = (0..w * h).map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (s >> 56) as u8
+            }).collect();
+            let img = GrayImage::from_vec(w, h, data).unwrap();
+            let k = crate::image::kernel::gaussian_kernel_f32(7, 2.0).unwrap();
+            let roi = Rect { x: 3, y: 3, width: w - 6, height: h - 6 };
+            // Runs of `band`-wide tiles, marked from `marks`.
+            let (tw, th) = (roi.width.div_ceil(band), roi.height.div_ceil(band));
+            let runs: Vec<Vec<std::ops::Range<usize>>> = (0..th).map(|ty| {
+                let mut rs = Vec::new();
+                let mut tx = 0;
+                while tx < tw {
+                    if !marks[(ty * tw + tx) % marks.len()] { tx += 1; continue; }
+                    let start = tx;
+                    while tx < tw && marks[(ty * tw + tx) % marks.len()] { tx += 1; }
+                    rs.push(start * band..(tx * band).min(roi.width));
+                }
+                rs
+            }).collect();
+            let mut expect = img.clone();
+            for (ty, rs) in runs.iter().enumerate() {
+                for c in rs {
+                    let y0 = ty * band;
+                    let part = Rect { x: roi.x + c.start, y: roi.y + y0, width: c.len(), height: band.min(roi.height - y0) };
+                    let f = sep_filter_symm_u8_roi(&img, part, &k, &k, BorderMode::Reflect101);
+                    for y in 0..part.height {
+                        let d = (part.y + y) * w + part.x;
+                        expect.data_mut()[d..d + part.width].copy_from_slice(f.row(y));
+                    }
+                }
+            }
+            let mut got = img.clone();
+            sep_filter_symm_u8_runs_in_place(&mut got, roi, band, &runs, &k);
+            prop_assert_eq!(got, expect);
         }
 
         /// The NEON row filter (whole blocks, then the portable tail) gives

@@ -26,9 +26,8 @@
 use super::pattern::BIT_PATTERN_31;
 use super::pyramid::Level;
 use crate::features::KeyPoint;
-use crate::image::border::BorderMode;
 use crate::image::fastmath::{cv_round, round_small_to_i32};
-use crate::image::filter::sep_filter_symm_u8_roi;
+use crate::image::filter::sep_filter_symm_u8_runs_in_place;
 use crate::image::kernel::gaussian_kernel_f32;
 use crate::image::GrayImage;
 use crate::image::Rect;
@@ -123,8 +122,11 @@ const BLUR_TILE: usize = 32;
 /// OpenCV blurs whole levels; blurring is a pointwise function of the
 /// unblurred pixels, so blurring only the tiles (of [`BLUR_TILE`] pixels)
 /// within `reach` of a keypoint centre gives the same bytes wherever a
-/// descriptor samples. Each run of adjacent tiles in a tile row is one
-/// region of the padded level, read with its real surroundings.
+/// descriptor samples. Each run of adjacent tiles in a tile row is blurred
+/// as that region of the padded level, read with its real surroundings,
+/// in one in-place pass per level
+/// ([`sep_filter_symm_u8_runs_in_place`]: every source row filtered once,
+/// no per-region buffers or copies).
 pub(crate) fn blur_levels(
     levels: &mut [Level],
     border: usize,
@@ -149,44 +151,34 @@ pub(crate) fn blur_levels(
                 }
             }
         }
-        // All regions are blurred from the unblurred level first: a region's
-        // apron may overlap its neighbour.
-        let mut regions = Vec::new();
-        for ty in 0..th {
-            let y0 = ty * BLUR_TILE;
-            let height = BLUR_TILE.min(lv.height - y0);
-            let mut tx = 0;
-            while tx < tw {
-                if !marked[ty * tw + tx] {
-                    tx += 1;
-                    continue;
+        // Each tile row is a band; its runs of adjacent marked tiles are
+        // blurred from the unblurred level in one in-place pass.
+        let runs: Vec<Vec<std::ops::Range<usize>>> = (0..th)
+            .map(|ty| {
+                let row = &marked[ty * tw..(ty + 1) * tw];
+                let mut rs = Vec::new();
+                let mut tx = 0;
+                while tx < tw {
+                    if !row[tx] {
+                        tx += 1;
+                        continue;
+                    }
+                    let start = tx;
+                    while tx < tw && row[tx] {
+                        tx += 1;
+                    }
+                    rs.push(start * BLUR_TILE..(tx * BLUR_TILE).min(lv.width));
                 }
-                let start = tx;
-                while tx < tw && marked[ty * tw + tx] {
-                    tx += 1;
-                }
-                let x0 = start * BLUR_TILE;
-                let width = (tx * BLUR_TILE).min(lv.width) - x0;
-                let roi = Rect {
-                    x: border + x0,
-                    y: border + y0,
-                    width,
-                    height,
-                };
-                regions.push((
-                    roi,
-                    sep_filter_symm_u8_roi(&lv.padded, roi, &k, &k, BorderMode::Reflect101),
-                ));
-            }
-        }
-        let stride = lv.padded.width();
-        let dst = lv.padded.data_mut();
-        for (roi, blurred) in regions {
-            for y in 0..roi.height {
-                let d = (roi.y + y) * stride + roi.x;
-                dst[d..d + roi.width].copy_from_slice(blurred.row(y));
-            }
-        }
+                rs
+            })
+            .collect();
+        let roi = Rect {
+            x: border,
+            y: border,
+            width: lv.width,
+            height: lv.height,
+        };
+        sep_filter_symm_u8_runs_in_place(&mut lv.padded, roi, BLUR_TILE, &runs, &k);
     });
 }
 
