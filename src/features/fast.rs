@@ -591,12 +591,23 @@ fn scan_row<const L: usize>(
         }
         return;
     }
+    // Every chunk's loads lie between the first chunk's lowest circle pixel
+    // and the last chunk's highest one: one check per row instead of one
+    // per load.
+    let lo = offsets.iter().copied().min().unwrap_or(0).min(0);
+    let hi = offsets.iter().copied().max().unwrap_or(0).max(0);
+    assert!(
+        (base + ex0) as isize + lo >= 0 && (base + ex1) as isize + hi <= data.len() as isize,
+        "FAST circle inside the image"
+    );
     // Chunks of L pixels; the last one is shifted left to end at ex1 and
     // skips the lanes the previous chunk covered.
     let mut done = ex0;
     while done < ex1 {
         let start = done.min(ex1 - L);
-        let (mut mask, s1) = chunk_corners::<L>(data, base + start, offsets, t);
+        // SAFETY: base + ex0 ≤ base + start ≤ base + ex1 − L, so every
+        // load of the chunk lies inside `data` (asserted above).
+        let (mut mask, s1) = unsafe { chunk_corners::<L>(data, base + start, offsets, t) };
         mask &= !0u64 << (done - start);
         while mask != 0 {
             let i = mask.trailing_zeros() as usize;
@@ -607,12 +618,16 @@ fn scan_row<const L: usize>(
     }
 }
 
-/// `L` consecutive pixels starting at `at`.
+/// `L` consecutive pixels starting at `at`, unchecked.
+///
+/// # Safety
+/// `at + L` must not exceed `data.len()`.
 #[inline(always)]
-fn load<const L: usize>(data: &[u8], at: usize) -> [u8; L] {
-    let mut v = [0u8; L];
-    v.copy_from_slice(&data[at..at + L]);
-    v
+unsafe fn load<const L: usize>(data: &[u8], at: usize) -> [u8; L] {
+    debug_assert!(at + L <= data.len());
+    // SAFETY: `at..at + L` lies inside `data` (caller's contract); `[u8; L]`
+    // has alignment 1.
+    unsafe { std::ptr::read_unaligned(data.as_ptr().add(at) as *const [u8; L]) }
 }
 
 /// The segment test and score of the `L` pixels starting at `centre`:
@@ -627,23 +642,28 @@ fn load<const L: usize>(data: &[u8], at: usize) -> [u8; L] {
 /// for a corner `s − 1` is `cornerScore<16>` (the saturation only clips
 /// arcs that do not attain the maximum). Fixed-width lane loops on `u8`, so
 /// that it vectorises.
+///
+/// # Safety
+/// `centre..centre + L` and every `centre + offsets[k]..+ L` must lie
+/// inside `data`.
 #[inline(always)]
-fn chunk_corners<const L: usize>(
+unsafe fn chunk_corners<const L: usize>(
     data: &[u8],
     centre: usize,
     offsets: &[isize; 16],
     t: u8,
 ) -> (u64, [u8; L]) {
     let at = |k: usize| (centre as isize + offsets[k]) as usize;
-    let v = load::<L>(data, centre);
+    // SAFETY (every load below): inside `data` by the caller's contract.
+    let v = unsafe { load::<L>(data, centre) };
     let mut hi = [0u8; L];
     let mut lo = [0u8; L];
     for i in 0..L {
         hi[i] = v[i].saturating_add(t);
         lo[i] = v[i].saturating_sub(t);
     }
-    let (c0, c1) = (load::<L>(data, at(0)), load::<L>(data, at(4)));
-    let (c2, c3) = (load::<L>(data, at(8)), load::<L>(data, at(12)));
+    let (c0, c1) = unsafe { (load::<L>(data, at(0)), load::<L>(data, at(4))) };
+    let (c2, c3) = unsafe { (load::<L>(data, at(8)), load::<L>(data, at(12))) };
     let mut flag = [0u8; L];
     for i in 0..L {
         let (h, l) = (hi[i], lo[i]);
@@ -663,7 +683,7 @@ fn chunk_corners<const L: usize>(
     if flag.iter().fold(0u8, |a, &f| a | f) == 0 {
         return (0, [0; L]);
     }
-    let p: [[u8; L]; 16] = std::array::from_fn(|k| load::<L>(data, at(k)));
+    let p: [[u8; L]; 16] = std::array::from_fn(|k| unsafe { load::<L>(data, at(k)) });
     // Maximum and minimum of every circular 9-arc, by doubling windows of
     // 2, 4 and 8 and one more pixel.
     let window = |a: &[[u8; L]; 16], step: usize, f: fn(u8, u8) -> u8| {
