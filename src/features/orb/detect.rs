@@ -499,8 +499,8 @@ impl DiscWeights {
             return None;
         }
         let (mut u, mut v) = (Vec::new(), Vec::new());
-        for row in 0..=half_k {
-            let d = if row == 0 { half_k } else { umax[row] };
+        for (row, &reach) in umax.iter().enumerate().take(half_k + 1) {
+            let d = if row == 0 { half_k } else { reach };
             let inside = |i: usize| i.abs_diff(half_k) <= d && i < 2 * half_k + 1;
             u.push(std::array::from_fn(|i| {
                 if inside(i) {
