@@ -200,7 +200,8 @@ pub(crate) fn pattern_reach(points: &[(i32, i32)]) -> usize {
 pub(crate) struct PatternF32 {
     xs: Vec<f32>,
     ys: Vec<f32>,
-    /// [`pattern_reach`] of the points.
+    /// [`pattern_reach`] of the points (the AVX2 gathers' bound).
+    #[cfg(target_arch = "x86_64")]
     reach: usize,
     /// For the AVX2 build with `WTA_K = 2` (512 points): per descriptor
     /// byte, the x of its 8 first points of the pairs, then of its 8
@@ -234,6 +235,7 @@ impl PatternF32 {
         PatternF32 {
             xs: points.iter().map(|p| p.0 as f32).collect(),
             ys: points.iter().map(|p| p.1 as f32).collect(),
+            #[cfg(target_arch = "x86_64")]
             reach: pattern_reach(points),
             #[cfg(target_arch = "x86_64")]
             pair_xs,
