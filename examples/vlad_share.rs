@@ -8,6 +8,11 @@
 //! extraction time and of the VLAD time (each image's best of three runs
 //! of each) and their ratio. Run it under `taskset -c 0`, with `tools/memload.sh 1` beside it
 //! for the loaded figure.
+//!
+//! With `VLAD_SHARE_REPEAT=N` it times nothing: it extracts each image once
+//! and encodes its VLAD `N` times, for instruction counters (callgrind,
+//! qemu's `libinsn`), where two runs' difference over their `N`s is the
+//! VLAD's count alone.
 
 use std::time::Instant;
 use vpr::vocab::{descriptor_matrix, BinaryMode};
@@ -19,6 +24,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let (_, vocab) = vpr::map::load_vocabulary(&args[1])?;
     let detector = vpr::features::detector(&args[0])?;
+    if let Ok(n) = std::env::var("VLAD_SHARE_REPEAT") {
+        let n: usize = n.parse()?;
+        for path in &args[2..] {
+            let f = detector.detect_and_compute(&vpr::image::load_gray(path)?)?;
+            let (x, _) = descriptor_matrix(&f.descriptors, BinaryMode::Bytes);
+            for _ in 0..n {
+                std::hint::black_box(vpr::vlad::encode_matrix(&vocab, &x, false));
+            }
+        }
+        return Ok(());
+    }
     let (mut extract, mut vlad, mut rows) = (Vec::new(), Vec::new(), 0);
     for path in &args[2..] {
         let image = vpr::image::load_gray(path)?;

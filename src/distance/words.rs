@@ -117,7 +117,12 @@
 //! the AVX2 build, for SSE2 with its accumulators in memory, and the
 //! compiler split `sq_dist`'s partial sums over SSE and scalar registers;
 //! together with a scalar search for the first minimum and an SSE2
-//! projection, that was 60 % of BRISK's VLAD time on an AVX2 host. The
+//! projection, that was 60 % of BRISK's VLAD time on an AVX2 host. On
+//! aarch64 the portable build runs NEON kernels for the same three steps
+//! (`assign_neon`, unless `VPR_FORCE_SCALAR=1`): the 4 × 16 tile with
+//! sixteen accumulators of four words and the four rows' values of a
+//! dimension in one register, multiplied by lane; the masks a comparison
+//! per four words; [`sq_dist`]'s partial sums in two registers. The
 //! projection `ŷ` sums eight axes per vector, in dimension order, in every
 //! build. All builds perform the same operations, so they give the same
 //! bits, and the result of [`Words::assign`] is
@@ -333,6 +338,10 @@ fn run<F: Finish>(
     finish: &F,
 ) {
     match build {
+        #[cfg(target_arch = "aarch64")]
+        Build::Portable if crate::image::simd::neon() => {
+            assign_neon(words, x, labels, dists, finish)
+        }
         Build::Portable => {
             let dist = |a: &[f32], b: &[f32]| sq_dist(a, b);
             let ops = Ops { dist, le: le_mask };
@@ -468,6 +477,138 @@ fn sq_dist_avx2(a: &[f32], b: &[f32]) -> f32 {
     let mut s = [0.0f32; LANES];
     // SAFETY: `s` holds 8 values.
     unsafe { _mm256_storeu_ps(s.as_mut_ptr(), acc) };
+    for (l, (&x, &y)) in ra.iter().zip(rb).enumerate() {
+        let d = x - y;
+        s[l] += d * d;
+    }
+    ((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7]))
+}
+
+/// [`assign_body`] with NEON kernels for the tile, the candidate masks and
+/// [`sq_dist`] (aarch64, unless `VPR_FORCE_SCALAR=1`): LLVM's own
+/// vectorisation of the portable body for aarch64 is what the issue's
+/// instruction counts found wanting.
+#[cfg(target_arch = "aarch64")]
+fn assign_neon<F: Finish>(
+    words: &Words,
+    x: &[f32],
+    labels: &mut [usize],
+    dists: &mut [f32],
+    finish: &F,
+) {
+    let ops = Ops {
+        dist: sq_dist_neon,
+        le: le_mask_neon,
+    };
+    assign_body::<4, 1, _, _, _, _>(words, x, labels, dists, tile_e_neon, &ops, finish)
+}
+
+/// [`tile_e`] for 4 rows × 16 words with NEON: sixteen accumulators of four
+/// words, and the tile's four row values of a dimension loaded as one
+/// vector and multiplied by lane (`vmulq_laneq_f32`, a plain multiply). The
+/// same products `x · c`, added in dimension order (`vmulq_f32` then
+/// `vaddq_f32`, never `vfmaq_f32`), and the same `‖c‖² − 2 x·c`, so the
+/// same bits.
+#[cfg(target_arch = "aarch64")]
+#[inline]
+fn tile_e_neon(
+    tile: &[f32],
+    panel: &[f32],
+    h: usize,
+    norms: &[f32],
+    e: &mut [f32],
+    at: usize,
+    kp: usize,
+) {
+    use std::arch::aarch64::{vaddq_f32, vdupq_n_f32, vld1q_f32, vmulq_f32};
+    use std::arch::aarch64::{vmulq_laneq_f32, vst1q_f32, vsubq_f32};
+    let (xs, _) = tile.as_chunks::<4>();
+    let (cs, _) = panel.as_chunks::<PANEL>();
+    let norms = &norms[..16];
+    // SAFETY: NEON is in the aarch64 base architecture; every load reads
+    // four values inside a slice of 4 (`xv`) or 16 (`c`, `norms`) values,
+    // and every store writes four inside `out`, 16 values long.
+    unsafe {
+        let mut acc = [[vdupq_n_f32(0.0); 4]; 4];
+        for (xv, c) in xs.iter().zip(cs) {
+            let c = &c[h..h + 16];
+            let c = [0, 4, 8, 12].map(|i| vld1q_f32(c.as_ptr().add(i)));
+            let xq = vld1q_f32(xv.as_ptr());
+            let rows = [
+                vmulq_laneq_f32::<0>(c[0], xq),
+                vmulq_laneq_f32::<1>(c[0], xq),
+                vmulq_laneq_f32::<2>(c[0], xq),
+                vmulq_laneq_f32::<3>(c[0], xq),
+            ];
+            for (r, a) in acc.iter_mut().enumerate() {
+                a[0] = vaddq_f32(a[0], rows[r]);
+            }
+            for (i, &c) in c.iter().enumerate().skip(1) {
+                acc[0][i] = vaddq_f32(acc[0][i], vmulq_laneq_f32::<0>(c, xq));
+                acc[1][i] = vaddq_f32(acc[1][i], vmulq_laneq_f32::<1>(c, xq));
+                acc[2][i] = vaddq_f32(acc[2][i], vmulq_laneq_f32::<2>(c, xq));
+                acc[3][i] = vaddq_f32(acc[3][i], vmulq_laneq_f32::<3>(c, xq));
+            }
+        }
+        let two = vdupq_n_f32(2.0);
+        for (r, a) in acc.iter().enumerate() {
+            let out = &mut e[at + r * kp..][..16];
+            for (i, &a) in a.iter().enumerate() {
+                let n = vld1q_f32(norms.as_ptr().add(4 * i));
+                vst1q_f32(out.as_mut_ptr().add(4 * i), vsubq_f32(n, vmulq_f32(two, a)));
+            }
+        }
+    }
+}
+
+/// [`le_mask`] with NEON: one comparison per four words (`vcleq_f32`,
+/// false for NaN as `<=` is), its lanes weighted by their bits and summed.
+#[cfg(target_arch = "aarch64")]
+#[inline]
+fn le_mask_neon(c: &[f32; PANEL], limit: f32) -> u32 {
+    use std::arch::aarch64::{vaddvq_u32, vandq_u32, vcleq_f32, vdupq_n_f32, vld1q_f32, vld1q_u32};
+    const BITS: [u32; 4] = [1, 2, 4, 8];
+    let mut mask = 0u32;
+    // SAFETY: NEON is in the aarch64 base architecture; every load reads
+    // four values of `BITS` or of a four-value chunk of `c`.
+    unsafe {
+        let t = vdupq_n_f32(limit);
+        let bits = vld1q_u32(BITS.as_ptr());
+        for (i, c) in c.chunks_exact(4).enumerate() {
+            let le = vcleq_f32(vld1q_f32(c.as_ptr()), t);
+            mask |= vaddvq_u32(vandq_u32(le, bits)) << (4 * i);
+        }
+    }
+    mask
+}
+
+/// [`sq_dist`] with NEON: its eight partial sums in two registers, then the
+/// same remainder and pairwise sum, so the same bits.
+#[cfg(target_arch = "aarch64")]
+#[inline]
+fn sq_dist_neon(a: &[f32], b: &[f32]) -> f32 {
+    use super::LANES;
+    use std::arch::aarch64::{vaddq_f32, vdupq_n_f32, vld1q_f32, vmulq_f32, vst1q_f32, vsubq_f32};
+    debug_assert_eq!(a.len(), b.len());
+    let (ca, ra) = a.as_chunks::<LANES>();
+    let (cb, rb) = b.as_chunks::<LANES>();
+    let mut s = [0.0f32; LANES];
+    // SAFETY: NEON is in the aarch64 base architecture; every load reads
+    // four values of an eight-value chunk, and the stores write `s`.
+    unsafe {
+        let mut acc = [vdupq_n_f32(0.0); 2];
+        for (pa, pb) in ca.iter().zip(cb) {
+            for (h, acc) in acc.iter_mut().enumerate() {
+                let d = vsubq_f32(
+                    vld1q_f32(pa.as_ptr().add(4 * h)),
+                    vld1q_f32(pb.as_ptr().add(4 * h)),
+                );
+                *acc = vaddq_f32(*acc, vmulq_f32(d, d));
+            }
+        }
+        vst1q_f32(s.as_mut_ptr(), acc[0]);
+        vst1q_f32(s.as_mut_ptr().add(4), acc[1]);
+    }
     for (l, (&x, &y)) in ra.iter().zip(rb).enumerate() {
         let d = x - y;
         s[l] += d * d;
@@ -1189,7 +1330,7 @@ mod tests {
 
     proptest! {
         #[test]
-        fn avx2_le_mask_is_the_portable_mask(
+        fn vector_le_masks_are_the_portable_mask(
             v in proptest::collection::vec(
                 prop_oneof![
                     -4f32..4.0,
@@ -1213,12 +1354,14 @@ mod tests {
                 // SAFETY: checked just above.
                 prop_assert_eq!(unsafe { le_mask_avx2(&c, t) }, le_mask(&c, t));
             }
+            #[cfg(target_arch = "aarch64")]
+            prop_assert_eq!(le_mask_neon(&c, t), le_mask(&c, t));
             let want = c.iter().enumerate().fold(0u32, |m, (l, &x)| m | (u32::from(x <= t) << l));
             prop_assert_eq!(le_mask(&c, t), want);
         }
 
         #[test]
-        fn avx2_sq_dist_has_the_portable_bits(
+        fn vector_sq_dists_have_the_portable_bits(
             v in proptest::collection::vec((-300f32..300f32, -300f32..300f32), 0..200),
         ) {
             #[cfg(target_arch = "x86_64")]
@@ -1229,7 +1372,46 @@ mod tests {
                 let wide = unsafe { sq_dist_avx2(&a, &b) };
                 prop_assert_eq!(wide.to_bits(), sq_dist(&a, &b).to_bits());
             }
+            #[cfg(target_arch = "aarch64")]
+            {
+                let a: Vec<f32> = v.iter().map(|p| p.0).collect();
+                let b: Vec<f32> = v.iter().map(|p| p.1).collect();
+                prop_assert_eq!(sq_dist_neon(&a, &b).to_bits(), sq_dist(&a, &b).to_bits());
+            }
             let _ = v;
+        }
+
+        #[test]
+        fn neon_tile_has_the_portable_bits(
+            seed in any::<u64>(), dim in 1usize..80, h in prop_oneof![Just(0usize), Just(16)],
+        ) {
+            // Rows and words of every magnitude and sign, so that each
+            // rounding of the products, their sums and `‖c‖² − 2 x·c` shows;
+            // rows 3 panels apart in `e`, words from lane 5 on.
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let value = |rng: &mut ChaCha8Rng| {
+                rng.gen_range(-40f32..40.0) * 2f32.powi(rng.gen_range(-20..20))
+            };
+            let t: Vec<f32> = (0..4 * dim).map(|_| value(&mut rng)).collect();
+            let p: Vec<f32> = (0..PANEL * dim).map(|_| value(&mut rng)).collect();
+            let norms: Vec<f32> = (0..PANEL).map(|_| value(&mut rng)).collect();
+            let (kp, at) = (3 * PANEL, 5);
+            let mut want = vec![f32::NAN; at + 4 * kp];
+            tile_e::<4, 1>(&t, &p, h, &norms[h..], &mut want, at, kp);
+            #[cfg(target_arch = "aarch64")]
+            {
+                let mut e = vec![f32::NAN; at + 4 * kp];
+                tile_e_neon(&t, &p, h, &norms[h..], &mut e, at, kp);
+                let bits = |v: &[f32]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
+                prop_assert_eq!(bits(&e), bits(&want));
+            }
+            for r in 0..4 {
+                for l in 0..16 {
+                    let dot = (0..dim).fold(0.0f32, |s, d| s + t[d * 4 + r] * p[d * PANEL + h + l]);
+                    let v = norms[h + l] - 2.0 * dot;
+                    prop_assert_eq!(want[at + r * kp + l].to_bits(), v.to_bits());
+                }
+            }
         }
 
         #[test]
