@@ -562,24 +562,29 @@ fn tile_e_neon(
 }
 
 /// [`le_mask`] with NEON: one comparison per four words (`vcleq_f32`,
-/// false for NaN as `<=` is), its lanes weighted by their bits and summed.
+/// false for NaN as `<=` is), the 32 lanes narrowed to bytes, weighted by
+/// their bit and summed pairwise three times into the mask's four bytes
+/// (a lane sum per four words took half again as many instructions).
 #[cfg(target_arch = "aarch64")]
 #[inline]
 fn le_mask_neon(c: &[f32; PANEL], limit: f32) -> u32 {
-    use std::arch::aarch64::{vaddvq_u32, vandq_u32, vcleq_f32, vdupq_n_f32, vld1q_f32, vld1q_u32};
-    const BITS: [u32; 4] = [1, 2, 4, 8];
-    let mut mask = 0u32;
+    use std::arch::aarch64::{vandq_u8, vcleq_f32, vcombine_u16, vcombine_u8, vdupq_n_f32};
+    use std::arch::aarch64::{vgetq_lane_u32, vld1q_f32, vld1q_u8, vmovn_u16, vmovn_u32};
+    use std::arch::aarch64::{vpaddq_u8, vreinterpretq_u32_u8};
+    const BITS: [u8; 16] = [1, 2, 4, 8, 16, 32, 64, 128, 1, 2, 4, 8, 16, 32, 64, 128];
     // SAFETY: NEON is in the aarch64 base architecture; every load reads
-    // four values of `BITS` or of a four-value chunk of `c`.
+    // four values of `c` (32 long) or the 16 of `BITS`.
     unsafe {
         let t = vdupq_n_f32(limit);
-        let bits = vld1q_u32(BITS.as_ptr());
-        for (i, c) in c.chunks_exact(4).enumerate() {
-            let le = vcleq_f32(vld1q_f32(c.as_ptr()), t);
-            mask |= vaddvq_u32(vandq_u32(le, bits)) << (4 * i);
-        }
+        let le = |i: usize| vmovn_u32(vcleq_f32(vld1q_f32(c.as_ptr().add(4 * i)), t));
+        let half = |i: usize| vmovn_u16(vcombine_u16(le(i), le(i + 1)));
+        let bits = vld1q_u8(BITS.as_ptr());
+        let low = vandq_u8(vcombine_u8(half(0), half(2)), bits);
+        let high = vandq_u8(vcombine_u8(half(4), half(6)), bits);
+        let pairs = vpaddq_u8(low, high);
+        let quads = vpaddq_u8(pairs, pairs);
+        vgetq_lane_u32::<0>(vreinterpretq_u32_u8(vpaddq_u8(quads, quads)))
     }
-    mask
 }
 
 /// [`sq_dist`] with NEON: its eight partial sums in two registers, then the
@@ -890,6 +895,8 @@ fn project_build(build: Build, pr: &Projection, x: &[f32]) -> Vec<f32> {
     let mut y =
         Vec::with_capacity(x.len() / (pr.transposed.len() / p.next_multiple_of(PROJECT_LANES)) * p);
     match build {
+        #[cfg(target_arch = "aarch64")]
+        Build::Portable if crate::image::simd::neon() => project_neon(&pr.transposed, p, x, &mut y),
         Build::Portable => project_rows(&pr.transposed, p, x, &mut y),
         // SAFETY: `Build::pick` checked that the CPU has AVX2 (every
         // AVX-512 CPU has it too).
@@ -904,6 +911,59 @@ fn project_build(build: Build, pr: &Projection, x: &[f32]) -> Vec<f32> {
 #[target_feature(enable = "avx2")]
 fn project_avx2(transposed: &[f32], p: usize, rows: &[f32], out: &mut Vec<f32>) {
     project_rows(transposed, p, rows, out)
+}
+
+/// [`project_rows`] with NEON: up to 32 axes (eight registers) summed in
+/// one pass over the row's dimensions, where LLVM's build of the portable
+/// loop spent half its instructions on the bounds of its chunks, eight
+/// axes a pass. The same products `x · v` added in dimension order
+/// (`vmulq_f32` then `vaddq_f32`), so the same bits.
+#[cfg(target_arch = "aarch64")]
+fn project_neon(transposed: &[f32], p: usize, rows: &[f32], out: &mut Vec<f32>) {
+    const AXES: usize = 4 * PROJECT_LANES;
+    let lanes = p.next_multiple_of(PROJECT_LANES);
+    let dim = transposed.len() / lanes;
+    for row in rows.chunks_exact(dim) {
+        for c in (0..p).step_by(AXES) {
+            let acc = match (lanes - c) / PROJECT_LANES {
+                1 => project_axes_neon::<1>(transposed, lanes, c, row),
+                2 => project_axes_neon::<2>(transposed, lanes, c, row),
+                3 => project_axes_neon::<3>(transposed, lanes, c, row),
+                _ => project_axes_neon::<4>(transposed, lanes, c, row),
+            };
+            out.extend_from_slice(&acc[..(p - c).min(AXES)]);
+        }
+    }
+}
+
+/// `8 G` projections of `row` from axis `c` on (`Vᵀ` = `transposed`, rows
+/// of `lanes`), each summed in dimension order; `c + 8 G ≤ lanes`.
+#[cfg(target_arch = "aarch64")]
+#[inline(always)]
+fn project_axes_neon<const G: usize>(
+    transposed: &[f32],
+    lanes: usize,
+    c: usize,
+    row: &[f32],
+) -> [f32; 4 * PROJECT_LANES] {
+    use std::arch::aarch64::{vaddq_f32, vdupq_n_f32, vld1q_f32, vmulq_f32, vst1q_f32};
+    let mut out = [0.0f32; 4 * PROJECT_LANES];
+    // SAFETY: NEON is in the aarch64 base architecture; every load reads
+    // four of the `8 G` values of `v`, every store four of `out`'s 32.
+    unsafe {
+        let mut acc = [vdupq_n_f32(0.0); 8];
+        for (d, &x) in row.iter().enumerate() {
+            let v = &transposed[d * lanes + c..][..8 * G];
+            let x = vdupq_n_f32(x);
+            for (i, a) in acc.iter_mut().take(2 * G).enumerate() {
+                *a = vaddq_f32(*a, vmulq_f32(x, vld1q_f32(v.as_ptr().add(4 * i))));
+            }
+        }
+        for (i, a) in acc.iter().take(2 * G).enumerate() {
+            vst1q_f32(out.as_mut_ptr().add(4 * i), *a);
+        }
+    }
+    out
 }
 
 /// The pruned search for one row `x`, given its projection `y` and the
@@ -1212,7 +1272,15 @@ mod tests {
         // `ŷ` is the plain dimension-order f32 sum of every axis, for any
         // number of axes (padding lanes included) and any build.
         let mut rng = ChaCha8Rng::seed_from_u64(9);
-        for (p, dim) in [(1, 3), (7, 61), (8, 64), (22, 61), (32, 128), (13, 5)] {
+        for (p, dim) in [
+            (1, 3),
+            (7, 61),
+            (8, 64),
+            (22, 61),
+            (32, 128),
+            (13, 5),
+            (45, 20),
+        ] {
             let basis: Vec<f32> = (0..p * dim).map(|_| rng.gen_range(-1f32..1.0)).collect();
             let x: Vec<f32> = (0..3 * dim)
                 .map(|_| rng.gen_range(-300f32..300.0))
