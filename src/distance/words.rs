@@ -122,9 +122,10 @@
 //! (`assign_neon`, unless `VPR_FORCE_SCALAR=1`): the 4 × 16 tile with
 //! sixteen accumulators of four words and the four rows' values of a
 //! dimension in one register, multiplied by lane; the masks a comparison
-//! per four words; [`sq_dist`]'s partial sums in two registers. The
-//! projection `ŷ` sums eight axes per vector, in dimension order, in every
-//! build. All builds perform the same operations, so they give the same
+//! per four words, narrowed to bytes; [`sq_dist`]'s partial sums in two
+//! registers; and the projection, up to 32 axes a pass. Every axis of the
+//! projection `ŷ` is summed in dimension order in every build (eight axes
+//! per vector on x86_64). All builds perform the same operations, so they give the same
 //! bits, and the result of [`Words::assign`] is
 //! [`nearest`](super::nearest)'s in any case.
 //!
