@@ -334,16 +334,14 @@ fn area_fast_u8(src: &GrayImage, w: usize, h: usize, ix: usize, iy: usize) -> Gr
     out
 }
 
-/// `resizeAreaFast_<float, float>`: the 2×2 SIMD/tail split, or the
-/// unrolled-by-four block sum for other blocks.
+/// `resizeAreaFast_<float, float>`: the 2×2 SIMD/tail split
+/// ([`area_half_f32`]), or the unrolled-by-four block sum for other blocks.
 fn area_fast_f32(src: &FloatImage, w: usize, h: usize, ix: usize, iy: usize) -> FloatImage {
+    if (ix, iy) == (2, 2) {
+        return area_half_f32(src, w, h);
+    }
     let area = ix * iy;
     let scale = 1.0f32 / area as f32;
-    let vec_end = if (ix, iy) == (2, 2) {
-        w / AREA_FAST_F32_LANES * AREA_FAST_F32_LANES
-    } else {
-        0
-    };
     let mut out = FloatImage::filled(w, h, 0.0);
     let mut block = vec![0f32; area];
     for dy in 0..h {
@@ -351,23 +349,46 @@ fn area_fast_f32(src: &FloatImage, w: usize, h: usize, ix: usize, iy: usize) -> 
             for (k, b) in block.iter_mut().enumerate() {
                 *b = src.get(dx * ix + k % ix, dy * iy + k / ix);
             }
-            let v = if dx < vec_end {
-                ((block[0] + block[1]) + (block[2] + block[3])) * 0.25
-            } else {
-                let mut s = 0f32;
-                let mut quads = block.chunks_exact(4);
-                for q in &mut quads {
-                    s += q[0] + q[1] + q[2] + q[3];
-                }
-                for &p in quads.remainder() {
-                    s += p;
-                }
-                s * scale
-            };
-            out.row_mut(dy)[dx] = v;
+            let mut s = 0f32;
+            let mut quads = block.chunks_exact(4);
+            for q in &mut quads {
+                s += q[0] + q[1] + q[2] + q[3];
+            }
+            for &p in quads.remainder() {
+                s += p;
+            }
+            out.row_mut(dy)[dx] = s * scale;
         }
     }
     out
+}
+
+/// The 2×2 block of [`area_fast_f32`] (AKAZE's octave halving) read
+/// straight from the two source rows: `((a + b) + (c + d))·¼` over the
+/// SIMD-width columns and `(0 + ((a + b) + c) + d)·¼` after them, where
+/// `a, b` are the top row's pair and `c, d` the bottom row's, the same
+/// operations as the general block loop without its per-pixel gather.
+fn area_half_f32(src: &FloatImage, w: usize, h: usize) -> FloatImage {
+    let vec_end = w / AREA_FAST_F32_LANES * AREA_FAST_F32_LANES;
+    let mut data = Vec::with_capacity(w * h);
+    for dy in 0..h {
+        let (top, bottom) = (&src.row(2 * dy)[..2 * w], &src.row(2 * dy + 1)[..2 * w]);
+        let (top_v, top_t) = top.split_at(2 * vec_end);
+        let (bottom_v, bottom_t) = bottom.split_at(2 * vec_end);
+        data.extend(
+            top_v
+                .chunks_exact(2)
+                .zip(bottom_v.chunks_exact(2))
+                .map(|(t, b)| ((t[0] + t[1]) + (b[0] + b[1])) * 0.25),
+        );
+        data.extend(
+            top_t
+                .chunks_exact(2)
+                .zip(bottom_t.chunks_exact(2))
+                .map(|(t, b)| (0.0 + (((t[0] + t[1]) + b[0]) + b[1])) * 0.25),
+        );
+    }
+    FloatImage::from_vec(w, h, data).expect("w·h block means")
 }
 
 /// The area coefficients of the bilinear fallback along one axis: for
@@ -586,7 +607,44 @@ mod tests {
         out
     }
 
+    /// Naive twin of the 2×2 `f32` path: each block gathered pixel by
+    /// pixel, summed as `resizeAreaFast_`'s SIMD lanes (the first
+    /// `w / 4 · 4` columns) and its scalar tail do.
+    fn naive_half_f32(src: &FloatImage, w: usize, h: usize) -> Vec<u32> {
+        let vec_end = w / AREA_FAST_F32_LANES * AREA_FAST_F32_LANES;
+        let mut out = Vec::new();
+        for dy in 0..h {
+            for dx in 0..w {
+                let q: Vec<f32> = [(0, 0), (1, 0), (0, 1), (1, 1)]
+                    .iter()
+                    .map(|&(a, b)| src.get(2 * dx + a, 2 * dy + b))
+                    .collect();
+                let v = if dx < vec_end {
+                    ((q[0] + q[1]) + (q[2] + q[3])) * 0.25
+                } else {
+                    let mut s = 0f32;
+                    s += q[0] + q[1] + q[2] + q[3];
+                    s * 0.25
+                };
+                out.push(v.to_bits());
+            }
+        }
+        out
+    }
+
     proptest! {
+        /// Values with exact and signed zeros, so that the tail's `0 + …`
+        /// (which turns `−0` into `+0`) is exercised.
+        #[test]
+        fn half_f32_matches_naive(w in 1usize..40, h in 1usize..12,
+                                  vals in proptest::collection::vec(
+                                      prop_oneof![Just(0.0f32), Just(-0.0f32), -1.0e3f32..1.0e3], 1..64)) {
+            let data = (0..4 * w * h).map(|i| vals[i % vals.len()] * (1 + i % 7) as f32).collect();
+            let src = FloatImage::from_vec(2 * w, 2 * h, data).unwrap();
+            let got: Vec<u32> = resize_area_f32(&src, w, h).data().iter().map(|v| v.to_bits()).collect();
+            prop_assert_eq!(got, naive_half_f32(&src, w, h));
+        }
+
         #[test]
         fn table_matches_naive(sw in 1usize..30, sh in 1usize..30, w in 1usize..30, h in 1usize..30, seed in any::<u64>()) {
             let (w, h) = (w.min(sw), h.min(sh));

@@ -187,6 +187,20 @@ impl Rows {
     }
 }
 
+impl Term {
+    /// The term with its offsets turned into start indices in the pass's
+    /// buffer (once per call, not once per block: a ring offset costs a
+    /// division).
+    #[inline(always)]
+    fn resolved(self, rows: Rows) -> Term {
+        match self {
+            Term::One(k, o) => Term::One(k, rows.at(o)),
+            Term::Sum(k, o1, o2) => Term::Sum(k, rows.at(o1), rows.at(o2)),
+            Term::Diff(k, o1, o2) => Term::Diff(k, rows.at(o1), rows.at(o2)),
+        }
+    }
+}
+
 /// Pixels accumulated together in registers: every term adds into `BLOCK`
 /// independent sums (so the adds of one term do not wait for the previous
 /// term's), and each output is stored once. 64 fills 4 AVX-512, 8 AVX2 or
@@ -195,16 +209,22 @@ const BLOCK: usize = 64;
 /// [`BLOCK`] of the AVX-512 build.
 #[cfg(target_arch = "x86_64")]
 const BLOCK_AVX512: usize = 128;
-/// The narrower block that finishes a row before the scalar tail.
+/// The narrower block that finishes a row.
 const TAIL_BLOCK: usize = 16;
+/// The block of rows shorter than [`TAIL_BLOCK`].
+const SHORT_BLOCK: usize = 4;
 
 /// `dst[x] = t₀(x) + t₁(x) + …` left to right over the terms (then `+ 0`
 /// with `plus_zero`), the order of OpenCV's loops (module docs): the first
 /// term is `k·a`, `(a + b)·k` or `a − b` (`(a − b)·k` unless `k = 1`), each
 /// further term adds `k·a`, `(a + b)·k` or `(a − b)·k`, where `a`, `b` are
 /// the term's source rows in `base` (see [`Rows`]). Blocks of `B` outputs
-/// (then of [`TAIL_BLOCK`]) run every term before they are stored; each
-/// output sees the same operations in the same order for any `B`.
+/// (then of [`TAIL_BLOCK`], then of [`SHORT_BLOCK`]) run every term before
+/// they are stored; each output sees the same operations in the same order
+/// for any block, so a row's last block may overlap the one before it
+/// (recomputing some outputs, to the same bits) instead of finishing the
+/// row one output at a time. Only rows shorter than `SHORT_BLOCK` (the
+/// `rx` border columns `RowRing` filters apart) take the one-output loop.
 #[inline(always)]
 fn eval_body<const B: usize>(
     terms: &[Term],
@@ -213,26 +233,55 @@ fn eval_body<const B: usize>(
     dst: &mut [f32],
     plus_zero: bool,
 ) {
-    let w = dst.len();
-    let full = w / B * B;
-    eval_blocks::<B>(terms, base, rows, &mut dst[..full], 0, plus_zero);
-    let part = full + (w - full) / TAIL_BLOCK * TAIL_BLOCK;
-    eval_blocks::<TAIL_BLOCK>(terms, base, rows, &mut dst[full..part], full, plus_zero);
-    eval_blocks::<1>(terms, base, rows, &mut dst[part..], part, plus_zero);
+    if let Rows::Ring { .. } = rows {
+        assert!(terms.len() <= MAX_TERMS, "at most MAX_TERMS terms");
+        let mut resolved = [Term::One(0.0, 0); MAX_TERMS];
+        for (r, &t) in resolved.iter_mut().zip(terms) {
+            *r = t.resolved(rows);
+        }
+        return eval_resolved::<B>(&resolved[..terms.len()], base, dst, plus_zero);
+    }
+    eval_resolved::<B>(terms, base, dst, plus_zero)
 }
 
-/// Outputs `x0 .. x0 + dst.len()` (a multiple of `B`) in blocks of `B`.
+/// [`eval_body`] once the terms' offsets are start indices in `base`
+/// ([`Term::resolved`]; a row pass's offsets already are).
+#[inline(always)]
+fn eval_resolved<const B: usize>(terms: &[Term], base: &[f32], dst: &mut [f32], plus_zero: bool) {
+    let w = dst.len();
+    let full = w / B * B;
+    eval_blocks::<B>(terms, base, &mut dst[..full], 0, plus_zero);
+    if full < w && w >= TAIL_BLOCK {
+        let part = full + (w - full) / TAIL_BLOCK * TAIL_BLOCK;
+        eval_blocks::<TAIL_BLOCK>(terms, base, &mut dst[full..part], full, plus_zero);
+        if part < w {
+            let x = w - TAIL_BLOCK;
+            eval_blocks::<TAIL_BLOCK>(terms, base, &mut dst[x..], x, plus_zero);
+        }
+    } else if full < w && w >= SHORT_BLOCK {
+        let part = w / SHORT_BLOCK * SHORT_BLOCK;
+        eval_blocks::<SHORT_BLOCK>(terms, base, &mut dst[..part], 0, plus_zero);
+        if part < w {
+            let x = w - SHORT_BLOCK;
+            eval_blocks::<SHORT_BLOCK>(terms, base, &mut dst[x..], x, plus_zero);
+        }
+    } else {
+        eval_blocks::<1>(terms, base, &mut dst[full..], full, plus_zero);
+    }
+}
+
+/// Outputs `x0 .. x0 + dst.len()` (a multiple of `B`) in blocks of `B`;
+/// the terms' offsets are start indices in `base` ([`Term::resolved`]).
 #[inline(always)]
 fn eval_blocks<const B: usize>(
     terms: &[Term],
     base: &[f32],
-    rows: Rows,
     dst: &mut [f32],
     x0: usize,
     plus_zero: bool,
 ) {
     let src = |o: usize, x: usize| -> &[f32; B] {
-        let at = rows.at(o) + x;
+        let at = o + x;
         base[at..at + B].try_into().expect("B values")
     };
     for (b, out) in dst.chunks_exact_mut(B).enumerate() {
@@ -298,21 +347,51 @@ fn eval_avx512(terms: &[Term], base: &[f32], rows: Rows, dst: &mut [f32], plus_z
     eval_body::<BLOCK_AVX512>(terms, base, rows, dst, plus_zero)
 }
 
-/// Dispatches [`eval_body`] to the widest vector unit available; every
-/// build gives the same bits.
-#[inline]
-fn eval(terms: &[Term], base: &[f32], rows: Rows, dst: &mut [f32], plus_zero: bool) {
+/// The build of [`eval_body`] a filter runs: the widest vector unit
+/// available, chosen once per filter (the check costs more than a short
+/// row's pass); every build gives the same bits.
+#[derive(Clone, Copy)]
+enum Build {
+    Portable,
     #[cfg(target_arch = "x86_64")]
-    if super::simd::avx512() {
-        // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
-        return unsafe { eval_avx512(terms, base, rows, dst, plus_zero) };
-    }
+    Avx2,
     #[cfg(target_arch = "x86_64")]
-    if super::simd::avx2() {
-        // SAFETY: `avx2()` checked that the CPU supports AVX2.
-        return unsafe { eval_avx2(terms, base, rows, dst, plus_zero) };
+    Avx512,
+}
+
+impl Build {
+    fn pick() -> Build {
+        #[cfg(target_arch = "x86_64")]
+        if super::simd::avx512() {
+            return Build::Avx512;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if super::simd::avx2() {
+            return Build::Avx2;
+        }
+        Build::Portable
     }
-    eval_body::<BLOCK>(terms, base, rows, dst, plus_zero)
+
+    /// [`eval_body`] in this build. Rows shorter than [`SHORT_BLOCK`] (the
+    /// border columns of a row pass) take the inlined one-output loop,
+    /// which every build shares.
+    #[inline]
+    fn eval(self, terms: &[Term], base: &[f32], rows: Rows, dst: &mut [f32], plus_zero: bool) {
+        if dst.len() < SHORT_BLOCK {
+            return eval_body::<1>(terms, base, rows, dst, plus_zero);
+        }
+        match self {
+            Build::Portable => eval_body::<BLOCK>(terms, base, rows, dst, plus_zero),
+            // SAFETY: `pick` chose this build after `avx2()` checked that
+            // the CPU supports AVX2.
+            #[cfg(target_arch = "x86_64")]
+            Build::Avx2 => unsafe { eval_avx2(terms, base, rows, dst, plus_zero) },
+            // SAFETY: `pick` chose this build after `avx512()` checked that
+            // the CPU supports AVX-512F.
+            #[cfg(target_arch = "x86_64")]
+            Build::Avx512 => unsafe { eval_avx512(terms, base, rows, dst, plus_zero) },
+        }
+    }
 }
 
 /// The output rows of one `sepFilter2D` in order, one at a time, so that
@@ -328,6 +407,7 @@ enum Kind<'a> {
         ring: RowRing<'a>,
         rt: Vec<Term>,
         ct: Vec<Term>,
+        build: Build,
     },
     /// Kernels and borders this module does not handle: the rows of the
     /// whole image filtered by [`sep_filter2d`].
@@ -346,14 +426,20 @@ impl<'a> SparseRows<'a> {
     ) -> Result<Self> {
         let kind = match fast_terms(kx, ky, border).filter(|_| w > 0 && h > 0) {
             Some((rt, ct)) => {
+                let build = Build::pick();
                 let ring = RowRing::new(
                     (src, w, h),
                     (kx.len() / 2, ky.len() / 2),
                     border,
                     y0,
-                    &mut row_pass_of(&rt),
+                    &mut row_pass_of(&rt, build),
                 );
-                Kind::Ring { ring, rt, ct }
+                Kind::Ring {
+                    ring,
+                    rt,
+                    ct,
+                    build,
+                }
             }
             _ => {
                 let img = FloatImage::from_vec(w, h, src[..w * h].to_vec()).expect("w·h pixels");
@@ -369,11 +455,16 @@ impl<'a> SparseRows<'a> {
     /// The next output row, into `dst` (the image's width).
     pub(crate) fn next_row(&mut self, dst: &mut [f32]) {
         match &mut self.kind {
-            Kind::Ring { ring, rt, ct } => {
-                ring.advance(&mut row_pass_of(rt));
+            Kind::Ring {
+                ring,
+                rt,
+                ct,
+                build,
+            } => {
+                ring.advance(&mut row_pass_of(rt, *build));
                 let (base, first, span) = ring.window();
                 let w = dst.len();
-                eval(ct, base, Rows::Ring { first, span, w }, dst, true);
+                build.eval(ct, base, Rows::Ring { first, span, w }, dst, true);
             }
             Kind::Dense { img, y } => {
                 dst.copy_from_slice(img.row(*y));
@@ -393,8 +484,8 @@ fn fast_terms(kx: &[f32], ky: &[f32], border: BorderMode) -> Option<(Vec<Term>, 
 }
 
 /// The row pass of the terms `rt`: output `x` reads the extended row at `x + o`.
-fn row_pass_of(rt: &[Term]) -> impl FnMut(&[f32], &mut [f32]) + '_ {
-    move |ext: &[f32], dst: &mut [f32]| eval(rt, ext, Rows::Shift, dst, false)
+fn row_pass_of(rt: &[Term], build: Build) -> impl FnMut(&[f32], &mut [f32]) + '_ {
+    move |ext: &[f32], dst: &mut [f32]| build.eval(rt, ext, Rows::Shift, dst, false)
 }
 
 /// Runs `f(rows, outputs)` over bands of the rows `0..h` of `N` row-major
@@ -572,6 +663,55 @@ mod tests {
         Ok(())
     }
 
+    /// The portable build (any block size), the AVX2 and the AVX-512
+    /// builds of the blocked term loop against the one-output loop
+    /// (`eval_body::<1>`), for row passes and ring-column passes (each
+    /// build the CPU supports is called directly).
+    fn builds_agree_on(
+        w: usize,
+        s: usize,
+        dx: bool,
+        col: bool,
+        first: usize,
+        seed: u64,
+    ) -> std::result::Result<(), TestCaseError> {
+        let (d, sm) = if s == 1 { dense_kernels(0) } else { kernels(s) };
+        let k = if dx { d } else { sm };
+        let terms = if col { column_terms(&k) } else { row_terms(&k) }.unwrap();
+        let span = k.len();
+        let base = image(w + 2 * s + 2, span, seed).data().to_vec();
+        let rows = if col {
+            Rows::Ring {
+                first: first % span,
+                span,
+                w,
+            }
+        } else {
+            Rows::Shift
+        };
+        let mut want = vec![0.0f32; w];
+        eval_body::<1>(&terms, &base, rows, &mut want, col);
+        let mut got = vec![f32::NAN; w];
+        eval_body::<BLOCK>(&terms, &base, rows, &mut got, col);
+        prop_assert_eq!(bits_of(&got), bits_of(&want));
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                got.fill(f32::NAN);
+                // SAFETY: AVX2 was detected just above.
+                unsafe { eval_avx2(&terms, &base, rows, &mut got, col) };
+                prop_assert_eq!(bits_of(&got), bits_of(&want));
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                got.fill(f32::NAN);
+                // SAFETY: AVX-512F was detected just above.
+                unsafe { eval_avx512(&terms, &base, rows, &mut got, col) };
+                prop_assert_eq!(bits_of(&got), bits_of(&want));
+            }
+        }
+        Ok(())
+    }
+
     proptest! {
         /// The naive twin is the dense `sep_filter2d`: every bit equal.
         #[test]
@@ -588,37 +728,19 @@ mod tests {
             matches_dense(w, h, s, seed, dx, replicate)?;
         }
 
-        /// The portable build (any block size), the AVX2 and the AVX-512
-        /// builds of the blocked term loop give the same bits, for row
-        /// passes and ring-column passes (each build the CPU supports is
-        /// called directly).
+        /// Every build gives the same bits (`builds_agree_on`).
         #[test]
         fn builds_agree(w in 1usize..400, s in 1usize..6, dx in any::<bool>(), col in any::<bool>(),
                         first in 0usize..11, seed in 0u64..1000) {
-            let (d, sm) = if s == 1 { dense_kernels(0) } else { kernels(s) };
-            let k = if dx { d } else { sm };
-            let terms = if col { column_terms(&k) } else { row_terms(&k) }.unwrap();
-            let span = k.len();
-            let base = image(w + 2 * s + 2, span, seed).data().to_vec();
-            let rows = if col { Rows::Ring { first: first % span, span, w } } else { Rows::Shift };
-            let mut want = vec![0.0f32; w];
-            eval_body::<1>(&terms, &base, rows, &mut want, col);
-            let mut got = vec![0.0f32; w];
-            eval_body::<BLOCK>(&terms, &base, rows, &mut got, col);
-            prop_assert_eq!(bits_of(&got), bits_of(&want));
-            #[cfg(target_arch = "x86_64")]
-            {
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: AVX2 was detected just above.
-                    unsafe { eval_avx2(&terms, &base, rows, &mut got, col) };
-                    prop_assert_eq!(bits_of(&got), bits_of(&want));
-                }
-                if std::arch::is_x86_feature_detected!("avx512f") {
-                    // SAFETY: AVX-512F was detected just above.
-                    unsafe { eval_avx512(&terms, &base, rows, &mut got, col) };
-                    prop_assert_eq!(bits_of(&got), bits_of(&want));
-                }
-            }
+            builds_agree_on(w, s, dx, col, first, seed)?;
+        }
+
+        /// Rows of every width up to a few blocks of 16: the overlapping
+        /// last blocks (of 16 and of 4) and the one-output loop.
+        #[test]
+        fn builds_agree_on_short_rows(w in 1usize..70, s in 1usize..6, dx in any::<bool>(),
+                                      col in any::<bool>(), first in 0usize..11, seed in 0u64..1000) {
+            builds_agree_on(w, s, dx, col, first, seed)?;
         }
 
         #[test]
