@@ -9,7 +9,8 @@
 //! 2. **Orientation**: the 60 smoothed intensities of the unrotated pattern;
 //!    over the 870 long pairs, `g += trunc((I_i − I_j)·w/1024)` with the
 //!    pair's weights `w = d/‖d‖²·2048`; `angle = atan2(g_y, g_x)` in degrees
-//!    (double `atan2`, rounded to float).
+//!    (double `atan2`, rounded to float). Integer sums, so the AVX2 build
+//!    adds 8 pairs at a time (gathered intensities) to the same values.
 //! 3. **Rotation index** `θ = int(1024·angle/360 + 0.5)`, wrapped into
 //!    `0..1024`; the angle is then moved into `[0, 360)`.
 //! 4. **Descriptor**: the 60 intensities of the pattern rotated by `θ`; bit
