@@ -49,11 +49,14 @@ translated block with its instruction and execution counts), each block's
 instructions charged to the function of the unstripped binary's symbol table
 (`nm`) that holds its first address; the TOP functions are printed with
 their share of the run (start-up included, a few per cent at these sizes).
-This is what picks the loops worth a NEON path.
+This is what picks the loops worth a NEON path. With --blocks NAME, also the
+hottest translated blocks of the functions whose name contains NAME, each
+disassembled: where the instructions go inside one function into which
+LLVM inlined every loop (SIFT's descriptor, for one).
 
 Usage: python3 tools/arm_insn_count.py [--detectors orb,brisk,akaze,sift,surf]
        [--vpr BIN] [--sides vpr,opencv] [--jobs N] [--markdown]
-       [--profile [--top N]] [IMAGE ...]
+       [--profile [--top N] [--blocks NAME]] [IMAGE ...]
        (default images: fixtures/images/aero1.png graf1.png)
 """
 import bisect
@@ -216,8 +219,11 @@ def measure(prefix, side, det, images, vpr, root):
     return {"insns": work, "startup": n1 - 3 * work, "vector": vector_share(dclass, n2 - n1)}
 
 
-def profile(prefix, det, images, vpr, top):
-    """vpr's instructions per function for one detector: [(share, insns, name)]."""
+def profile(prefix, det, images, vpr, top, blocks=None):
+    """vpr's instructions per function for one detector: the total, the TOP
+    [(share, insns, name)], and, for the functions whose name contains
+    `blocks`, their TOP translated blocks [(share, insns, start address,
+    length in instructions, name)] (the loops inside one inlined function)."""
     symbols = []
     nm = subprocess.run(["nm", "-n", "-C", "--defined-only", vpr], check=True,
                         stdout=subprocess.PIPE, text=True).stdout
@@ -235,17 +241,36 @@ def profile(prefix, det, images, vpr, top):
              vpr, "--threads", "1", "bench", "--detector", det, "--repeat", "1"] + images,
             stdout=subprocess.DEVNULL)
         text = open(log.name, encoding="utf-8", errors="replace").read()
-    per_fn = {}
+    per_fn, per_block = {}, {}
     for m in re.finditer(r"^0x([0-9a-f]+), \d+, (\d+), (\d+)$", text, re.M):
         pc, insns, execs = int(m.group(1), 16), int(m.group(2)), int(m.group(3))
         i = bisect.bisect_right(starts, pc) - 1
         name = symbols[i][1] if i >= 0 else "?"
         per_fn[name] = per_fn.get(name, 0) + insns * execs
+        if blocks and blocks in name:
+            # One block can be translated more than once (per CPU, or after
+            # a flush): its executions add up.
+            n, _, _ = per_block.get(pc, (0, insns, name))
+            per_block[pc] = (n + insns * execs, insns, name)
     total = sum(per_fn.values())
     if not total:
         sys.exit(f"no libhotblocks blocks in the plugin log: {text[:400]!r}")
     rows = sorted(((n / total, n, name) for name, n in per_fn.items()), reverse=True)
-    return total, rows[:top]
+    hot = sorted(((n / total, n, pc, length, name) for pc, (n, length, name) in per_block.items()),
+                 reverse=True)
+    return total, rows[:top], hot[:top]
+
+
+def disassemble(vpr, pc, length):
+    """The block's instructions (aarch64 instructions are 4 bytes), from
+    aarch64-linux-gnu-objdump when it is installed."""
+    try:
+        out = subprocess.run(["aarch64-linux-gnu-objdump", "-d", "--no-show-raw-insn",
+                              f"--start-address={pc:#x}", f"--stop-address={pc + 4 * length:#x}", vpr],
+                             check=True, stdout=subprocess.PIPE, text=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return []
+    return [line.strip() for line in out.splitlines() if re.match(r"^\s+[0-9a-f]+:\t", line)]
 
 
 def short(name, width=110):
@@ -326,6 +351,9 @@ def main():
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--profile", action="store_true", help="vpr's instructions per function instead")
     ap.add_argument("--top", type=int, default=12, help="functions per detector with --profile")
+    ap.add_argument("--blocks", metavar="NAME",
+                    help="with --profile: also the TOP blocks of the functions whose name contains NAME, "
+                         "disassembled (the loops of an inlined function)")
     ap.add_argument("images", nargs="*")
     args = ap.parse_args()
     images = args.images or [os.path.join(ROOT, "fixtures", "images", n + ".png") for n in DEFAULT_IMAGES]
@@ -333,13 +361,19 @@ def main():
     if args.profile:
         prefix = qemu_prefix()
         with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
-            jobs = {d: pool.submit(profile, prefix, d, images, args.vpr, args.top) for d in dets}
+            jobs = {d: pool.submit(profile, prefix, d, images, args.vpr, args.top, args.blocks) for d in dets}
             for d in dets:
-                total, rows = jobs[d].result()
+                total, rows, hot = jobs[d].result()
                 print(f"{d}: {human(total)} instructions (`vpr bench --repeat 1`, "
                       f"{', '.join(os.path.basename(p) for p in images)}), by function:")
                 for share, n, name in rows:
                     print(f"  {100 * share:5.1f}%  {human(n):>9}  {short(name)}")
+                if args.blocks:
+                    print(f"{d}: hottest blocks of the functions matching {args.blocks!r}:")
+                for share, n, pc, length, name in hot:
+                    print(f"  {100 * share:5.1f}%  {human(n):>9}  {pc:#x} ({length} insns)  {short(name, 60)}")
+                    for line in disassemble(args.vpr, pc, length):
+                        print(f"      {line}")
         return
     sides = set(args.sides.split(","))
     if "vpr" in sides and not os.path.exists(args.vpr):
