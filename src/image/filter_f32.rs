@@ -32,10 +32,12 @@
 //! first); with more threads, bands (4 per thread) run in parallel with
 //! rayon. Both passes accumulate blocks of 64 outputs (128 in the AVX-512
 //! build) in registers over all taps: independent adds, which the compiler
-//! vectorises (SSE, AVX2, AVX-512, NEON). On x86_64 AVX2 and AVX-512 builds
-//! of the same loops are chosen at run time (no FMA: the same operations,
-//! so the same bits). The result does not depend on the number of threads
-//! or bands.
+//! vectorises (SSE, AVX2, AVX-512). On x86_64 AVX2 and AVX-512 builds of
+//! the same loops are chosen at run time (no FMA: the same operations, so
+//! the same bits). For aarch64 LLVM leaves most of the row pass's adds
+//! scalar, so both passes have NEON builds of their own (`neon` below, the
+//! same operations per output; `VPR_FORCE_SCALAR=1` runs the portable
+//! loops). The result does not depend on the number of threads or bands.
 
 use super::border::{border_interpolate, BorderMode};
 use super::float::FloatImage;
@@ -147,6 +149,11 @@ fn filter_band(
         if avx2 {
             // SAFETY: `avx2()` checked that the CPU supports AVX2.
             unsafe { column_row_avx2(centre, &below, &above, kc, dst, 0) };
+            return emit(dst);
+        }
+        #[cfg(target_arch = "aarch64")]
+        if super::simd::neon() {
+            neon::column_row(centre, &below, &above, kc, dst);
             return emit(dst);
         }
         column_row_body::<BLOCK>(centre, &below, &above, kc, dst, 0);
@@ -406,6 +413,10 @@ fn row_general_avx512(ext: &[f32], k: &[f32], dst: &mut [f32]) {
 /// every variant gives the same bits.
 #[inline]
 fn row_general(ext: &[f32], k: &[f32], dst: &mut [f32]) {
+    #[cfg(target_arch = "aarch64")]
+    if super::simd::neon() {
+        return neon::row_general(ext, k, dst);
+    }
     #[cfg(target_arch = "x86_64")]
     if super::simd::avx512() {
         // SAFETY: `avx512()` checked that the CPU supports AVX-512F.
@@ -525,6 +536,194 @@ fn column_row_avx512(
     column_row_body::<BLOCK_AVX512>(centre, below, above, kc, dst, x0)
 }
 
+/// NEON builds of the row pass ([`row_general_body`]) and the column pass
+/// ([`column_row_body`]), chosen on aarch64 unless `VPR_FORCE_SCALAR=1`.
+///
+/// LLVM compiles the portable blocks for aarch64 with scalar adds, lane
+/// moves and spills (docs/arm.md). These keep 8 four-lane accumulators
+/// (32 outputs) in registers over all taps, and load four vectors with one
+/// `ld1` (`vld1q_f32_x4`). Every output performs the portable operations
+/// in the portable order (the first tap's product, then per tap a product
+/// and an add: `vmulq_f32` and `vaddq_f32`, never a fused multiply-add),
+/// so the block sizes and the overlapping last block change no bit.
+#[cfg(target_arch = "aarch64")]
+mod neon {
+    use std::arch::aarch64::*;
+
+    /// Outputs of the wide block: eight vectors.
+    const WIDE: usize = 32;
+
+    /// The output blocks of a row of `w` outputs: whole blocks of [`WIDE`],
+    /// then at most one of 16, then of 4, and a last block of 4 ending at
+    /// the row's end (recomputing some outputs, to the same bits), each
+    /// passed as `block(first output, vectors)`. Returns whether they cover
+    /// the row: a row narrower than 4 is left to the caller's scalar loop.
+    fn blocks(w: usize, mut block: impl FnMut(usize, usize)) -> bool {
+        let mut x = 0;
+        while x + WIDE <= w {
+            block(x, WIDE / 4);
+            x += WIDE;
+        }
+        if x + 16 <= w {
+            block(x, 4);
+            x += 16;
+        }
+        while x + 4 <= w {
+            block(x, 1);
+            x += 4;
+        }
+        if x < w && w >= 4 {
+            block(w - 4, 1);
+            x = w;
+        }
+        x == w
+    }
+
+    /// `V` vectors (`4V` values) from `p`, four per `ld1` where `V` allows.
+    ///
+    /// # Safety
+    /// `p .. p + 4V` must be readable.
+    #[inline(always)]
+    unsafe fn load<const V: usize>(p: *const f32) -> [float32x4_t; V] {
+        let mut v = [vdupq_n_f32(0.0); V];
+        // SAFETY: the caller's contract covers every load below.
+        unsafe {
+            if V % 4 == 0 {
+                for g in 0..V / 4 {
+                    let q = vld1q_f32_x4(p.add(16 * g));
+                    v[4 * g..4 * g + 4].copy_from_slice(&[q.0, q.1, q.2, q.3]);
+                }
+            } else {
+                for (i, x) in v.iter_mut().enumerate() {
+                    *x = vld1q_f32(p.add(4 * i));
+                }
+            }
+        }
+        v
+    }
+
+    /// `R(x) = ext[x]·k₀ + Σₖ ext[x + k]·kₖ` for `x` in `x0 .. x0 + 4V`.
+    ///
+    /// # Safety
+    /// `ext` must hold `x0 + 4V + k.len() − 1` values, `dst` `x0 + 4V`.
+    #[inline(always)]
+    unsafe fn row_block<const V: usize>(ext: &[f32], k: &[f32], dst: &mut [f32], x0: usize) {
+        // SAFETY: every load reads ext[x0 + j .. x0 + j + 4V] with j < k.len(),
+        // every store dst[x0 .. x0 + 4V]: inside both by the caller's contract.
+        unsafe {
+            let e = ext.as_ptr().add(x0);
+            let k0 = vdupq_n_f32(k[0]);
+            let mut acc = load::<V>(e);
+            for a in acc.iter_mut() {
+                *a = vmulq_f32(*a, k0);
+            }
+            for (j, &kj) in k.iter().enumerate().skip(1) {
+                let kv = vdupq_n_f32(kj);
+                let x = load::<V>(e.add(j));
+                for (a, &x) in acc.iter_mut().zip(&x) {
+                    *a = vaddq_f32(*a, vmulq_f32(x, kv));
+                }
+            }
+            let d = dst.as_mut_ptr().add(x0);
+            for (i, a) in acc.iter().enumerate() {
+                vst1q_f32(d.add(4 * i), *a);
+            }
+        }
+    }
+
+    /// [`row_general_body`](super::row_general_body)'s outputs.
+    ///
+    /// # Panics
+    /// If `k` is empty or `ext` is shorter than `dst.len() + k.len() − 1`.
+    pub(super) fn row_general(ext: &[f32], k: &[f32], dst: &mut [f32]) {
+        assert!(!k.is_empty() && ext.len() + 1 >= dst.len() + k.len());
+        let w = dst.len();
+        // SAFETY: `blocks` passes blocks inside 0..w, and ext holds
+        // w + k.len() − 1 values (asserted).
+        let whole = blocks(w, |x0, v| unsafe {
+            match v {
+                8 => row_block::<8>(ext, k, dst, x0),
+                4 => row_block::<4>(ext, k, dst, x0),
+                _ => row_block::<1>(ext, k, dst, x0),
+            }
+        });
+        if !whole {
+            super::row_general_blocks::<1>(ext, k, dst, 0);
+        }
+    }
+
+    /// `D(x) = centre[x]·kc₀ + Σⱼ (below[j−1][x] + above[j−1][x])·kcⱼ` for
+    /// `x` in `x0 .. x0 + 4V`.
+    ///
+    /// # Safety
+    /// `centre`, every row of `below` and `above`, and `dst` must hold
+    /// `x0 + 4V` values.
+    #[inline(always)]
+    unsafe fn column_block<const V: usize>(
+        centre: &[f32],
+        below: &[&[f32]],
+        above: &[&[f32]],
+        kc: &[f32],
+        dst: &mut [f32],
+        x0: usize,
+    ) {
+        // SAFETY: every load and store covers [x0, x0 + 4V) of a row that
+        // holds it (the caller's contract).
+        unsafe {
+            let k0 = vdupq_n_f32(kc[0]);
+            let mut acc = load::<V>(centre.as_ptr().add(x0));
+            for a in acc.iter_mut() {
+                *a = vmulq_f32(*a, k0);
+            }
+            for ((p, q), &kj) in below.iter().zip(above).zip(&kc[1..]) {
+                let kv = vdupq_n_f32(kj);
+                let u = load::<V>(p.as_ptr().add(x0));
+                let v = load::<V>(q.as_ptr().add(x0));
+                for ((a, &u), &v) in acc.iter_mut().zip(&u).zip(&v) {
+                    *a = vaddq_f32(*a, vmulq_f32(vaddq_f32(u, v), kv));
+                }
+            }
+            let d = dst.as_mut_ptr().add(x0);
+            for (i, a) in acc.iter().enumerate() {
+                vst1q_f32(d.add(4 * i), *a);
+            }
+        }
+    }
+
+    /// [`column_row_body`](super::column_row_body)'s outputs (from column 0).
+    ///
+    /// # Panics
+    /// If `kc` is empty or a row is shorter than `dst`.
+    pub(super) fn column_row(
+        centre: &[f32],
+        below: &[&[f32]],
+        above: &[&[f32]],
+        kc: &[f32],
+        dst: &mut [f32],
+    ) {
+        let w = dst.len();
+        assert!(
+            !kc.is_empty()
+                && std::iter::once(&centre)
+                    .chain(below)
+                    .chain(above)
+                    .all(|r| r.len() >= w)
+        );
+        // SAFETY: `blocks` passes blocks inside 0..w, and every row holds
+        // w values (asserted).
+        let whole = blocks(w, |x0, v| unsafe {
+            match v {
+                8 => column_block::<8>(centre, below, above, kc, dst, x0),
+                4 => column_block::<4>(centre, below, above, kc, dst, x0),
+                _ => column_block::<1>(centre, below, above, kc, dst, x0),
+            }
+        });
+        if !whole {
+            super::column_row_blocks::<1>(centre, below, above, kc, dst, 0);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -588,6 +787,11 @@ mod tests {
         FloatImage::from_vec(w, h, data).unwrap()
     }
 
+    #[cfg(target_arch = "aarch64")]
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
     #[test]
     fn constant_image_stays_nearly_constant() {
         let img = FloatImage::filled(9, 7, 100.0);
@@ -624,8 +828,9 @@ mod tests {
             prop_assert_eq!(sep_filter_symm_f32(&img, &k, &k), naive(&img, &k, &k));
         }
 
-        /// The portable, AVX2 and AVX-512 builds of both passes give the
-        /// same bits (each build the CPU supports is called directly).
+        /// The portable, AVX2, AVX-512 and NEON builds of both passes give
+        /// the same bits (each build the CPU supports is called directly):
+        /// rows of every block mix, narrower than one vector included.
         #[test]
         fn builds_agree(w in 1usize..400, n in 3usize..15, seed in 0u64..1000) {
             let k: Vec<f32> = image(2 * n + 1, 1, seed).data().iter().map(|v| v / 2000.0).collect();
@@ -643,6 +848,13 @@ mod tests {
             prop_assert_eq!(&out, &row_ref);
             column_row_body::<BLOCK>(rows[0].data(), &below, &above, kc, &mut out, 0);
             prop_assert_eq!(&out, &col_ref);
+            #[cfg(target_arch = "aarch64")]
+            {
+                neon::row_general(ext.data(), &k, &mut out);
+                prop_assert_eq!(bits(&out), bits(&row_ref));
+                neon::column_row(rows[0].data(), &below, &above, kc, &mut out);
+                prop_assert_eq!(bits(&out), bits(&col_ref));
+            }
             #[cfg(target_arch = "x86_64")]
             {
                 if std::arch::is_x86_feature_detected!("avx2") {
