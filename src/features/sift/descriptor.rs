@@ -40,6 +40,9 @@ pub(crate) const SIFT_DESCR_WIDTH: usize = 4;
 pub(crate) const SIFT_DESCR_HIST_BINS: usize = 8;
 /// Descriptor length, 4·4·8.
 pub(crate) const SIFT_DESCR_LEN: usize = SIFT_DESCR_WIDTH * SIFT_DESCR_WIDTH * SIFT_DESCR_HIST_BINS;
+/// The padded histogram's length, (4+2)·(4+2)·(8+2).
+pub(crate) const HIST_LEN: usize =
+    (SIFT_DESCR_WIDTH + 2) * (SIFT_DESCR_WIDTH + 2) * (SIFT_DESCR_HIST_BINS + 2);
 /// `SIFT_DESCR_SCL_FCTR`: spatial bin width in units of the keypoint scale.
 const SIFT_DESCR_SCL_FCTR: f32 = 3.0;
 /// `SIFT_DESCR_MAG_THR`: clamp of each normalised entry.
@@ -128,7 +131,6 @@ fn sift_descriptor_body(
     let angle_rad = ori * (std::f64::consts::PI / 180.0) as f32;
     let mut cos_t = libm::cosf(angle_rad);
     let mut sin_t = libm::sinf(angle_rad);
-    let bins_per_deg = N as f32 / 360.0;
     let exp_scale = -1.0 / (D as f32 * D as f32 * 0.5);
     let hist_width = SIFT_DESCR_SCL_FCTR * scl;
     let (rows, cols) = (img.height() as i64, img.width() as i64);
@@ -201,6 +203,44 @@ fn sift_descriptor_body(
     magnitude32f(&s.x[..len], &s.y[..len], &mut s.mag);
     exp32f_slice(&mut s.w[..len]);
 
+    let mut hist = [0.0f32; HIST_LEN];
+    #[cfg(target_arch = "aarch64")]
+    if crate::image::simd::neon() {
+        let samples = super::neon::Samples {
+            rbin: &s.rbin[..len],
+            cbin: &s.cbin[..len],
+            ori: &s.ori[..len],
+            mag: &s.mag[..len],
+            w: &s.w[..len],
+        };
+        super::neon::accumulate(&samples, ori, &mut hist);
+    } else {
+        accumulate(s, len, ori, &mut hist);
+    }
+    #[cfg(not(target_arch = "aarch64"))]
+    accumulate(s, len, ori, &mut hist);
+
+    let mut raw = [0.0f32; SIFT_DESCR_LEN];
+    for i in 0..D {
+        for j in 0..D {
+            let idx = ((i + 1) * (D + 2) + (j + 1)) * (N + 2);
+            hist[idx] += hist[idx + N];
+            hist[idx + 1] += hist[idx + N + 1];
+            raw[(i * D + j) * N..(i * D + j + 1) * N].copy_from_slice(&hist[idx..idx + N]);
+        }
+    }
+    finalize(&mut raw);
+    raw
+}
+
+/// Step 3 on the first `len` samples of `s` (`rbin`, `cbin`, `ori`, `mag`,
+/// `w`), for keypoint orientation `ori`: every sample's eight trilinear
+/// shares added to `hist`, the padded histogram.
+#[inline(always)]
+fn accumulate(s: &mut DescScratch, len: usize, ori: f32, hist: &mut [f32; HIST_LEN]) {
+    const D: usize = SIFT_DESCR_WIDTH;
+    const N: usize = SIFT_DESCR_HIST_BINS;
+    let bins_per_deg = N as f32 / 360.0;
     // Trilinear shares first, in a branch-free loop over all samples (the
     // compiler vectorises it, as OpenCV's SIMD loop does), then the
     // scattered additions in sample order, which fixes the summation order.
@@ -264,7 +304,6 @@ fn sift_descriptor_body(
             sidx[k] = (((r0 + 1) * (D as i32 + 2) + (c0 + 1)) * (N as i32 + 2) + o0) as u32;
         }
     }
-    let mut hist = [0.0f32; (D + 2) * (D + 2) * (N + 2)];
     let [r000, r001, r010, r011, r100, r101, r110, r111] = &s.rco;
     // Every share array re-sliced to `len`, so that indexing by `k < len`
     // needs no bounds check of its own.
@@ -286,18 +325,6 @@ fn sift_descriptor_body(
         add_pair(&mut cell[R..R + 2], r100[k], r101[k]);
         add_pair(&mut cell[R + C..R + C + 2], r110[k], r111[k]);
     }
-
-    let mut raw = [0.0f32; SIFT_DESCR_LEN];
-    for i in 0..D {
-        for j in 0..D {
-            let idx = ((i + 1) * (D + 2) + (j + 1)) * (N + 2);
-            hist[idx] += hist[idx + N];
-            hist[idx + 1] += hist[idx + N + 1];
-            raw[(i * D + j) * N..(i * D + j + 1) * N].copy_from_slice(&hist[idx..idx + N]);
-        }
-    }
-    finalize(&mut raw);
-    raw
 }
 
 /// `pair[0] += a; pair[1] += b`, written so the compiler can fuse the two
@@ -456,6 +483,36 @@ mod tests {
                 let wide = unsafe { sift_descriptor_avx512(&img, (x, y), ori, scl, &mut scratch) };
                 proptest::prop_assert!(portable.iter().zip(&wide).all(|(a, b)| a.to_bits() == b.to_bits()));
             }
+        }
+    }
+
+    #[cfg(target_arch = "aarch64")]
+    proptest::proptest! {
+        /// The NEON build of step 3 gives the portable histogram, bit for
+        /// bit: samples anywhere in the bins' range (every floor and
+        /// orientation wrap), any keypoint orientation, any count (the
+        /// padded last vector included).
+        #[test]
+        fn neon_histogram_equals_portable_histogram(
+            samples in proptest::collection::vec(
+                (-0.999f32..3.999, -0.999f32..3.999, 0f32..360.0, 0f32..400.0, 0f32..1.0), 0..70),
+            ori in 0f32..=360.0,
+        ) {
+            let mut s = DescScratch::default();
+            let len = samples.len();
+            s.rbin = samples.iter().map(|p| p.0).collect();
+            s.cbin = samples.iter().map(|p| p.1).collect();
+            s.ori = samples.iter().map(|p| p.2).collect();
+            s.mag = samples.iter().map(|p| p.3).collect();
+            s.w = samples.iter().map(|p| p.4).collect();
+            let mut want = [0.0f32; HIST_LEN];
+            let mut got = [0.0f32; HIST_LEN];
+            let neon = super::super::neon::Samples {
+                rbin: &s.rbin, cbin: &s.cbin, ori: &s.ori, mag: &s.mag, w: &s.w,
+            };
+            super::super::neon::accumulate(&neon, ori, &mut got);
+            accumulate(&mut s, len, ori, &mut want);
+            proptest::prop_assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits));
         }
     }
 
