@@ -80,8 +80,6 @@ pub(crate) mod base;
 pub(crate) mod descriptor;
 pub(crate) mod extrema;
 pub(crate) mod keypoints;
-#[cfg(target_arch = "aarch64")]
-mod neon;
 pub(crate) mod orientation;
 #[cfg(feature = "profile")]
 mod profile;
