@@ -37,12 +37,9 @@
 //! column's nearest on the integers, in the same order and with the same
 //! ties as above. On x86_64 with AVX2 it is compiled with the `popcnt`
 //! instruction (checked at run time); the baseline x86_64 target counts
-//! bits in software. On aarch64, ORB's 32-byte and BRISK's 64-byte rows
-//! take a NEON loop (`vcntq_u8` per 16 bytes, one sum across the lanes per
-//! row; `VPR_FORCE_SCALAR=1` turns it off). The same matches in every
-//! build; for ORB (a frame's 500 descriptors against 200 kept ones, 40
-//! frames × 5 candidates) callgrind counts 542 M instructions against the
-//! generic loop's 1,626 M.
+//! bits in software. The same matches in every build; for ORB (a frame's
+//! 500 descriptors against 200 kept ones, 40 frames × 5 candidates)
+//! callgrind counts 542 M instructions against the generic loop's 1,626 M.
 //!
 //! # Byte-valued float descriptors
 //! SIFT's descriptors are integers in 0..=255 stored as `f32` (OpenCV
@@ -385,41 +382,10 @@ impl IntegerDistances for Pairs<'_, u8> {
 /// into `row`.
 #[inline(always)]
 fn hamming_rows<const B: usize>(q: &[u8], reference: &[u8], row: &mut [u32]) {
-    #[cfg(target_arch = "aarch64")]
-    if crate::image::simd::neon() {
-        return hamming_rows_neon::<B>(q, reference, row);
-    }
     let q: &[u8; B] = q.try_into().expect("a row of B bytes");
     for (d, r) in row.iter_mut().zip(reference.chunks_exact(B)) {
         let r: &[u8; B] = r.try_into().expect("a row of B bytes");
         *d = hamming(q, r);
-    }
-}
-
-/// [`hamming_rows`] in NEON (`B` a multiple of 16): per 16 bytes, the XOR
-/// and `vcntq_u8`'s per-byte bit counts added lane-wise (at most `8·B/16`
-/// per lane, which fits a byte for `B < 512`), then one widening sum across
-/// the lanes. The baseline aarch64 build counts each 64-bit word's bits by
-/// moving it to a vector register and back (`cnt` + `uaddlv` per word);
-/// this does two words per `cnt` and one `uaddlv` per row. Integer
-/// arithmetic: the same distances.
-#[cfg(target_arch = "aarch64")]
-fn hamming_rows_neon<const B: usize>(q: &[u8], reference: &[u8], row: &mut [u32]) {
-    use std::arch::aarch64::*;
-    const { assert!(B % 16 == 0 && B < 512) };
-    let q: &[u8; B] = q.try_into().expect("a row of B bytes");
-    for (d, r) in row.iter_mut().zip(reference.chunks_exact(B)) {
-        let r: &[u8; B] = r.try_into().expect("a row of B bytes");
-        // SAFETY: NEON is in the aarch64 base architecture; every load reads
-        // 16 bytes at an offset k ≤ B − 16 of the B-byte arrays `q` and `r`.
-        *d = unsafe {
-            let mut counts = vdupq_n_u8(0);
-            for k in (0..B).step_by(16) {
-                let x = veorq_u8(vld1q_u8(q.as_ptr().add(k)), vld1q_u8(r.as_ptr().add(k)));
-                counts = vaddq_u8(counts, vcntq_u8(x));
-            }
-            u32::from(vaddlvq_u8(counts))
-        };
     }
 }
 
@@ -624,30 +590,6 @@ mod tests {
         fn hamming_equals_bit_count(a in prop::collection::vec(any::<u8>(), 0..70), seed in any::<u8>()) {
             let b: Vec<u8> = a.iter().map(|x| x.wrapping_mul(seed) ^ seed).collect();
             prop_assert_eq!(hamming(&a, &b), hamming_naive(&a, &b));
-        }
-
-        /// The NEON rows at ORB's and BRISK's widths against [`hamming`],
-        /// one row at a time.
-        #[cfg(target_arch = "aarch64")]
-        #[test]
-        fn neon_hamming_rows_equal_hamming(
-            q in prop::collection::vec(any::<u8>(), 64),
-            r in prop::collection::vec(any::<u8>(), 0..9 * 64),
-            wide in any::<bool>(),
-        ) {
-            let b = if wide { 64 } else { 32 };
-            let reference = &r[..r.len() / b * b];
-            let mut got = vec![0u32; reference.len() / b];
-            if wide {
-                hamming_rows_neon::<64>(&q, reference, &mut got);
-            } else {
-                hamming_rows_neon::<32>(&q[..32], reference, &mut got);
-            }
-            let mut extreme = [0u32; 1];
-            hamming_rows_neon::<64>(&[0u8; 64], &[0xff; 64], &mut extreme);
-            prop_assert_eq!(extreme[0], 512);
-            let want: Vec<u32> = reference.chunks_exact(b).map(|row| hamming(&q[..b], row)).collect();
-            prop_assert_eq!(got, want);
         }
 
         #[test]
