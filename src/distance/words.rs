@@ -64,13 +64,29 @@
 //! 128) no longer fits a 512 KB L2 and dominated its query time on an
 //! AVX2-only host. [`Words::with_basis`] adds a `p × D` matrix `V` (the
 //! vocabulary passes its `p` leading principal axes, `vocab`), and the
-//! search becomes:
+//! search runs on `p + 1` coordinates: the `p` projections and one more
+//! for what lies off the axes. With `P` the orthogonal projector onto
+//! `V`'s row space and `μ` the words' mean (any fixed vector would do),
+//! `‖x − c‖² = ‖P(x − c)‖² + ‖(I − P)(x − c)‖²`, and by the triangle
+//! inequality `‖(I − P)(x − c)‖ ≥ |a − b|` with `a = ‖(I − P)(x − μ)‖`
+//! and `b = ‖(I − P)(c − μ)‖`: a descriptor far from the words' mean off
+//! the axes cannot be near a word that is close to it there.
 //!
+//! - **P0.** For every word once and for every row, the off-axes
+//!   coordinate: `b_j` (resp. `a`) scaled by `√(1 + δ)` (below), computed
+//!   from [`sq_dist`]`(c_j, μ)` and `‖ẑ_j − Vμ‖` as an `f32` `β_j`
+//!   (resp. `α`) with a rigorous bound `h_β ≥ max_j |β_j − √(1+δ) b_j|`
+//!   (resp. `h_α`): `‖P z‖²` lies between `‖V z‖² / (1 + δ)` and
+//!   `‖V z‖² / (1 − δ')` (Gershgorin's bounds on `V V^T`'s eigenvalues,
+//!   `σ_min(V)² ≥ 1 − δ' > 0`), so `‖(I − P) z‖² = ‖z‖² − ‖P z‖²` lies in
+//!   an interval computed in `f64`, widened for every rounding; `α` and
+//!   `β_j` are its midpoint's `f32`. When Gershgorin cannot show
+//!   `1 − δ' > 0`, every `α` and `β_j` is 0 with no error.
 //! - **P1.** Project the row, `ŷ = V x`, and every word once, `ẑ_j = V c_j`
 //!   (each value summed in `f32` in dimension order, eight axes at a time
-//!   in one vector), and run steps 2 and 3's
-//!   minimum on the `p`-dimension `ŷ` and `ẑ_j`: `e'_j = ‖ẑ_j‖² − 2 ŷ·ẑ_j`
-//!   and its first minimum `j₀`, at `p / D` of the cost.
+//!   in one vector), and run steps 2 and 3's minimum on the `(p + 1)`-
+//!   dimension `ŷ' = (ŷ, α)` and `ẑ'_j = (ẑ_j, β_j)`: `e'_j = ‖ẑ'_j‖² −
+//!   2 ŷ'·ẑ'_j` and its first minimum `j₀`, at `(p + 1) / D` of the cost.
 //! - **P2.** Compute `s_{j₀}` = [`sq_dist`]`(x, c_{j₀})`; it is the best so
 //!   far, `s_b`.
 //! - **P3.** Scan the words in increasing order; skip every `j` whose `e'_j`
@@ -81,25 +97,31 @@
 //! A skipped word has `s_j > s_b`, so it is neither the naive winner nor
 //! tied with it, and P3 returns [`nearest`](super::nearest)'s answer
 //! exactly. Why: with `δ` such that `σ_max(V)² ≤ 1 + δ` (Gershgorin's bound
-//! on `V Vᵀ`, computed in `f64` and rounded up), `t_j ≥ ‖V(x − c_j)‖² /
-//! (1 + δ)` for any `V`. The computed projections are off by at most
-//! `‖ŷ − Vx‖ ≤ γ_{D+4} ‖V‖_F ‖x‖` and `‖ẑ_j − V c_j‖ ≤ γ_{D+4} ‖V‖_F √C`
-//! (sum `ε`, doubled with underflow slack), and `e'_j` by at most `E_w =
-//! γ_{p+1} (Y + 2Z)` (doubled, as `E_a` above, with `Y = ‖ŷ‖²`, `Z =
-//! max_j ‖ẑ_j‖²`) from `‖ŷ − ẑ_j‖² − Y`. [`sq_dist`] sums non-negative
-//! terms, so `s_j ≥ t_j (1 − γ_{D+6}) − D · 2⁻¹⁴⁹`. Let
+//! on `V Vᵀ`, computed in `f64` and rounded up), `‖V(x − c_j)‖² ≤ (1 + δ)
+//! ‖P(x − c_j)‖²`, so `(1 + δ) t_j ≥ ‖V(x − c_j)‖² + (1 + δ)(a − b_j)² =
+//! ‖u_j‖²` for `u_j = (V(x − c_j), √(1+δ)(a − b_j))`, for any `V`. The
+//! computed projections are off by at most `‖ŷ − Vx‖ ≤ γ_{D+4} ‖V‖_F ‖x‖`
+//! and `‖ẑ_j − V c_j‖ ≤ γ_{D+4} ‖V‖_F √C` (sum `ε`, doubled with underflow
+//! slack), and `|(α − β_j) − √(1+δ)(a − b_j)| ≤ h_α + h_β`, so
+//! `‖(ŷ' − ẑ'_j) − u_j‖ ≤ ε' = ε + h_α + h_β`; and `e'_j` is off by at most
+//! `E_w = γ_{p+2} (Y + 2Z)` (doubled, as `E_a` above, with `Y = ‖ŷ'‖²`,
+//! `Z = max_j ‖ẑ'_j‖²`) from `‖ŷ' − ẑ'_j‖² − Y`. [`sq_dist`] sums
+//! non-negative terms, so `s_j ≥ t_j (1 − γ_{D+6}) − D · 2⁻¹⁴⁹`. Let
 //! `t = (s_b + D · 2⁻¹⁴⁹) / (1 − γ_{D+6})`, `r = √(t (1 + δ))` and
-//! `θ = (r + ε)² + E_w − Y`, inflated by `10⁻¹²` of its terms for the
-//! `f64` evaluation. Then `e'_j > θ` gives `‖ŷ − ẑ_j‖ > r + ε`, so
-//! `‖V(x − c_j)‖ > r`, so `t_j > t`, so `s_j > s_b`. The bound holds for any
+//! `θ = (r + ε')² + E_w − Y`, inflated by `10⁻¹²` of its terms for the
+//! `f64` evaluation. Then `e'_j > θ` gives `‖ŷ' − ẑ'_j‖ > r + ε'`, so
+//! `‖u_j‖ > r`, so `t_j > t`, so `s_j > s_b`. The bound holds for any
 //! finite `V`; the principal axes only make it tight. Rows or words outside
 //! the range of step 3's bound fall back to the naive scan, as there.
 //!
-//! On SIFT descriptors of photographs and a 2048-word vocabulary, `p = 32`
-//! leaves about 25 of the 2048 words to the exact check (BRISK's 64 bytes
-//! against 1024 words, `p = 24`: about 50); the projected words
-//! (`2048 × 32 × 4` bytes, 256 KB) fit a 512 KB L2 where the full ones
-//! (1 MB) did not.
+//! On BRISK's 64 bytes against 1024 words (frames of the default dataset,
+//! 24 axes), the off-axes coordinate cut the exact checks from 19–33 words
+//! a row to 5–7, and the vocabulary now takes fewer axes (`vocab`: 20 for
+//! BRISK, 24 for SIFT's 128 dimensions and 2048 words, whose projected
+//! words, `2048 × 25 × 4` bytes, 200 KB, fit a 512 KB L2 where the full
+//! ones, 1 MB, did not). With the AVX2 projection below, BRISK's VLAD went
+//! from 38.8 M to 31.0 M x86 instructions a frame (callgrind,
+//! `examples/vlad_share`, 15° frames 000–002).
 //!
 //! # Determinism and speed
 //! Every `e_j` is one sequence of IEEE operations fixed by the source,
@@ -180,18 +202,37 @@ pub(crate) struct Words {
 }
 
 /// The words projected on `p` axes, for the pruned search of the module
-/// docs: `ẑ_j = V c_j` packed as words of `p` dimensions.
+/// docs: `ẑ_j = V c_j` and the off-axes coordinate `β_j`, packed as words
+/// of `p + 1` dimensions.
 #[derive(Clone, Debug, PartialEq)]
 struct Projection {
     /// `Vᵀ`, `dim × lanes` row-major: `V`'s `p` rows as columns, padded
     /// with zero columns to `lanes`, a multiple of [`PROJECT_LANES`].
     transposed: Vec<f32>,
-    /// The `ẑ_j`, packed for the dot-product kernel.
+    /// The `(ẑ_j, β_j)`, packed for the dot-product kernel.
     words: Words,
     /// `1 + δ ≥ σ_max(V)²` (Gershgorin on `V Vᵀ`, rounded up).
     spread: f64,
     /// `≥ ‖V‖_F`.
     frobenius: f64,
+    /// The off-axes coordinate's data, or `None` when Gershgorin cannot
+    /// show `V Vᵀ` positive definite (then every `α`, `β_j` is 0).
+    off_axes: Option<OffAxes>,
+}
+
+/// What the off-axes coordinate of a row needs (P0 of the module docs).
+#[derive(Clone, Debug, PartialEq)]
+struct OffAxes {
+    /// `μ`, the words' mean rounded to `f32`.
+    mean: Vec<f32>,
+    /// `V μ` in `f64`.
+    projected_mean: Vec<f64>,
+    /// `≥` the error of `projected_mean`, as a vector.
+    projected_mean_error: f64,
+    /// `0 < 1 − δ' ≤ σ_min(V)²` (Gershgorin on `V Vᵀ`, rounded down).
+    floor: f64,
+    /// `h_β ≥ max_j |β_j − b_j|`.
+    word_error: f64,
 }
 
 impl Words {
@@ -233,19 +274,39 @@ impl Words {
         let mut projected = Vec::with_capacity(self.len() * p);
         project_rows(&transposed, p, &self.centroids, &mut projected);
         let rows: Vec<&[f32]> = basis.chunks_exact(dim).collect();
-        // Gershgorin: σ_max(V)² = λ_max(V Vᵀ) ≤ max_i Σ_l |(V Vᵀ)_il|. The
-        // products of `f32` are exact in `f64`; the sums' rounding (relative
-        // 2⁻⁵³ per addition) is covered by the inflation.
-        let spread = rows
+        // Gershgorin: every eigenvalue of `G = V Vᵀ` lies within
+        // Σ_{l≠i} |G_il| of some G_ii. The products of `f32` are exact in
+        // `f64`; each sum's rounding is below 10⁻¹⁴ of the largest
+        // Σ_l |G_il| for the sizes used, which the 10⁻⁹ covers.
+        let gram: Vec<Vec<f64>> = rows
             .iter()
-            .map(|a| rows.iter().map(|b| dot64(a, b).abs()).sum::<f64>())
-            .fold(0.0f64, f64::max);
-        let frobenius = rows.iter().map(|a| dot64(a, a)).sum::<f64>().sqrt();
+            .map(|a| rows.iter().map(|b| dot64(a, b)).collect())
+            .collect();
+        let spread = gram
+            .iter()
+            .map(|g| g.iter().map(|v| v.abs()).sum::<f64>())
+            .fold(0.0f64, f64::max)
+            * (1.0 + 1e-9);
+        let floor = gram
+            .iter()
+            .enumerate()
+            .map(|(i, g)| 2.0 * g[i] - g.iter().map(|v| v.abs()).sum::<f64>())
+            .fold(f64::INFINITY, f64::min)
+            - 1e-9 * spread;
+        let frobenius = rows.iter().map(|a| dot64(a, a)).sum::<f64>().sqrt() * (1.0 + 1e-9);
+        let off_axes = (floor > 0.0 && self.max_norm.is_finite())
+            .then(|| OffAxes::new(&self.centroids, &projected, &rows, floor, spread, frobenius));
+        let mut words = Vec::with_capacity(self.len() * (p + 1));
+        for (j, z) in projected.chunks_exact(p).enumerate() {
+            words.extend_from_slice(z);
+            words.push(off_axes.as_ref().map_or(0.0, |(_, betas)| betas[j]));
+        }
         self.projection = Some(Box::new(Projection {
             transposed,
-            words: Words::new(projected, p),
-            spread: spread * (1.0 + 1e-9),
-            frobenius: frobenius * (1.0 + 1e-9),
+            words: Words::new(words, p + 1),
+            spread,
+            frobenius,
+            off_axes: off_axes.map(|(o, _)| o),
         }));
         self
     }
@@ -310,18 +371,147 @@ pub(crate) fn pack_panels(
     (panels, norms, max_norm)
 }
 
+impl OffAxes {
+    /// The data for the words `centroids`, their computed projections
+    /// `projected` on the axes `rows` (whose Gershgorin bounds are `floor`
+    /// and `spread`, `frobenius ≥ ‖V‖_F`), and every word's `β_j`.
+    fn new(
+        centroids: &[f32],
+        projected: &[f32],
+        rows: &[&[f32]],
+        floor: f64,
+        spread: f64,
+        frobenius: f64,
+    ) -> (OffAxes, Vec<f32>) {
+        let dim = rows[0].len();
+        let k = centroids.len() / dim;
+        let mut sum = vec![0.0f64; dim];
+        for c in centroids.chunks_exact(dim) {
+            sum.iter_mut().zip(c).for_each(|(s, &v)| *s += f64::from(v));
+        }
+        let mean: Vec<f32> = sum.iter().map(|&s| (s / k as f64) as f32).collect();
+        let projected_mean = rows.iter().map(|v| dot64(v, &mean)).collect();
+        let mut data = OffAxes {
+            projected_mean_error: f64_slack(dim) * frobenius * dot64(&mean, &mean).sqrt(),
+            mean,
+            projected_mean,
+            floor,
+            word_error: 0.0,
+        };
+        let p = rows.len();
+        let mut betas = Vec::with_capacity(k);
+        for (c, z) in centroids.chunks_exact(dim).zip(projected.chunks_exact(p)) {
+            let (beta, h) = data.coordinate(c, z, spread, frobenius, sq_dist);
+            betas.push(beta);
+            data.word_error = data.word_error.max(h);
+        }
+        (data, betas)
+    }
+
+    /// The off-axes coordinate of a row or word `x` and a bound on its
+    /// error, from `x`'s computed projection `y` (P0 of the module docs),
+    /// with `dist` this build's [`sq_dist`].
+    #[inline(always)]
+    fn coordinate(
+        &self,
+        x: &[f32],
+        y: &[f32],
+        spread: f64,
+        frobenius: f64,
+        dist: impl Fn(&[f32], &[f32]) -> f32,
+    ) -> (f32, f64) {
+        let dim = x.len();
+        let rel = f64_slack(dim);
+        // `sq_dist` is within `γ_{D+6}` of `‖x − μ‖²` (relative), plus
+        // underflow, in both directions (module docs).
+        let s = f64::from(dist(x, &self.mean));
+        let (g, under) = (gamma(dim + 6), dim as f64 * UNDERFLOW_SLACK);
+        let (zz_lo, zz_hi) = ((s - under) / (1.0 + g), (s + under) / (1.0 - g));
+        let mut vv = 0.0f64;
+        for (&y, &m) in y.iter().zip(&self.projected_mean) {
+            let d = f64::from(y) - m;
+            vv += d * d;
+        }
+        let nv = vv.sqrt();
+        // `‖ŷ − V x‖ ≤ γ_{D+4} ‖V‖_F ‖x‖`, doubled as in P3, with
+        // `‖x‖ ≤ ‖x − μ‖ + ‖μ‖`.
+        let norm = zz_hi.max(0.0).sqrt() + dot64(&self.mean, &self.mean).sqrt();
+        let err = 2.0 * gamma(dim + 4) * frobenius * norm * (1.0 + rel)
+            + (y.len() * dim) as f64 * UNDERFLOW_SLACK
+            + self.projected_mean_error
+            + rel * nv;
+        let (v_lo, v_hi) = ((nv - err).max(0.0), nv + err);
+        // `‖P z‖²` lies between `‖V z‖² / spread` and `‖V z‖² / floor`,
+        // so `‖(I − P) z‖² = ‖z‖² − ‖P z‖²` between these two.
+        let lo = zz_lo * (1.0 - rel) - v_hi * v_hi / self.floor * (1.0 + rel);
+        let hi = zz_hi * (1.0 + rel) - v_lo * v_lo / spread * (1.0 - rel);
+        let scale = spread.sqrt();
+        let a_lo = lo.max(0.0).sqrt() * scale * (1.0 - rel);
+        let a_hi = hi.max(0.0).sqrt() * scale * (1.0 + rel);
+        let a = (0.5 * (a_lo + a_hi)) as f32;
+        let h = (a_hi - f64::from(a)).max(f64::from(a) - a_lo) * (1.0 + rel);
+        (a, h)
+    }
+}
+
+/// A relative bound on the rounding of the few `f64` operations of
+/// [`OffAxes::coordinate`] and of `dim`-term `f64` sums: `4 (dim + 8) ·
+/// 2⁻⁵²`, several times `γ_dim` in `f64`.
+fn f64_slack(dim: usize) -> f64 {
+    4.0 * (dim + 8) as f64 * f64::EPSILON
+}
+
+/// The off-axes coordinates `α` of the rows `x` (`dim` values a row, P0),
+/// whose computed projections are `y` (`p` values a row), appended to
+/// them: the rows of `p + 1` values the projected kernel runs on, and each
+/// `α`'s bound `h_α`.
+#[inline(always)]
+fn with_off_axes(
+    pr: &Projection,
+    dim: usize,
+    x: &[f32],
+    y: &[f32],
+    dist: impl Fn(&[f32], &[f32]) -> f32,
+) -> (Vec<f32>, Vec<f64>) {
+    let p = pr.words.dim - 1;
+    let n = x.len() / dim;
+    let mut out = vec![0.0f32; n * (p + 1)];
+    let mut errors = vec![0.0f64; n];
+    for (((o, e), row), z) in out
+        .chunks_exact_mut(p + 1)
+        .zip(errors.iter_mut())
+        .zip(x.chunks_exact(dim))
+        .zip(y.chunks_exact(p))
+    {
+        o[..p].copy_from_slice(z);
+        if let Some(off) = &pr.off_axes {
+            (o[p], *e) = off.coordinate(row, z, pr.spread, pr.frobenius, &dist);
+        }
+    }
+    (out, errors)
+}
+
+/// [`with_off_axes`] compiled for AVX2 (still no FMA), with
+/// [`sq_dist_avx2`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn with_off_axes_avx2(pr: &Projection, dim: usize, x: &[f32], y: &[f32]) -> (Vec<f32>, Vec<f64>) {
+    with_off_axes(pr, dim, x, y, |a, b| sq_dist_avx2(a, b))
+}
+
 /// [`Words::assign`] by `build`, which this CPU must run ([`Build::pick`],
 /// or a test's check).
 fn assign_build(build: Build, words: &Words, x: &[f32], labels: &mut [usize], dists: &mut [f32]) {
     match &words.projection {
         None => run(build, words, x, labels, dists, &Plain { words, x }),
         Some(projection) => {
-            let y = project_build(build, projection, x);
+            let (y, errors) = project_build(build, projection, x);
             let finish = Pruned {
                 words,
                 projection,
                 x,
                 y: &y,
+                errors: &errors,
             };
             run(build, &projection.words, &y, labels, dists, &finish)
         }
@@ -844,12 +1034,14 @@ impl Finish for Plain<'_> {
 }
 
 /// The pruned search ([`pick_pruned`]) on the rows `x`, whose projections
-/// are `y` (`p` values a row) and whose `e` values are the projected ones.
+/// are `y` (`p + 1` values a row, `α` last, within `errors` of `a`) and
+/// whose `e` values are the projected ones.
 struct Pruned<'a> {
     words: &'a Words,
     projection: &'a Projection,
     x: &'a [f32],
     y: &'a [f32],
+    errors: &'a [f64],
 }
 
 impl Finish for Pruned<'_> {
@@ -862,7 +1054,7 @@ impl Finish for Pruned<'_> {
         let (dim, p) = (self.words.dim, self.projection.words.dim);
         let x = &self.x[r * dim..(r + 1) * dim];
         let y = &self.y[r * p..(r + 1) * p];
-        pick_pruned(self.words, self.projection, x, y, e, ops)
+        pick_pruned(self.words, self.projection, x, y, self.errors[r], e, ops)
     }
 }
 
@@ -890,28 +1082,91 @@ fn project_rows(transposed: &[f32], p: usize, rows: &[f32], out: &mut Vec<f32>) 
     }
 }
 
-/// The projections `ŷ` of the rows `x` (step P1) by `build`.
-fn project_build(build: Build, pr: &Projection, x: &[f32]) -> Vec<f32> {
-    let p = pr.words.dim;
-    let mut y =
-        Vec::with_capacity(x.len() / (pr.transposed.len() / p.next_multiple_of(PROJECT_LANES)) * p);
+/// The projections `(ŷ, α)` of the rows `x` (steps P0 and P1) by
+/// `build`, and each `α`'s bound `h_α`.
+fn project_build(build: Build, pr: &Projection, x: &[f32]) -> (Vec<f32>, Vec<f64>) {
+    let p = pr.words.dim - 1;
+    let dim = pr.transposed.len() / p.next_multiple_of(PROJECT_LANES);
+    let mut y = Vec::with_capacity(x.len() / dim * p);
     match build {
         #[cfg(target_arch = "aarch64")]
-        Build::Portable if crate::image::simd::neon() => project_neon(&pr.transposed, p, x, &mut y),
-        Build::Portable => project_rows(&pr.transposed, p, x, &mut y),
+        Build::Portable if crate::image::simd::neon() => {
+            project_neon(&pr.transposed, p, x, &mut y);
+            with_off_axes(pr, dim, x, &y, sq_dist_neon)
+        }
+        Build::Portable => {
+            project_rows(&pr.transposed, p, x, &mut y);
+            with_off_axes(pr, dim, x, &y, sq_dist)
+        }
         // SAFETY: `Build::pick` checked that the CPU has AVX2 (every
         // AVX-512 CPU has it too).
         #[cfg(target_arch = "x86_64")]
-        Build::Avx2 | Build::Avx512 => unsafe { project_avx2(&pr.transposed, p, x, &mut y) },
+        Build::Avx2 | Build::Avx512 => unsafe {
+            project_avx2(&pr.transposed, p, x, &mut y);
+            with_off_axes_avx2(pr, dim, x, &y)
+        },
     }
-    y
 }
 
-/// [`project_rows`] compiled for AVX2 (still no FMA).
+/// [`project_rows`] with AVX2 intrinsics: up to 32 axes (four registers)
+/// summed in one pass over the row's dimensions. The portable loop,
+/// compiled for AVX2, made three passes of eight axes with the bounds of
+/// its chunks checked on every dimension: 6.0 M x86 instructions of
+/// BRISK's 38.8 M per frame (callgrind), against 1.3 M here. The same
+/// products `x · v` added in dimension order (`_mm256_mul_ps` then
+/// `_mm256_add_ps`, no FMA), so the same bits.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn project_avx2(transposed: &[f32], p: usize, rows: &[f32], out: &mut Vec<f32>) {
-    project_rows(transposed, p, rows, out)
+    const AXES: usize = 4 * PROJECT_LANES;
+    let lanes = p.next_multiple_of(PROJECT_LANES);
+    let dim = transposed.len() / lanes;
+    for row in rows.chunks_exact(dim) {
+        for c in (0..p).step_by(AXES) {
+            let acc = match (lanes - c) / PROJECT_LANES {
+                1 => project_axes_avx2::<1>(transposed, lanes, c, row),
+                2 => project_axes_avx2::<2>(transposed, lanes, c, row),
+                3 => project_axes_avx2::<3>(transposed, lanes, c, row),
+                _ => project_axes_avx2::<4>(transposed, lanes, c, row),
+            };
+            out.extend_from_slice(&acc[..(p - c).min(AXES)]);
+        }
+    }
+}
+
+/// `8 G` projections of `row` from axis `c` on (`Vᵀ` = `transposed`, rows
+/// of `lanes`), each summed in dimension order; `c + 8 G ≤ lanes`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn project_axes_avx2<const G: usize>(
+    transposed: &[f32],
+    lanes: usize,
+    c: usize,
+    row: &[f32],
+) -> [f32; 4 * PROJECT_LANES] {
+    use std::arch::x86_64::{_mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps};
+    use std::arch::x86_64::{_mm256_setzero_ps, _mm256_storeu_ps};
+    let mut out = [0.0f32; 4 * PROJECT_LANES];
+    let mut acc = [_mm256_setzero_ps(); 4];
+    // Checked once here, so that the loop's slices need no checks.
+    assert!(c + 8 * G <= lanes);
+    for (&x, v) in row.iter().zip(transposed.chunks_exact(lanes)) {
+        let v = &v[c..c + 8 * G];
+        let x = _mm256_set1_ps(x);
+        for (g, a) in acc.iter_mut().take(G).enumerate() {
+            // SAFETY: `v` holds `8 G` values.
+            *a = _mm256_add_ps(
+                *a,
+                _mm256_mul_ps(x, unsafe { _mm256_loadu_ps(v.as_ptr().add(8 * g)) }),
+            );
+        }
+    }
+    for (g, a) in acc.iter().take(G).enumerate() {
+        // SAFETY: `out` holds 32 values.
+        unsafe { _mm256_storeu_ps(out.as_mut_ptr().add(8 * g), *a) };
+    }
+    out
 }
 
 /// [`project_rows`] with NEON: up to 32 axes (eight registers) summed in
@@ -975,6 +1230,7 @@ fn pick_pruned(
     pr: &Projection,
     x: &[f32],
     y: &[f32],
+    error: f64,
     e: &[f32],
     ops: &Ops<impl Fn(&[f32], &[f32]) -> f32, impl Fn(&[f32; PANEL], f32) -> u32>,
 ) -> (usize, f32) {
@@ -1000,7 +1256,8 @@ fn pick_pruned(
     // The bound's parts that do not depend on the best distance so far.
     let gd = gamma(dim + 4);
     let under = (p * dim) as f64 * UNDERFLOW_SLACK;
-    let eps = 2.0 * gd * pr.frobenius * (xx.sqrt() + words.max_norm.sqrt()) + 2.0 * under;
+    let off = pr.off_axes.as_ref().map_or(0.0, |o| error + o.word_error);
+    let eps = 2.0 * gd * pr.frobenius * (xx.sqrt() + words.max_norm.sqrt()) + 2.0 * under + off;
     let ew =
         2.0 * gamma(p + 1) * (yy + 2.0 * pr.words.max_norm) + (4 * p + 16) as f64 * UNDERFLOW_SLACK;
     let keep = 1.0 - gamma(dim + 6);
@@ -1299,14 +1556,15 @@ mod tests {
                     })
                 })
                 .collect();
-            let bits = |y: Vec<f32>| y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-            assert_eq!(
-                bits(pr.words.centroids.clone()),
-                want,
-                "p = {p}, dim = {dim}"
-            );
+            // The axes' values of every row, without its off-axes `α`.
+            let bits = |y: &[f32]| {
+                y.chunks_exact(p + 1)
+                    .flat_map(|r| r[..p].iter().map(|v| v.to_bits()))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&pr.words.centroids), want, "p = {p}, dim = {dim}");
             for build in builds() {
-                assert_eq!(bits(project_build(build, pr, &x)), want, "{build:?}");
+                assert_eq!(bits(&project_build(build, pr, &x).0), want, "{build:?}");
             }
         }
     }
@@ -1550,6 +1808,73 @@ mod tests {
             let x: Vec<f32> = (0..9 * dim).map(|_| rng.gen_range(-4f32..4.0) * s).collect();
             let v = basis(seed, p.min(dim), dim, 1.0);
             prop_assert_eq!(fast_pruned(&c, dim, &x, &v), naive(&c, dim, &x));
+        }
+    }
+
+    /// `√spread · ‖(I − P) z‖` in `f64`, `P` the projector onto the span
+    /// of `basis`'s rows (Gram–Schmidt, twice, in `f64`): the reference
+    /// for the off-axes coordinates, within about 10⁻¹³ of `‖z‖`.
+    fn off_axes_reference(basis: &[f32], dim: usize, z: &[f64], spread: f64) -> f64 {
+        let mut q: Vec<Vec<f64>> = Vec::new();
+        for row in basis.chunks_exact(dim) {
+            let mut v: Vec<f64> = row.iter().map(|&a| f64::from(a)).collect();
+            for _ in 0..2 {
+                for u in &q {
+                    let d: f64 = v.iter().zip(u).map(|(a, b)| a * b).sum();
+                    v.iter_mut().zip(u).for_each(|(a, b)| *a -= d * b);
+                }
+            }
+            let n = v.iter().map(|a| a * a).sum::<f64>().sqrt();
+            q.push(v.iter().map(|a| a / n).collect());
+        }
+        let mut r = z.to_vec();
+        for u in &q {
+            let d: f64 = z.iter().zip(u).map(|(a, b)| a * b).sum();
+            r.iter_mut().zip(u).for_each(|(a, b)| *a -= d * b);
+        }
+        spread.sqrt() * r.iter().map(|a| a * a).sum::<f64>().sqrt()
+    }
+
+    proptest! {
+        #[test]
+        fn off_axes_coordinates_are_within_their_bounds(
+            seed in any::<u64>(), k in 1usize..40, dim in 2usize..24, p in 1usize..8,
+            scale in prop_oneof![Just(1.0f64), Just(0.01), Just(3.0)],
+            bytes in any::<bool>(),
+        ) {
+            // Every row's and word's `α`, `β` lies within its bound of
+            // the exact scaled distance off the axes, in every build, and
+            // the bound is tight enough to prune (10⁻³ of the norms).
+            let p = p.min(dim - 1);
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let mut draw = |n: usize| -> Vec<f32> {
+                (0..n * dim)
+                    .map(|_| if bytes { f32::from(rng.gen_range(0u8..=255)) } else { rng.gen_range(-3f32..3.0) })
+                    .collect()
+            };
+            let (c, x) = (draw(k), draw(9));
+            let words = Words::new(c.clone(), dim).with_basis(basis(seed, p, dim, scale));
+            let pr = words.projection.as_ref().expect("a finite basis");
+            let off = pr.off_axes.as_ref().expect("an orthonormal basis, scaled");
+            let v = basis(seed, p, dim, scale);
+            let mu = dot64(&off.mean, &off.mean).sqrt();
+            let check = |row: &[f32], got: f32, h: f64| {
+                let z: Vec<f64> = row.iter().zip(&off.mean).map(|(&a, &m)| f64::from(a) - f64::from(m)).collect();
+                let zn = z.iter().map(|a| a * a).sum::<f64>().sqrt();
+                let want = off_axes_reference(&v, dim, &z, pr.spread);
+                let norm = dot64(row, row).sqrt() + mu;
+                assert!((f64::from(got) - want).abs() <= h + 1e-12 * zn, "{got} vs {want} ± {h}");
+                assert!(h <= 1e-3 * pr.spread.sqrt() * norm + 1e-30, "h = {h}, norm = {norm}");
+            };
+            for (j, row) in c.chunks_exact(dim).enumerate() {
+                check(row, pr.words.centroids[j * (p + 1) + p], off.word_error);
+            }
+            for build in builds() {
+                let (y, errors) = project_build(build, pr, &x);
+                for (r, row) in x.chunks_exact(dim).enumerate() {
+                    check(row, y[r * (p + 1) + p], errors[r]);
+                }
+            }
         }
     }
 

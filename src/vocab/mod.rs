@@ -350,10 +350,14 @@ const PRUNE_FROM_WORDS: usize = 512;
 
 /// The words packed for the nearest-word kernel: from
 /// [`PRUNE_FROM_WORDS`] words on with the pruning by their principal axes
-/// (`3 dim / 8` of them, at most 32), which finds the same words faster.
+/// (`5 dim / 16` of them, at most 24), which finds the same words faster.
+/// With the off-axes coordinate of `distance::words`, these counts cost
+/// least in x86 instructions per VLAD (callgrind, frames of the default
+/// dataset): BRISK 20 axes (16 to 24 tried), AKAZE 19 (16–22), SIFT 24
+/// (20–32); SURF would take 16 (58 M against 67 M at 20).
 fn packed(centroids: Vec<f32>, dim: usize) -> Words {
     let k = centroids.len() / dim;
-    let axes = (dim * 3 / 8).min(32);
+    let axes = (dim * 5 / 16).min(24);
     let words = Words::new(centroids, dim);
     if k < PRUNE_FROM_WORDS || axes == 0 {
         return words;
