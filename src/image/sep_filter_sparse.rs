@@ -35,8 +35,9 @@
 //!
 //! Both passes accumulate blocks of 64 outputs (128 in the AVX-512 build)
 //! in registers over all terms, and store each output once; on x86_64 the
-//! AVX2 and AVX-512 builds of that loop are chosen at run time (no FMA: the
-//! same operations, so the same bits). `SparseRows` hands out one output
+//! AVX2 and AVX-512 builds of that loop are chosen at run time, on aarch64
+//! its NEON build (`neon`, unless `VPR_FORCE_SCALAR=1`); no FMA: the same
+//! operations, so the same bits. `SparseRows` hands out one output
 //! row at a time, so that a caller can run several filters side by side
 //! and combine their rows while they are in the cache (AKAZE's conductivity
 //! from both Scharr derivatives, its Hessian determinant from three second
@@ -233,15 +234,23 @@ fn eval_body<const B: usize>(
     dst: &mut [f32],
     plus_zero: bool,
 ) {
+    let mut buf = [Term::One(0.0, 0); MAX_TERMS];
+    eval_resolved::<B>(resolve(terms, rows, &mut buf), base, dst, plus_zero)
+}
+
+/// The terms with their offsets as start indices in the pass's buffer
+/// ([`Term::resolved`], into `buf` for a ring; a row pass's offsets
+/// already are).
+#[inline(always)]
+fn resolve<'t>(terms: &'t [Term], rows: Rows, buf: &'t mut [Term; MAX_TERMS]) -> &'t [Term] {
     if let Rows::Ring { .. } = rows {
         assert!(terms.len() <= MAX_TERMS, "at most MAX_TERMS terms");
-        let mut resolved = [Term::One(0.0, 0); MAX_TERMS];
-        for (r, &t) in resolved.iter_mut().zip(terms) {
+        for (r, &t) in buf.iter_mut().zip(terms) {
             *r = t.resolved(rows);
         }
-        return eval_resolved::<B>(&resolved[..terms.len()], base, dst, plus_zero);
+        return &buf[..terms.len()];
     }
-    eval_resolved::<B>(terms, base, dst, plus_zero)
+    terms
 }
 
 /// [`eval_body`] once the terms' offsets are start indices in `base`
@@ -353,6 +362,8 @@ fn eval_avx512(terms: &[Term], base: &[f32], rows: Rows, dst: &mut [f32], plus_z
 #[derive(Clone, Copy)]
 enum Build {
     Portable,
+    #[cfg(target_arch = "aarch64")]
+    Neon,
     #[cfg(target_arch = "x86_64")]
     Avx2,
     #[cfg(target_arch = "x86_64")]
@@ -369,6 +380,10 @@ impl Build {
         if super::simd::avx2() {
             return Build::Avx2;
         }
+        #[cfg(target_arch = "aarch64")]
+        if super::simd::neon() {
+            return Build::Neon;
+        }
         Build::Portable
     }
 
@@ -382,6 +397,11 @@ impl Build {
         }
         match self {
             Build::Portable => eval_body::<BLOCK>(terms, base, rows, dst, plus_zero),
+            #[cfg(target_arch = "aarch64")]
+            Build::Neon => {
+                let mut buf = [Term::One(0.0, 0); MAX_TERMS];
+                neon::eval(resolve(terms, rows, &mut buf), base, dst, plus_zero)
+            }
             // SAFETY: `pick` chose this build after `avx2()` checked that
             // the CPU supports AVX2.
             #[cfg(target_arch = "x86_64")]
@@ -390,6 +410,183 @@ impl Build {
             // the CPU supports AVX-512F.
             #[cfg(target_arch = "x86_64")]
             Build::Avx512 => unsafe { eval_avx512(terms, base, rows, dst, plus_zero) },
+        }
+    }
+}
+
+/// The NEON build of the term loop (aarch64): [`eval_resolved`]'s blocks
+/// with the same operations per output in the same order, so the same bits
+/// (the property tests below compare it with the one-output loop).
+///
+/// For aarch64 LLVM compiles the portable 64-output block with its
+/// accumulators on the stack: every term loads and stores the 64 sums
+/// around its own loads and arithmetic. Here sixteen 4-lane accumulators
+/// stay in registers over all terms, each term's sources are read four
+/// vectors per `ld1`, and a term is `vmulq_f32` of the two operands as the
+/// portable loop orders them, added by `vaddq_f32` (never a fused
+/// multiply-add). Rows end as the portable loop ends them: blocks of 16,
+/// then one block of 16 overlapping the one before it, or for rows of 4 to
+/// 15 outputs blocks of 4 and an overlapping last one.
+#[cfg(target_arch = "aarch64")]
+mod neon {
+    use std::arch::aarch64::*;
+
+    use super::{Term, BLOCK, SHORT_BLOCK, TAIL_BLOCK};
+
+    /// `V` vectors (`4V` values) from `p`, four per `ld1` where `V` allows.
+    ///
+    /// # Safety
+    /// `p .. p + 4V` must be readable.
+    #[inline(always)]
+    unsafe fn load<const V: usize>(p: *const f32) -> [float32x4_t; V] {
+        let mut v = [vdupq_n_f32(0.0); V];
+        // SAFETY: the caller's contract covers every load below.
+        unsafe {
+            if V % 4 == 0 {
+                for g in 0..V / 4 {
+                    let q = vld1q_f32_x4(p.add(16 * g));
+                    v[4 * g..4 * g + 4].copy_from_slice(&[q.0, q.1, q.2, q.3]);
+                }
+            } else {
+                for (i, x) in v.iter_mut().enumerate() {
+                    *x = vld1q_f32(p.add(4 * i));
+                }
+            }
+        }
+        v
+    }
+
+    /// `acc[i] = f(acc[i], a[i], b[i])` for the `V` vectors of one term.
+    #[inline(always)]
+    fn each<const V: usize>(
+        acc: &mut [float32x4_t; V],
+        a: &[float32x4_t; V],
+        b: &[float32x4_t; V],
+        f: impl Fn(float32x4_t, float32x4_t, float32x4_t) -> float32x4_t,
+    ) {
+        for ((d, &p), &q) in acc.iter_mut().zip(a).zip(b) {
+            *d = f(*d, p, q);
+        }
+    }
+
+    /// The `4V` outputs from `x` on, into `dst[x..]`: `eval_blocks`'s block.
+    ///
+    /// # Safety
+    /// Every term's offsets plus `x + 4V` must be at most `base.len()`, and
+    /// `x + 4V` at most `dst.len()`.
+    #[inline(always)]
+    unsafe fn block<const V: usize>(
+        terms: &[Term],
+        base: &[f32],
+        dst: &mut [f32],
+        x: usize,
+        plus_zero: bool,
+    ) {
+        // SAFETY: the caller's contract bounds every load and the store.
+        unsafe {
+            let at = |o: usize| load::<V>(base.as_ptr().add(o + x));
+            let mut acc = [vdupq_n_f32(0.0); V];
+            match terms[0] {
+                Term::One(k, o) => {
+                    let kv = vdupq_n_f32(k);
+                    let a = at(o);
+                    each(&mut acc, &a, &a, |_, p, _| vmulq_f32(kv, p));
+                }
+                Term::Sum(k, o1, o2) => {
+                    let kv = vdupq_n_f32(k);
+                    each(&mut acc, &at(o1), &at(o2), |_, p, q| {
+                        vmulq_f32(vaddq_f32(p, q), kv)
+                    });
+                }
+                Term::Diff(k, o1, o2) => {
+                    let (a, b) = (at(o1), at(o2));
+                    if k == 1.0 {
+                        each(&mut acc, &a, &b, |_, p, q| vsubq_f32(p, q));
+                    } else {
+                        let kv = vdupq_n_f32(k);
+                        each(&mut acc, &a, &b, |_, p, q| vmulq_f32(vsubq_f32(p, q), kv));
+                    }
+                }
+            }
+            for &t in &terms[1..] {
+                match t {
+                    Term::One(k, o) => {
+                        let kv = vdupq_n_f32(k);
+                        let a = at(o);
+                        each(&mut acc, &a, &a, |d, p, _| vaddq_f32(d, vmulq_f32(kv, p)));
+                    }
+                    Term::Sum(k, o1, o2) => {
+                        let kv = vdupq_n_f32(k);
+                        each(&mut acc, &at(o1), &at(o2), |d, p, q| {
+                            vaddq_f32(d, vmulq_f32(vaddq_f32(p, q), kv))
+                        });
+                    }
+                    Term::Diff(k, o1, o2) => {
+                        let kv = vdupq_n_f32(k);
+                        each(&mut acc, &at(o1), &at(o2), |d, p, q| {
+                            vaddq_f32(d, vmulq_f32(vsubq_f32(p, q), kv))
+                        });
+                    }
+                }
+            }
+            if plus_zero {
+                let z = vdupq_n_f32(0.0);
+                acc.iter_mut().for_each(|a| *a = vaddq_f32(*a, z));
+            }
+            let d = dst.as_mut_ptr().add(x);
+            for (i, a) in acc.iter().enumerate() {
+                vst1q_f32(d.add(4 * i), *a);
+            }
+        }
+    }
+
+    /// `eval_resolved` with NEON blocks: `dst` (at least [`SHORT_BLOCK`]
+    /// outputs) from the terms, whose offsets are start indices in `base`.
+    ///
+    /// # Panics
+    /// If `dst` is shorter than `SHORT_BLOCK`, `terms` is empty, or a
+    /// term reads past `base`.
+    pub(super) fn eval(terms: &[Term], base: &[f32], dst: &mut [f32], plus_zero: bool) {
+        let w = dst.len();
+        let reach = terms
+            .iter()
+            .map(|t| match *t {
+                Term::One(_, o) => o,
+                Term::Sum(_, a, b) | Term::Diff(_, a, b) => a.max(b),
+            })
+            .max()
+            .expect("at least one term");
+        assert!(
+            w >= SHORT_BLOCK && reach + w <= base.len(),
+            "terms inside the buffer"
+        );
+        const V: usize = BLOCK / 4;
+        const VT: usize = TAIL_BLOCK / 4;
+        const VS: usize = SHORT_BLOCK / 4;
+        let full = w / BLOCK * BLOCK;
+        // SAFETY: every block below lies inside 0..w, and each term reads
+        // base[o + x .. o + x + 4V] with o + w ≤ base.len() (asserted).
+        unsafe {
+            for x in (0..full).step_by(BLOCK) {
+                block::<V>(terms, base, dst, x, plus_zero);
+            }
+            if full < w && w >= TAIL_BLOCK {
+                let part = full + (w - full) / TAIL_BLOCK * TAIL_BLOCK;
+                for x in (full..part).step_by(TAIL_BLOCK) {
+                    block::<VT>(terms, base, dst, x, plus_zero);
+                }
+                if part < w {
+                    block::<VT>(terms, base, dst, w - TAIL_BLOCK, plus_zero);
+                }
+            } else if full < w {
+                let part = w / SHORT_BLOCK * SHORT_BLOCK;
+                for x in (0..part).step_by(SHORT_BLOCK) {
+                    block::<VS>(terms, base, dst, x, plus_zero);
+                }
+                if part < w {
+                    block::<VS>(terms, base, dst, w - SHORT_BLOCK, plus_zero);
+                }
+            }
         }
     }
 }
@@ -663,7 +860,7 @@ mod tests {
         Ok(())
     }
 
-    /// The portable build (any block size), the AVX2 and the AVX-512
+    /// The portable build (any block size), the AVX2, AVX-512 and NEON
     /// builds of the blocked term loop against the one-output loop
     /// (`eval_body::<1>`), for row passes and ring-column passes (each
     /// build the CPU supports is called directly).
@@ -708,6 +905,13 @@ mod tests {
                 unsafe { eval_avx512(&terms, &base, rows, &mut got, col) };
                 prop_assert_eq!(bits_of(&got), bits_of(&want));
             }
+        }
+        #[cfg(target_arch = "aarch64")]
+        if w >= SHORT_BLOCK {
+            got.fill(f32::NAN);
+            let mut buf = [Term::One(0.0, 0); MAX_TERMS];
+            neon::eval(resolve(&terms, rows, &mut buf), &base, &mut got, col);
+            prop_assert_eq!(bits_of(&got), bits_of(&want));
         }
         Ok(())
     }
