@@ -116,9 +116,51 @@ fn set_bit(desc: &mut [u8], pos: usize) {
 /// `[−10, 10]` (the 3×3 grid's last cells reach 10).
 const SAMPLE_SPAN: usize = 2 * PATTERN_SIZE as usize + 1;
 
+/// The l-only and k-only products of the sample positions (`N ≥ 21`
+/// offsets `l = −10, −9, …`), as OpenCV groups them:
+/// `y = yf + (l·co·s + k·si·s)`, `x = xf + (−l·si·s + k·co·s)`; returns
+/// `(l·co·s, −l·si·s)` per `l`.
+#[inline(always)]
+fn sample_offsets<const N: usize>(co: f32, si: f32, scale: f32) -> ([f32; N], [f32; N]) {
+    let mut ly = [0.0f32; N];
+    let mut lx = [0.0f32; N];
+    for (li, (a, b)) in ly.iter_mut().zip(lx.iter_mut()).enumerate() {
+        let l = li as i32 - PATTERN_SIZE;
+        *a = l as f32 * co * scale;
+        *b = (-l) as f32 * si * scale;
+    }
+    (ly, lx)
+}
+
+/// The bits of one grid of `count` cells: for each channel, every pair
+/// `a < b` of cells sets bit `dpos` (then the next) when `values[ch][a] >
+/// values[ch][b]` (`CV_TOGGLE_FLT` integers).
+#[inline(always)]
+fn compare_cells(values: &[[i32; 16]; 3], count: usize, desc: &mut [u8], dpos: &mut usize) {
+    for v in values {
+        for a in 0..count {
+            let ival = v[a];
+            for &vb in &v[a + 1..count] {
+                desc[*dpos >> 3] |= u8::from(ival > vb) << (*dpos & 7);
+                *dpos += 1;
+            }
+        }
+    }
+}
+
 /// `Get_MLDB_Full_Descriptor` with `MLDB_Fill_Values` and
 /// `MLDB_Binary_Comparisons` (three channels: the only count OpenCV 4.10's
-/// full descriptor supports).
+/// full descriptor supports); on aarch64 the NEON build of `neon` (the same
+/// bits) unless `VPR_FORCE_SCALAR=1`.
+pub(crate) fn mldb_full(kpt: &KeyPoint, e: &Level, desc: &mut [u8]) {
+    #[cfg(target_arch = "aarch64")]
+    if crate::image::simd::neon() && neon::serves(e) {
+        return neon::mldb_full(kpt, e, desc);
+    }
+    mldb_full_portable(kpt, e, desc)
+}
+
+/// The portable [`mldb_full`].
 ///
 /// The three grids sample the same positions `(k, l) ∈ [−10, 10]²`, and a
 /// sample's value does not depend on the grid, so each position is sampled
@@ -128,7 +170,7 @@ const SAMPLE_SPAN: usize = 2 * PATTERN_SIZE as usize + 1;
 /// never changes it (such a sum is never `−0.0`), so every sum is OpenCV's,
 /// without a branch per sample. The cells of one row of a grid are summed
 /// side by side (independent chains, each in its own order).
-pub(crate) fn mldb_full(kpt: &KeyPoint, e: &Level, desc: &mut [u8]) {
+fn mldb_full_portable(kpt: &KeyPoint, e: &Level, desc: &mut [u8]) {
     const CHANNELS: usize = 3;
     let (f, iscale) = frame(kpt, e);
     let scale = iscale as f32;
@@ -137,15 +179,7 @@ pub(crate) fn mldb_full(kpt: &KeyPoint, e: &Level, desc: &mut [u8]) {
     let mut samples = [[[0.0f32; SAMPLE_SPAN]; SAMPLE_SPAN]; CHANNELS];
     let mut inside = [[true; SAMPLE_SPAN]; SAMPLE_SPAN];
     let mut all_inside = true;
-    // The l-only and k-only products of the sample position, as OpenCV
-    // groups them: y = yf + (l·co·s + k·si·s), x = xf + (−l·si·s + k·co·s).
-    let mut ly = [0.0f32; SAMPLE_SPAN];
-    let mut lx = [0.0f32; SAMPLE_SPAN];
-    for (li, (a, b)) in ly.iter_mut().zip(lx.iter_mut()).enumerate() {
-        let l = li as i32 - PATTERN_SIZE;
-        *a = l as f32 * co * scale;
-        *b = (-l) as f32 * si * scale;
-    }
+    let (ly, lx) = sample_offsets::<SAMPLE_SPAN>(co, si, scale);
     let (lt, gx, gy) = (e.lt.data(), e.lx.data(), e.ly.data());
     let (w, h) = (e.width as i32, e.height as i32);
     for ki in 0..SAMPLE_SPAN {
@@ -207,16 +241,7 @@ pub(crate) fn mldb_full(kpt: &KeyPoint, e: &Level, desc: &mut [u8]) {
                 }
             }
         }
-        let count = cells * cells;
-        for v in &values {
-            for a in 0..count {
-                let ival = v[a];
-                for &vb in &v[a + 1..count] {
-                    desc[dpos >> 3] |= u8::from(ival > vb) << (dpos & 7);
-                    dpos += 1;
-                }
-            }
-        }
+        compare_cells(&values, cells * cells, desc, &mut dpos);
     }
 }
 
@@ -429,6 +454,190 @@ pub(crate) fn mldb_subset(
     }
 }
 
+/// The NEON build of [`mldb_full`] (aarch64): the same bits as
+/// [`mldb_full_portable`], checked by the property test below; chosen by
+/// `crate::image::simd::neon()`, so `VPR_FORCE_SCALAR=1` runs the portable
+/// loops.
+///
+/// For aarch64 LLVM compiles the portable sampling loop one sample at a
+/// time (two roundings, four bounds checks and three loads each) and the
+/// cell sums as a loop over a run-time cell count, one scalar add per
+/// sample, cell and channel. Here:
+/// - four samples of a row at once: their positions with the portable
+///   expression (`vaddq_f32`, no fused operation), rounded by `fcvtns`
+///   (`vcvtnq_s32_f32`: to nearest, ties to even, as `cv_round`), the bounds
+///   as one unsigned compare per axis, the loads lane by lane (NEON has no
+///   gather), the rotated gradient with `vmulq_f32` and `vaddq_f32` in the
+///   portable order; the three channels and a fourth, `1.0` inside the level
+///   and `+0.0` outside, interleaved by one `st4` per four samples, so a
+///   sample is one vector `(Lt, x, y, 1)`;
+/// - each cell sums its samples' vectors in the portable order (`k` outer,
+///   `l` inner): every lane is the portable sum of its channel, and the
+///   fourth lane counts the samples inside (exact in `f32`), which replaces
+///   the portable loop's mask count; then the mean and `CV_TOGGLE_FLT` of
+///   the three lanes together.
+///
+/// The comparisons are the portable loop's (`compare_cells`).
+#[cfg(target_arch = "aarch64")]
+mod neon {
+    use std::arch::aarch64::*;
+
+    use super::{
+        compare_cells, frame, rotation, sample_offsets, KeyPoint, Level, PATTERN_SIZE, SAMPLE_SPAN,
+    };
+
+    /// Sample columns rounded up to whole vectors: the last vector's extra
+    /// positions (`l = 11, 12, 13`) are sampled and stored, never summed.
+    const SPAN_PAD: usize = SAMPLE_SPAN.div_ceil(4) * 4;
+
+    /// Whether the build serves level `e`: every sample index `y·w + x`
+    /// (`x < w`, `y < h`) fits a `u32` lane and each image holds `w·h` values.
+    pub(super) fn serves(e: &Level) -> bool {
+        let n = e.width.checked_mul(e.height);
+        n.is_some_and(|n| {
+            u32::try_from(n).is_ok() && [&e.lt, &e.lx, &e.ly].iter().all(|i| i.data().len() >= n)
+        })
+    }
+
+    /// [`super::mldb_full`] with NEON (module docs).
+    ///
+    /// # Panics
+    /// If `serves(e)` is false.
+    pub(super) fn mldb_full(kpt: &KeyPoint, e: &Level, desc: &mut [u8]) {
+        assert!(serves(e), "the level's sample indices fit u32 lanes");
+        let (f, iscale) = frame(kpt, e);
+        let scale = iscale as f32;
+        let (co, si) = rotation(kpt);
+        let (ly, lx) = sample_offsets::<SPAN_PAD>(co, si, scale);
+        // (Lt, rotated x gradient, rotated y gradient, 1 inside / 0 outside)
+        // per row k and column l.
+        let mut samples = [[[0.0f32; 4]; SPAN_PAD]; SAMPLE_SPAN];
+        for (ki, row) in samples.iter_mut().enumerate() {
+            let kf = (ki as i32 - PATTERN_SIZE) as f32;
+            let (ky, kx) = (kf * si * scale, kf * co * scale);
+            for c in 0..SPAN_PAD / 4 {
+                let l = 4 * c;
+                // SAFETY: NEON is in the aarch64 base architecture; `l + 4 ≤
+                // SPAN_PAD` bounds the offset loads and the 16 values stored
+                // from `row[l]` on; `serves(e)` (asserted) bounds the gather.
+                unsafe {
+                    sample4(
+                        e,
+                        (f.xf, f.yf),
+                        (lx.as_ptr().add(l), ly.as_ptr().add(l)),
+                        (kx, ky),
+                        (co, si),
+                        row[l..].as_mut_ptr().cast(),
+                    )
+                };
+            }
+        }
+        desc.fill(0);
+        let mut dpos = 0usize;
+        grid::<2, 10>(&samples, desc, &mut dpos);
+        grid::<3, 7>(&samples, desc, &mut dpos);
+        grid::<4, 5>(&samples, desc, &mut dpos);
+    }
+
+    /// Four samples `(k, l..l + 4)` of the portable loop into the 16 values
+    /// at `out`, interleaved per sample (module docs).
+    ///
+    /// # Safety
+    /// `lx`, `ly` must be valid for 4 reads, `out` for 16 writes, and
+    /// `serves(e)` must hold.
+    #[inline(always)]
+    unsafe fn sample4(
+        e: &Level,
+        (xf, yf): (f32, f32),
+        (lx, ly): (*const f32, *const f32),
+        (kx, ky): (f32, f32),
+        (co, si): (f32, f32),
+        out: *mut f32,
+    ) {
+        let xs = vaddq_f32(vdupq_n_f32(xf), vaddq_f32(vld1q_f32(lx), vdupq_n_f32(kx)));
+        let ys = vaddq_f32(vdupq_n_f32(yf), vaddq_f32(vld1q_f32(ly), vdupq_n_f32(ky)));
+        let x1 = vreinterpretq_u32_s32(vcvtnq_s32_f32(xs));
+        let y1 = vreinterpretq_u32_s32(vcvtnq_s32_f32(ys));
+        // Negative coordinates are large as u32: one compare per axis.
+        let inside = vandq_u32(
+            vcltq_u32(x1, vdupq_n_u32(e.width as u32)),
+            vcltq_u32(y1, vdupq_n_u32(e.height as u32)),
+        );
+        // y·w + x < w·h ≤ u32::MAX inside; index 0 outside (masked below).
+        let idx = vandq_u32(vmlaq_u32(x1, y1, vdupq_n_u32(e.width as u32)), inside);
+        let mut at = [0u32; 4];
+        vst1q_u32(at.as_mut_ptr(), idx);
+        let (lt, gx, gy) = (e.lt.data(), e.lx.data(), e.ly.data());
+        let gather = |img: &[f32]| {
+            let v: [f32; 4] = at.map(|i| *img.get_unchecked(i as usize));
+            vreinterpretq_u32_f32(vld1q_f32(v.as_ptr()))
+        };
+        let zero_outside = |v: uint32x4_t| vreinterpretq_f32_u32(vandq_u32(v, inside));
+        let t = zero_outside(gather(lt));
+        let rx = zero_outside(gather(gx));
+        let ry = zero_outside(gather(gy));
+        let (cov, siv) = (vdupq_n_f32(co), vdupq_n_f32(si));
+        // -rx·si + ry·co and rx·co + ry·si, as the portable loop writes them.
+        let ch1 = vaddq_f32(vmulq_f32(vnegq_f32(rx), siv), vmulq_f32(ry, cov));
+        let ch2 = vaddq_f32(vmulq_f32(rx, cov), vmulq_f32(ry, siv));
+        let one = vreinterpretq_f32_u32(vandq_u32(inside, vdupq_n_u32(1.0f32.to_bits())));
+        // Outside, rx = ry = +0 make ch1, ch2 ±0: masked to +0 as the
+        // portable loop stores them (a sum from +0 is unchanged by either).
+        vst4q_f32(
+            out,
+            float32x4x4_t(
+                t,
+                zero_outside(vreinterpretq_u32_f32(ch1)),
+                zero_outside(vreinterpretq_u32_f32(ch2)),
+                one,
+            ),
+        );
+    }
+
+    /// The `CELLS × CELLS` grid of cells of `ST × ST` samples: each cell's
+    /// sample vectors summed in the portable order, the mean over the
+    /// samples inside (the fourth lane), `CV_TOGGLE_FLT`, then the bits.
+    #[inline(always)]
+    fn grid<const CELLS: usize, const ST: usize>(
+        samples: &[[[f32; 4]; SPAN_PAD]; SAMPLE_SPAN],
+        desc: &mut [u8],
+        dpos: &mut usize,
+    ) {
+        let mut values = [[0i32; 16]; 3];
+        for ci in 0..CELLS {
+            for cj in 0..CELLS {
+                // SAFETY: NEON is in the aarch64 base architecture; every
+                // load reads one in-bounds `[f32; 4]`.
+                let toggled = unsafe {
+                    let mut acc = vdupq_n_f32(0.0);
+                    for row in &samples[ci * ST..ci * ST + ST] {
+                        for s in &row[cj * ST..cj * ST + ST] {
+                            acc = vaddq_f32(acc, vld1q_f32(s.as_ptr()));
+                        }
+                    }
+                    let n = vgetq_lane_f32::<3>(acc);
+                    let v = if n > 0.0 {
+                        vmulq_n_f32(acc, 1.0f32 / n)
+                    } else {
+                        acc
+                    };
+                    // CV_TOGGLE_FLT: negative patterns get their 31 low bits flipped.
+                    let i = vreinterpretq_s32_f32(v);
+                    let neg = vshrq_n_s32::<31>(i);
+                    let t = veorq_s32(i, vandq_s32(neg, vdupq_n_s32(0x7fff_ffff)));
+                    let mut out = [0i32; 4];
+                    vst1q_s32(out.as_mut_ptr(), t);
+                    out
+                };
+                for (ch, v) in values.iter_mut().enumerate() {
+                    v[ci * CELLS + cj] = toggled[ch];
+                }
+            }
+        }
+        compare_cells(&values, CELLS * CELLS, desc, dpos);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -443,6 +652,64 @@ mod tests {
         let v = [-3.0f32, -1.0, -0.0, 0.0, 1e-30, 2.0];
         for w in v.windows(2) {
             assert!(toggle(w[0]) < toggle(w[1]), "{w:?}");
+        }
+    }
+
+    /// A level of `w × h` random values (a sixteenth of them `±0.0`, half
+    /// negative) at octave `o`.
+    #[cfg(target_arch = "aarch64")]
+    fn random_level(w: usize, h: usize, o: usize, seed: u64) -> Level {
+        use crate::image::float::FloatImage;
+        let img = |s: u64| {
+            crate::image::test_float_image(w, h, seed ^ s, |v| match (v >> 36) % 16 {
+                0 => 0.0,
+                1 => -0.0,
+                r => ((v >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * r as f32,
+            })
+        };
+        Level {
+            width: w,
+            height: h,
+            esigma: 1.6,
+            sigma_size: 2,
+            octave: o,
+            octave_ratio: (1usize << o) as f32,
+            border: 0,
+            lt: img(1),
+            lx: img(2),
+            ly: img(3),
+            ldet: FloatImage::from_vec(w, h, vec![0.0; w * h]).unwrap(),
+        }
+    }
+
+    #[cfg(target_arch = "aarch64")]
+    proptest::proptest! {
+        /// The NEON build gives the portable build's bytes: keypoints
+        /// anywhere in and around the level (samples outside it, cells with
+        /// no sample inside), scales from 0 (every sample on one pixel) to
+        /// wider than the level, every angle and octave.
+        #[test]
+        fn neon_full_descriptor_equals_portable(w in 1usize..90, h in 1usize..90, o in 0usize..3,
+                                                fx in -0.3f32..1.3, fy in -0.3f32..1.3,
+                                                size in 0.0f32..80.0, angle in 0.0f32..360.0,
+                                                seed in proptest::prelude::any::<u64>()) {
+            let e = random_level(w, h, o, seed);
+            let ratio = (1usize << o) as f32;
+            let kpt = KeyPoint {
+                x: fx * w as f32 * ratio,
+                y: fy * h as f32 * ratio,
+                size: size * ratio,
+                angle,
+                response: 0.0,
+                octave: o as i32,
+                class_id: 0,
+            };
+            proptest::prop_assert!(neon::serves(&e));
+            let mut want = [0u8; 61];
+            mldb_full_portable(&kpt, &e, &mut want);
+            let mut got = [0xa5u8; 61];
+            neon::mldb_full(&kpt, &e, &mut got);
+            proptest::prop_assert_eq!(got, want);
         }
     }
 
