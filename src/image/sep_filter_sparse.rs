@@ -234,23 +234,24 @@ fn eval_body<const B: usize>(
     dst: &mut [f32],
     plus_zero: bool,
 ) {
-    let mut buf = [Term::One(0.0, 0); MAX_TERMS];
-    eval_resolved::<B>(resolve(terms, rows, &mut buf), base, dst, plus_zero)
+    if let Rows::Ring { .. } = rows {
+        let mut buf = [Term::One(0.0, 0); MAX_TERMS];
+        return eval_resolved::<B>(resolve(terms, rows, &mut buf), base, dst, plus_zero);
+    }
+    eval_resolved::<B>(terms, base, dst, plus_zero)
 }
 
-/// The terms with their offsets as start indices in the pass's buffer
-/// ([`Term::resolved`], into `buf` for a ring; a row pass's offsets
-/// already are).
+/// The terms with their offsets resolved for `rows` ([`Term::resolved`]),
+/// into `buf`. Only ring passes need it (a row pass's offsets already are
+/// start indices); callers keep the two cases apart, so that each compiles
+/// to its own loop.
 #[inline(always)]
-fn resolve<'t>(terms: &'t [Term], rows: Rows, buf: &'t mut [Term; MAX_TERMS]) -> &'t [Term] {
-    if let Rows::Ring { .. } = rows {
-        assert!(terms.len() <= MAX_TERMS, "at most MAX_TERMS terms");
-        for (r, &t) in buf.iter_mut().zip(terms) {
-            *r = t.resolved(rows);
-        }
-        return &buf[..terms.len()];
+fn resolve<'t>(terms: &[Term], rows: Rows, buf: &'t mut [Term; MAX_TERMS]) -> &'t [Term] {
+    assert!(terms.len() <= MAX_TERMS, "at most MAX_TERMS terms");
+    for (r, &t) in buf.iter_mut().zip(terms) {
+        *r = t.resolved(rows);
     }
-    terms
+    &buf[..terms.len()]
 }
 
 /// [`eval_body`] once the terms' offsets are start indices in `base`
@@ -398,10 +399,13 @@ impl Build {
         match self {
             Build::Portable => eval_body::<BLOCK>(terms, base, rows, dst, plus_zero),
             #[cfg(target_arch = "aarch64")]
-            Build::Neon => {
-                let mut buf = [Term::One(0.0, 0); MAX_TERMS];
-                neon::eval(resolve(terms, rows, &mut buf), base, dst, plus_zero)
-            }
+            Build::Neon => match rows {
+                Rows::Shift => neon::eval(terms, base, dst, plus_zero),
+                Rows::Ring { .. } => {
+                    let mut buf = [Term::One(0.0, 0); MAX_TERMS];
+                    neon::eval(resolve(terms, rows, &mut buf), base, dst, plus_zero)
+                }
+            },
             // SAFETY: `pick` chose this build after `avx2()` checked that
             // the CPU supports AVX2.
             #[cfg(target_arch = "x86_64")]
@@ -910,7 +914,12 @@ mod tests {
         if w >= SHORT_BLOCK {
             got.fill(f32::NAN);
             let mut buf = [Term::One(0.0, 0); MAX_TERMS];
-            neon::eval(resolve(&terms, rows, &mut buf), &base, &mut got, col);
+            let t = if col {
+                resolve(&terms, rows, &mut buf)
+            } else {
+                &terms[..]
+            };
+            neon::eval(t, &base, &mut got, col);
             prop_assert_eq!(bits_of(&got), bits_of(&want));
         }
         Ok(())
