@@ -15,12 +15,21 @@ Sides, both single-threaded, on the same PNG files:
   numpy's), run by Debian bookworm's arm64 CPython 3.11 from a sysroot of
   arm64 packages (apt-get download + dpkg -x, cached in ~/.cache/vpr-qemu),
   cv2.setNumThreads(1), the default detector (cv2.ORB_create() and so on, the
-  parameters vpr's defaults reproduce), `detectAndCompute(img, None)`. SURF
-  is not in the wheel (nonfree): its row gives vpr's figures only.
+  parameters vpr's defaults reproduce), `detectAndCompute(img, None)`.
+- OpenCV for SURF, which the wheel lacks (nonfree): the static aarch64
+  binary of tools/build_opencv_nonfree_aarch64.sh (OpenCV 4.10 and
+  opencv_contrib cross-compiled with OPENCV_ENABLE_NONFREE, default aarch64
+  baseline; tools/opencv_arm/opencv_count.cpp, the same loop as the Python
+  script in C++, `cv::setNumThreads(1)`), when it is present
+  (~/.cache/vpr-qemu/opencv-nonfree-aarch64/bin/opencv_count or --cv-cross
+  BIN); else SURF's row gives vpr's figures only. `--cv-cross-all` measures
+  every detector with it instead of the wheel: how far that build's
+  compiler and flags (GCC 12, -O3) move OpenCV's count from the wheel's
+  (GCC 10) on the detectors both have.
 
 Each measurement is remembered in ~/.cache/vpr-qemu/insn-counts.json, keyed
-by side, detector, the image files and (for vpr) the binary and
-VPR_FORCE_SCALAR, so a second run reprints without emulating again. QEMU
+by side, detector, the image files and (for vpr and the cross-built OpenCV)
+the binary and VPR_FORCE_SCALAR, so a second run reprints without emulating again. QEMU
 passes the environment to the guest, so VPR_FORCE_SCALAR=1 measures vpr's
 portable loops against its default build on one binary.
 
@@ -29,7 +38,8 @@ Start-up is subtracted exactly: `vpr bench --repeat R` extracts every image
 does the same; the difference of the R = 2 and R = 1 runs is 2 extractions
 per image with everything else (process start, Python and module imports,
 PNG decoding, first-touch page faults) cancelled. The constant part of the
-R = 1 run, N(1) - 3 E, is reported as the side's start-up cost.
+R = 1 run, N(1) - 3 E, is reported as the side's start-up cost (for the
+cross-built OpenCV: process start and PNG decoding, no Python).
 
 Reported per detector: instructions per extraction of the image set, vpr /
 OpenCV, instructions per pixel, and the vector share: AdvSIMD vector data
@@ -55,7 +65,8 @@ disassembled: where the instructions go inside one function into which
 LLVM inlined every loop (SIFT's descriptor, for one).
 
 Usage: python3 tools/arm_insn_count.py [--detectors orb,brisk,akaze,sift,surf]
-       [--vpr BIN] [--sides vpr,opencv] [--jobs N] [--markdown]
+       [--vpr BIN] [--sides vpr,opencv] [--cv-cross BIN] [--cv-cross-all]
+       [--jobs N] [--markdown]
        [--profile [--top N] [--blocks NAME]] [IMAGE ...]
        (default images: fixtures/images/aero1.png graf1.png)
 """
@@ -80,6 +91,7 @@ TRIPLE = "aarch64-unknown-linux-gnu"
 DEFAULT_IMAGES = ["aero1", "graf1"]
 DETECTORS = ["orb", "brisk", "akaze", "sift", "surf"]
 OPENCV = {"orb", "brisk", "akaze", "sift"}
+CV_CROSS = os.path.join(CACHE, "opencv-nonfree-aarch64", "bin", "opencv_count")
 # Debian bookworm arm64 packages for CPython 3.11 and the wheels' C++ runtime.
 ARM64_DEBS = ["python3.11-minimal", "libpython3.11-minimal", "libpython3.11-stdlib", "libc6",
               "libexpat1", "zlib1g", "libffi8", "libssl3", "libbz2-1.0", "liblzma5",
@@ -173,24 +185,27 @@ def vector_share(classes, total):
     return sum(classes.get(c, 0) for c in VECTOR_CLASSES) / total if total else 0.0
 
 
-def cache_key(side, det, images, vpr):
-    """What a measurement depends on: the side, detector, image files, and for
-    vpr the binary and VPR_FORCE_SCALAR (QEMU passes the environment on)."""
+def cache_key(side, det, images, binary):
+    """What a measurement depends on: the side ("vpr", "cv" for the wheel,
+    "cv-cross" for the cross-built OpenCV), detector, image files, and for
+    the two static binaries the binary and VPR_FORCE_SCALAR (QEMU passes the
+    environment on)."""
     files = [(os.path.abspath(p), os.path.getsize(p), int(os.path.getmtime(p))) for p in images]
-    if side == "vpr":
-        files.append((os.path.abspath(vpr), os.path.getsize(vpr), int(os.path.getmtime(vpr))))
+    if side in ("vpr", "cv-cross"):
+        files.append((os.path.abspath(binary), os.path.getsize(binary), int(os.path.getmtime(binary))))
     return json.dumps([side, det, files, os.environ.get("VPR_FORCE_SCALAR", "")])
 
 
-def measure_cached(prefix, side, det, images, vpr, root):
-    """[`measure`], remembered in the cache directory (emulation is slow)."""
+def measure_cached(prefix, side, det, images, binary, root):
+    """[`measure`], remembered in the cache directory (emulation is slow).
+    `binary`: vpr's for the vpr side, the driver's for "cv-cross"."""
     path = os.path.join(CACHE, "insn-counts.json")
-    key = cache_key(side, det, images, vpr)
+    key = cache_key(side, det, images, binary)
     with CACHE_LOCK:
         known = json.load(open(path)) if os.path.exists(path) else {}
     if key in known:
         return known[key]
-    res = measure(prefix, side, det, images, vpr, root)
+    res = measure(prefix, side, det, images, binary, root)
     with CACHE_LOCK:
         known = json.load(open(path)) if os.path.exists(path) else {}
         known[key] = res
@@ -200,13 +215,15 @@ def measure_cached(prefix, side, det, images, vpr, root):
     return res
 
 
-def measure(prefix, side, det, images, vpr, root):
+def measure(prefix, side, det, images, binary, root):
     """Per-extraction-set instructions and vector share of one side."""
     runs = {}
     for repeat in (1, 2):
         if side == "vpr":
-            runs[repeat] = count(prefix, [vpr, "--threads", "1", "bench", "--detector", det,
+            runs[repeat] = count(prefix, [binary, "--threads", "1", "bench", "--detector", det,
                                           "--repeat", str(repeat)] + images)
+        elif side == "cv-cross":
+            runs[repeat] = count(prefix, [binary, det, str(repeat)] + images)
         else:
             runs[repeat] = count(
                 prefix,
@@ -347,6 +364,11 @@ def main():
     ap.add_argument("--detectors", default=",".join(DETECTORS))
     ap.add_argument("--vpr", default=os.path.join(ROOT, "target", "cross", "dist", "vpr-" + TRIPLE))
     ap.add_argument("--sides", default="vpr,opencv", help="vpr, opencv or both")
+    ap.add_argument("--cv-cross", default=CV_CROSS, metavar="BIN",
+                    help="the static OpenCV driver of tools/build_opencv_nonfree_aarch64.sh, "
+                         "OpenCV's side for SURF (default: %(default)s)")
+    ap.add_argument("--cv-cross-all", action="store_true",
+                    help="measure every detector's OpenCV side with that driver, not the wheel")
     ap.add_argument("--jobs", type=int, default=4, help="QEMU runs at a time")
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--profile", action="store_true", help="vpr's instructions per function instead")
@@ -379,7 +401,13 @@ def main():
     if "vpr" in sides and not os.path.exists(args.vpr):
         run(["bash", os.path.join(ROOT, "scripts", "cross-test.sh"), "--build-only", "aarch64"])
     prefix = qemu_prefix()
-    root = sysroot() if "opencv" in sides and OPENCV & set(dets) else None
+    # Which OpenCV measures each detector: the wheel, else the cross build.
+    cross = os.path.exists(args.cv_cross)
+    if args.cv_cross_all and not cross:
+        sys.exit(f"{args.cv_cross} is missing: run tools/build_opencv_nonfree_aarch64.sh")
+    cv_side = {d: "cv-cross" if cross and (args.cv_cross_all or d not in OPENCV) else "cv"
+               for d in dets if d in OPENCV or cross}
+    root = sysroot() if "opencv" in sides and "cv" in cv_side.values() else None
     sizes = [png_size(p) for p in images]
     pixels = sum(w * h for w, h in sizes)
     jobs = {}
@@ -387,8 +415,9 @@ def main():
         for d in dets:
             if "vpr" in sides:
                 jobs[d, "vpr"] = pool.submit(measure_cached, prefix, "vpr", d, images, args.vpr, root)
-            if d in OPENCV and "opencv" in sides:
-                jobs[d, "cv"] = pool.submit(measure_cached, prefix, "cv", d, images, args.vpr, root)
+            if d in cv_side and "opencv" in sides:
+                jobs[d, "cv"] = pool.submit(measure_cached, prefix, cv_side[d], d, images,
+                                            args.cv_cross if cv_side[d] == "cv-cross" else args.vpr, root)
         res = {k: f.result() for k, f in jobs.items()}
     names = ", ".join(f"{os.path.basename(p)} {w}x{h}" for p, (w, h) in zip(images, sizes))
     qemu_version = run([os.path.join(prefix, "bin", "qemu-aarch64"), "--version"],
@@ -408,10 +437,23 @@ def main():
                f"{v['insns'] / pixels:.0f}" if v else "n/a", f"{c['insns'] / pixels:.0f}" if c else "n/a",
                f"{100 * v['vector']:.1f}%" if v else "n/a", f"{100 * c['vector']:.1f}%" if c else "n/a"]
         print(bar + bar.join(f" {x} " for x in row) + bar)
-    su = {side: [r["startup"] for (d, s), r in res.items() if s == side] for side in ("vpr", "cv")}
+    if "opencv" in sides:
+        wheel = [d for d in dets if cv_side.get(d) == "cv"]
+        built = [d for d in dets if cv_side.get(d) == "cv-cross"]
+        print("OpenCV side:" +
+              (f" {', '.join(wheel)}: the opencv-python-headless 4.10.0.84 aarch64 wheel;" if wheel else "") +
+              (f" {', '.join(built)}: the cross build {args.cv_cross} "
+               "(tools/build_opencv_nonfree_aarch64.sh);" if built else "") +
+              "".join(f" {d}: none;" for d in dets if d not in cv_side))
+    su = {side: [r["startup"] for (d, s), r in res.items()
+                 if (s == "vpr" and side == "vpr") or (s == "cv" and cv_side[d] == side)]
+          for side in ("vpr", "cv", "cv-cross")}
     print("start-up and decoding (subtracted):" +
           (" vpr " + human(sum(su["vpr"]) / len(su["vpr"])) if su["vpr"] else "") +
-          (" OpenCV (Python, numpy, cv2 imports) " + human(sum(su["cv"]) / len(su["cv"])) if su["cv"] else ""))
+          (" OpenCV wheel (Python, numpy, cv2 imports) " + human(sum(su["cv"]) / len(su["cv"]))
+           if su["cv"] else "") +
+          (" OpenCV cross build (process start, decoding) " + human(sum(su["cv-cross"]) / len(su["cv-cross"]))
+           if su["cv-cross"] else ""))
     print()
     print(f"estimated memory traffic of one vpr extraction (bytes read + written per stage), {names}:")
     for d in dets:
