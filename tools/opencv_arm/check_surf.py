@@ -82,11 +82,15 @@ def main():
         d_diff = sum(x != y for i in range(n) for x, y in zip(ka[i][1], kb[i][1]))
         d_max = max((abs(x - y) for i in range(n) for x, y in zip(ka[i][1], kb[i][1])), default=0.0)
         values = sum(len(ka[i][1]) for i in range(n))
+        fields = ("x", "y", "size", "angle", "response", "octave", "class_id")
+        kp_max = {f: max((abs(ka[i][0][j] - kb[i][0][j]) for i in range(n)), default=0.0)
+                  for j, f in enumerate(fields)}
         ok = len(ka) == len(kb) and kp_diff == 0 and d_diff == 0
         same &= ok
         print(f"{os.path.basename(p)}: {args.detector} keypoints aarch64 {len(ka)} x86_64 {len(kb)}; "
               f"keypoints differing {kp_diff}/{n}; descriptor values differing {d_diff}/{values} "
-              f"(max |diff| {d_max:.3g}): {'identical' if ok else 'DIFFERENT'}")
+              f"(max |diff| {d_max:.3g}): {'identical' if ok else 'DIFFERENT'}; max |diff| per keypoint field: "
+              + ", ".join(f"{f} {v:.3g}" for f, v in kp_max.items()))
     sys.exit(0 if same else 1)
 
 
