@@ -17,8 +17,8 @@
 # left at its default, on, as in the wheel; no Python, no OpenCL (a static
 # binary cannot load it; with no device the wheel runs the same CPU code), no
 # IPP. The pthreads parallel backend stays as in the wheel and the driver calls
-# cv::setNumThreads(1). CI never runs this. Roughly 30-40 minutes on 2 shared
-# cores.
+# cv::setNumThreads(1); ITT off (the wheel has it; it only serves profilers). CI
+# never runs this. 56 minutes on 2 cores shared at load 10-17 (2026-12-22).
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
