@@ -41,6 +41,10 @@ pub(crate) struct OriScratch {
     w: Vec<f32>,
     ori: Vec<f32>,
     mag: Vec<f32>,
+    /// Gaussian weights by (|i|, |j|), row-major, `radius + 1` a side.
+    wtab: Vec<f32>,
+    /// Each sample's index into the wrapped histogram `t` (its bin + 2).
+    bin: Vec<u32>,
 }
 
 /// `calcOrientationHist(img, (c, r), radius, σ, hist, 36)`: the smoothed
@@ -110,6 +114,16 @@ fn orientation_histogram_body(
     s.x.clear();
     s.y.clear();
     s.w.clear();
+    // The weight of offset (i, j) depends on i² + j² only: exp32f of one
+    // quadrant, (|i|, |j|) ∈ 0..=radius, a quarter of the window's samples;
+    // each sample then copies the value its own expression would give.
+    let side = radius.max(0) as usize + 1;
+    s.wtab.clear();
+    s.wtab.extend(
+        (0..side as i32)
+            .flat_map(|a| (0..side as i32).map(move |b| (a * a + b * b) as f32 * expf_scale)),
+    );
+    exp32f_slice(&mut s.wtab);
     let (rows, cols) = (img.height() as i64, img.width() as i64);
     for i in -radius..=radius {
         let y = r as i64 + i as i64;
@@ -140,29 +154,50 @@ fn orientation_histogram_body(
                 .zip(&down[x0..x0 + n])
                 .map(|(a, b)| a - b),
         );
-        let ii = i * i;
-        s.w.extend((jlo..jhi + 1).map(|j| (ii + j * j) as f32 * expf_scale));
+        // Row |i| of the quadrant: j < 0 read backwards, then j ≥ 0.
+        let quad = &s.wtab[i.unsigned_abs() as usize * side..][..side];
+        let neg_end = jhi.min(-1);
+        if jlo <= neg_end {
+            s.w.extend(
+                quad[neg_end.unsigned_abs() as usize..=jlo.unsigned_abs() as usize]
+                    .iter()
+                    .rev(),
+            );
+        }
+        let pos_start = jlo.max(0);
+        if pos_start <= jhi {
+            s.w.extend(&quad[pos_start as usize..=jhi as usize]);
+        }
     }
     let len = s.x.len();
     s.ori.resize(len, 0.0);
     s.mag.resize(len, 0.0);
-    exp32f_slice(&mut s.w);
     fast_atan2_slice(&s.y, &s.x, &mut s.ori);
     magnitude32f(&s.x, &s.y, &mut s.mag);
 
     // temphist with two wrap-around bins on each side.
     let mut t = [0.0f32; N + 4];
     let bins_per_degree = N as f32 / 360.0;
-    for k in 0..len {
+    // Bins and weighted magnitudes first, in a branch-free loop over all
+    // samples (which vectorises), then the additions in sample order, which
+    // fix the summation order: one load, add and store a sample instead of
+    // the rounding, wrap and bounds check done lane by lane.
+    s.bin.resize(len, 0);
+    let (bins, wm) = (&mut s.bin[..len], &mut s.w[..len]);
+    for ((b, w), (&o, &m)) in bins
+        .iter_mut()
+        .zip(wm.iter_mut())
+        .zip(s.ori.iter().zip(&s.mag))
+    {
         // angle ∈ [0, 360] so the bin is in [0, 36].
-        let mut bin = cv_round_small(bins_per_degree * s.ori[k]);
-        if bin >= N as i32 {
-            bin -= N as i32;
-        }
-        if bin < 0 {
-            bin += N as i32;
-        }
-        t[bin as usize + 2] += s.w[k] * s.mag[k];
+        let mut bin = cv_round_small(bins_per_degree * o);
+        bin = if bin >= N as i32 { bin - N as i32 } else { bin };
+        bin = if bin < 0 { bin + N as i32 } else { bin };
+        *b = (bin + 2) as u32;
+        *w *= m;
+    }
+    for (&b, &v) in bins.iter().zip(wm.iter()) {
+        t[b as usize] += v;
     }
     t[1] = t[N + 1];
     t[0] = t[N];
@@ -237,6 +272,60 @@ mod tests {
                 proptest::prop_assert_eq!(portable.1.to_bits(), wide.1.to_bits());
                 proptest::prop_assert!(portable.0.iter().zip(&wide.0).all(|(a, b)| a.to_bits() == b.to_bits()));
             }
+        }
+    }
+
+    /// `calcOrientationHist` as OpenCV's scalar code reads: one pixel at a
+    /// time, its weight, angle and magnitude from the scalar functions, and
+    /// its bin updated at once.
+    fn naive(img: &FloatImage, c: usize, r: usize, radius: i32, sigma: f32) -> [f32; 36] {
+        use crate::image::fastmath::fast_atan2;
+        use crate::image::fastmath_hal::exp32f;
+        let scale = -1.0 / (2.0 * sigma * sigma);
+        let (w, h) = (img.width() as i64, img.height() as i64);
+        let mut t = [0.0f32; 40];
+        for i in -radius..=radius {
+            for j in -radius..=radius {
+                let (y, x) = (r as i64 + i64::from(i), c as i64 + i64::from(j));
+                if y <= 0 || y >= h - 1 || x <= 0 || x >= w - 1 {
+                    continue;
+                }
+                let at = |y: i64, x: i64| img.row(y as usize)[x as usize];
+                let dx = at(y, x + 1) - at(y, x - 1);
+                let dy = at(y - 1, x) - at(y + 1, x);
+                let wt = exp32f((i * i + j * j) as f32 * scale);
+                let mag = (dx * dx + dy * dy).sqrt();
+                let mut bin = cv_round_small(36.0 / 360.0 * fast_atan2(dy, dx));
+                bin = if bin >= 36 { bin - 36 } else { bin };
+                bin = if bin < 0 { bin + 36 } else { bin };
+                t[bin as usize + 2] += wt * mag;
+            }
+        }
+        (t[1], t[0], t[38], t[39]) = (t[37], t[36], t[2], t[3]);
+        std::array::from_fn(|i| {
+            let q = i + 2;
+            (t[q - 2] + t[q + 2]) * (1.0 / 16.0)
+                + ((t[q - 1] + t[q + 1]) * (4.0 / 16.0) + t[q] * (6.0 / 16.0))
+        })
+    }
+
+    proptest::proptest! {
+        /// The histogram is the naive twin's, bit for bit, for windows
+        /// inside the image and across each of its borders.
+        #[test]
+        fn histogram_equals_naive_twin(
+            seed in 0u32..1000, c in 0usize..41, r in 0usize..41, radius in 0i32..16,
+            sigma in 0.8f32..6.0,
+        ) {
+            let data = (0..41 * 37u32)
+                .map(|i| ((i.wrapping_mul(2654435761) ^ seed) % 997) as f32 * 0.25)
+                .collect();
+            let img = FloatImage::from_vec(41, 37, data).unwrap();
+            let (c, r) = (c.min(40), r.min(36));
+            let mut scratch = OriScratch::default();
+            let (hist, _) = orientation_histogram(&img, c, r, radius, sigma, &mut scratch);
+            let want = naive(&img, c, r, radius, sigma);
+            proptest::prop_assert_eq!(hist.map(f32::to_bits), want.map(f32::to_bits));
         }
     }
 
