@@ -133,9 +133,26 @@ fn row_candidates_body(
     flags: &mut Vec<u8>,
     candidates: &mut Vec<usize>,
 ) {
+    row_candidates_with(prefilter, cur, threshold, end, flags, candidates)
+}
+
+/// The signature of [`prefilter`] and of its NEON build.
+type Prefilter = fn([&[f32]; 3], f32, usize, &mut [u8]);
+
+/// [`row_candidates_body`] with the first stage `pre` (one of the builds
+/// of [`prefilter`], which all give the same flags).
+#[inline(always)]
+fn row_candidates_with(
+    pre: Prefilter,
+    cur: [&[f32]; 3],
+    threshold: f32,
+    end: usize,
+    flags: &mut Vec<u8>,
+    candidates: &mut Vec<usize>,
+) {
     let n = end - SIFT_IMG_BORDER;
     flags.resize(n, 0);
-    prefilter(cur, threshold, SIFT_IMG_BORDER, &mut flags[..n]);
+    pre(cur, threshold, SIFT_IMG_BORDER, &mut flags[..n]);
     for (q, word) in flags[..n].chunks(8).enumerate() {
         if let Ok(bytes) = <[u8; 8]>::try_from(word) {
             if u64::from_ne_bytes(bytes) == 0 {
@@ -193,7 +210,118 @@ fn row_candidates(
         // SAFETY: `avx2()` checked that the CPU supports AVX2.
         return unsafe { row_candidates_avx2(cur, threshold, end, flags, candidates) };
     }
+    #[cfg(target_arch = "aarch64")]
+    if crate::image::simd::neon() {
+        return row_candidates_with(neon::prefilter, cur, threshold, end, flags, candidates);
+    }
     row_candidates_body(cur, threshold, end, flags, candidates)
+}
+
+/// NEON (`std::arch::aarch64`) build of [`prefilter`], the first stage of
+/// the extremum scan.
+///
+/// # Why
+/// `tools/arm_insn_count.py --profile --detectors sift` (docs/arm.md):
+/// for aarch64 LLVM compiles the portable [`mx`]/[`mn`] selects as a
+/// compare and a bit select each, 101 instructions per 8 columns, 9.7 % of
+/// SIFT's count. Here `max` and `min` are single `fmax`/`fmin`, and each
+/// column's 3×3 maximum is built from column maxima shared by neighbours:
+/// the maximum over the three rows of each column, then over three
+/// neighbouring columns (`ext` of consecutive vectors).
+///
+/// # Same flags
+/// The centre `v` is included in the 3×3 maximum and minimum: for values
+/// that are not NaN, `v ≥ max(v, m)` exactly when `v ≥ m`, and likewise for
+/// the minimum, so the flags are those of [`prefilter`] (comparisons only:
+/// no rounding; `±0` compare equal, whichever `fmax` returns). DoG values
+/// are differences of finite Gaussian values, never NaN. The property test
+/// `neon_prefilter_gives_the_portable_flags` compares the two;
+/// `VPR_FORCE_SCALAR=1` runs the portable loop.
+#[cfg(target_arch = "aarch64")]
+mod neon {
+    use std::arch::aarch64::*;
+
+    /// Column-wise maximum and minimum over the three rows at `x..x + 4`.
+    ///
+    /// # Safety
+    /// `x + 4` must not exceed the length of any of the three rows.
+    #[inline(always)]
+    unsafe fn columns(rows: [&[f32]; 3], x: usize) -> (float32x4_t, float32x4_t) {
+        // SAFETY: the caller's contract covers the three loads.
+        unsafe {
+            let [a, b, c] = rows.map(|r| vld1q_f32(r.as_ptr().add(x)));
+            (vmaxq_f32(vmaxq_f32(a, b), c), vminq_f32(vminq_f32(a, b), c))
+        }
+    }
+
+    /// The flags of four columns whose column maxima and minima are `cur`,
+    /// with `prev` (lane 3) and `next` (lane 0) the neighbouring blocks',
+    /// for centre values `v`, as 0 or 1 per 32-bit lane.
+    #[inline(always)]
+    fn block(
+        v: float32x4_t,
+        (prev_hi, prev_lo): (float32x4_t, float32x4_t),
+        (cur_hi, cur_lo): (float32x4_t, float32x4_t),
+        (next_hi, next_lo): (float32x4_t, float32x4_t),
+        thr: float32x4_t,
+        neg_thr: float32x4_t,
+    ) -> uint32x4_t {
+        // SAFETY: NEON is in the aarch64 base architecture; no memory is
+        // accessed.
+        unsafe {
+            let hi = vmaxq_f32(
+                vmaxq_f32(vextq_f32::<3>(prev_hi, cur_hi), cur_hi),
+                vextq_f32::<1>(cur_hi, next_hi),
+            );
+            let lo = vminq_f32(
+                vminq_f32(vextq_f32::<3>(prev_lo, cur_lo), cur_lo),
+                vextq_f32::<1>(cur_lo, next_lo),
+            );
+            let max = vandq_u32(vcgtq_f32(v, thr), vcgeq_f32(v, hi));
+            let min = vandq_u32(vcltq_f32(v, neg_thr), vcleq_f32(v, lo));
+            vandq_u32(vorrq_u32(max, min), vdupq_n_u32(1))
+        }
+    }
+
+    /// [`super::prefilter`]: flags for columns `c0..c0 + flags.len()` of the
+    /// middle row, which with the rows above and below must hold columns
+    /// `c0 − 1..c0 + flags.len() + 1`.
+    ///
+    /// # Panics
+    /// If `c0` is 0 or a row is shorter than `c0 + flags.len() + 1`.
+    pub(super) fn prefilter(cur: [&[f32]; 3], threshold: f32, c0: usize, flags: &mut [u8]) {
+        let n = flags.len();
+        assert!(c0 >= 1 && cur.iter().all(|r| r.len() >= c0 + n + 1));
+        let mut k = 0;
+        // Blocks of 8 columns read the column maxima of 12 columns from
+        // c0 + k on, and the one at c0 + k − 1: k + 12 ≤ n + 1.
+        if n >= 11 {
+            // SAFETY: NEON is in the aarch64 base architecture; every load
+            // reads four values at x ≥ c0 − 1 ≥ 0 with x + 4 ≤ c0 + k + 12
+            // ≤ c0 + n + 1, inside every row (asserted above); the stores
+            // write 8 bytes at k with k + 8 ≤ n.
+            unsafe {
+                let (thr, neg_thr) = (vdupq_n_f32(threshold), vdupq_n_f32(-threshold));
+                let (left_hi, left_lo) = columns(cur, c0 - 1);
+                // Only lane 3 of the block before is read: column c0 − 1.
+                let mut prev = (vdupq_laneq_f32::<0>(left_hi), vdupq_laneq_f32::<0>(left_lo));
+                let mut now = columns(cur, c0);
+                while k + 11 <= n {
+                    let x = c0 + k;
+                    let mid = columns(cur, x + 4);
+                    let next = columns(cur, x + 8);
+                    let v = [x, x + 4].map(|x| vld1q_f32(cur[1].as_ptr().add(x)));
+                    let f0 = block(v[0], prev, now, mid, thr, neg_thr);
+                    let f1 = block(v[1], now, mid, next, thr, neg_thr);
+                    let bytes = vmovn_u16(vcombine_u16(vmovn_u32(f0), vmovn_u32(f1)));
+                    vst1_u8(flags.as_mut_ptr().add(k), bytes);
+                    (prev, now) = (mid, next);
+                    k += 8;
+                }
+            }
+        }
+        super::prefilter(cur, threshold, c0 + k, &mut flags[k..]);
+    }
 }
 
 /// Rows of one octave scanned by one parallel task.
@@ -499,6 +627,31 @@ mod tests {
                     proptest::prop_assert_eq!(&got, &expect);
                 }
             }
+            #[cfg(target_arch = "aarch64")]
+            {
+                got.clear();
+                row_candidates_with(super::neon::prefilter, cur, 1.0, end, &mut Vec::new(), &mut got);
+                proptest::prop_assert_eq!(&got, &expect);
+            }
+        }
+
+        /// The NEON build of the first stage gives the portable flags on
+        /// rows of any length and offset, with ties, both signed zeros and
+        /// values on either side of the threshold.
+        #[cfg(target_arch = "aarch64")]
+        #[test]
+        fn neon_prefilter_gives_the_portable_flags(
+            vals in proptest::collection::vec((0usize..6, -3f32..3.0), 3 * 64),
+            n in 0usize..60,
+            c0 in 1usize..4,
+        ) {
+            let pick = [0.0, -0.0, 1.0, -1.0, 2.0];
+            let f: Vec<f32> = vals.iter().map(|&(k, x)| if k < 5 { pick[k] } else { x }).collect();
+            let cur = [&f[..64], &f[64..128], &f[128..]];
+            let (mut want, mut got) = (vec![7u8; n], vec![7u8; n]);
+            prefilter(cur, 1.0, c0, &mut want);
+            super::neon::prefilter(cur, 1.0, c0, &mut got);
+            proptest::prop_assert_eq!(got, want);
         }
 
         #[test]
