@@ -41,8 +41,6 @@ pub(crate) struct OriScratch {
     w: Vec<f32>,
     ori: Vec<f32>,
     mag: Vec<f32>,
-    /// Gaussian weights by (|i|, |j|), row-major, `radius + 1` a side.
-    wtab: Vec<f32>,
     /// Each sample's index into the wrapped histogram `t` (its bin + 2).
     bin: Vec<u32>,
 }
@@ -114,16 +112,6 @@ fn orientation_histogram_body(
     s.x.clear();
     s.y.clear();
     s.w.clear();
-    // The weight of offset (i, j) depends on i² + j² only: exp32f of one
-    // quadrant, (|i|, |j|) ∈ 0..=radius, a quarter of the window's samples;
-    // each sample then copies the value its own expression would give.
-    let side = radius.max(0) as usize + 1;
-    s.wtab.clear();
-    s.wtab.extend(
-        (0..side as i32)
-            .flat_map(|a| (0..side as i32).map(move |b| (a * a + b * b) as f32 * expf_scale)),
-    );
-    exp32f_slice(&mut s.wtab);
     let (rows, cols) = (img.height() as i64, img.width() as i64);
     for i in -radius..=radius {
         let y = r as i64 + i as i64;
@@ -154,24 +142,13 @@ fn orientation_histogram_body(
                 .zip(&down[x0..x0 + n])
                 .map(|(a, b)| a - b),
         );
-        // Row |i| of the quadrant: j < 0 read backwards, then j ≥ 0.
-        let quad = &s.wtab[i.unsigned_abs() as usize * side..][..side];
-        let neg_end = jhi.min(-1);
-        if jlo <= neg_end {
-            s.w.extend(
-                quad[neg_end.unsigned_abs() as usize..=jlo.unsigned_abs() as usize]
-                    .iter()
-                    .rev(),
-            );
-        }
-        let pos_start = jlo.max(0);
-        if pos_start <= jhi {
-            s.w.extend(&quad[pos_start as usize..=jhi as usize]);
-        }
+        let ii = i * i;
+        s.w.extend((jlo..jhi + 1).map(|j| (ii + j * j) as f32 * expf_scale));
     }
     let len = s.x.len();
     s.ori.resize(len, 0.0);
     s.mag.resize(len, 0.0);
+    exp32f_slice(&mut s.w);
     fast_atan2_slice(&s.y, &s.x, &mut s.ori);
     magnitude32f(&s.x, &s.y, &mut s.mag);
 
