@@ -1844,7 +1844,11 @@ mod tests {
         ) {
             // Every row's and word's `α`, `β` lies within its bound of
             // the exact scaled distance off the axes, in every build, and
-            // the bound is tight enough to prune (10⁻³ of the norms).
+            // the bound is tight enough to prune: the interval of a row's
+            // squared coordinate, `(α ± h)²`, is within 10⁻³ of the
+            // squared norms (the natural scale: near `α = 0` the square
+            // root widens `h` to about the root of that, which is all
+            // that is asked of `h_β`, the largest over the words).
             let p = p.min(dim - 1);
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let mut draw = |n: usize| -> Vec<f32> {
@@ -1858,21 +1862,25 @@ mod tests {
             let off = pr.off_axes.as_ref().expect("an orthonormal basis, scaled");
             let v = basis(seed, p, dim, scale);
             let mu = dot64(&off.mean, &off.mean).sqrt();
-            let check = |row: &[f32], got: f32, h: f64| {
+            // `norm` bounds `‖x‖ + ‖μ‖` for every vector the bound `h`
+            // covers: the row's own, or the largest word's for `h_β`.
+            let check = |row: &[f32], got: f32, h: f64, norm: f64, own: bool| {
                 let z: Vec<f64> = row.iter().zip(&off.mean).map(|(&a, &m)| f64::from(a) - f64::from(m)).collect();
                 let zn = z.iter().map(|a| a * a).sum::<f64>().sqrt();
                 let want = off_axes_reference(&v, dim, &z, pr.spread);
-                let norm = dot64(row, row).sqrt() + mu;
                 assert!((f64::from(got) - want).abs() <= h + 1e-12 * zn, "{got} vs {want} ± {h}");
-                assert!(h <= 1e-3 * pr.spread.sqrt() * norm + 1e-30, "h = {h}, norm = {norm}");
+                let g = f64::from(got);
+                let width = if own { (g + h).powi(2) - (g - h).max(0.0).powi(2) } else { h * h };
+                assert!(width <= 1e-3 * pr.spread * norm * norm, "α = {g}, h = {h}, norm = {norm}");
             };
             for (j, row) in c.chunks_exact(dim).enumerate() {
-                check(row, pr.words.centroids[j * (p + 1) + p], off.word_error);
+                let norm = words.max_norm.sqrt() + mu;
+                check(row, pr.words.centroids[j * (p + 1) + p], off.word_error, norm, false);
             }
             for build in builds() {
                 let (y, errors) = project_build(build, pr, &x);
                 for (r, row) in x.chunks_exact(dim).enumerate() {
-                    check(row, y[r * (p + 1) + p], errors[r]);
+                    check(row, y[r * (p + 1) + p], errors[r], dot64(row, row).sqrt() + mu, true);
                 }
             }
         }
