@@ -1118,17 +1118,33 @@ fn project_build(build: Build, pr: &Projection, x: &[f32]) -> (Vec<f32>, Vec<f64
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn project_avx2(transposed: &[f32], p: usize, rows: &[f32], out: &mut Vec<f32>) {
+    project_passes(transposed, p, rows, out, |g, lanes, c, row| match g {
+        1 => project_axes_avx2::<1>(transposed, lanes, c, row),
+        2 => project_axes_avx2::<2>(transposed, lanes, c, row),
+        3 => project_axes_avx2::<3>(transposed, lanes, c, row),
+        _ => project_axes_avx2::<4>(transposed, lanes, c, row),
+    })
+}
+
+/// The passes of the vector builds of [`project_rows`]: for every row, up
+/// to 32 axes at a time (`4 · PROJECT_LANES`), `axes(g, lanes, c, row)`
+/// giving the `8 g` projections from axis `c` on (`g ≤ 4`, `Vᵀ`'s rows of
+/// `lanes` values).
+#[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+#[inline(always)]
+fn project_passes(
+    transposed: &[f32],
+    p: usize,
+    rows: &[f32],
+    out: &mut Vec<f32>,
+    axes: impl Fn(usize, usize, usize, &[f32]) -> [f32; 4 * PROJECT_LANES],
+) {
     const AXES: usize = 4 * PROJECT_LANES;
     let lanes = p.next_multiple_of(PROJECT_LANES);
     let dim = transposed.len() / lanes;
     for row in rows.chunks_exact(dim) {
         for c in (0..p).step_by(AXES) {
-            let acc = match (lanes - c) / PROJECT_LANES {
-                1 => project_axes_avx2::<1>(transposed, lanes, c, row),
-                2 => project_axes_avx2::<2>(transposed, lanes, c, row),
-                3 => project_axes_avx2::<3>(transposed, lanes, c, row),
-                _ => project_axes_avx2::<4>(transposed, lanes, c, row),
-            };
+            let acc = axes(((lanes - c) / PROJECT_LANES).min(4), lanes, c, row);
             out.extend_from_slice(&acc[..(p - c).min(AXES)]);
         }
     }
@@ -1176,20 +1192,12 @@ fn project_axes_avx2<const G: usize>(
 /// (`vmulq_f32` then `vaddq_f32`), so the same bits.
 #[cfg(target_arch = "aarch64")]
 fn project_neon(transposed: &[f32], p: usize, rows: &[f32], out: &mut Vec<f32>) {
-    const AXES: usize = 4 * PROJECT_LANES;
-    let lanes = p.next_multiple_of(PROJECT_LANES);
-    let dim = transposed.len() / lanes;
-    for row in rows.chunks_exact(dim) {
-        for c in (0..p).step_by(AXES) {
-            let acc = match (lanes - c) / PROJECT_LANES {
-                1 => project_axes_neon::<1>(transposed, lanes, c, row),
-                2 => project_axes_neon::<2>(transposed, lanes, c, row),
-                3 => project_axes_neon::<3>(transposed, lanes, c, row),
-                _ => project_axes_neon::<4>(transposed, lanes, c, row),
-            };
-            out.extend_from_slice(&acc[..(p - c).min(AXES)]);
-        }
-    }
+    project_passes(transposed, p, rows, out, |g, lanes, c, row| match g {
+        1 => project_axes_neon::<1>(transposed, lanes, c, row),
+        2 => project_axes_neon::<2>(transposed, lanes, c, row),
+        3 => project_axes_neon::<3>(transposed, lanes, c, row),
+        _ => project_axes_neon::<4>(transposed, lanes, c, row),
+    })
 }
 
 /// `8 G` projections of `row` from axis `c` on (`Vᵀ` = `transposed`, rows

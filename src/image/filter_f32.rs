@@ -550,6 +550,8 @@ fn column_row_avx512(
 mod neon {
     use std::arch::aarch64::*;
 
+    use crate::image::neon::load;
+
     /// Outputs of the wide block: eight vectors.
     const WIDE: usize = 32;
 
@@ -577,29 +579,6 @@ mod neon {
             x = w;
         }
         x == w
-    }
-
-    /// `V` vectors (`4V` values) from `p`, four per `ld1` where `V` allows.
-    ///
-    /// # Safety
-    /// `p .. p + 4V` must be readable.
-    #[inline(always)]
-    unsafe fn load<const V: usize>(p: *const f32) -> [float32x4_t; V] {
-        let mut v = [vdupq_n_f32(0.0); V];
-        // SAFETY: the caller's contract covers every load below.
-        unsafe {
-            if V % 4 == 0 {
-                for g in 0..V / 4 {
-                    let q = vld1q_f32_x4(p.add(16 * g));
-                    v[4 * g..4 * g + 4].copy_from_slice(&[q.0, q.1, q.2, q.3]);
-                }
-            } else {
-                for (i, x) in v.iter_mut().enumerate() {
-                    *x = vld1q_f32(p.add(4 * i));
-                }
-            }
-        }
-        v
     }
 
     /// `R(x) = ext[x]·k₀ + Σₖ ext[x + k]·kₖ` for `x` in `x0 .. x0 + 4V`.

@@ -14,6 +14,31 @@
 
 use std::arch::aarch64::*;
 
+/// `V` vectors (`4V` values) from `p`, four per `ld1` where `V` allows:
+/// the loads of the `f32` filters' NEON blocks (`filter_f32`,
+/// `sep_filter_sparse`).
+///
+/// # Safety
+/// `p .. p + 4V` must be readable.
+#[inline(always)]
+pub(crate) unsafe fn load<const V: usize>(p: *const f32) -> [float32x4_t; V] {
+    let mut v = [vdupq_n_f32(0.0); V];
+    // SAFETY: the caller's contract covers every load below.
+    unsafe {
+        if V % 4 == 0 {
+            for g in 0..V / 4 {
+                let q = vld1q_f32_x4(p.add(16 * g));
+                v[4 * g..4 * g + 4].copy_from_slice(&[q.0, q.1, q.2, q.3]);
+            }
+        } else {
+            for (i, x) in v.iter_mut().enumerate() {
+                *x = vld1q_f32(p.add(4 * i));
+            }
+        }
+    }
+    v
+}
+
 /// Pixels per block of [`row_filter`]: eight 4-lane accumulators, which stay
 /// in registers (with the tap's broadcast and loads) across the taps.
 pub(crate) const ROW_BLOCK: usize = 32;
