@@ -225,6 +225,8 @@ struct Projection {
 struct OffAxes {
     /// `μ`, the words' mean rounded to `f32`.
     mean: Vec<f32>,
+    /// `‖μ‖` in `f64`.
+    mean_norm: f64,
     /// `V μ` in `f64`.
     projected_mean: Vec<f64>,
     /// `≥` the error of `projected_mean`, as a vector.
@@ -391,9 +393,11 @@ impl OffAxes {
         }
         let mean: Vec<f32> = sum.iter().map(|&s| (s / k as f64) as f32).collect();
         let projected_mean = rows.iter().map(|v| dot64(v, &mean)).collect();
+        let mean_norm = dot64(&mean, &mean).sqrt();
         let mut data = OffAxes {
-            projected_mean_error: f64_slack(dim) * frobenius * dot64(&mean, &mean).sqrt(),
+            projected_mean_error: f64_slack(dim) * frobenius * mean_norm,
             mean,
+            mean_norm,
             projected_mean,
             floor,
             word_error: 0.0,
@@ -435,7 +439,7 @@ impl OffAxes {
         let nv = vv.sqrt();
         // `‖ŷ − V x‖ ≤ γ_{D+4} ‖V‖_F ‖x‖`, doubled as in P3, with
         // `‖x‖ ≤ ‖x − μ‖ + ‖μ‖`.
-        let norm = zz_hi.max(0.0).sqrt() + dot64(&self.mean, &self.mean).sqrt();
+        let norm = zz_hi.max(0.0).sqrt() + self.mean_norm;
         let err = 2.0 * gamma(dim + 4) * frobenius * norm * (1.0 + rel)
             + (y.len() * dim) as f64 * UNDERFLOW_SLACK
             + self.projected_mean_error
