@@ -222,6 +222,15 @@ pub(crate) fn peak_angles(hist: &[f32; SIFT_ORI_HIST_BINS], maxval: f32) -> Vec<
 mod tests {
     use super::*;
 
+    /// A `w × h` image of hashed values (quarter steps below 250), one
+    /// per `seed`: the property tests' input.
+    fn hashed_image(w: usize, h: usize, seed: u32) -> FloatImage {
+        let data = (0..(w * h) as u32)
+            .map(|i| ((i.wrapping_mul(2654435761) ^ seed) % 997) as f32 * 0.25)
+            .collect();
+        FloatImage::from_vec(w, h, data).unwrap()
+    }
+
     #[cfg(target_arch = "x86_64")]
     proptest::proptest! {
         /// The AVX2 and AVX-512 builds (where the CPU has them) give the
@@ -231,10 +240,7 @@ mod tests {
             seed in 0u32..1000, c in 10usize..30, r in 10usize..30, radius in 1i32..10,
             sigma in 0.8f32..6.0,
         ) {
-            let data = (0..41 * 41u32)
-                .map(|i| ((i.wrapping_mul(2654435761) ^ seed) % 997) as f32 * 0.25)
-                .collect();
-            let img = FloatImage::from_vec(41, 41, data).unwrap();
+            let img = hashed_image(41, 41, seed);
             let mut scratch = OriScratch::default();
             let portable = orientation_histogram_body(&img, c, r, radius, sigma, &mut scratch);
             if std::arch::is_x86_feature_detected!("avx2") {
@@ -294,10 +300,7 @@ mod tests {
             seed in 0u32..1000, c in 0usize..41, r in 0usize..41, radius in 0i32..16,
             sigma in 0.8f32..6.0,
         ) {
-            let data = (0..41 * 37u32)
-                .map(|i| ((i.wrapping_mul(2654435761) ^ seed) % 997) as f32 * 0.25)
-                .collect();
-            let img = FloatImage::from_vec(41, 37, data).unwrap();
+            let img = hashed_image(41, 37, seed);
             let (c, r) = (c.min(40), r.min(36));
             let mut scratch = OriScratch::default();
             let (hist, _) = orientation_histogram(&img, c, r, radius, sigma, &mut scratch);
